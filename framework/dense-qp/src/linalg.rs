@@ -142,8 +142,9 @@ pub(crate) fn slacks(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64])
 #[inline(always)]
 fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> bool {
     use std::arch::x86_64::{
-        __m128d, _mm_add_pd, _mm_cvtsd_f64, _mm_loadu_pd, _mm_mul_pd, _mm_setzero_pd,
-        _mm_unpackhi_pd,
+        __m128d, _mm_add_pd, _mm_and_pd, _mm_castsi128_pd, _mm_cmpnge_pd, _mm_cvtsd_f64,
+        _mm_loadu_pd, _mm_movemask_pd, _mm_mul_pd, _mm_or_pd, _mm_set1_epi64x, _mm_set1_pd,
+        _mm_set_pd, _mm_setzero_pd, _mm_storeu_pd, _mm_sub_pd, _mm_unpackhi_pd, _mm_unpacklo_pd,
     };
     let n = x.len();
     let pairs = n / 2;
@@ -153,19 +154,13 @@ fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> bo
         // SAFETY: `s` has two elements; unaligned loads are allowed.
         unsafe { _mm_loadu_pd(s.as_ptr()) }
     }
-    // SAFETY (this and the blocks below): SSE2 is enabled on every x86-64
-    // target; the intrinsics touch no memory (the loads are in `pair`).
-    let mut xp = [unsafe { _mm_setzero_pd() }; 8];
-    for (k, v) in xp.iter_mut().enumerate().take(pairs) {
-        *v = pair(&x[2 * k..]);
-    }
-    let odd = n % 2 == 1;
-    let x_last = x[n - 1];
-    let mut doubtful = false;
-    for ((gi, &hi), si) in g.chunks_exact(n).zip(h).zip(out.iter_mut()) {
-        // Pair k goes to lane set (0,1) for even k and (2,3) for odd k:
-        // the order of `dot` (chunks of four, then a trailing pair in 0,1).
-        let t = unsafe {
+    // Lanes (0,1) and (2,3) of `dot` for one row: pair k goes to (0,1) for
+    // even k and (2,3) for odd k (chunks of four, then a trailing pair in
+    // 0,1), and the two are added lane-wise: (l₀ + l₂, l₁ + l₃).
+    #[inline(always)]
+    fn lanes(gi: &[f64], xp: &[__m128d; 8], pairs: usize) -> __m128d {
+        // SAFETY: SSE2 arithmetic only; the loads are in `pair`.
+        unsafe {
             let mut v01 = _mm_mul_pd(pair(gi), xp[0]);
             let mut v23 = _mm_mul_pd(pair(&gi[2..]), xp[1]);
             for k in 2..pairs {
@@ -176,9 +171,54 @@ fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> bo
                     v23 = _mm_add_pd(v23, p);
                 }
             }
-            let t = _mm_add_pd(v01, v23);
-            _mm_cvtsd_f64(t) + _mm_cvtsd_f64(_mm_unpackhi_pd(t, t))
-        };
+            _mm_add_pd(v01, v23)
+        }
+    }
+    // SAFETY (this and the blocks below): SSE2 is enabled on every x86-64
+    // target; the intrinsics touch no memory (the loads are in `pair`).
+    let mut xp = [unsafe { _mm_setzero_pd() }; 8];
+    for (k, v) in xp.iter_mut().enumerate().take(pairs) {
+        *v = pair(&x[2 * k..]);
+    }
+    let odd = n % 2 == 1;
+    let x_last = x[n - 1];
+    let (abs_mask, neg_tol, x_last2) = unsafe {
+        (
+            _mm_castsi128_pd(_mm_set1_epi64x(i64::MAX)),
+            _mm_set1_pd(-tol),
+            _mm_set1_pd(x_last),
+        )
+    };
+    // Two rows at a time: their lane sums are finished together (one
+    // unpack-and-add gives both l₀+l₂ + l₁+l₃, the same order as `dot`),
+    // and the test s ≥ −tol·|h| is one compare for both (`cmpnge` is also
+    // true for NaN). Row by row, the horizontal sum and the scalar test
+    // were two thirds of the scan's instructions.
+    let mut flags = unsafe { _mm_setzero_pd() };
+    let mut rows = g.chunks_exact(2 * n);
+    let mut hs = h.chunks_exact(2);
+    let mut outs = out.chunks_exact_mut(2);
+    for ((g2, h2), o2) in (&mut rows).zip(&mut hs).zip(&mut outs) {
+        let (ga, gb) = g2.split_at(n);
+        let (ta, tb) = (lanes(ga, &xp, pairs), lanes(gb, &xp, pairs));
+        unsafe {
+            let mut t = _mm_add_pd(_mm_unpacklo_pd(ta, tb), _mm_unpackhi_pd(ta, tb));
+            if odd {
+                let last = _mm_set_pd(gb[n - 1], ga[n - 1]);
+                t = _mm_add_pd(t, _mm_mul_pd(last, x_last2));
+            }
+            let hv = pair(h2);
+            let sv = _mm_sub_pd(t, hv);
+            _mm_storeu_pd(o2.as_mut_ptr(), sv);
+            let thr = _mm_mul_pd(neg_tol, _mm_and_pd(hv, abs_mask));
+            flags = _mm_or_pd(flags, _mm_cmpnge_pd(sv, thr));
+        }
+    }
+    let mut doubtful = unsafe { _mm_movemask_pd(flags) } != 0;
+    if let (Some(&hi), Some(si)) = (hs.remainder().first(), outs.into_remainder().first_mut()) {
+        let gi = rows.remainder();
+        let t = lanes(gi, &xp, pairs);
+        let t = unsafe { _mm_cvtsd_f64(t) + _mm_cvtsd_f64(_mm_unpackhi_pd(t, t)) };
         let dotv = if odd { t + gi[n - 1] * x_last } else { t };
         let s = dotv - hi;
         *si = s;
@@ -227,8 +267,9 @@ pub(crate) enum FactorError {
 }
 
 /// Cholesky P = L Lᵀ of the n×n symmetric matrix `p` (row-major; only the
-/// lower triangle is read). Writes L (row-major, strictly upper part zeroed)
-/// and 1/L_ii, which the triangular solves multiply by instead of dividing.
+/// lower triangle is read). Writes L (row-major; the strictly upper part is
+/// scratch, holding the columns of the successive Schur complements, and no
+/// reader of L looks at it) and 1/L_ii, which the triangular solves multiply by instead of dividing.
 ///
 /// Right-looking (outer-product) order: once pivot s_k is known, the
 /// trailing triangle is updated with the *unscaled* column c times c/s_k, so
@@ -248,9 +289,6 @@ pub(crate) fn cholesky(
     let p = &p[..n * n];
     for i in 0..n {
         l[i * n..i * n + i + 1].copy_from_slice(&p[i * n..i * n + i + 1]);
-        for v in &mut l[i * n + i + 1..(i + 1) * n] {
-            *v = 0.0;
-        }
     }
     // A pivot that has lost all but n·ε of its diagonal is numerically zero:
     // the matrix is semidefinite or indefinite to working precision.
@@ -271,16 +309,24 @@ pub(crate) fn cholesky(
         let inv = d * rs;
         l[k * n + k] = d;
         inv_diag[k] = inv;
-        // a_ij −= c_i·c_j/s for k < j ≤ i, then c_i → c_i/√s.
-        for i in k + 1..n {
-            let ci = l[i * n + k];
-            let cis = ci * rs;
-            for j in k + 1..=i {
-                l[i * n + j] -= l[j * n + k] * cis;
-            }
+        // a_ij −= c_i·c_j/s for k < j ≤ i, then c_i → c_i/√s. Column k is
+        // first gathered into row k's strictly upper part (scratch) so
+        // that each row's update is one contiguous pass; the pass runs over
+        // the whole trailing row (j > i too, into that row's own scratch,
+        // which its own gather overwrites later), so that every row of a
+        // step has the same length and it vectorises: more flops, far fewer
+        // instructions than the triangle's ragged rows.
+        for j in k + 1..n {
+            l[k * n + j] = l[j * n + k];
         }
-        for i in k + 1..n {
-            l[i * n + k] *= inv;
+        let (top, bottom) = l.split_at_mut((k + 1) * n);
+        let c = &top[k * n + k + 1..];
+        for (row, &ci) in bottom.chunks_exact_mut(n).zip(c) {
+            let cis = ci * rs;
+            for (a, &cj) in row[k + 1..].iter_mut().zip(c) {
+                *a -= cj * cis;
+            }
+            row[k] = ci * inv;
         }
     }
     Ok(())
@@ -443,10 +489,10 @@ mod tests {
         let mut l = [0.0; 9];
         let mut inv = [0.0; 3];
         cholesky(&p, n, &mut l, &mut inv).unwrap();
-        // L Lᵀ == P
+        // L Lᵀ == P (the strictly upper part of `l` is scratch)
         for i in 0..n {
             for j in 0..n {
-                let s: f64 = (0..n).map(|k| l[i * n + k] * l[j * n + k]).sum();
+                let s: f64 = (0..=i.min(j)).map(|k| l[i * n + k] * l[j * n + k]).sum();
                 assert!((s - p[i * n + j]).abs() < 1e-14);
             }
         }
@@ -461,7 +507,7 @@ mod tests {
         invert_l(&l, &inv, n, &mut x);
         for i in 0..n {
             for j in 0..n {
-                let s: f64 = (0..n).map(|k| x[i * n + k] * l[k * n + j]).sum();
+                let s: f64 = (j..=i).map(|k| x[i * n + k] * l[k * n + j]).sum();
                 assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14);
             }
         }
