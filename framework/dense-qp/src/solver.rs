@@ -21,8 +21,8 @@
 //! (normal −eⱼ, right-hand side −ubⱼ).
 
 use crate::linalg::{
-    apply_qt, axpy, cholesky, dot, givens, householder_qr, invert_l, rotate, slacks, solve_l,
-    solve_lt, FactorError,
+    apply_qt, axpy, cholesky, dot, fails, givens, householder_qr, invert_l, rotate, slacks,
+    solve_l, solve_lt, FactorError,
 };
 use crate::{Constraint, Problem, QpError, Settings, SolveInfo};
 
@@ -123,6 +123,11 @@ pub struct DenseQp {
     hh_pending: bool,
     hv: Vec<f64>,
     htau: Vec<f64>,
+    /// The warm start's V = L⁻¹N, column c for working-set entry c (kept
+    /// while `hh_pending`): with V = Q₁R, J₁w = L⁻ᵀQ₁w = L⁻ᵀV(R⁻¹w) =
+    /// L⁻ᵀVu, one matrix-vector product where applying the reflectors is a
+    /// chain of q dependent steps.
+    vcols: Vec<f64>,
     /// R by columns: column c is `rr[c*n..c*n+c+1]`.
     rr: Vec<f64>,
     /// 1/R_cc: the triangular solves with R are serial chains, and a
@@ -246,6 +251,7 @@ impl DenseQp {
             hh_pending: false,
             hv: vec![0.0; nn],
             htau: vec![0.0; n_max],
+            vcols: vec![0.0; nn],
             rr: vec![0.0; nn],
             rinv: vec![0.0; n_max],
             nact: 0,
@@ -654,6 +660,7 @@ impl DenseQp {
                 }
             }
             solve_l(&self.l[..n * n], &self.inv_diag[..n], n, col);
+            self.vcols[q * n..(q + 1) * n].copy_from_slice(col);
             for (t2, refl) in done.chunks_exact(n).enumerate() {
                 let v = &refl[t2 + 1..];
                 let s = self.htau[t2] * (col[t2] + dot(v, &col[t2 + 1..]));
@@ -802,17 +809,21 @@ impl DenseQp {
             let col = &rr[i * n..i * n + i + 1];
             w[i] = (self.bx0[i] - dot(&col[..i], &w[..i])) * self.rinv[i];
         }
+        let u = &mut self.mult[..q];
+        u.copy_from_slice(w);
+        for i in (0..q).rev() {
+            let col = &rr[i * n..i * n + i + 1];
+            let ui = u[i] * self.rinv[i];
+            u[i] = ui;
+            axpy(-ui, &col[..i], &mut u[..i]);
+        }
         let x = &mut self.x[..n];
         if self.hh_pending {
-            // J₁w = L⁻ᵀ·Q·(w, 0), Q = H₀⋯H_{q−1} applied right to left.
+            // J₁w = L⁻ᵀV·u (see `vcols`).
             let y = &mut self.s1[..n];
-            y[..q].copy_from_slice(w);
-            y[q..].iter_mut().for_each(|v| *v = 0.0);
-            for t in (0..q).rev() {
-                let v = &self.hv[t * n + t + 1..(t + 1) * n];
-                let s = self.htau[t] * (y[t] + dot(v, &y[t + 1..]));
-                y[t] -= s;
-                axpy(-s, v, &mut y[t + 1..]);
+            y.iter_mut().for_each(|v| *v = 0.0);
+            for (&uc, col) in u.iter().zip(self.vcols[..q * n].chunks_exact(n)) {
+                axpy(uc, col, y);
             }
             solve_lt(&self.l[..n * n], &self.inv_diag[..n], n, y);
             for ((xi, &x0i), &yi) in x.iter_mut().zip(&self.x0[..n]).zip(y.iter()) {
@@ -823,14 +834,6 @@ impl DenseQp {
             for (wi, col) in w.iter().zip(self.jt[..n * n].chunks_exact(n)) {
                 axpy(*wi, col, x);
             }
-        }
-        let u = &mut self.mult[..q];
-        u.copy_from_slice(w);
-        for i in (0..q).rev() {
-            let col = &rr[i * n..i * n + i + 1];
-            let ui = u[i] * self.rinv[i];
-            u[i] = ui;
-            axpy(-ui, &col[..i], &mut u[..i]);
         }
     }
 
@@ -881,7 +884,22 @@ impl DenseQp {
         // (slacks of rounding size); NaN fails it. (Measured: compacting the
         // candidate rows' indices here instead doubles the pass's cost.)
         let slk = &mut self.slk[..m];
-        let any_negative = slacks(g, h, x, tol, slk);
+        let doubtful = slacks(g, h, x, tol, slk);
+        // The working set's rows hold with equality, so their slacks are
+        // rounding-size and may fail the cheap test without being
+        // violations (they are skipped below anyway): only another row
+        // failing it needs the per-row pass. (Measured: on the rigid
+        // corpus, where an active row has h = 0, that pass otherwise ran
+        // every tick and was half of the solve time.)
+        let mut from_active = 0;
+        if doubtful > 0 {
+            for &k in &self.act[..self.nact] {
+                if k < m && fails(slk[k], h[k], tol) {
+                    from_active += 1;
+                }
+            }
+        }
+        let any_negative = doubtful > from_active;
         let xnorm = dot(x, x).sqrt();
         let mut best = None;
         let mut best_score = 0.0;
@@ -921,7 +939,16 @@ impl DenseQp {
                 }
             }
         }
-        if !prob.lb.is_empty() {
+        // Bounds: one branch-free pass flags whether any bound fails (a
+        // bound in the working set holds exactly, x_j = its value, so it
+        // never does); only then the pass that picks the worst.
+        let bound_fails = |b: &[f64], sign: f64| {
+            x.iter().zip(&b[..n]).fold(false, |a, (&xj, &bj)| {
+                let s = sign * (xj - bj);
+                a | (s < -tol * (xj.abs() + bj.abs()))
+            })
+        };
+        if !prob.lb.is_empty() && bound_fails(prob.lb, 1.0) {
             for (j, (&xj, &lo)) in x.iter().zip(&prob.lb[..n]).enumerate() {
                 let s = xj - lo;
                 if s < -tol * (xj.abs() + lo.abs()) && !self.is_active[m + j] && -s > best_score {
@@ -930,7 +957,7 @@ impl DenseQp {
                 }
             }
         }
-        if !prob.ub.is_empty() {
+        if !prob.ub.is_empty() && bound_fails(prob.ub, -1.0) {
             for (j, (&xj, &hi)) in x.iter().zip(&prob.ub[..n]).enumerate() {
                 let s = hi - xj;
                 if s < -tol * (xj.abs() + hi.abs()) && !self.is_active[m + n + j] && -s > best_score
@@ -946,6 +973,7 @@ impl DenseQp {
     /// Whether constraint k exists in `prob` (a bound may be infinite, a row
     /// disabled by h = −∞): a stored working set may name one that no longer
     /// does.
+    #[inline(always)]
     fn present(&self, prob: &Problem, n: usize, k: usize) -> bool {
         let m = prob.m;
         if k < m {
