@@ -9,6 +9,24 @@
 //!   stored column by column, again so that a Givens rotation touches two
 //!   contiguous slices.
 
+/// Runs `$body` for `$k` = 0, 1, …, n − 1, each `$k` below 16 a literal
+/// (beyond that, a loop). Inlined where n is a constant (the solver's fixed
+/// sizes), every pass then has constant inner loop bounds, so its inner
+/// loops unroll and vectorise; LLVM does not unroll the outer loop of these
+/// triangular nests by itself (measured: the scalar inner loops were the
+/// largest line items of the solve). `$body` must not `break`/`continue`
+/// the outer loop.
+macro_rules! for_index {
+    ($k:ident in 0..$n:expr => $body:block) => {{
+        let n_ = $n;
+        for_index!(@lit $k, n_, $body, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+        for $k in 16..n_ $body
+    }};
+    (@lit $k:ident, $n:ident, $body:block, $($v:literal)*) => {
+        $( if $v < $n { let $k: usize = $v; $body } )*
+    };
+}
+
 /// Dot product of two slices (over the shorter length).
 ///
 /// Summation order, fixed so that every build gives the same bits: four
@@ -306,7 +324,7 @@ pub(crate) fn cholesky(
     // A pivot that has lost all but n·ε of its diagonal is numerically zero:
     // the matrix is semidefinite or indefinite to working precision.
     let rel = n as f64 * f64::EPSILON;
-    for k in 0..n {
+    for_index!(k in 0..n => {
         let s = l[k * n + k];
         if !s.is_finite() {
             // A NaN or infinity anywhere above propagates into this pivot;
@@ -341,7 +359,7 @@ pub(crate) fn cholesky(
             }
             row[k] = ci * inv;
         }
-    }
+    });
     Ok(())
 }
 
