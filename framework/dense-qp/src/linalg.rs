@@ -130,17 +130,16 @@ fn dot_sse2(a: &[f64], b: &[f64]) -> f64 {
 
 /// The feasibility scan's kernel: `out[i] = gᵢ·x − h[i]` for the rows gᵢ of
 /// `g` (n each), with each dot product summed exactly as [`dot`] sums it.
-/// Returns how many slacks fail `s ≥ −tol·|hᵢ|` (NaN fails it), the cheap
-/// sufficient test for "row holds": when they are all rows of the working
-/// set (held at equality, so their slacks are rounding-size and may come out
-/// negative), the caller can skip its per-row pass.
+/// Returns whether any slack fails `s ≥ −tol·|hᵢ|` (NaN fails it), the
+/// cheap sufficient test for "row holds" that lets the caller skip its
+/// per-row pass.
 ///
 /// On x86-64 with 4 ≤ n ≤ 16, x is loaded into registers once: written as
 /// a loop of [`dot`] calls, LLVM reloads it for every row (it cannot see
 /// that `out` does not alias x once everything is inlined), which makes the
 /// scan load-bound.
 #[inline(always)]
-pub(crate) fn slacks(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> usize {
+pub(crate) fn slacks(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> bool {
     let n = x.len();
     let m = h.len();
     let (g, out) = (&g[..m * n], &mut out[..m]);
@@ -148,11 +147,11 @@ pub(crate) fn slacks(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64])
     if (4..=16).contains(&n) {
         return slacks_sse2(g, h, x, tol, out);
     }
-    let mut doubtful = 0;
+    let mut doubtful = false;
     for ((gi, &hi), si) in g.chunks_exact(n).zip(h).zip(out.iter_mut()) {
         let s = dot(gi, x) - hi;
         *si = s;
-        doubtful += usize::from(fails(s, hi, tol));
+        doubtful |= fails(s, hi, tol);
     }
     doubtful
 }
@@ -160,18 +159,17 @@ pub(crate) fn slacks(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64])
 /// The scan's test: slack `s` of a row with right-hand side `h` fails
 /// `s ≥ −tol·|h|` (NaN fails it).
 #[inline(always)]
-pub(crate) fn fails(s: f64, h: f64, tol: f64) -> bool {
+fn fails(s: f64, h: f64, tol: f64) -> bool {
     s.is_nan() | (s < -tol * h.abs())
 }
 
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> usize {
+fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> bool {
     use std::arch::x86_64::{
-        __m128d, _mm_add_pd, _mm_and_pd, _mm_castpd_si128, _mm_castsi128_pd, _mm_cmpnge_pd,
-        _mm_cvtsd_f64, _mm_cvtsi128_si64, _mm_loadu_pd, _mm_mul_pd, _mm_set1_epi64x, _mm_set1_pd,
-        _mm_set_pd, _mm_setzero_pd, _mm_setzero_si128, _mm_storeu_pd, _mm_sub_epi64, _mm_sub_pd,
-        _mm_unpackhi_epi64, _mm_unpackhi_pd, _mm_unpacklo_pd,
+        __m128d, _mm_add_pd, _mm_and_pd, _mm_castsi128_pd, _mm_cmpnge_pd, _mm_cvtsd_f64,
+        _mm_loadu_pd, _mm_movemask_pd, _mm_mul_pd, _mm_or_pd, _mm_set1_epi64x, _mm_set1_pd,
+        _mm_set_pd, _mm_setzero_pd, _mm_storeu_pd, _mm_sub_pd, _mm_unpackhi_pd, _mm_unpacklo_pd,
     };
     let n = x.len();
     let pairs = n / 2;
@@ -219,10 +217,9 @@ fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> us
     // Two rows at a time: their lane sums are finished together (one
     // unpack-and-add gives both l₀+l₂ + l₁+l₃, the same order as `dot`),
     // and the test s ≥ −tol·|h| is one compare for both (`cmpnge` is also
-    // true for NaN), whose all-ones lanes (−1) are subtracted from a
-    // count. Row by row, the horizontal sum and the scalar test were two
-    // thirds of the scan's instructions.
-    let mut count = unsafe { _mm_setzero_si128() };
+    // true for NaN). Row by row, the horizontal sum and the scalar test
+    // were two thirds of the scan's instructions.
+    let mut flags = unsafe { _mm_setzero_pd() };
     let mut rows = g.chunks_exact(2 * n);
     let mut hs = h.chunks_exact(2);
     let mut outs = out.chunks_exact_mut(2);
@@ -239,13 +236,11 @@ fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> us
             let sv = _mm_sub_pd(t, hv);
             _mm_storeu_pd(o2.as_mut_ptr(), sv);
             let thr = _mm_mul_pd(neg_tol, _mm_and_pd(hv, abs_mask));
-            count = _mm_sub_epi64(count, _mm_castpd_si128(_mm_cmpnge_pd(sv, thr)));
+            flags = _mm_or_pd(flags, _mm_cmpnge_pd(sv, thr));
         }
     }
     // SAFETY: as above.
-    let mut doubtful = unsafe {
-        (_mm_cvtsi128_si64(count) + _mm_cvtsi128_si64(_mm_unpackhi_epi64(count, count))) as usize
-    };
+    let mut doubtful = unsafe { _mm_movemask_pd(flags) } != 0;
     if let (Some(&hi), Some(si)) = (hs.remainder().first(), outs.into_remainder().first_mut()) {
         let gi = rows.remainder();
         let t = lanes(gi, &xp, pairs);
@@ -253,7 +248,7 @@ fn slacks_sse2(g: &[f64], h: &[f64], x: &[f64], tol: f64, out: &mut [f64]) -> us
         let dotv = if odd { t + gi[n - 1] * x_last } else { t };
         let s = dotv - hi;
         *si = s;
-        doubtful += usize::from(fails(s, hi, tol));
+        doubtful |= fails(s, hi, tol);
     }
     doubtful
 }
@@ -609,25 +604,22 @@ mod tests {
                 .collect();
             let mut out = vec![0.0; m];
             let doubtful = slacks(&g, &h, &x, 1e-9, &mut out);
-            let mut expect_doubtful = 0;
+            let mut expect_doubtful = false;
             for i in 0..m {
                 let s = dot(&g[i * n..(i + 1) * n], &x) - h[i];
                 assert_eq!(out[i].to_bits(), s.to_bits(), "n = {n}, row {i}");
-                expect_doubtful += usize::from(s < -1e-9 * h[i].abs());
+                expect_doubtful |= s < -1e-9 * h[i].abs();
             }
             assert_eq!(doubtful, expect_doubtful, "n = {n}");
         }
         let mut out = [0.0];
-        assert_eq!(
-            slacks(
-                &[1.0, f64::NAN, 0.0, 0.0],
-                &[0.0],
-                &[1.0, 1.0, 1.0, 1.0],
-                1e-9,
-                &mut out
-            ),
-            1
-        );
+        assert!(slacks(
+            &[1.0, f64::NAN, 0.0, 0.0],
+            &[0.0],
+            &[1.0, 1.0, 1.0, 1.0],
+            1e-9,
+            &mut out
+        ));
     }
 
     #[test]

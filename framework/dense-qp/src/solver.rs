@@ -21,8 +21,8 @@
 //! (normal −eⱼ, right-hand side −ubⱼ).
 
 use crate::linalg::{
-    apply_qt, axpy, cholesky, dot, fails, givens, householder_qr, invert_l, rotate, slacks,
-    solve_l, solve_lt, FactorError,
+    apply_qt, axpy, cholesky, dot, givens, householder_qr, invert_l, rotate, slacks, solve_l,
+    solve_lt, FactorError,
 };
 use crate::{Constraint, Problem, QpError, Settings, SolveInfo};
 
@@ -884,22 +884,7 @@ impl DenseQp {
         // (slacks of rounding size); NaN fails it. (Measured: compacting the
         // candidate rows' indices here instead doubles the pass's cost.)
         let slk = &mut self.slk[..m];
-        let doubtful = slacks(g, h, x, tol, slk);
-        // The working set's rows hold with equality, so their slacks are
-        // rounding-size and may fail the cheap test without being
-        // violations (they are skipped below anyway): only another row
-        // failing it needs the per-row pass. (Measured: on the rigid
-        // corpus, where an active row has h = 0, that pass otherwise ran
-        // every tick and was half of the solve time.)
-        let mut from_active = 0;
-        if doubtful > 0 {
-            for &k in &self.act[..self.nact] {
-                if k < m && fails(slk[k], h[k], tol) {
-                    from_active += 1;
-                }
-            }
-        }
-        let any_negative = doubtful > from_active;
+        let any_negative = slacks(g, h, x, tol, slk);
         let xnorm = dot(x, x).sqrt();
         let mut best = None;
         let mut best_score = 0.0;
@@ -939,16 +924,7 @@ impl DenseQp {
                 }
             }
         }
-        // Bounds: one branch-free pass flags whether any bound fails (a
-        // bound in the working set holds exactly, x_j = its value, so it
-        // never does); only then the pass that picks the worst.
-        let bound_fails = |b: &[f64], sign: f64| {
-            x.iter().zip(&b[..n]).fold(false, |a, (&xj, &bj)| {
-                let s = sign * (xj - bj);
-                a | (s < -tol * (xj.abs() + bj.abs()))
-            })
-        };
-        if !prob.lb.is_empty() && bound_fails(prob.lb, 1.0) {
+        if !prob.lb.is_empty() {
             for (j, (&xj, &lo)) in x.iter().zip(&prob.lb[..n]).enumerate() {
                 let s = xj - lo;
                 if s < -tol * (xj.abs() + lo.abs()) && !self.is_active[m + j] && -s > best_score {
@@ -957,7 +933,7 @@ impl DenseQp {
                 }
             }
         }
-        if !prob.ub.is_empty() && bound_fails(prob.ub, -1.0) {
+        if !prob.ub.is_empty() {
             for (j, (&xj, &hi)) in x.iter().zip(&prob.ub[..n]).enumerate() {
                 let s = hi - xj;
                 if s < -tol * (xj.abs() + hi.abs()) && !self.is_active[m + n + j] && -s > best_score
