@@ -11,9 +11,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use fulcrum_host::assemble::{fmt_coord, parse_coord_value};
-use fulcrum_host::loader::{default_search_path, Discovered, ParamValue};
+use fulcrum_host::loader::{default_search_path, Discovered};
 use fulcrum_host::{assemble, Registry, Scene};
-use serde_json::{json, Value};
+use serde_json::json;
 
 #[derive(Parser)]
 #[command(
@@ -266,16 +266,6 @@ fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), Str
     Ok((s, a))
 }
 
-fn param_json(v: &ParamValue) -> Value {
-    match v {
-        ParamValue::Number(x) => json!(x),
-        ParamValue::Integer(x) => json!(x),
-        ParamValue::Bool(x) => json!(x),
-        ParamValue::Text(x) => json!(x),
-        ParamValue::Vector(x) => json!(x),
-    }
-}
-
 fn cmd_check(path: PathBuf) -> Result<(), String> {
     let (scene, a) = load(&path)?;
     println!("scene {} ({}): OK", scene.name, path.display());
@@ -387,7 +377,7 @@ fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Resul
             "robots": a.robots.iter().map(|r| json!({
                 "name": r.name,
                 "plugin": r.plugin,
-                "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), param_json(v))).collect::<serde_json::Map<_, _>>(),
+                "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), run::param_json(v))).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
             "units": {
                 "state": a.chain.joints().iter().map(|j| j.motion.unit()).collect::<Vec<_>>(),

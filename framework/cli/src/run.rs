@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use fulcrum_core::qpfile::{self, Instance};
-use fulcrum_core::{Motion, SolveStatus};
+use fulcrum_core::{Controller, Motion, SolveStatus};
 use fulcrum_host::assemble::{build, Built};
 use fulcrum_host::loader::ParamValue;
 use fulcrum_host::{Registry, Scene};
@@ -123,6 +123,17 @@ pub(crate) fn utc_stamp() -> String {
     )
 }
 
+/// The chain's joints, name and kind of motion, in state order (the columns of
+/// trajectory.csv and the plots' panels).
+pub(crate) fn joint_motions(controller: &Controller) -> Vec<(String, Motion)> {
+    controller
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| (j.name.clone(), j.motion))
+        .collect()
+}
+
 pub(crate) fn param_json(v: &ParamValue) -> Value {
     match v {
         ParamValue::Number(x) => json!(x),
@@ -181,12 +192,7 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
     };
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
 
-    let joints: Vec<(String, Motion)> = controller
-        .chain()
-        .joints()
-        .iter()
-        .map(|j| (j.name.clone(), j.motion))
-        .collect();
+    let joints = joint_motions(&controller);
     let output_names: Vec<String> = controller.output_names();
     let n = joints.len();
     let mut q = start.clone();

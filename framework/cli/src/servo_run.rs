@@ -14,7 +14,9 @@ use fulcrum_runtime::{
 };
 use serde_json::{json, Map, Value};
 
-use crate::run::{param_json, percentile, trajectory_header, utc_stamp, write_plots, RunOptions};
+use crate::run::{
+    joint_motions, param_json, percentile, trajectory_header, utc_stamp, write_plots, RunOptions,
+};
 
 struct CsvSink {
     n: usize,
@@ -110,12 +112,7 @@ pub fn run_servo(
     } = build(&scene, &mut reg).map_err(|e| e.to_string())?;
     let backend = backend.ok_or("the scene has no [backend]")?;
     let spec = &scene.servo;
-    let joints: Vec<(String, Motion)> = controller
-        .chain()
-        .joints()
-        .iter()
-        .map(|j| (j.name.clone(), j.motion))
-        .collect();
+    let joints = joint_motions(&controller);
     let n = joints.len();
     let per = |f: &dyn Fn(&fulcrum_host::scene::JointServoSpec) -> f64| -> Vec<f64> {
         joints
