@@ -25,6 +25,26 @@ pub fn fulcrum_bin() -> PathBuf {
     build_dir().join(format!("fulcrum{}", std::env::consts::EXE_SUFFIX))
 }
 
+/// Runs `fulcrum run SCENE --out OUT EXTRA…`, asserts that it succeeded (printing its
+/// stdout and stderr otherwise), and returns the text of the run's summary.json.
+pub fn run_scene(scene: &Path, out: &Path, extra: &[&str]) -> String {
+    let o = std::process::Command::new(fulcrum_bin())
+        .arg("run")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    std::fs::read_to_string(out.join("summary.json")).unwrap()
+}
+
 /// The repository root.
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -10,22 +10,7 @@ use serde_json::Value;
 
 fn run_scene(scene: &Path, name: &str, extra: &[&str]) -> (PathBuf, Value) {
     let out = temp_dir(name);
-    let o = Command::new(fulcrum_bin())
-        .arg("run")
-        .arg(scene)
-        .arg("--out")
-        .arg(&out)
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let summary: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = serde_json::from_str(&fulcrum_tests::run_scene(scene, &out, extra)).unwrap();
     (out, summary)
 }
 

@@ -3,27 +3,12 @@
 //! with everything logged up to it on disk, and refused ticks on NaN Jacobians.
 
 use std::path::Path;
-use std::process::Command;
 
-use fulcrum_tests::{fixture_dir, fulcrum_bin, lib_name, repo_root, temp_dir};
+use fulcrum_tests::{fixture_dir, lib_name, repo_root, temp_dir};
 use serde_json::Value;
 
 fn run(scene: &Path, out: &Path, extra: &[&str]) -> Value {
-    let o = Command::new(fulcrum_bin())
-        .arg("run")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    serde_json::from_str(&fulcrum_tests::run_scene(scene, out, extra)).unwrap()
 }
 
 #[test]
