@@ -109,8 +109,9 @@ pub struct DenseQp {
     /// Copy of the P or A that `l` is the factor of (bit-compared next time).
     fact_src: Vec<f64>,
     fact_key: Option<FactorKey>,
-    /// Unconstrained minimiser −P⁻¹q.
+    /// Unconstrained minimiser −P⁻¹q, and its 2-norm.
     x0: Vec<f64>,
+    x0norm: f64,
 
     // Working set.
     /// J by columns: column c is `jt[c*n..(c+1)*n]`.
@@ -246,6 +247,7 @@ impl DenseQp {
             fact_src: vec![0.0; nn.max(r_max * n_max)],
             fact_key: None,
             x0: vec![0.0; n_max],
+            x0norm: 0.0,
             jt: vec![0.0; nn],
             j_ready: false,
             hh_pending: false,
@@ -583,6 +585,7 @@ impl DenseQp {
             let index = src.iter().position(|v| !v.is_finite()).unwrap_or(j);
             return Err(QpError::NonFinite { what, index });
         }
+        self.x0norm = dot(&self.x0[..n], &self.x0[..n]).sqrt();
         Ok(reused)
     }
 
@@ -590,7 +593,35 @@ impl DenseQp {
     /// Returns the relative stationarity residual.
     fn attempt<D: Dim>(&mut self, dim: D, prob: &Problem, warm: bool) -> Result<f64, QpError> {
         self.run(dim, prob, warm)?;
+        self.clamp_to_bounds(dim, prob);
         self.kkt_check(dim, prob)
+    }
+
+    /// Bounds hold exactly in the answer: a bound outside the working set
+    /// may have been accepted as holding to `primal_tol` (a variable
+    /// 10⁻¹⁶ below a lower bound of 0), and a caller that integrates the
+    /// answer (a joint rate at its limit) must never see it past the bound.
+    /// The move is within the primal tolerance, so every row still holds
+    /// to it; the KKT check that follows is made at the clamped point.
+    fn clamp_to_bounds<D: Dim>(&mut self, dim: D, prob: &Problem) {
+        let n = dim.n();
+        let x = &mut self.x[..n];
+        if !prob.lb.is_empty() {
+            for (xi, &lo) in x.iter_mut().zip(&prob.lb[..n]) {
+                // A comparison, not f64::max, so that a NaN stays a NaN
+                // for the check to catch.
+                if *xi < lo {
+                    *xi = lo;
+                }
+            }
+        }
+        if !prob.ub.is_empty() {
+            for (xi, &hi) in x.iter_mut().zip(&prob.ub[..n]) {
+                if *xi > hi {
+                    *xi = hi;
+                }
+            }
+        }
     }
 
     fn clear_working_set(&mut self) {
@@ -885,7 +916,11 @@ impl DenseQp {
         // candidate rows' indices here instead doubles the pass's cost.)
         let slk = &mut self.slk[..m];
         let any_negative = slacks(g, h, x, tol, slk);
-        let xnorm = dot(x, x).sqrt();
+        // The scale of x's rounding error: x is x0 plus a correction, so it
+        // carries an error of order ε(‖x‖ + ‖x0‖) even where it comes out
+        // near zero (a vertex at the origin, where ‖x‖ alone would demand
+        // exact zeros).
+        let xnorm = dot(x, x).sqrt() + self.x0norm;
         let mut best = None;
         let mut best_score = 0.0;
         // Pass 2, only if some slack is negative: which of them violate.
@@ -927,7 +962,7 @@ impl DenseQp {
         if !prob.lb.is_empty() {
             for (j, (&xj, &lo)) in x.iter().zip(&prob.lb[..n]).enumerate() {
                 let s = xj - lo;
-                if s < -tol * (xj.abs() + lo.abs()) && !self.is_active[m + j] && -s > best_score {
+                if s < -tol * (xnorm + lo.abs()) && !self.is_active[m + j] && -s > best_score {
                     best_score = -s;
                     best = Some(m + j);
                 }
@@ -936,8 +971,7 @@ impl DenseQp {
         if !prob.ub.is_empty() {
             for (j, (&xj, &hi)) in x.iter().zip(&prob.ub[..n]).enumerate() {
                 let s = hi - xj;
-                if s < -tol * (xj.abs() + hi.abs()) && !self.is_active[m + n + j] && -s > best_score
-                {
+                if s < -tol * (xnorm + hi.abs()) && !self.is_active[m + n + j] && -s > best_score {
                     best_score = -s;
                     best = Some(m + n + j);
                 }
@@ -960,6 +994,28 @@ impl DenseQp {
             !prob.ub.is_empty() && prob.ub[k - m - n] < f64::INFINITY
         } else {
             false
+        }
+    }
+
+    /// Put x exactly on the bounds in the working set. In exact arithmetic
+    /// the iterate satisfies its working set with equality; in floating
+    /// point a bound's variable comes out some ε‖x‖ off it (it is x0 plus a
+    /// sum of terms of size ‖x‖). For a bound at zero, which is where a
+    /// joint at its position limit puts its rate bound, that residue is
+    /// larger than any tolerance relative to the bound itself: unsnapped,
+    /// the variable sits a few 10⁻¹⁸ past a limit, and the opposite bound
+    /// of an lb = ub pair then looks violated and blocked (a false
+    /// infeasibility). A bound holds exactly, so the answer's joint never
+    /// passes its limit by rounding. O(q), no allocation.
+    #[inline(always)]
+    fn snap_bounds(&mut self, prob: &Problem, n: usize) {
+        let m = prob.m;
+        for &k in &self.act[..self.nact] {
+            if k >= m + n {
+                self.x[k - m - n] = prob.ub[k - m - n];
+            } else if k >= m {
+                self.x[k - m] = prob.lb[k - m];
+            }
         }
     }
 
@@ -992,6 +1048,7 @@ impl DenseQp {
             if self.mult[..self.nact].iter().any(|&u| u < 0.0) {
                 self.make_dual_feasible(dim, prob);
             }
+            self.snap_bounds(prob, n);
         }
 
         while let Some(p) = self.find_violation(dim, prob)? {
@@ -1046,6 +1103,7 @@ impl DenseQp {
                             // it is (numerically) dependent on W: fold back
                             // to a consistent point and rescan.
                             self.make_dual_feasible(dim, prob);
+                            self.snap_bounds(prob, n);
                             break;
                         }
                         return Err(QpError::Infeasible {
@@ -1073,9 +1131,11 @@ impl DenseQp {
                 up += t;
                 if t2 <= t1 {
                     self.add(dim, p, up);
+                    self.snap_bounds(prob, n);
                     break;
                 }
                 self.drop(dim, l);
+                self.snap_bounds(prob, n);
             }
         }
         Ok(())
@@ -1159,6 +1219,8 @@ impl DenseQp {
         }
         let mut primal = 0.0f64;
         let tol_p = self.settings.primal_tol;
+        // As in the scan: x is known to ε(‖x‖ + ‖x0‖), whatever its size.
+        let xnorm = dot(x, x).sqrt() + self.x0norm;
         for (&k, &u) in self.act[..self.nact].iter().zip(&self.mult[..self.nact]) {
             let s = slack(prob, n, k, x);
             let size;
@@ -1168,15 +1230,15 @@ impl DenseQp {
                     *rv -= u * gj;
                     *sv += (u * gj).abs();
                 }
-                size = dot_abs(g, x) + prob.h[k].abs();
+                size = dot(g, g).sqrt() * xnorm + prob.h[k].abs();
             } else if k < m + n {
                 res[k - m] -= u;
                 scale[k - m] += u;
-                size = x[k - m].abs() + prob.lb[k - m].abs();
+                size = xnorm + prob.lb[k - m].abs();
             } else {
                 res[k - m - n] += u;
                 scale[k - m - n] += u;
-                size = x[k - m - n].abs() + prob.ub[k - m - n].abs();
+                size = xnorm + prob.ub[k - m - n].abs();
             }
             if size > 0.0 {
                 primal = primal.max(s.abs() / size);
