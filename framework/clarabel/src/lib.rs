@@ -15,7 +15,8 @@
 //! | rows | `Ã`, `b̃` | cone |
 //! |---|---|---|
 //! | least-squares rows (lifted form only) | `[A_ls  −I]`, `b_ls` | zero (equalities) |
-//! | `G x ≥ h` | `−G`, `−h` | nonnegative |
+//! | each held pair `(a, −a)` of `G` ([`Qp::held_pairs`]) | `a`, `y` (the band's centre) | zero (equalities) |
+//! | the other rows `G x ≥ h` | `−G`, `−h` | nonnegative |
 //! | finite `lb` only | `−e_i`, `−lb_i` | nonnegative |
 //! | finite `ub` only | `e_i`, `ub_i` | nonnegative |
 //! | each cone `C_k x + d_k` | `−C_k`, `d_k` | second-order (dim 1: nonnegative) |
@@ -159,6 +160,7 @@ struct Key {
     cone_dims: Vec<usize>,
     /// Least-squares rows when lifted, 0 otherwise.
     r: usize,
+    held_pairs: usize,
 }
 
 struct Prepared {
@@ -239,6 +241,7 @@ impl ClarabelSolver {
         k.n == qp.n()
             && k.m == qp.m()
             && k.r == r
+            && k.held_pairs == qp.held_pairs
             && k.cone_dims == qp.cone_dims
             && k.lb_finite
                 .iter()
@@ -346,23 +349,42 @@ fn validate(qp: &Qp, x_len: usize) -> Result<(), String> {
     Ok(())
 }
 
-/// Row layout of Clarabel's `A`: [least-squares equalities r][G m][finite lb][finite ub][cones].
-/// Walks the entries column by column, rows ascending (CSC order), calling `f(col, row, value)`.
+/// The general rows of `qp` split as Clarabel sees them: `(free, held)`, the `free` rows of
+/// `G` taken as inequalities and the `held` pairs after them as one equality each.
+fn split_rows(qp: &Qp) -> (usize, usize) {
+    let held = qp.held_pairs.min(qp.m() / 2);
+    (qp.m() - 2 * held, held)
+}
+
+/// Row layout of Clarabel's `A`: [least-squares equalities r][held equalities][free G rows]
+/// [finite lb][finite ub][cones]. Walks the entries column by column, rows ascending (CSC
+/// order), calling `f(col, row, value)`.
+///
+/// A held pair `(a, −a)` with `h = (y − τ, −(y + τ))` becomes the one row `a·x = y`: the
+/// band it states is τ = 10⁻⁸·max(1, ‖y‖∞) wide, narrower than the interior-point method's
+/// own feasibility tolerance, and an interior point inside it barely exists. Held as
+/// inequalities, levels 2-3 of `tasks/bench/levels_*_clarabel.toml` violated their held rows
+/// by 10⁻⁵ of their size and failed the row check from tick 182 on; as equalities they hold.
 fn a_entries(qp: &Qp, r: usize, scales: &[f64], mut f: impl FnMut(usize, usize, f64)) {
     let n = qp.n();
-    let m = qp.m();
+    let (m, held) = split_rows(qp);
     let n_lb = qp.lb.iter().filter(|v| v.is_finite()).count();
     let n_ub = qp.ub.iter().filter(|v| v.is_finite()).count();
-    let (mut lb_row, mut ub_row) = (r + m, r + m + n_lb);
-    let cone_row = r + m + n_lb + n_ub;
+    let g0 = r + held;
+    let (mut lb_row, mut ub_row) = (g0 + m, g0 + m + n_lb);
+    let cone_row = g0 + m + n_lb + n_ub;
     for j in 0..n {
         if let (true, Some((a, _))) = (r > 0, &qp.ls) {
             for i in 0..r {
                 f(j, i, a[(i, j)]);
             }
         }
+        for k in 0..held {
+            let i = m + 2 * k;
+            f(j, r + k, qp.g[(i, j)] * scales[i]);
+        }
         for i in 0..m {
-            f(j, r + i, -qp.g[(i, j)] * scales[i]);
+            f(j, g0 + i, -qp.g[(i, j)] * scales[i]);
         }
         if qp.lb[j].is_finite() {
             f(j, lb_row, -1.0);
@@ -395,7 +417,16 @@ fn b_fill(qp: &Qp, r: usize, scales: &[f64], b: &mut [f64]) {
     if let (true, Some((_, bl))) = (r > 0, &qp.ls) {
         bl.iter().for_each(|v| put(*v));
     }
-    qp.h.iter().zip(scales).for_each(|(v, s)| put(-v * s));
+    let (m, held) = split_rows(qp);
+    for k in 0..held {
+        let i = m + 2 * k;
+        // The band's centre: h = y − τ and h' = −(y + τ) give y = (h − h')/2.
+        put(0.5 * (qp.h[i] - qp.h[i + 1]) * scales[i]);
+    }
+    qp.h.iter()
+        .zip(scales)
+        .take(m)
+        .for_each(|(v, s)| put(-v * s));
     qp.lb.iter().filter(|v| v.is_finite()).for_each(|v| put(-v));
     qp.ub.iter().filter(|v| v.is_finite()).for_each(|v| put(*v));
     let mut i = 0;
@@ -496,10 +527,12 @@ impl ClarabelSolver {
             ub_finite: qp.ub.iter().map(|v| v.is_finite()).collect(),
             cone_dims: qp.cone_dims.clone(),
             r,
+            held_pairs: qp.held_pairs,
         };
         let n_lb = key.lb_finite.iter().filter(|f| **f).count();
         let n_ub = key.ub_finite.iter().filter(|f| **f).count();
-        let rows = r + key.m + n_lb + n_ub + qp.c.nrows();
+        // A held pair is one row (an equality) instead of two.
+        let rows = r + key.m - qp.held_pairs.min(key.m / 2) + n_lb + n_ub + qp.c.nrows();
         let p = csc(nv, nv, |f| p_entries(qp, r, f));
         row_scales(qp, &mut self.scales);
         let a = csc(rows, nv, |f| a_entries(qp, r, &self.scales, f));
@@ -508,11 +541,12 @@ impl ClarabelSolver {
         let mut b = vec![0.0; rows];
         b_fill(qp, r, &self.scales, &mut b);
         let mut cones = Vec::new();
-        if r > 0 {
-            cones.push(SupportedConeT::ZeroConeT(r));
+        let (m_free, held) = split_rows(qp);
+        if r + held > 0 {
+            cones.push(SupportedConeT::ZeroConeT(r + held));
         }
-        if key.m + n_lb + n_ub > 0 {
-            cones.push(SupportedConeT::NonnegativeConeT(key.m + n_lb + n_ub));
+        if m_free + n_lb + n_ub > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(m_free + n_lb + n_ub));
         }
         for &k in &key.cone_dims {
             match k {
@@ -620,13 +654,23 @@ fn same_shape(a: &Qp, b: &Qp) -> bool {
 /// unscaled, Clarabel's answers at the rigid tool's degenerate vertex were off by 1e-6
 /// relative, enough to violate the active sphere rows measurably. No allocation once `out`
 /// has the right shape.
+///
+/// The held rows of higher priority levels ([`Qp::held_pairs`]) count as objective rows
+/// here: they are the objectives of the levels above, now held. Scaled by the level's own
+/// rows alone, a lower level whose objective is small (minimal motion, 10⁻³ s/rad) got
+/// unknowns of order 10⁻⁶, and Clarabel's absolute tolerances then let the held suture rows
+/// drift by 10⁻⁴ of their size (`levels_2_clarabel`: every tick refused by the row check);
+/// with them the held rows hold to 10⁻¹⁶.
 fn scale_columns(qp: &Qp, out: &mut Qp, d: &mut DVector<f64>) {
     let n = qp.n();
+    let (m_free, held) = split_rows(qp);
     for j in 0..n {
-        let norm = match &qp.ls {
-            Some((a, _)) => a.column(j).norm(),
-            None => qp.p[(j, j)].max(0.0).sqrt(),
+        let own = match &qp.ls {
+            Some((a, _)) => a.column(j).norm_squared(),
+            None => qp.p[(j, j)].max(0.0),
         };
+        let above: f64 = (0..held).map(|k| qp.g[(m_free + 2 * k, j)].powi(2)).sum();
+        let norm = (own + above).sqrt();
         d[j] = if norm > 0.0 && norm.is_finite() {
             1.0 / norm
         } else {
@@ -648,6 +692,7 @@ fn scale_columns(qp: &Qp, out: &mut Qp, d: &mut DVector<f64>) {
         }
     }
     out.h.copy_from(&qp.h);
+    out.held_pairs = qp.held_pairs;
     out.d.copy_from(&qp.d);
     if let (Some((a, b)), Some((ao, bo))) = (&qp.ls, &mut out.ls) {
         for j in 0..n {

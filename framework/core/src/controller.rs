@@ -176,7 +176,8 @@ impl Controller {
                     r += t.model.shape().objective_rows;
                 }
             }
-            let qp = Qp::zeros(n, m_ineq + 2 * held, r, cone_dims.clone());
+            let mut qp = Qp::zeros(n, m_ineq + 2 * held, r, cone_dims.clone());
+            qp.held_pairs = held;
             let solver = make_solver(&qp);
             levels.push(Level {
                 qp,
@@ -488,7 +489,9 @@ impl Controller {
         // row of the column-major G is strided), then the rest one by one: per row, the
         // same terms added in the same order from the same start (−0.0) as an
         // iterator's `sum` over the row; rows visited in order.
-        let m = self.m_ineq;
+        // Every row, the held priority rows included: an answer that gives up a higher
+        // level's optimum beyond τ is as wrong as one that crosses a fixture.
+        let m = qp.m();
         if m > 0 {
             let (g, ldg) = (qp.g.as_slice(), qp.g.nrows());
             let mut i = 0;

@@ -39,6 +39,12 @@ pub struct Qp {
     pub d: DVector<f64>,
     /// Dimension of each cone, in row order of `c`.
     pub cone_dims: Vec<usize>,
+    /// The last `2·held_pairs` rows of `G` are pairs `(a, −a)` with right-hand sides
+    /// `(y − τ, −(y + τ))`: the band `|a·x − y| ≤ τ` that holds a higher priority level's
+    /// optimal task value `y`. A solver with equality constraints may hold such a pair at
+    /// its centre, `a·x = y` (clarabel does: an interior-point method cannot live inside a
+    /// band 10⁻⁸ wide); one without takes the two rows as they are.
+    pub held_pairs: usize,
 }
 
 impl Qp {
@@ -57,6 +63,7 @@ impl Qp {
             c: DMatrix::zeros(k, n),
             d: DVector::zeros(k),
             cone_dims,
+            held_pairs: 0,
         }
     }
     /// Number of unknowns.

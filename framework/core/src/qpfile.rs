@@ -9,7 +9,10 @@
 //! Rows `[0, m_gen)` of G are general rows; `[m_gen, m_gen+n)` are `x ≥ lb`; the rest
 //! `−x ≥ −ub`. Infinite bounds are written as ±1e20 (the convention of the peers script)
 //! and read back as ±∞. Fulcrum adds two optional keys: `A_ls`, `b_ls` (the least-squares
-//! form, as in the corpus) and `cones` (`[{"C": [[k×n]], "d": [k]}]`, `C x + d ∈ SOC`).
+//! form, as in the corpus), `cones` (`[{"C": [[k×n]], "d": [k]}]`, `C x + d ∈ SOC`) and
+//! `held_pairs` (the last `2·held_pairs` general rows hold a higher priority level's
+//! optimum as bands; see [`Qp::held_pairs`]). A reader that ignores them solves the same
+//! problem with the held rows as plain inequality rows.
 
 use std::path::Path;
 
@@ -176,9 +179,32 @@ fn parse_instance(v: &Value) -> Result<Instance, String> {
         }
     }
     qp.d.copy_from_slice(&d_all);
+    if let Some(k) = v.get("held_pairs").and_then(Value::as_u64) {
+        let k = k as usize;
+        if 2 * k > m_gen {
+            return Err(format!(
+                "`held_pairs` = {k} needs {} general rows, `m_gen` is {m_gen}",
+                2 * k
+            ));
+        }
+        qp.held_pairs = k;
+    }
     let opt = |k: &str| v.get(k).map(|_| vec_of(v, k)).transpose();
     let known = [
-        "P", "q", "G", "h", "m_gen", "lb", "ub", "A_ls", "b_ls", "cones", "x_ref", "x", "solve_us",
+        "P",
+        "q",
+        "G",
+        "h",
+        "m_gen",
+        "lb",
+        "ub",
+        "A_ls",
+        "b_ls",
+        "cones",
+        "x_ref",
+        "x",
+        "solve_us",
+        "held_pairs",
     ];
     let extra = v
         .as_object()
@@ -263,6 +289,9 @@ pub fn instance_json(inst: &Instance) -> Value {
     o.insert("G".into(), g);
     o.insert("h".into(), json!(h));
     o.insert("m_gen".into(), json!(qp.m()));
+    if qp.held_pairs > 0 {
+        o.insert("held_pairs".into(), json!(qp.held_pairs));
+    }
     o.insert(
         "lb".into(),
         json!(qp.lb.iter().map(|x| finite_or(*x)).collect::<Vec<_>>()),
