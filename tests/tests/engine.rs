@@ -231,9 +231,19 @@ fn conflicting_fixtures_are_reported_infeasible_and_the_joints_hold() {
         "{}",
         s["status_counts"]
     );
-    let first = s["first_failure"].as_str().unwrap();
+    let first = &s["first_failure"];
+    assert_eq!(first["tick"], 0, "{first}");
+    assert_eq!(first["status"], "infeasible", "{first}");
     assert!(
-        first.contains("tick 0") && first.contains("PrimalInfeasible"),
+        first["detail"]
+            .as_str()
+            .is_some_and(|d| d.contains("PrimalInfeasible")),
+        "{first}"
+    );
+    // The conflict is named: exactly the two fixtures, not min_motion.
+    assert_eq!(
+        first["conflicting_tasks"],
+        serde_json::json!(["beyond_20mm", "below_10mm"]),
         "{first}"
     );
     for (j, e) in s["joint_excursion"].as_object().unwrap() {

@@ -108,7 +108,7 @@ plugin = "min_motion"
     let s = run(&scene, &dir.join("out"), &["--no-plots"]);
     let failed = s["status_counts"]["failed"].as_u64().unwrap();
     assert!(failed > 0, "{}", s["status_counts"]);
-    let first = s["first_failure"].as_str().unwrap();
+    let first = s["first_failure"]["detail"].as_str().unwrap();
     assert!(first.contains("non-finite jacobian"), "{first}");
     // It moved up to the first NaN and held there.
     let x = s["final_state"][0].as_f64().unwrap();

@@ -610,6 +610,19 @@ impl Solver for ClarabelSolver {
         true
     }
 
+    fn set_time_limit(&mut self, seconds: f64) {
+        let limit = if seconds > 0.0 {
+            seconds
+        } else {
+            f64::INFINITY
+        };
+        if self.settings.time_limit != limit {
+            self.settings.time_limit = limit;
+            // Clarabel keeps its settings private once built: the next solve sets up anew.
+            self.prepared = None;
+        }
+    }
+
     fn solve(&mut self, qp: &Qp, x: &mut DVector<f64>) -> SolveInfo {
         if let Err(msg) = validate(qp, x.len()) {
             return failed(msg);

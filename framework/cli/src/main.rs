@@ -266,21 +266,19 @@ fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), Str
     Ok((s, a))
 }
 
+/// `fulcrum check`: everything `run` does before its first tick (every robot and task
+/// created with its parameters validated, the controller and its solvers built, the
+/// backend's parameters validated without opening its device), so that a scene `check`
+/// accepts is one `run` accepts.
 fn cmd_check(path: PathBuf) -> Result<(), String> {
-    let (scene, a) = load(&path)?;
-    println!("scene {} ({}): OK", scene.name, path.display());
-    if !scene.description.is_empty() {
-        println!("  {}", scene.description);
-    }
-    println!("robots (base first):");
-    for r in &a.robots {
-        println!(
-            "  {} = plugin `{}` ({})",
-            r.name,
-            r.plugin,
-            r.path.display()
-        );
-        for (spec, v) in &r.parameters {
+    let scene = Scene::load(&path).map_err(|e| e.to_string())?;
+    let mut reg = Registry::new();
+    let b = fulcrum_host::assemble::build_checked(&scene, &mut reg).map_err(|e| e.to_string())?;
+    let print_params = |params: &[(
+        fulcrum_host::loader::ParamSpec,
+        fulcrum_host::loader::ParamValue,
+    )]| {
+        for (spec, v) in params {
             let u = spec.unit();
             println!(
                 "    {:<14} = {v}{}",
@@ -292,13 +290,28 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
                 }
             );
         }
+    };
+    println!("scene {} ({}): OK", scene.name, path.display());
+    if !scene.description.is_empty() {
+        println!("  {}", scene.description);
     }
-    println!("DoF: {}", a.chain.dof());
+    println!("robots (base first):");
+    for r in &b.robots {
+        println!(
+            "  {} = plugin `{}` ({})",
+            r.name,
+            r.plugin,
+            r.path.display()
+        );
+        print_params(&r.parameters);
+    }
+    let chain = b.controller.chain();
+    println!("DoF: {}", chain.dof());
     println!(
         "  {:<10} {:<36} {:<36} {:<36} start",
         "joint", "lower", "upper", "max speed"
     );
-    for (j, s) in a.chain.joints().iter().zip(&a.start) {
+    for (j, s) in chain.joints().iter().zip(&b.start) {
         println!(
             "  {:<10} {:<36} {:<36} {:<36} {}",
             j.name,
@@ -312,9 +325,9 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             fmt_coord(*s, j.motion)
         );
     }
-    if !a.chain.actuators().is_empty() {
-        println!("actuators: {}", a.chain.actuators().len());
-        for c in a.chain.actuators() {
+    if !chain.actuators().is_empty() {
+        println!("actuators: {}", chain.actuators().len());
+        for c in chain.actuators() {
             println!(
                 "  {:<10} max speed {}",
                 c.name,
@@ -326,8 +339,50 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             );
         }
     }
-    let frames: Vec<&str> = a.chain.frames().iter().map(|f| f.name.as_str()).collect();
+    let frames: Vec<&str> = chain.frames().iter().map(|f| f.name.as_str()).collect();
     println!("frames: {}", frames.join(", "));
+    println!("tasks (level 0 is the highest priority):");
+    for t in &b.tasks {
+        println!(
+            "  {} = plugin `{}`, level {}, weight {} ({})",
+            t.name,
+            t.plugin,
+            t.level,
+            t.weight,
+            t.path.display()
+        );
+        print_params(&t.parameters);
+    }
+    let o = &b.optimizer;
+    let solvers = b.controller.solver_names();
+    let fallbacks = b.controller.fallback_names();
+    println!(
+        "optimizer: dt {} s, duration {} s ({} ticks), {} priority level(s), {} rows per tick, solver {}, fallback {}, solve budget {}",
+        o.dt,
+        o.duration,
+        (o.duration / o.dt).round(),
+        b.controller.levels(),
+        b.controller.rows_per_tick(),
+        solvers.join(" / "),
+        if fallbacks.is_empty() {
+            "none".to_string()
+        } else {
+            fallbacks.join(" / ")
+        },
+        match o.max_solve_time {
+            Some(b) => format!("{:.3} ms", b * 1e3),
+            None => format!(
+                "none on the virtual clock, {:.3} ms in real time",
+                o.solve_budget(true) * 1e3
+            ),
+        }
+    );
+    if let Some((name, file)) = &b.backend_info {
+        println!(
+            "backend: plugin `{name}` ({}), parameters validated (the device is opened by `run` only)",
+            file.display()
+        );
+    }
     Ok(())
 }
 

@@ -227,7 +227,9 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
     let (mut max_drift, mut max_violation, mut check_fail) = (0.0f64, f64::NEG_INFINITY, 0u64);
     let mut angle = 0.0f64;
     let mut prev_twist = 0.0f64;
-    let mut first_failure: Option<String> = None;
+    let mut first_failure: Option<Value> = None;
+    let (mut primary_failures, mut fallback_successes) = (0u64, 0u64);
+    let mut first_primary_failure: Option<Value> = None;
     let (mut lo, mut hi) = (q.clone(), q.clone());
     let mut dumps: Vec<Instance> = Vec::new();
     let tty = std::io::stderr().is_terminal();
@@ -283,11 +285,16 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
                         + 1
                 );
                 if o.status != SolveStatus::Solved && first_failure.is_none() {
-                    first_failure = Some(format!(
-                        "tick {k} (t = {t} s): {} ({})",
-                        o.status.name(),
-                        o.detail
-                    ));
+                    first_failure = Some(failure_json(k, t, o));
+                }
+                if let Some(f) = &o.fallback {
+                    primary_failures += 1;
+                    fallback_successes += u64::from(f.rescued);
+                    if first_primary_failure.is_none() {
+                        first_primary_failure = Some(
+                            json!({"tick": k, "t": t, "level": f.level, "primary": f.primary}),
+                        );
+                    }
                 }
                 if o.status == SolveStatus::Solved {
                     max_violation = max_violation.max(o.max_violation);
@@ -399,6 +406,7 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
         },
         "status_counts": status_counts,
         "first_failure": first_failure,
+        "fallback": fallback_json(solver_names[0], primary_failures, fallback_successes, first_primary_failure),
         "row_check": {
             "max_scaled_violation": if max_violation.is_finite() { max_violation } else { 0.0 },
             "tolerance": controller.config().check_tolerance,
@@ -483,9 +491,7 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
                 .unwrap_or_default()
         )
     );
-    if let Some(f) = &summary["first_failure"].as_str() {
-        println!("  first failed solve: {f} (joint rates held at zero on failed ticks)");
-    }
+    print_failures(&summary);
     println!(
         "  wrote {} (trajectory.csv, timing.csv, summary.json{})",
         out.display(),
@@ -496,6 +502,66 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
         }
     );
     Ok(out)
+}
+
+/// A failed tick for summary.json: where, how, and (when a level was infeasible) the
+/// tasks whose constraints conflict.
+pub(crate) fn failure_json(tick: u64, t: f64, o: &fulcrum_core::TickOutcome) -> Value {
+    json!({
+        "tick": tick,
+        "t": t,
+        "status": o.status.name(),
+        "detail": o.detail,
+        "conflicting_tasks": o.conflicting_tasks,
+    })
+}
+
+/// The fallback's record for summary.json: primary failures and fallback successes
+/// counted apart, and the first primary failure with its tick.
+pub(crate) fn fallback_json(
+    primary: &str,
+    primary_failures: u64,
+    fallback_successes: u64,
+    first: Option<Value>,
+) -> Value {
+    json!({
+        "primary": primary,
+        "primary_failures": primary_failures,
+        "fallback_successes": fallback_successes,
+        "first_primary_failure": first,
+    })
+}
+
+/// Prints what went wrong in a run, from its summary: fallbacks (a finding even when
+/// every tick ended solved) and the first failed tick.
+pub(crate) fn print_failures(summary: &Value) {
+    let fb = &summary["fallback"];
+    let pf = fb["primary_failures"].as_u64().unwrap_or(0);
+    if pf > 0 {
+        let first = &fb["first_primary_failure"];
+        println!(
+            "  FALLBACK: the primary solver ({}) failed on {pf} ticks; the fallback solved {} of them; first at tick {} (t = {} s): {}",
+            fb["primary"].as_str().unwrap_or("?"),
+            fb["fallback_successes"].as_u64().unwrap_or(0),
+            first["tick"],
+            first["t"],
+            first["primary"].as_str().unwrap_or("")
+        );
+    }
+    let f = &summary["first_failure"];
+    if f.is_object() {
+        println!(
+            "  first failed solve: tick {} (t = {} s): {} ({}) (joint rates held at zero on failed ticks)",
+            f["tick"],
+            f["t"],
+            f["status"].as_str().unwrap_or(""),
+            f["detail"].as_str().unwrap_or("")
+        );
+        if let Some(c) = f["conflicting_tasks"].as_array().filter(|c| !c.is_empty()) {
+            let names: Vec<&str> = c.iter().filter_map(Value::as_str).collect();
+            println!("  conflicting tasks: {}", names.join(", "));
+        }
+    }
 }
 
 pub(crate) fn write_plots(

@@ -15,7 +15,8 @@ use fulcrum_runtime::{
 use serde_json::{json, Map, Value};
 
 use crate::run::{
-    joint_motions, param_json, percentile, trajectory_header, utc_stamp, write_plots, RunOptions,
+    fallback_json, joint_motions, param_json, percentile, print_failures, trajectory_header,
+    utc_stamp, write_plots, RunOptions,
 };
 
 struct CsvSink {
@@ -54,7 +55,7 @@ impl Sink for CsvSink {
         line.push_str(&format!(
             ",{},{},{}",
             r.active_rows,
-            ["solved", "infeasible", "failed"][r.status as usize],
+            fulcrum_runtime::runner::STATUS_NAMES[r.status as usize],
             r.state.name()
         ));
         for v in &r.outputs[..self.outputs] {
@@ -102,7 +103,7 @@ pub fn run_servo(
     }
     let mut reg = Registry::new();
     let Built {
-        controller,
+        mut controller,
         robots,
         tasks,
         start,
@@ -111,6 +112,9 @@ pub fn run_servo(
         backend_info,
     } = build(&scene, &mut reg).map_err(|e| e.to_string())?;
     let backend = backend.ok_or("the scene has no [backend]")?;
+    if sopts.realtime {
+        controller.set_solve_budget(optimizer.solve_budget(true));
+    }
     let spec = &scene.servo;
     let joints = joint_motions(&controller);
     let n = joints.len();
@@ -287,7 +291,8 @@ pub fn run_servo(
         "joint_excursion": excursion,
         "max_tracking_error": joints.iter().zip(&report.max_tracking_error).map(|((j, _), e)| (j.clone(), json!(e))).collect::<Map<_, _>>(),
         "solve_time_us": { "median": percentile(&solve, 0.5), "p99": percentile(&solve, 0.99), "max": solve.last().copied().unwrap_or(0.0) },
-        "status_counts": { "solved": report.status_counts[0], "infeasible": report.status_counts[1], "failed": report.status_counts[2] },
+        "status_counts": fulcrum_runtime::runner::STATUS_NAMES.iter().zip(report.status_counts).filter(|(_, c)| *c > 0).map(|(n, c)| (n.to_string(), json!(c))).collect::<Map<_, _>>(),
+        "fallback": fallback_json(solver_names.first().copied().unwrap_or(""), report.primary_failures, report.fallback_successes, report.first_primary_failure.as_ref().map(|(k, t, w)| json!({"tick": k, "t": t, "primary": w}))),
         "operating_state": if report.fault.is_some() { "FAULT" } else { "ENABLED" },
         "fault": report.fault.as_ref().map(|f| json!({"t": f.t, "message": f.message})),
         "loops": loops,
@@ -354,6 +359,7 @@ pub fn run_servo(
             s.overruns
         );
     }
+    print_failures(&summary);
     if let Some(f) = &report.fault {
         println!("  FAULT at t = {} s: {}", f.t, f.message);
     }

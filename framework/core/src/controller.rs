@@ -44,6 +44,9 @@ pub struct ControllerConfig {
     pub priority_tolerance: f64,
     /// Scaled tolerance of the independent row check (see [`TickOutcome::max_violation`]).
     pub check_tolerance: f64,
+    /// Wall-time budget of one tick's solves (every level, the fallback included), s; a
+    /// tick over it holds with [`SolveStatus::OverBudget`]. `f64::INFINITY`: no budget.
+    pub max_solve_time: f64,
 }
 
 impl Default for ControllerConfig {
@@ -52,8 +55,24 @@ impl Default for ControllerConfig {
             dt: 0.01,
             priority_tolerance: 1e-8,
             check_tolerance: 1e-6,
+            max_solve_time: f64::INFINITY,
         }
     }
+}
+
+/// The primary solver failed on a tick and the fallback solver was asked to solve the same
+/// QP within the same tick. A run with fallbacks is a finding, not a silent success: the
+/// run's summary counts them apart from the ticks the primary solved.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FallbackUse {
+    /// Level whose primary solve failed.
+    pub level: usize,
+    /// The primary's name and status in its own words.
+    pub primary: String,
+    /// The fallback's name.
+    pub solver: &'static str,
+    /// Whether the fallback's answer was taken (solved and passed the row check).
+    pub rescued: bool,
 }
 
 /// Why a tick could not be computed at all (as opposed to a failed solve, which holds).
@@ -103,11 +122,19 @@ pub struct TickOutcome {
     /// general rows `(h − g·x)/(|h| + ‖g‖₁‖x‖∞)`, bounds `(lb − x)/max(|lb|, |x|)`, cones
     /// `(‖v‖ − t)/(|t| + ‖v‖)` (a zero scale counts as 1); ≤ 0 when every row holds.
     pub max_violation: f64,
+    /// Set when the primary solver failed and the fallback was asked.
+    pub fallback: Option<FallbackUse>,
+    /// When a level was infeasible: a minimal set of tasks whose constraints conflict
+    /// (no proper subset of them does), by instance name; `level K optimum` stands for the
+    /// held optimal values of a higher level K. Empty otherwise.
+    pub conflicting_tasks: Vec<String>,
 }
 
 struct Level {
     qp: Qp,
     solver: Box<dyn Solver>,
+    /// Asked when `solver` fails (see [`Controller::set_fallback`]).
+    fallback: Option<Box<dyn Solver>>,
     /// (task index, first row in this level's LS block).
     tasks: Vec<(usize, usize)>,
     rows: usize,
@@ -178,10 +205,12 @@ impl Controller {
             }
             let mut qp = Qp::zeros(n, m_ineq + 2 * held, r, cone_dims.clone());
             qp.held_pairs = held;
-            let solver = make_solver(&qp);
+            let mut solver = make_solver(&qp);
+            solver.set_time_limit(config.max_solve_time);
             levels.push(Level {
                 qp,
                 solver,
+                fallback: None,
                 tasks: members,
                 rows: r,
                 x: DVector::zeros(n),
@@ -201,6 +230,39 @@ impl Controller {
             cone_dims,
             has_bounds,
         })
+    }
+
+    /// Gives every level a fallback solver, asked within the same tick when the level's
+    /// solver fails (an error status, a non-finite answer, or an answer the row check
+    /// refuses). `make` is called once per level with its QP, as the primary's factory is;
+    /// `None` leaves that level without one.
+    pub fn set_fallback(&mut self, mut make: impl FnMut(&Qp) -> Option<Box<dyn Solver>>) {
+        for level in &mut self.levels {
+            level.fallback = make(&level.qp).map(|mut s| {
+                s.set_time_limit(self.config.max_solve_time);
+                s
+            });
+        }
+    }
+
+    /// Sets the wall-time budget of one tick's solves, s (`f64::INFINITY`: none), and hands
+    /// it to the solvers that can stop themselves.
+    pub fn set_solve_budget(&mut self, seconds: f64) {
+        self.config.max_solve_time = seconds;
+        for level in &mut self.levels {
+            level.solver.set_time_limit(seconds);
+            if let Some(f) = &mut level.fallback {
+                f.set_time_limit(seconds);
+            }
+        }
+    }
+
+    /// Names of the fallback solvers, one per level (empty when there is none).
+    pub fn fallback_names(&self) -> Vec<&'static str> {
+        self.levels
+            .iter()
+            .filter_map(|l| l.fallback.as_ref().map(|s| s.name()))
+            .collect()
     }
 
     /// The chain.
@@ -314,6 +376,8 @@ impl Controller {
         let mut assembly_extra = 0.0;
         let mut status = SolveStatus::Solved;
         let mut detail = String::new();
+        let mut fallback: Option<FallbackUse> = None;
+        let mut failed_level = None;
         let n_levels = self.levels.len();
         for k in 0..n_levels {
             // Level 0's assembly starts where the shared assembly ended (one clock read
@@ -323,15 +387,38 @@ impl Controller {
             let tb = Instant::now();
             assembly_extra += (tb - ta).as_secs_f64() * 1e6;
             let level = &mut self.levels[k];
-            let info = level.solver.solve(&level.qp, &mut level.x);
+            let mut info = level.solver.solve(&level.qp, &mut level.x);
+            let mut ok = solved_finite(&info.status, &level.x);
+            if !ok {
+                if let Some(fb) = &mut level.fallback {
+                    let primary = format!("{}: {}", level.solver.name(), status_words(&info));
+                    let info2 = fb.solve(&level.qp, &mut level.x);
+                    ok = solved_finite(&info2.status, &level.x);
+                    if fallback.is_none() {
+                        fallback = Some(FallbackUse {
+                            level: k,
+                            primary,
+                            solver: fb.name(),
+                            rescued: ok,
+                        });
+                    }
+                    info = info2;
+                }
+            }
             solve_us += tb.elapsed().as_secs_f64() * 1e6;
-            if info.status != SolveStatus::Solved || level.x.iter().any(|v| !v.is_finite()) {
+            if !ok {
                 status = if info.status == SolveStatus::Solved {
                     SolveStatus::Failed("non-finite answer".into())
                 } else {
                     info.status
                 };
-                detail = format!("{} at level {k}", info.detail);
+                detail = match &fallback {
+                    Some(f) if f.level == k => {
+                        format!("{} at level {k} (the primary, {})", info.detail, f.primary)
+                    }
+                    _ => format!("{} at level {k}", info.detail),
+                };
+                failed_level = Some(k);
                 break;
             }
             // y = A x: the optimal task values that the levels below hold (the last level
@@ -342,23 +429,84 @@ impl Controller {
                 }
             }
         }
-        let (active_rows, max_violation) = if status == SolveStatus::Solved {
-            let last = self.levels.last().expect("at least one level");
-            sdot.copy_from(&last.x);
+        let (mut active_rows, mut max_violation) = if status == SolveStatus::Solved {
+            self.take_answer(sdot);
             self.check(sdot)
         } else {
             sdot.fill(0.0);
             (0, 0.0)
         };
         if status == SolveStatus::Solved && max_violation > self.config.check_tolerance {
-            let msg = format!(
-                "{} answered, but a row is violated by {max_violation:e} (scaled), above the check tolerance {:e}",
-                self.levels.last().map_or("the solver", |l| l.solver.name()),
+            let last = n_levels - 1;
+            let used_fallback = fallback.as_ref().is_some_and(|f| f.level == last);
+            let primary = format!(
+                "{}: answered, but a row is violated by {max_violation:e} (scaled), above the check tolerance {:e}",
+                self.levels[last].solver.name(),
                 self.config.check_tolerance
             );
-            status = SolveStatus::Failed(msg.clone());
-            detail = format!("{CHECK_FAILED}: {msg}");
+            // The primary's answer is refused: the fallback solves the same QP (unless it is
+            // the fallback's own answer that was refused).
+            let mut rescued = false;
+            if !used_fallback {
+                let tb = Instant::now();
+                let level = &mut self.levels[last];
+                if let Some(fb) = &mut level.fallback {
+                    let info = fb.solve(&level.qp, &mut level.x);
+                    let name = fb.name();
+                    solve_us += tb.elapsed().as_secs_f64() * 1e6;
+                    if solved_finite(&info.status, &level.x) {
+                        self.take_answer(sdot);
+                        (active_rows, max_violation) = self.check(sdot);
+                        rescued = max_violation <= self.config.check_tolerance;
+                    }
+                    if fallback.is_none() {
+                        fallback = Some(FallbackUse {
+                            level: last,
+                            primary: primary.clone(),
+                            solver: name,
+                            rescued,
+                        });
+                    } else if let Some(f) = &mut fallback {
+                        f.rescued &= rescued;
+                    }
+                }
+            }
+            if !rescued {
+                let msg = format!(
+                    "{} answered, but a row is violated by {max_violation:e} (scaled), above the check tolerance {:e}",
+                    if used_fallback || self.levels[last].fallback.is_some() {
+                        self.levels[last]
+                            .fallback
+                            .as_ref()
+                            .map_or("the solver", |f| f.name())
+                    } else {
+                        self.levels[last].solver.name()
+                    },
+                    self.config.check_tolerance
+                );
+                status = SolveStatus::Failed(msg.clone());
+                detail = format!("{CHECK_FAILED}: {msg}");
+                sdot.fill(0.0);
+            }
+        }
+        if status == SolveStatus::Solved && solve_us > self.config.max_solve_time * 1e6 {
+            let msg = format!(
+                "the solve took {solve_us:.1} us, over its budget of {:.1} us ([optimizer] max_solve_time)",
+                self.config.max_solve_time * 1e6
+            );
+            detail = msg.clone();
+            status = SolveStatus::OverBudget(msg);
             sdot.fill(0.0);
+        }
+        let conflicting_tasks = match (&status, failed_level) {
+            (SolveStatus::Infeasible, Some(k)) => self.conflicting_tasks(k),
+            _ => Vec::new(),
+        };
+        if !conflicting_tasks.is_empty() {
+            detail = format!(
+                "{detail}; conflicting tasks: {}",
+                conflicting_tasks.join(", ")
+            );
         }
         Ok(TickOutcome {
             status,
@@ -368,7 +516,161 @@ impl Controller {
             solve_us,
             active_rows,
             max_violation,
+            fallback,
+            conflicting_tasks,
         })
+    }
+
+    /// ṡ ← the last level's answer, clamped into the bounds: a solver may return a rate
+    /// past a bound by rounding (an interior-point method approaches a bound from either
+    /// side), and a joint at its limit must not creep past it by that rounding, tick after
+    /// tick. The move is within the check tolerance of every row; the row check then
+    /// judges the clamped answer, the one that is sent.
+    fn take_answer(&self, sdot: &mut DVector<f64>) {
+        let last = self.levels.last().expect("at least one level");
+        sdot.copy_from(&last.x);
+        for j in 0..sdot.len() {
+            let (lo, hi) = (last.qp.lb[j], last.qp.ub[j]);
+            if sdot[j] < lo {
+                sdot[j] = lo;
+            }
+            if sdot[j] > hi {
+                sdot[j] = hi;
+            }
+        }
+    }
+
+    /// A minimal set of tasks whose constraints conflict at level `k` (the QP as last
+    /// assembled): a deletion filter. Start from every task that contributes constraints
+    /// (and the held optimum of each level above); drop each in turn and keep it dropped if
+    /// the rest is still infeasible. What remains is infeasible while no task can be left
+    /// out of it: an irreducible conflict at the granularity of tasks, found with at most
+    /// one feasibility solve per task. Each probe is the level's QP with the other tasks'
+    /// rows made void (`0·x ≥ 0`, bounds open, cones `(1, 0)`) and a zero linear term, so
+    /// the QP keeps its shape; it is solved by the level's fallback solver when there is one
+    /// (the primary then keeps its warm start), else by the primary. Probes that end in
+    /// anything but `Solved` count as infeasible.
+    fn conflicting_tasks(&mut self, k: usize) -> Vec<String> {
+        let n = self.chain.dof();
+        // (name, general rows, cone rows, bounds?) per candidate, in the level's row order.
+        struct Part {
+            name: String,
+            rows: std::ops::Range<usize>,
+            cones: std::ops::Range<usize>,
+            task: Option<usize>,
+        }
+        let mut parts = Vec::new();
+        let (mut r, mut kc) = (0, 0);
+        for (ti, rows) in self.rows.iter().enumerate() {
+            let m = rows.h.len();
+            let c = rows.d.len();
+            let bounds = rows
+                .lower
+                .iter()
+                .chain(rows.upper.iter())
+                .any(|v| v.is_finite());
+            if m > 0 || c > 0 || bounds {
+                parts.push(Part {
+                    name: self.tasks[ti].name.clone(),
+                    rows: r..r + m,
+                    cones: kc..kc + c,
+                    task: Some(ti),
+                });
+            }
+            r += m;
+            kc += c;
+        }
+        for (j, upper) in self.levels[..k].iter().enumerate() {
+            let nr = 2 * upper.rows;
+            parts.push(Part {
+                name: format!("level {} optimum", self.level_id(j)),
+                rows: r..r + nr,
+                cones: 0..0,
+                task: None,
+            });
+            r += nr;
+        }
+        let base = self.levels[k].qp.clone();
+        let mut probe = base.clone();
+        if let Some((_, b)) = &mut probe.ls {
+            b.fill(0.0);
+        }
+        probe.q.fill(0.0);
+        let rows_of = &self.rows;
+        let build = |probe: &mut Qp, keep: &[bool]| {
+            probe.lb.fill(f64::NEG_INFINITY);
+            probe.ub.fill(f64::INFINITY);
+            for (p, &on) in parts.iter().zip(keep) {
+                for i in p.rows.clone() {
+                    for j in 0..n {
+                        probe.g[(i, j)] = if on { base.g[(i, j)] } else { 0.0 };
+                    }
+                    probe.h[i] = if on { base.h[i] } else { 0.0 };
+                }
+                let mut first = true;
+                for i in p.cones.clone() {
+                    for j in 0..n {
+                        probe.c[(i, j)] = if on { base.c[(i, j)] } else { 0.0 };
+                    }
+                    // A void cone: (t, v) = (1, 0).
+                    probe.d[i] = if on {
+                        base.d[i]
+                    } else if first {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                    first = false;
+                }
+                if let (true, Some(ti)) = (on, p.task) {
+                    for j in 0..n {
+                        probe.lb[j] = probe.lb[j].max(rows_of[ti].lower[j]);
+                        probe.ub[j] = probe.ub[j].min(rows_of[ti].upper[j]);
+                    }
+                }
+            }
+        };
+        let level = &mut self.levels[k];
+        let solver: &mut Box<dyn Solver> = match &mut level.fallback {
+            Some(f) => f,
+            None => &mut level.solver,
+        };
+        let mut x = DVector::zeros(n);
+        let mut feasible = |keep: &[bool]| {
+            build(&mut probe, keep);
+            solver.solve(&probe, &mut x).status == SolveStatus::Solved
+        };
+        let mut keep = vec![true; parts.len()];
+        if feasible(&keep) {
+            // Not reproducible with the void rows: say nothing rather than guess.
+            return Vec::new();
+        }
+        for i in 0..parts.len() {
+            keep[i] = false;
+            if feasible(&keep) {
+                keep[i] = true;
+            }
+        }
+        parts
+            .iter()
+            .zip(&keep)
+            .filter(|(_, &on)| on)
+            .map(|(p, _)| p.name.clone())
+            .collect()
+    }
+
+    /// The scene's level number of controller level `j` (levels without objective rows
+    /// are skipped, so the two can differ).
+    fn level_id(&self, j: usize) -> usize {
+        let mut ids: Vec<usize> = self
+            .tasks
+            .iter()
+            .filter(|t| t.model.shape().objective_rows > 0)
+            .map(|t| t.level)
+            .collect();
+        ids.sort();
+        ids.dedup();
+        ids.get(j).copied().unwrap_or(j)
     }
 
     fn refused(why: String) -> TickOutcome {
@@ -380,6 +682,8 @@ impl Controller {
             solve_us: 0.0,
             active_rows: 0,
             max_violation: 0.0,
+            fallback: None,
+            conflicting_tasks: Vec::new(),
         }
     }
 
@@ -546,6 +850,19 @@ impl Controller {
             r0 += k;
         }
         (active, if worst.is_finite() { worst } else { 0.0 })
+    }
+}
+
+/// A status of `Solved` with a finite answer.
+fn solved_finite(status: &SolveStatus, x: &DVector<f64>) -> bool {
+    *status == SolveStatus::Solved && x.iter().all(|v| v.is_finite())
+}
+
+/// A solve's status in the solver's own words.
+fn status_words(info: &crate::qp::SolveInfo) -> String {
+    match &info.status {
+        SolveStatus::Solved => "non-finite answer".into(),
+        s => format!("{} ({})", s.name(), info.detail),
     }
 }
 

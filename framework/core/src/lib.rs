@@ -17,7 +17,9 @@ pub mod task;
 
 pub use backend::{BackendModel, BackendShape, CommandMode, Space};
 pub use chain::{Chain, ChainError, FrameInfo, Link};
-pub use controller::{Controller, ControllerConfig, ControllerError, TaskSlot, TickOutcome};
+pub use controller::{
+    Controller, ControllerConfig, ControllerError, FallbackUse, TaskSlot, TickOutcome,
+};
 pub use model::{Coord, ModelError, Motion, RobotEval, RobotModel};
 pub use qp::{Qp, SolveInfo, SolveStatus, Solver};
 pub use task::{TaskModel, TaskRows, TaskShape, TickData};

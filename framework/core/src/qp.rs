@@ -101,6 +101,9 @@ pub enum SolveStatus {
     Infeasible,
     /// The solver stopped without an answer it can vouch for.
     Failed(String),
+    /// The solve (every level, the fallback included) took longer than its wall-time
+    /// budget (`[optimizer] max_solve_time`): whatever it answered, the tick holds.
+    OverBudget(String),
 }
 
 impl SolveStatus {
@@ -110,6 +113,7 @@ impl SolveStatus {
             SolveStatus::Solved => "solved",
             SolveStatus::Infeasible => "infeasible",
             SolveStatus::Failed(_) => "failed",
+            SolveStatus::OverBudget(_) => "over_budget",
         }
     }
 }
@@ -135,4 +139,8 @@ pub trait Solver: Send {
     fn supports_cones(&self) -> bool;
     /// Solves `qp`, writing the answer to `x` (length n).
     fn solve(&mut self, qp: &Qp, x: &mut DVector<f64>) -> SolveInfo;
+    /// Asks the solver to give up after `seconds` of wall time (an interior-point method
+    /// can stop itself; an active-set solver is bounded by its iteration cap instead, and
+    /// ignores this). The controller measures the budget either way.
+    fn set_time_limit(&mut self, _seconds: f64) {}
 }

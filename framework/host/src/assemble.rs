@@ -19,7 +19,7 @@ use crate::robot::{PluginRobot, RobotError};
 use crate::scene::{
     limit_override, quantity, quantity_list, OptimizerSpec, Scene, Source, Value, ValueKind,
 };
-use crate::solvers::make_solver;
+use crate::solvers::{make_fallback, make_solver};
 use crate::task::{ChainDescription, PluginTask, TaskError};
 use crate::units;
 
@@ -499,6 +499,22 @@ pub struct Built {
 
 /// Loads robots and tasks of `scene` and builds the controller.
 pub fn build(scene: &Scene, registry: &mut Registry) -> Result<Built, Diagnostic> {
+    build_impl(scene, registry, true)
+}
+
+/// What `fulcrum check` needs: everything [`build`] does (every robot and task created,
+/// with its parameters validated, the controller and its solvers built) except that the
+/// backend's parameters are only validated, not handed to the plugin: creating a hardware
+/// backend opens its device. `Built::backend` is then `None` and `backend_info` is set.
+pub fn build_checked(scene: &Scene, registry: &mut Registry) -> Result<Built, Diagnostic> {
+    build_impl(scene, registry, false)
+}
+
+fn build_impl(
+    scene: &Scene,
+    registry: &mut Registry,
+    create_backend: bool,
+) -> Result<Built, Diagnostic> {
     let src = &scene.source;
     let a = assemble(scene, registry)?;
     let opt = scene.optimizer.clone();
@@ -565,25 +581,30 @@ pub fn build(scene: &Scene, registry: &mut Registry) -> Result<Built, Diagnostic
             &b.parameters,
             b.plugin.1.clone(),
         )?;
-        let be = crate::backend::PluginBackend::new(&b.name.0, &lib, &values, &description)
-            .map_err(|e| {
-                src.error(
-                    b.plugin.1.clone(),
-                    format!("backend `{}`: {e}", b.name.0),
-                    None,
-                )
-            })?;
         backend_info = Some((lib.info.name.clone(), lib.info.path.clone()));
-        backend = Some(Box::new(be));
+        if create_backend {
+            let be = crate::backend::PluginBackend::new(&b.name.0, &lib, &values, &description)
+                .map_err(|e| {
+                    src.error(
+                        b.plugin.1.clone(),
+                        format!("backend `{}`: {e}", b.name.0),
+                        None,
+                    )
+                })?;
+            backend = Some(Box::new(be));
+        }
     }
     let config = ControllerConfig {
         dt: opt.dt,
         priority_tolerance: opt.priority_tolerance,
         check_tolerance: opt.check_tolerance,
+        // The virtual clock's budget; a real-time run sets its own
+        // (`Controller::set_solve_budget` with `OptimizerSpec::solve_budget(true)`).
+        max_solve_time: opt.solve_budget(false),
     };
     let mut solver_error = None;
     let solver_name = opt.solver.0.clone();
-    let controller = Controller::new(a.chain, slots, config, |qp| {
+    let mut controller = Controller::new(a.chain, slots, config, |qp| {
         match make_solver(&solver_name, qp) {
             Ok(s) => s,
             Err(e) => {
@@ -601,6 +622,20 @@ pub fn build(scene: &Scene, registry: &mut Registry) -> Result<Built, Diagnostic
     })?;
     if let Some(e) = solver_error {
         return Err(src.error(opt.solver.1.clone(), e.to_string(), None));
+    }
+    // A fallback per level, where the primary and the problem leave one to ask.
+    let mut fallback_error = None;
+    controller.set_fallback(
+        |qp| match make_fallback(&solver_name, &opt.fallback.0, qp) {
+            Ok(s) => s,
+            Err(e) => {
+                fallback_error = Some(e);
+                None
+            }
+        },
+    );
+    if let Some(e) = fallback_error {
+        return Err(src.error(opt.fallback.1.clone(), e.to_string(), None));
     }
     Ok(Built {
         controller,

@@ -394,7 +394,26 @@ pub struct OptimizerSpec {
     pub priority_tolerance: f64,
     /// Scaled tolerance of the independent row check.
     pub check_tolerance: f64,
+    /// The solver asked when the primary fails on a tick (`auto`: the other one of dense and
+    /// clarabel; `none`: no fallback), and its span.
+    pub fallback: (String, Range<usize>),
+    /// Wall-time budget of one tick's solves, s, as the scene gives it. Without one: none
+    /// on the virtual clock, [`DEFAULT_BUDGET_FRACTION`] · dt in real time (see
+    /// [`OptimizerSpec::solve_budget`]).
+    pub max_solve_time: Option<f64>,
 }
+
+/// The default real-time solve budget as a fraction of the optimizer period: the rest of a
+/// tick (kinematics, assembly, the row check) takes microseconds, and a tenth of the period
+/// is left for the loop's own lateness.
+pub const DEFAULT_BUDGET_FRACTION: f64 = 0.9;
+
+/// The most optimizer ticks a run may have (2³², 497 days at 100 Hz): a duration that needs
+/// more is refused where it is written, not discovered as an allocation failure.
+pub const MAX_TICKS: f64 = 4_294_967_296.0;
+
+/// Fallback names a scene may use.
+pub const FALLBACK_NAMES: &[&str] = &["auto", "clarabel", "dense", "none"];
 
 impl Default for OptimizerSpec {
     fn default() -> Self {
@@ -404,6 +423,23 @@ impl Default for OptimizerSpec {
             solver: ("auto".into(), 0..0),
             priority_tolerance: 1e-8,
             check_tolerance: 1e-6,
+            fallback: ("auto".into(), 0..0),
+            max_solve_time: None,
+        }
+    }
+}
+
+impl OptimizerSpec {
+    /// The solve budget in force, s. A budget in wall time means something against the wall
+    /// clock: in real time it defaults to [`DEFAULT_BUDGET_FRACTION`] of the period. On the
+    /// virtual clock (lockstep simulation) there is none by default, so that a simulation
+    /// gives the same result on a fast machine and a loaded one; a budget the scene states
+    /// holds in every mode (that is how a test provokes it).
+    pub fn solve_budget(&self, realtime: bool) -> f64 {
+        match (self.max_solve_time, realtime) {
+            (Some(b), _) => b,
+            (None, true) => DEFAULT_BUDGET_FRACTION * self.dt,
+            (None, false) => f64::INFINITY,
         }
     }
 }
@@ -882,16 +918,19 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
             "solver",
             "priority_tolerance",
             "check_tolerance",
+            "fallback",
+            "max_solve_time",
         ],
     )?;
     let mut o = OptimizerSpec::default();
     let positive = |key: &str, dim: Dimension, x: &mut f64| -> Result<(), Diagnostic> {
         if let Some(v) = t.get(key) {
             let val = quantity(src, v, key, dim)?;
-            if val <= 0.0 {
+            // `!(val > 0)` so that NaN is refused too; ∞ is no period or tolerance either.
+            if !(val > 0.0 && val.is_finite()) {
                 return Err(src.error(
                     v.span.clone(),
-                    format!("`{key}` = {val} must be positive"),
+                    format!("`{key}` = {val} must be finite and positive"),
                     Some(format!(
                         "a positive {}, e.g. {}",
                         units::describe(dim),
@@ -911,6 +950,42 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
         &mut o.priority_tolerance,
     )?;
     positive("check_tolerance", Dimension::NONE, &mut o.check_tolerance)?;
+    if let Some(v) = t.get("max_solve_time") {
+        let mut b = 0.0;
+        positive("max_solve_time", Dimension::TIME, &mut b)?;
+        let _ = v;
+        o.max_solve_time = Some(b);
+    }
+    if let Some(v) = t.get("duration") {
+        let ticks = (o.duration / o.dt).round();
+        if ticks > MAX_TICKS {
+            return Err(src
+                .error(
+                    v.span.clone(),
+                    format!(
+                        "`duration` = {:e} s is {ticks:e} ticks of {} s, more than a run may have ({MAX_TICKS:e})",
+                        o.duration, o.dt
+                    ),
+                    Some(format!(
+                        "at most {:e} s at this dt",
+                        MAX_TICKS * o.dt
+                    )),
+                )
+                .into());
+        }
+    }
+    if let Some((name, span)) = t.opt_string("fallback")? {
+        if !FALLBACK_NAMES.contains(&name.as_str()) {
+            return Err(src
+                .error(
+                    span,
+                    format!("unknown fallback `{name}`"),
+                    Some(format!("one of: {}", FALLBACK_NAMES.join(", "))),
+                )
+                .into());
+        }
+        o.fallback = (name, span);
+    }
     if let Some((name, span)) = t.opt_string("solver")? {
         if !["auto", "clarabel", "dense"].contains(&name.as_str()) {
             return Err(src

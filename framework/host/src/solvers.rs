@@ -42,3 +42,32 @@ pub fn make_solver(name: &str, qp: &Qp) -> Result<Box<dyn Solver>, SolverChoiceE
         }),
     }
 }
+
+/// The fallback solver for a level shaped like `qp` whose primary is `primary` (a name
+/// [`make_solver`] took): `auto` is the other one of dense and clarabel (none when the
+/// primary is clarabel and the problem has cones, which only clarabel takes), `none` is no
+/// fallback, and naming the primary itself is no fallback either (the same solver asked
+/// twice gives the same answer).
+pub fn make_fallback(
+    primary: &str,
+    fallback: &str,
+    qp: &Qp,
+) -> Result<Option<Box<dyn Solver>>, SolverChoiceError> {
+    let primary_is_dense = matches!(primary, "dense") || (primary == "auto" && !qp.has_cones());
+    let want = match fallback {
+        "none" => return Ok(None),
+        "auto" if primary_is_dense => "clarabel",
+        "auto" if qp.has_cones() => return Ok(None),
+        "auto" => "dense",
+        other => other,
+    };
+    if (want == "dense") == primary_is_dense {
+        return Ok(None);
+    }
+    make_solver(want, qp)
+        .map(Some)
+        .map_err(|e| SolverChoiceError {
+            solver: format!("fallback {}", e.solver),
+            reason: e.reason,
+        })
+}

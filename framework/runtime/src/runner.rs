@@ -93,7 +93,7 @@ pub struct Record {
     pub gripper_cmd: [f64; 3],
     /// Gripper position from the measured state by forward kinematics (world, m).
     pub gripper_meas: [f64; 3],
-    /// Solve status: 0 solved, 1 infeasible, 2 failed.
+    /// Solve status: an index into [`STATUS_NAMES`].
     pub status: u8,
     /// Operating state of the servo.
     pub state: OperatingState,
@@ -122,8 +122,14 @@ pub struct RunReport {
     pub refused_cycles: u64,
     /// Largest |setpoint − measured| per joint over the run.
     pub max_tracking_error: Vec<f64>,
-    /// Solve status counts (solved, infeasible, failed).
-    pub status_counts: [u64; 3],
+    /// Solve status counts, in the order of [`STATUS_NAMES`].
+    pub status_counts: [u64; 4],
+    /// Ticks on which the primary solver failed and the fallback was asked.
+    pub primary_failures: u64,
+    /// Of those, the ticks the fallback solved.
+    pub fallback_successes: u64,
+    /// The first primary failure: (tick, t, what the primary said).
+    pub first_primary_failure: Option<(u64, f64, String)>,
     /// Ticks run.
     pub optimizer_ticks: u64,
 }
@@ -137,7 +143,10 @@ struct Optimizer {
     max_failures: u32,
     basis: PlanBasis,
     n_outputs: usize,
-    status_counts: [u64; 3],
+    status_counts: [u64; 4],
+    primary_failures: u64,
+    fallback_successes: u64,
+    first_primary_failure: Option<(u64, f64, String)>,
     dt: f64,
 }
 
@@ -209,8 +218,18 @@ impl Optimizer {
             SolveStatus::Solved => 0,
             SolveStatus::Infeasible => 1,
             SolveStatus::Failed(_) => 2,
+            SolveStatus::OverBudget(_) => 3,
         };
         self.status_counts[rec.status as usize] += 1;
+        if let Some(f) = &outcome.fallback {
+            self.primary_failures += 1;
+            if f.rescued {
+                self.fallback_successes += 1;
+            }
+            if self.first_primary_failure.is_none() {
+                self.first_primary_failure = Some((tick, t, f.primary.clone()));
+            }
+        }
         if outcome.status == SolveStatus::Solved {
             self.failures = 0;
         } else {
@@ -237,6 +256,9 @@ impl Optimizer {
         Ok((seg, rec))
     }
 }
+
+/// Names of the solve statuses, indexed by [`Record::status`].
+pub const STATUS_NAMES: [&str; 4] = ["solved", "infeasible", "failed", "over_budget"];
 
 /// Receives telemetry records off the real-time path (CSV writers and the like).
 pub trait Sink: Send {
@@ -329,7 +351,10 @@ pub fn run(
         max_failures: config.max_qp_failures.max(1),
         basis: config.basis,
         n_outputs,
-        status_counts: [0; 3],
+        status_counts: [0; 4],
+        primary_failures: 0,
+        fallback_successes: 0,
+        first_primary_failure: None,
         dt: config.optimizer_dt,
     };
     let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
@@ -495,6 +520,9 @@ pub fn run(
         refused_cycles: servo.refused_cycles,
         max_tracking_error: servo.max_tracking_error[..n].to_vec(),
         status_counts: opt.status_counts,
+        primary_failures: opt.primary_failures,
+        fallback_successes: opt.fallback_successes,
+        first_primary_failure: opt.first_primary_failure.clone(),
         optimizer_ticks: opt_ticks,
     })
 }

@@ -535,7 +535,9 @@ impl Plugin for Dynamixel {
             "",
             "comma-separated chain joint of each ID; empty: the chain's joints in order",
         ),
-        ParamDecl::integer("ticks_per_rev", 4096, "encoder ticks per motor revolution").min(1.0),
+        ParamDecl::integer("ticks_per_rev", 4096, "encoder ticks per motor revolution")
+            .min(1.0)
+            .max(16_777_216.0),
         ParamDecl::vector(
             "gear_ratio",
             Dimension::NONE,

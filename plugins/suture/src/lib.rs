@@ -26,6 +26,12 @@ use fulcrum_plugin_api::{
     TaskShape, TickView,
 };
 
+/// Largest n and m of the facet polytope: 256 × 256 facets are 65,536 rows per tick, far
+/// past any accuracy the sphere needs (32 × 32 already bounds it to 0.5 %), and a count
+/// above it is refused at the scene's key instead of sizing the QP buffers by it (10⁹ facets
+/// asked for a 192 GB allocation and aborted the process).
+const MAX_FACETS_PER_AXIS: i64 = 256;
+
 /// How the drift sphere is represented.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Sphere {
@@ -90,8 +96,12 @@ impl Plugin for Suture {
             "drift bound as n×m facets or one exact cone",
         )
         .choices("facets|cone"),
-        ParamDecl::integer("facets_n", 8, "n: facet azimuths η_i = 2πi/n").min(3.0),
-        ParamDecl::integer("facets_m", 8, "m: facet polar angles ξ_j = jπ/m").min(1.0),
+        ParamDecl::integer("facets_n", 8, "n: facet azimuths η_i = 2πi/n")
+            .min(3.0)
+            .max(MAX_FACETS_PER_AXIS as f64),
+        ParamDecl::integer("facets_m", 8, "m: facet polar angles ξ_j = jπ/m")
+            .min(1.0)
+            .max(MAX_FACETS_PER_AXIS as f64),
         ParamDecl::number(
             "weight_linear",
             Dimension::PER_LINEAR_SPEED,

@@ -41,7 +41,9 @@ impl Plugin for RigidTool {
             "pitch radius r of the SLU it copies (shape only)",
         )
         .positive(),
-        ParamDecl::integer("backbones", 3, "backbones k of the SLU it copies").min(3.0),
+        ParamDecl::integer("backbones", 3, "backbones k of the SLU it copies")
+            .min(3.0)
+            .max(64.0),
     ];
 
     fn create(params: &Params<'_>) -> Result<Self, PluginError> {

@@ -65,7 +65,9 @@ impl Plugin for Slu {
             "radius r of the circle the secondary backbones sit on",
         )
         .positive(),
-        ParamDecl::integer("backbones", 3, "number k of secondary backbones").min(3.0),
+        ParamDecl::integer("backbones", 3, "number k of secondary backbones")
+            .min(3.0)
+            .max(64.0),
     ];
 
     fn create(params: &Params<'_>) -> Result<Self, PluginError> {
