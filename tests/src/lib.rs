@@ -1,6 +1,12 @@
 //! Helpers shared by Fulcrum's integration tests: where the workspace build put the
 //! plugins and the `fulcrum` binary, scenes written to temporary files, a small
-//! deterministic PRNG, and finite-difference Jacobians.
+//! deterministic PRNG, and finite-difference Jacobians; and the differential test harness
+//! of the per-tick QPs ([`qpgen`] generates them from the scenes, [`kkt`] certifies
+//! answers, [`differential`] runs both solvers and compares).
+
+pub mod differential;
+pub mod kkt;
+pub mod qpgen;
 
 use std::path::{Path, PathBuf};
 
@@ -8,11 +14,15 @@ use fulcrum_core::Chain;
 use fulcrum_host::{assemble, Assembled, Registry, Scene};
 
 /// The build folder holding the plugin libraries and `fulcrum` (`target/<profile>`):
-/// the parent of the `deps` folder the test executable runs from.
+/// the parent of the `deps` (tests) or `examples` (the differential bench) folder the
+/// executable runs from.
 pub fn build_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
     let deps = exe.parent().expect("exe folder");
-    let dir = if deps.file_name().is_some_and(|n| n == "deps") {
+    let dir = if deps
+        .file_name()
+        .is_some_and(|n| n == "deps" || n == "examples")
+    {
         deps.parent().expect("profile folder")
     } else {
         deps

@@ -610,6 +610,14 @@ impl Solver for ClarabelSolver {
         true
     }
 
+    fn set_iteration_limit(&mut self, iterations: usize) {
+        let limit = u32::try_from(iterations).unwrap_or(u32::MAX);
+        if self.settings.max_iter != limit {
+            self.settings.max_iter = limit;
+            self.prepared = None;
+        }
+    }
+
     fn set_time_limit(&mut self, seconds: f64) {
         let limit = if seconds > 0.0 {
             seconds

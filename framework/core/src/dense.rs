@@ -142,6 +142,10 @@ impl Solver for DenseSolver {
         false
     }
 
+    fn set_iteration_limit(&mut self, iterations: usize) {
+        self.solver.settings_mut().max_iterations = iterations;
+    }
+
     fn solve(&mut self, qp: &Qp, x: &mut DVector<f64>) -> SolveInfo {
         let failed = |msg: String| SolveInfo {
             status: SolveStatus::Failed(msg.clone()),
@@ -168,14 +172,23 @@ impl Solver for DenseSolver {
         // to the unit diagonal of the scaled Hessian): the task values A ṡ they hold for the
         // levels below stay optimal to O(λ), and the tie between equally good ṡ is broken
         // towards the smallest scaled step. A full-rank level is solved exactly, and is
-        // regularized only if its factorization fails anyway (numerically singular).
+        // regularized only if it proves numerically singular (its factorization or its
+        // final KKT check fails).
         let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
         let mut regularized = rows < n;
         if regularized {
             self.add_regularization();
         }
         let mut result = self.solve_filled(qp, x);
-        if !regularized && matches!(result, Err(QpError::NotConvex { .. })) {
+        // Numerically singular shows either as a failed pivot or, when the Cholesky
+        // factor survives with a tiny pivot, as a final KKT check that cannot be met
+        // (an almost empty level under held rows: the differential harness's finding).
+        if !regularized
+            && matches!(
+                result,
+                Err(QpError::NotConvex { .. } | QpError::KktCheckFailed { .. })
+            )
+        {
             self.add_regularization();
             regularized = true;
             result = self.solve_filled(qp, x);

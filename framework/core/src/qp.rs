@@ -143,4 +143,7 @@ pub trait Solver: Send {
     /// can stop itself; an active-set solver is bounded by its iteration cap instead, and
     /// ignores this). The controller measures the budget either way.
     fn set_time_limit(&mut self, _seconds: f64) {}
+    /// Caps the solver's iterations per solve (working-set changes for an active-set
+    /// method, interior-point steps for clarabel); past it the solve fails.
+    fn set_iteration_limit(&mut self, _iterations: usize) {}
 }

@@ -159,10 +159,15 @@ impl fmt::Display for Constraint {
 /// figures in `docs/dense-qp.md` were measured with.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
-    /// A row g·x ≥ h counts as satisfied when
-    /// g·x − h ≥ −primal_tol·(‖g‖₂‖x‖₂ + |h|): relative to the size of the
-    /// terms whose difference is the slack, i.e. to the rounding error that
-    /// computing the slack itself commits. (Bounds: ‖g‖ = 1 and |x_j|.)
+    /// A row g·x ≥ h outside the working set counts as satisfied when
+    /// g·x − h ≥ −primal_tol·(Σ|g_j x_j| + |h| + 10⁻⁵·‖g‖₂(‖x‖₂ + ‖x0‖₂)):
+    /// relative to the size of the terms whose difference is the slack (the
+    /// rounding error that computing it commits), with a normwise floor 10⁵
+    /// below for the rounding x carries from the unconstrained optimum x0, so
+    /// that a bound or a vertex at exactly 0 is not held to exact zeros.
+    /// (Bounds: |x_j| + |b| + 10⁻⁵(‖x‖₂ + ‖x0‖₂).) The final check holds the
+    /// working set's rows normwise, to primal_tol·(‖g‖₂(‖x‖₂ + ‖x0‖₂) + |h|).
+    /// All in the column-scaled variables; docs/dense-qp.md, "Binding bounds".
     pub primal_tol: f64,
     /// A new constraint counts as linearly dependent on the working set when
     /// the part of its transformed normal outside the working set's span is

@@ -916,11 +916,16 @@ impl DenseQp {
         // candidate rows' indices here instead doubles the pass's cost.)
         let slk = &mut self.slk[..m];
         let any_negative = slacks(g, h, x, tol, slk);
-        // The scale of x's rounding error: x is x0 plus a correction, so it
-        // carries an error of order ε(‖x‖ + ‖x0‖) even where it comes out
-        // near zero (a vertex at the origin, where ‖x‖ alone would demand
-        // exact zeros).
-        let xnorm = dot(x, x).sqrt() + self.x0norm;
+        // The scale of a row's (bound's) value: Σ|g_j x_j| + |h| (|x_j| + |b|),
+        // as for any computed inner product, plus a floor for the rounding
+        // error x carries as x0 plus corrections, of order ε(‖x‖ + ‖x0‖) even
+        // where it comes out near zero: at a bound or a vertex at 0 the
+        // componentwise scale is 0 and would demand exact zeros (the failures
+        // of issue 9). The floor is FLOOR·‖g‖(‖x‖ + ‖x0‖) — normwise, but
+        // 10⁵ below the tolerance, so that a row whose normwise scale is
+        // inflated by another joint's large value is still held to its own
+        // componentwise scale (docs/dense-qp.md, "Binding bounds").
+        let xnorm = FLOOR * (dot(x, x).sqrt() + self.x0norm);
         let mut best = None;
         let mut best_score = 0.0;
         // Pass 2, only if some slack is negative: which of them violate.
@@ -951,7 +956,7 @@ impl DenseQp {
                     distance_bound: f64::INFINITY,
                 });
             }
-            if s < -tol * (nrm * xnorm + h[i].abs()) {
+            if s < -tol * (dot_abs(gi, x) + nrm * xnorm + h[i].abs()) {
                 let score = -s / nrm;
                 if score > best_score {
                     best_score = score;
@@ -962,7 +967,10 @@ impl DenseQp {
         if !prob.lb.is_empty() {
             for (j, (&xj, &lo)) in x.iter().zip(&prob.lb[..n]).enumerate() {
                 let s = xj - lo;
-                if s < -tol * (xnorm + lo.abs()) && !self.is_active[m + j] && -s > best_score {
+                if s < -tol * (xj.abs() + xnorm + lo.abs())
+                    && !self.is_active[m + j]
+                    && -s > best_score
+                {
                     best_score = -s;
                     best = Some(m + j);
                 }
@@ -971,7 +979,10 @@ impl DenseQp {
         if !prob.ub.is_empty() {
             for (j, (&xj, &hi)) in x.iter().zip(&prob.ub[..n]).enumerate() {
                 let s = hi - xj;
-                if s < -tol * (xnorm + hi.abs()) && !self.is_active[m + n + j] && -s > best_score {
+                if s < -tol * (xj.abs() + xnorm + hi.abs())
+                    && !self.is_active[m + n + j]
+                    && -s > best_score
+                {
                     best_score = -s;
                     best = Some(m + n + j);
                 }
@@ -1219,7 +1230,11 @@ impl DenseQp {
         }
         let mut primal = 0.0f64;
         let tol_p = self.settings.primal_tol;
-        // As in the scan: x is known to ε(‖x‖ + ‖x0‖), whatever its size.
+        // Normwise, unlike the scan: an active row is held by the equality
+        // solve, and its residual is that solve's rounding, of order
+        // ε·cond·‖g‖(‖x‖ + ‖x0‖) — componentwise it reads 2·10⁻⁹ on feasible
+        // QPs of the differential harness. This check catches breakdowns; the
+        // scan's componentwise test is what keeps inactive rows honest.
         let xnorm = dot(x, x).sqrt() + self.x0norm;
         for (&k, &u) in self.act[..self.nact].iter().zip(&self.mult[..self.nact]) {
             let s = slack(prob, n, k, x);
@@ -1284,6 +1299,12 @@ impl DenseQp {
         Ok(stat)
     }
 }
+
+/// The normwise floor of the primal scale, relative to the componentwise one: a row
+/// `g·x ≥ h` holds when its slack is at least `−tol·(Σ|g_j x_j| + |h| + FLOOR·‖g‖(‖x‖ +
+/// ‖x0‖))`. 10⁻⁵ puts the floor at 10⁻¹⁴ of the normwise scale with the default
+/// tolerance (≈ 50ε: the rounding of x, not a looser tolerance).
+const FLOOR: f64 = 1e-5;
 
 /// Σ|aᵢ·bᵢ|, with the same four-way split as [`dot`] so it pipelines.
 #[inline(always)]

@@ -606,7 +606,12 @@ fn build_impl(
     let solver_name = opt.solver.0.clone();
     let mut controller = Controller::new(a.chain, slots, config, |qp| {
         match make_solver(&solver_name, qp) {
-            Ok(s) => s,
+            Ok(mut s) => {
+                if let Some(k) = opt.max_iterations {
+                    s.set_iteration_limit(k);
+                }
+                s
+            }
             Err(e) => {
                 solver_error = Some(e);
                 Box::new(fulcrum_clarabel::ClarabelSolver::new())
@@ -627,6 +632,8 @@ fn build_impl(
     let mut fallback_error = None;
     controller.set_fallback(
         |qp| match make_fallback(&solver_name, &opt.fallback.0, qp) {
+            // The scene's iteration cap is the primary's: the fallback, the net under it,
+            // keeps its own.
             Ok(s) => s,
             Err(e) => {
                 fallback_error = Some(e);

@@ -401,6 +401,10 @@ pub struct OptimizerSpec {
     /// on the virtual clock, [`DEFAULT_BUDGET_FRACTION`] · dt in real time (see
     /// [`OptimizerSpec::solve_budget`]).
     pub max_solve_time: Option<f64>,
+    /// Iteration cap of the primary solver, when the scene sets one (else the solver's own:
+    /// 1000 working-set changes for dense, 200 interior-point steps for clarabel). The
+    /// fallback keeps its own cap: it is the net under the primary.
+    pub max_iterations: Option<usize>,
 }
 
 /// The default real-time solve budget as a fraction of the optimizer period: the rest of a
@@ -425,6 +429,7 @@ impl Default for OptimizerSpec {
             check_tolerance: 1e-6,
             fallback: ("auto".into(), 0..0),
             max_solve_time: None,
+            max_iterations: None,
         }
     }
 }
@@ -920,6 +925,7 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
             "check_tolerance",
             "fallback",
             "max_solve_time",
+            "max_iterations",
         ],
     )?;
     let mut o = OptimizerSpec::default();
@@ -955,6 +961,23 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
         positive("max_solve_time", Dimension::TIME, &mut b)?;
         let _ = v;
         o.max_solve_time = Some(b);
+    }
+    if let Some(v) = t.get("max_iterations") {
+        match &v.kind {
+            ValueKind::Integer(i) if *i >= 1 => o.max_iterations = Some(*i as usize),
+            k => {
+                return Err(src
+                    .error(
+                        v.span.clone(),
+                        format!(
+                            "`max_iterations` must be a positive integer, found {}",
+                            k.type_name()
+                        ),
+                        Some("e.g. 1000".into()),
+                    )
+                    .into())
+            }
+        }
     }
     if let Some(v) = t.get("duration") {
         let ticks = (o.duration / o.dt).round();
