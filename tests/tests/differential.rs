@@ -66,7 +66,9 @@ fn dense_and_clarabel_agree_on_generated_qps_and_the_dense_answers_are_certified
         differential::DISAGREEMENT,
         findings.join("\n")
     );
-    assert_eq!(summary.total_disagreements(), 0);
+    // The other disagreements (both certified, clarabel uncertified, ...) are counted in the
+    // report above, not refused: docs/dense-qp.md, "The differential harness".
+    assert_eq!(summary.disagreements_against_dense(), 0);
 }
 
 fn saved(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
