@@ -58,7 +58,11 @@ impl Answer {
     /// tie-break's λ·x (`fulcrum_core::dense::REGULARIZATION`), which the certificate
     /// cannot tell from a wrong answer where the level's objective is rounding-sized.
     pub fn feasible_regularized(&self) -> bool {
-        self.detail.contains("regularized") && self.cert.as_ref().is_some_and(|c| c.feasible)
+        self.regularized() && self.cert.as_ref().is_some_and(|c| c.feasible)
+    }
+    /// The dense solve was regularized (its own words say so).
+    pub fn regularized(&self) -> bool {
+        self.detail.contains("regularized")
     }
     /// The solver said `Solved`.
     pub fn solved(&self) -> bool {
@@ -216,6 +220,15 @@ impl Finding {
         }
     }
 
+    /// Which dense answer it is about.
+    pub fn run(&self) -> DenseRun {
+        match self {
+            Finding::Disagreement { run, .. }
+            | Finding::DenseFailure { run }
+            | Finding::DenseUncertified { run } => *run,
+        }
+    }
+
     /// Short name for file names and reports.
     pub fn kind(&self) -> String {
         match self {
@@ -254,6 +267,19 @@ pub struct QpResult {
 }
 
 impl QpResult {
+    /// Where the QP comes from, enough to replay it: scene, case, seed, index, tick, level.
+    pub fn location(&self) -> String {
+        format!(
+            "{} {} seed {} index {} tick {} level {}",
+            self.scene,
+            self.case.name(),
+            self.seed,
+            self.index,
+            self.tick,
+            self.level
+        )
+    }
+
     /// The dense answer of a run.
     pub fn dense(&self, run: DenseRun) -> &Answer {
         match run {
@@ -300,38 +326,24 @@ impl QpResult {
 
     fn verdict(&self, run: DenseRun) -> Verdict {
         let (d, c) = (self.dense(run), &self.clarabel);
+        let gap = self.objective_gap(run);
+        let dense_feasible = d.cert.as_ref().is_some_and(|c| c.feasible);
+        let dense_no_higher = dense_feasible && gap.is_some_and(|g| g <= OBJECTIVE_TIE);
         match (d.passes(), c.passes()) {
-            (false, true) => {
-                let dense_feasible = d.cert.as_ref().is_some_and(|c| c.feasible);
-                let lower = self.objective_gap(run).is_some_and(|g| g <= OBJECTIVE_TIE);
-                if dense_feasible && lower {
-                    Verdict::Inconclusive
-                } else {
-                    Verdict::DenseWrong
-                }
-            }
             (true, false) => Verdict::ClarabelWrong,
-            (false, false) => {
-                let dense_feasible = d.cert.as_ref().is_some_and(|c| c.feasible);
-                let lower = self.objective_gap(run).is_some_and(|g| g <= OBJECTIVE_TIE);
-                if dense_feasible && lower {
-                    Verdict::Inconclusive
-                } else if dense_feasible && d.detail.contains("regularized") {
-                    Verdict::DenseRegularized
-                } else {
-                    Verdict::BothFail
-                }
-            }
+            (false, _) if dense_no_higher => Verdict::Inconclusive,
+            (false, true) => Verdict::DenseWrong,
+            (false, false) if d.feasible_regularized() => Verdict::DenseRegularized,
+            (false, false) => Verdict::BothFail,
             (true, true) => {
-                let gap = self.objective_gap(run).unwrap_or(0.0);
-                let clarabel_violates = self.violation_explains_gap(run);
+                let gap = gap.unwrap_or(0.0);
                 if gap.abs() <= OBJECTIVE_TIE {
                     Verdict::Undecided
                 } else if gap < 0.0 {
                     Verdict::ClarabelInaccurate
-                } else if clarabel_violates {
+                } else if self.violation_explains_gap(run) {
                     Verdict::ClarabelRelaxed
-                } else if d.detail.contains("regularized") {
+                } else if d.regularized() {
                     Verdict::DenseRegularized
                 } else {
                     Verdict::DenseInaccurate
@@ -493,15 +505,7 @@ impl Summary {
         if !r.unique {
             self.not_unique += 1;
         }
-        let here = format!(
-            "{} {} seed {} index {} tick {} level {}",
-            r.scene,
-            r.case.name(),
-            r.seed,
-            r.index,
-            r.tick,
-            r.level
-        );
+        let here = r.location();
         self.micros[0] += r.warm.micros;
         self.micros[1] += r.cold.micros;
         self.micros[2] += r.clarabel.micros;
@@ -795,15 +799,7 @@ fn answer_json(a: &Answer) -> Value {
 
 /// A one-line description of a finding.
 pub fn describe(r: &QpResult, f: &Finding) -> String {
-    let head = format!(
-        "{} {} seed {} index {} tick {} level {}: ",
-        r.scene,
-        r.case.name(),
-        r.seed,
-        r.index,
-        r.tick,
-        r.level
-    );
+    let head = format!("{}: ", r.location());
     let ans = |a: &Answer| match &a.cert {
         Some(c) => format!(
             "{} (primal {:.1e}, stationarity {:.1e}, objective {:.6e})",
@@ -924,20 +920,8 @@ pub fn recheck(path: &Path, tol: &Tolerances) -> Result<Vec<String>, Vec<String>
         let against: Vec<String> = r
             .findings()
             .iter()
-            .filter(|f| {
-                f.against_dense()
-                    && matches!(
-                        f,
-                        Finding::Disagreement {
-                            run: DenseRun::Warm,
-                            ..
-                        } | Finding::DenseFailure {
-                            run: DenseRun::Warm
-                        } | Finding::DenseUncertified {
-                            run: DenseRun::Warm
-                        }
-                    )
-            })
+            // The warm and cold answers are the same fresh solve here: judge one.
+            .filter(|f| f.against_dense() && f.run() == DenseRun::Warm)
             .map(|f| format!("{here}: {}", describe(&r, f)))
             .collect();
         if against.is_empty() {

@@ -35,9 +35,31 @@ pub fn fulcrum_bin() -> PathBuf {
     build_dir().join(format!("fulcrum{}", std::env::consts::EXE_SUFFIX))
 }
 
+/// Runs `fulcrum ARGS…` from the repository root and returns its exit code (−1 when killed
+/// by a signal), stdout and stderr.
+pub fn run_fulcrum<S: AsRef<std::ffi::OsStr>>(
+    args: impl IntoIterator<Item = S>,
+) -> (i32, String, String) {
+    let out = std::process::Command::new(fulcrum_bin())
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// Runs `fulcrum run SCENE --out OUT EXTRA…`, asserts that it succeeded (printing its
 /// stdout and stderr otherwise), and returns the text of the run's summary.json.
 pub fn run_scene(scene: &Path, out: &Path, extra: &[&str]) -> String {
+    run_scene_printing(scene, out, extra).0
+}
+
+/// As [`run_scene`], and the run's stdout too.
+pub fn run_scene_printing(scene: &Path, out: &Path, extra: &[&str]) -> (String, String) {
     let o = std::process::Command::new(fulcrum_bin())
         .arg("run")
         .arg(scene)
@@ -46,13 +68,24 @@ pub fn run_scene(scene: &Path, out: &Path, extra: &[&str]) -> String {
         .args(extra)
         .output()
         .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(
         o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
+        "{stdout}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    std::fs::read_to_string(out.join("summary.json")).unwrap()
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    (summary, stdout)
+}
+
+/// A scene's text with `lines` added at the top of its `[optimizer]` table (which must
+/// exist: a scene without one would silently keep its defaults).
+pub fn with_optimizer_lines(text: &str, lines: &str) -> String {
+    assert!(
+        text.contains("[optimizer]\n"),
+        "the scene has no [optimizer] table"
+    );
+    text.replacen("[optimizer]\n", &format!("[optimizer]\n{lines}\n"), 1)
 }
 
 /// The repository root.

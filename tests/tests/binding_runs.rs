@@ -24,7 +24,7 @@
 
 use std::path::Path;
 
-use fulcrum_tests::{repo_root, run_scene, temp_dir};
+use fulcrum_tests::{repo_root, run_scene, temp_dir, with_optimizer_lines};
 use serde_json::Value;
 
 /// The scenes whose joint limits are written in the file (`channel_slu` takes its robots'
@@ -159,8 +159,7 @@ fn every_scene_driven_into_each_joint_limit_with_both_solvers() {
                     if upper { "upper" } else { "lower" }
                 );
                 let scene_file = dir.join(format!("{name}-{solver}.toml"));
-                let body =
-                    limited.replacen("[optimizer]\n", "[optimizer]\nfallback = \"none\"\n", 1);
+                let body = with_optimizer_lines(&limited, "fallback = \"none\"");
                 std::fs::write(&scene_file, body).unwrap();
                 let out = dir.join(format!("{name}-{solver}"));
                 let s: Value = serde_json::from_str(&run_scene(
@@ -230,11 +229,7 @@ fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
         let text = std::fs::read_to_string(&path).expect("scene");
         let dir = temp_dir(&format!("long-{scene}"));
         let file = dir.join("scene.toml");
-        std::fs::write(
-            &file,
-            text.replacen("[optimizer]\n", "[optimizer]\nfallback = \"none\"\n", 1),
-        )
-        .unwrap();
+        std::fs::write(&file, with_optimizer_lines(&text, "fallback = \"none\"")).unwrap();
         let out = dir.join("out");
         let s: Value = serde_json::from_str(&run_scene(
             &file,

@@ -2,27 +2,12 @@
 //! whose Jacobian must equal central differences of its own printed poses
 //! (step 1e-6, tolerance 1e-8 absolute; see `kinematics.rs` for the error budget).
 
-use std::process::Command;
-
-use fulcrum_tests::{fulcrum_bin, repo_root};
+use fulcrum_tests::run_fulcrum;
 use serde_json::Value;
-
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(fulcrum_bin())
-        .args(args)
-        .current_dir(repo_root())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 #[test]
 fn plugins_lists_the_robots_with_their_abi_version() {
-    let (code, out, err) = run(&["plugins"]);
+    let (code, out, err) = run_fulcrum(["plugins"]);
     assert_eq!(code, 0, "{err}");
     for name in ["lars", "slu", "rigid_tool"] {
         let line = out
@@ -38,13 +23,13 @@ fn plugins_lists_the_robots_with_their_abi_version() {
         );
         assert!(cols[4].ends_with(std::env::consts::DLL_EXTENSION), "{line}");
     }
-    let (code, out, _) = run(&["plugins", "--describe", "slu"]);
+    let (code, out, _) = run_fulcrum(["plugins", "--describe", "slu"]);
     assert_eq!(code, 0);
     assert!(
         out.contains("length") && out.contains("default 0.045 m") && out.contains("pitch_radius"),
         "{out}"
     );
-    let (code, _, err) = run(&["plugins", "--describe", "snake"]);
+    let (code, _, err) = run_fulcrum(["plugins", "--describe", "snake"]);
     assert_eq!(code, 2);
     assert!(
         err.contains("no plugin named `snake`") && err.contains("slu"),
@@ -59,7 +44,7 @@ fn kin(state: Option<&str>) -> Value {
         s = format!("--state={st}");
         args.push(&s);
     }
-    let (code, out, err) = run(&args);
+    let (code, out, err) = run_fulcrum(&args);
     assert_eq!(code, 0, "{err}");
     serde_json::from_str(&out).unwrap()
 }
@@ -161,13 +146,13 @@ fn kinematics_takes_units_and_rejects_bad_states() {
     let a = kin(Some("0,0,0,0,0,0,45deg,0"));
     let b = kin(None);
     assert_eq!(a["position"], b["position"]);
-    let (code, _, err) = run(&["kinematics", "tasks/suture_slu.toml", "--state", "0,0,0"]);
+    let (code, _, err) = run_fulcrum(["kinematics", "tasks/suture_slu.toml", "--state", "0,0,0"]);
     assert_eq!(code, 2);
     assert!(
         err.contains("--state has 3 values, the chain has 8 joints"),
         "{err}"
     );
-    let (code, _, err) = run(&[
+    let (code, _, err) = run_fulcrum([
         "kinematics",
         "tasks/suture_slu.toml",
         "--state",

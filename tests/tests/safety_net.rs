@@ -4,46 +4,27 @@
 //! (held rows pass the row check), and `fulcrum check` refusing what `run` refuses (NaN,
 //! counts past their bounds, durations that cannot fit) at the key's file:line:col.
 
+use std::ffi::OsStr;
 use std::path::Path;
-use std::process::Command;
 
-use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir, write_scene};
+use fulcrum_tests::{
+    repo_root, run_fulcrum, run_scene_printing, temp_dir, with_optimizer_lines, write_scene,
+};
 use serde_json::Value;
 
 fn run_cli(args: &[&str], scene: &Path) -> (i32, String, String) {
-    let out = Command::new(fulcrum_bin())
-        .args(args)
-        .arg(scene)
-        .current_dir(repo_root())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    run_fulcrum(args.iter().map(OsStr::new).chain([scene.as_os_str()]))
 }
 
 fn run(name: &str, text: &str, extra: &[&str]) -> (Value, String) {
     let dir = temp_dir(name);
     let scene = write_scene(&dir, &format!("{name}.toml"), text);
-    let o = Command::new(fulcrum_bin())
-        .arg("run")
-        .arg(&scene)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .arg("--no-plots")
-        .args(extra)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let s = std::fs::read_to_string(dir.join("out/summary.json")).unwrap();
-    (serde_json::from_str(&s).unwrap(), stdout)
+    let args: Vec<&str> = ["--no-plots"]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .collect();
+    let (summary, stdout) = run_scene_printing(&scene, &dir.join("out"), &args);
+    (serde_json::from_str(&summary).unwrap(), stdout)
 }
 
 /// The reference rigid-tool scene with theta4 limited to ±20° and `extra` lines added to
@@ -128,10 +109,7 @@ fn without_a_fallback_the_same_failures_hold_and_are_counted() {
 #[test]
 fn a_solve_over_its_budget_holds_and_is_counted() {
     let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml")).unwrap();
-    let text = text.replace(
-        "[optimizer]\n",
-        "[optimizer]\nmax_solve_time = \"1 ns\"\nfallback = \"none\"\n",
-    );
+    let text = with_optimizer_lines(&text, "max_solve_time = \"1 ns\"\nfallback = \"none\"");
     let (s, _) = run("over_budget", &text, &["--duration", "0.5s"]);
     assert_eq!(count(&s, "over_budget"), 50, "{}", s["status_counts"]);
     assert_eq!(count(&s, "solved"), 0, "{}", s["status_counts"]);
@@ -156,7 +134,7 @@ fn clarabel_with_two_and_three_levels_passes_the_row_check() {
     for scene in ["levels_2_clarabel", "levels_3_clarabel"] {
         let text =
             std::fs::read_to_string(repo_root().join(format!("tasks/bench/{scene}.toml"))).unwrap();
-        let text = text.replace("[optimizer]\n", "[optimizer]\nfallback = \"none\"\n");
+        let text = with_optimizer_lines(&text, "fallback = \"none\"");
         let (s, _) = run(scene, &text, &["--duration", "30s"]);
         assert_eq!(count(&s, "solved"), 3000, "{scene}: {}", s["status_counts"]);
         assert_eq!(s["row_check"]["ticks_refused"], 0, "{scene}");

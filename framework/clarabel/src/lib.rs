@@ -532,7 +532,8 @@ impl ClarabelSolver {
         let n_lb = key.lb_finite.iter().filter(|f| **f).count();
         let n_ub = key.ub_finite.iter().filter(|f| **f).count();
         // A held pair is one row (an equality) instead of two.
-        let rows = r + key.m - qp.held_pairs.min(key.m / 2) + n_lb + n_ub + qp.c.nrows();
+        let (m_free, held) = split_rows(qp);
+        let rows = r + held + m_free + n_lb + n_ub + qp.c.nrows();
         let p = csc(nv, nv, |f| p_entries(qp, r, f));
         row_scales(qp, &mut self.scales);
         let a = csc(rows, nv, |f| a_entries(qp, r, &self.scales, f));
@@ -541,7 +542,6 @@ impl ClarabelSolver {
         let mut b = vec![0.0; rows];
         b_fill(qp, r, &self.scales, &mut b);
         let mut cones = Vec::new();
-        let (m_free, held) = split_rows(qp);
         if r + held > 0 {
             cones.push(SupportedConeT::ZeroConeT(r + held));
         }

@@ -131,6 +131,9 @@ pub struct TickOutcome {
 }
 
 struct Level {
+    /// The scene's level number (levels without objective rows are skipped, so it can
+    /// differ from the index).
+    id: usize,
     qp: Qp,
     solver: Box<dyn Solver>,
     /// Asked when `solver` fails (see [`Controller::set_fallback`]).
@@ -208,6 +211,7 @@ impl Controller {
             let mut solver = make_solver(&qp);
             solver.set_time_limit(config.max_solve_time);
             levels.push(Level {
+                id: lid,
                 qp,
                 solver,
                 fallback: None,
@@ -438,16 +442,18 @@ impl Controller {
         };
         if status == SolveStatus::Solved && max_violation > self.config.check_tolerance {
             let last = n_levels - 1;
+            let tol = self.config.check_tolerance;
             let used_fallback = fallback.as_ref().is_some_and(|f| f.level == last);
-            let primary = format!(
-                "{}: answered, but a row is violated by {max_violation:e} (scaled), above the check tolerance {:e}",
-                self.levels[last].solver.name(),
-                self.config.check_tolerance
-            );
+            // Whose answer the refused figure belongs to.
+            let mut judged = match (&self.levels[last].fallback, used_fallback) {
+                (Some(fb), true) => fb.name(),
+                _ => self.levels[last].solver.name(),
+            };
             // The primary's answer is refused: the fallback solves the same QP (unless it is
             // the fallback's own answer that was refused).
             let mut rescued = false;
             if !used_fallback {
+                let primary = format!("{judged}: {}", row_refusal(max_violation, tol));
                 let tb = Instant::now();
                 let level = &mut self.levels[last];
                 if let Some(fb) = &mut level.fallback {
@@ -457,33 +463,24 @@ impl Controller {
                     if solved_finite(&info.status, &level.x) {
                         self.take_answer(sdot);
                         (active_rows, max_violation) = self.check(sdot);
-                        rescued = max_violation <= self.config.check_tolerance;
+                        rescued = max_violation <= tol;
+                        judged = name;
                     }
-                    if fallback.is_none() {
-                        fallback = Some(FallbackUse {
-                            level: last,
-                            primary: primary.clone(),
-                            solver: name,
-                            rescued,
-                        });
-                    } else if let Some(f) = &mut fallback {
-                        f.rescued &= rescued;
+                    match &mut fallback {
+                        None => {
+                            fallback = Some(FallbackUse {
+                                level: last,
+                                primary,
+                                solver: name,
+                                rescued,
+                            })
+                        }
+                        Some(f) => f.rescued &= rescued,
                     }
                 }
             }
             if !rescued {
-                let msg = format!(
-                    "{} answered, but a row is violated by {max_violation:e} (scaled), above the check tolerance {:e}",
-                    if used_fallback || self.levels[last].fallback.is_some() {
-                        self.levels[last]
-                            .fallback
-                            .as_ref()
-                            .map_or("the solver", |f| f.name())
-                    } else {
-                        self.levels[last].solver.name()
-                    },
-                    self.config.check_tolerance
-                );
+                let msg = format!("{judged} {}", row_refusal(max_violation, tol));
                 status = SolveStatus::Failed(msg.clone());
                 detail = format!("{CHECK_FAILED}: {msg}");
                 sdot.fill(0.0);
@@ -580,10 +577,10 @@ impl Controller {
             r += m;
             kc += c;
         }
-        for (j, upper) in self.levels[..k].iter().enumerate() {
+        for upper in &self.levels[..k] {
             let nr = 2 * upper.rows;
             parts.push(Part {
-                name: format!("level {} optimum", self.level_id(j)),
+                name: format!("level {} optimum", upper.id),
                 rows: r..r + nr,
                 cones: 0..0,
                 task: None,
@@ -657,20 +654,6 @@ impl Controller {
             .filter(|(_, &on)| on)
             .map(|(p, _)| p.name.clone())
             .collect()
-    }
-
-    /// The scene's level number of controller level `j` (levels without objective rows
-    /// are skipped, so the two can differ).
-    fn level_id(&self, j: usize) -> usize {
-        let mut ids: Vec<usize> = self
-            .tasks
-            .iter()
-            .filter(|t| t.model.shape().objective_rows > 0)
-            .map(|t| t.level)
-            .collect();
-        ids.sort();
-        ids.dedup();
-        ids.get(j).copied().unwrap_or(j)
     }
 
     fn refused(why: String) -> TickOutcome {
@@ -851,6 +834,11 @@ impl Controller {
         }
         (active, if worst.is_finite() { worst } else { 0.0 })
     }
+}
+
+/// Why the row check refused an answer (after the solver's name).
+fn row_refusal(violation: f64, tol: f64) -> String {
+    format!("answered, but a row is violated by {violation:e} (scaled), above the check tolerance {tol:e}")
 }
 
 /// A status of `Solved` with a finite answer.

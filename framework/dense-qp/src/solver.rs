@@ -925,7 +925,7 @@ impl DenseQp {
         // 10⁵ below the tolerance, so that a row whose normwise scale is
         // inflated by another joint's large value is still held to its own
         // componentwise scale (docs/dense-qp.md, "Binding bounds").
-        let xnorm = FLOOR * (dot(x, x).sqrt() + self.x0norm);
+        let floor = FLOOR * (dot(x, x).sqrt() + self.x0norm);
         let mut best = None;
         let mut best_score = 0.0;
         // Pass 2, only if some slack is negative: which of them violate.
@@ -956,7 +956,7 @@ impl DenseQp {
                     distance_bound: f64::INFINITY,
                 });
             }
-            if s < -tol * (dot_abs(gi, x) + nrm * xnorm + h[i].abs()) {
+            if s < -tol * (dot_abs(gi, x) + nrm * floor + h[i].abs()) {
                 let score = -s / nrm;
                 if score > best_score {
                     best_score = score;
@@ -967,7 +967,7 @@ impl DenseQp {
         if !prob.lb.is_empty() {
             for (j, (&xj, &lo)) in x.iter().zip(&prob.lb[..n]).enumerate() {
                 let s = xj - lo;
-                if s < -tol * (xj.abs() + xnorm + lo.abs())
+                if s < -tol * (xj.abs() + floor + lo.abs())
                     && !self.is_active[m + j]
                     && -s > best_score
                 {
@@ -979,7 +979,7 @@ impl DenseQp {
         if !prob.ub.is_empty() {
             for (j, (&xj, &hi)) in x.iter().zip(&prob.ub[..n]).enumerate() {
                 let s = hi - xj;
-                if s < -tol * (xj.abs() + xnorm + hi.abs())
+                if s < -tol * (xj.abs() + floor + hi.abs())
                     && !self.is_active[m + n + j]
                     && -s > best_score
                 {

@@ -28,6 +28,7 @@ use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
 use crate::diag::Diagnostic;
+use crate::solvers::{FALLBACK_NAMES, SOLVER_NAMES};
 use crate::units;
 
 /// A scene-file error: unreadable file, or a located diagnostic.
@@ -415,9 +416,6 @@ pub const DEFAULT_BUDGET_FRACTION: f64 = 0.9;
 /// The most optimizer ticks a run may have (2³², 497 days at 100 Hz): a duration that needs
 /// more is refused where it is written, not discovered as an allocation failure.
 pub const MAX_TICKS: f64 = 4_294_967_296.0;
-
-/// Fallback names a scene may use.
-pub const FALLBACK_NAMES: &[&str] = &["auto", "clarabel", "dense", "none"];
 
 impl Default for OptimizerSpec {
     fn default() -> Self {
@@ -956,28 +954,13 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
         &mut o.priority_tolerance,
     )?;
     positive("check_tolerance", Dimension::NONE, &mut o.check_tolerance)?;
-    if let Some(v) = t.get("max_solve_time") {
+    if t.get("max_solve_time").is_some() {
         let mut b = 0.0;
         positive("max_solve_time", Dimension::TIME, &mut b)?;
-        let _ = v;
         o.max_solve_time = Some(b);
     }
     if let Some(v) = t.get("max_iterations") {
-        match &v.kind {
-            ValueKind::Integer(i) if *i >= 1 => o.max_iterations = Some(*i as usize),
-            k => {
-                return Err(src
-                    .error(
-                        v.span.clone(),
-                        format!(
-                            "`max_iterations` must be a positive integer, found {}",
-                            k.type_name()
-                        ),
-                        Some("e.g. 1000".into()),
-                    )
-                    .into())
-            }
-        }
+        o.max_iterations = Some(whole(src, v, "max_iterations", 1)? as usize);
     }
     if let Some(v) = t.get("duration") {
         let ticks = (o.duration / o.dt).round();
@@ -997,31 +980,30 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
                 .into());
         }
     }
-    if let Some((name, span)) = t.opt_string("fallback")? {
-        if !FALLBACK_NAMES.contains(&name.as_str()) {
-            return Err(src
-                .error(
-                    span,
-                    format!("unknown fallback `{name}`"),
-                    Some(format!("one of: {}", FALLBACK_NAMES.join(", "))),
-                )
-                .into());
-        }
-        o.fallback = (name, span);
+    if let Some(choice) = one_of(src, &t, "fallback", FALLBACK_NAMES)? {
+        o.fallback = choice;
     }
-    if let Some((name, span)) = t.opt_string("solver")? {
-        if !["auto", "clarabel", "dense"].contains(&name.as_str()) {
-            return Err(src
-                .error(
-                    span,
-                    format!("unknown solver `{name}`"),
-                    Some("one of: auto, clarabel, dense".into()),
-                )
-                .into());
-        }
-        o.solver = (name, span);
+    if let Some(choice) = one_of(src, &t, "solver", SOLVER_NAMES)? {
+        o.solver = choice;
     }
     Ok(o)
+}
+
+/// The string at `key`, refused at its location unless it is one of `names`.
+fn one_of(
+    src: &Source,
+    t: &TableReader<'_>,
+    key: &str,
+    names: &[&str],
+) -> Result<Option<(String, Range<usize>)>, Diagnostic> {
+    match t.opt_string(key)? {
+        Some((name, span)) if !names.contains(&name.as_str()) => Err(src.error(
+            span,
+            format!("unknown {key} `{name}`"),
+            Some(format!("one of: {}", names.join(", "))),
+        )),
+        other => Ok(other),
+    }
 }
 
 fn parse_task(src: &Source, item: &Value) -> Result<TaskSpec, SceneError> {

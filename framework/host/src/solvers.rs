@@ -6,6 +6,9 @@ use fulcrum_core::{Qp, Solver};
 /// Solver names a scene may use.
 pub const SOLVER_NAMES: &[&str] = &["auto", "clarabel", "dense"];
 
+/// Fallback names a scene may use (`[optimizer] fallback = ...`, see [`make_fallback`]).
+pub const FALLBACK_NAMES: &[&str] = &["auto", "clarabel", "dense", "none"];
+
 /// Why a solver choice cannot take a problem.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverChoiceError {
