@@ -212,6 +212,13 @@ pub fn fixture_dir() -> PathBuf {
     .clone()
 }
 
+/// The one target folder of every crate the tests build outside the workspace (the
+/// template, the guide's example, `fulcrum new` crates): they share their dependencies'
+/// builds (the plugin API and its code generators), so each is compiled once per run.
+pub fn out_of_tree_target() -> PathBuf {
+    build_dir().parent().expect("target").join("out-of-tree")
+}
+
 /// `cargo build` of a manifest into a target folder, panicking with cargo's output on
 /// failure.
 pub fn cargo_build(manifest: &Path, target: &Path) {

@@ -2,7 +2,9 @@
 //! with cargo against fulcrum-plugin-api only, and load it from a scene by path, without
 //! rebuilding anything of Fulcrum.
 
-use fulcrum_tests::{assemble_text, cargo_build, lib_name, repo_root, temp_dir};
+use fulcrum_tests::{
+    assemble_text, cargo_build, lib_name, out_of_tree_target, repo_root, temp_dir,
+};
 
 #[test]
 fn a_plugin_built_outside_the_workspace_loads_from_a_path_and_works() {
@@ -17,9 +19,11 @@ fn a_plugin_built_outside_the_workspace_loads_from_a_path_and_works() {
     std::fs::write(crate_dir.join("Cargo.toml"), manifest).unwrap();
     std::fs::copy(template.join("src/lib.rs"), crate_dir.join("src/lib.rs")).unwrap();
 
-    let target = dir.join("target");
+    let target = out_of_tree_target();
     cargo_build(&crate_dir.join("Cargo.toml"), &target);
-    let lib = target.join("debug").join(lib_name("my_fulcrum_plugin"));
+    let lib = target
+        .join("debug")
+        .join(lib_name("fulcrum_robot_linear_stage"));
     assert!(lib.is_file(), "{} was not built", lib.display());
 
     // Mounted on the LARS tool, travelling along the tool's z axis.
@@ -75,9 +79,11 @@ fn the_documented_plane_fixture_builds_outside_and_binds_in_a_run() {
         .replace("../../../framework/plugin-api", &api.display().to_string());
     std::fs::write(crate_dir.join("Cargo.toml"), manifest).unwrap();
     std::fs::write(crate_dir.join("src/lib.rs"), code).unwrap();
-    let target = dir.join("target");
+    let target = out_of_tree_target();
     cargo_build(&crate_dir.join("Cargo.toml"), &target);
-    let lib = target.join("debug").join(lib_name("plane_fixture"));
+    let lib = target
+        .join("debug")
+        .join(lib_name("fulcrum_task_plane_fixture"));
 
     let scene = format!(
         r#"
@@ -91,7 +97,7 @@ duration = "1 s"
 plugin = "min_motion"
 [[task]]
 plugin = "{}"
-parameters = {{ origin = ["20 mm", "0 mm", "0 mm"], normal = [1, 0, 0] }}
+parameters = {{ frame = "gripper", origin = ["20 mm", "0 mm", "0 mm"], normal = [1, 0, 0] }}
 "#,
         lib.display()
     );

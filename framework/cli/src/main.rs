@@ -2,6 +2,7 @@
 //! kinematics of a scene's chain, runs scenes, re-solves dumped QPs.
 
 mod bench;
+mod new;
 mod qp;
 mod run;
 mod servo_run;
@@ -37,6 +38,20 @@ enum Command {
         /// Extra folders to search first.
         #[arg(long = "path", value_name = "DIR")]
         path: Vec<PathBuf>,
+    },
+    /// Write a new plugin crate (task, robot or backend) that builds out of tree against
+    /// this checkout's plugin API, with a test.
+    New {
+        /// task, robot or backend.
+        kind: String,
+        /// The plugin's name, the one scenes use (lower case, digits, `_`).
+        name: String,
+        /// Folder to write the crate in (it becomes DIR/NAME).
+        #[arg(long, value_name = "DIR", default_value = ".")]
+        path: PathBuf,
+        /// The plugin API crate (default: this checkout's framework/plugin-api).
+        #[arg(long, value_name = "DIR")]
+        api: Option<PathBuf>,
     },
     /// Validate a scene, load its plugins, print DoF, joints, limits and parameters.
     Check {
@@ -118,6 +133,19 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Plugins { describe, path } => cmd_plugins(describe, path),
+        Command::New {
+            kind,
+            name,
+            path,
+            api,
+        } => new::new_plugin(&kind, &name, &path, api.as_deref()).map(|root| {
+            println!("wrote {}", root.display());
+            println!(
+                "next: cd {} && cargo build && fulcrum plugins --path {}",
+                root.display(),
+                root.join("target/debug").display()
+            );
+        }),
         Command::Check { scene } => cmd_check(scene),
         Command::Kinematics { scene, state, json } => cmd_kinematics(scene, state, json),
         Command::Run {
@@ -254,8 +282,16 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
             Discovered::Skipped(e) => println!("skipped: {e}"),
         }
     }
-    let dirs: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
-    println!("searched: {}", dirs.join(", "));
+    // Plugins are code that runs in this process: the search path is the list of folders
+    // whose code the user trusts, so it is printed whole (docs/plugin-abi.md, "Trust").
+    println!(
+        "search path (folders whose code you trust; only {}fulcrum_{{plugin,robot,task,backend}}_*{} files are opened):",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
+    for d in &dirs {
+        println!("  {}", d.display());
+    }
     Ok(())
 }
 

@@ -139,7 +139,7 @@ pub(crate) fn param_json(v: &ParamValue) -> Value {
         ParamValue::Number(x) => json!(x),
         ParamValue::Integer(x) => json!(x),
         ParamValue::Bool(x) => json!(x),
-        ParamValue::Text(x) => json!(x),
+        ParamValue::Text(x) | ParamValue::Frame(_, x) => json!(x),
         ParamValue::Vector(x) => json!(x),
     }
 }

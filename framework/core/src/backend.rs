@@ -4,35 +4,7 @@
 //! real-time loop only `read` and `write`.
 
 use crate::model::ModelError;
-
-/// Whether a backend's channels are the chain's joints or its actuators.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Space {
-    /// One channel per joint of the chain.
-    Joint,
-    /// One channel per actuator coordinate.
-    Actuator,
-}
-
-/// What a backend takes as commands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CommandMode {
-    /// Position setpoints: the drive closes its own loop (smart servos).
-    Position,
-    /// Efforts / voltages: Fulcrum's software PID servo closes the loop.
-    Effort,
-}
-
-/// A backend's channels and command mode (fixed after configuration).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct BackendShape {
-    /// Joint or actuator space.
-    pub space: Space,
-    /// Position or effort commands.
-    pub command_mode: CommandMode,
-    /// Number of channels.
-    pub channels: usize,
-}
+use fulcrum_types::BackendShape;
 
 /// A hardware backend as the runtime uses it. `read` and `write` are called from the
 /// real-time loop and must neither block (beyond their own timeouts) nor allocate.

@@ -6,7 +6,8 @@
 
 use nalgebra::{DMatrix, DVector, IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 
-use crate::model::{Coord, ModelError, RobotEval, RobotModel};
+use crate::model::{ModelError, RobotEval, RobotModel};
+use fulcrum_types::Coord;
 
 /// A robot of the chain and where it is mounted.
 pub struct Link {

@@ -3,6 +3,9 @@
 //! frame ([`chain`]), the QP as solvers see it and the solver trait ([`qp`]), and QP
 //! instance files for replay ([`qpfile`]).
 //!
+//! The value types it shares with plugins (`Coord`, `Motion`, `TaskShape`,
+//! `BackendShape`, ...) are `fulcrum-types`', re-exported here.
+//!
 //! It knows nothing of plugins, files or threads: the host turns plugins into
 //! [`model::RobotModel`]s, the runtime schedules the ticks.
 
@@ -15,11 +18,12 @@ pub mod qp;
 pub mod qpfile;
 pub mod task;
 
-pub use backend::{BackendModel, BackendShape, CommandMode, Space};
+pub use backend::BackendModel;
 pub use chain::{Chain, ChainError, FrameInfo, Link};
 pub use controller::{
     Controller, ControllerConfig, ControllerError, FallbackUse, TaskSlot, TickOutcome,
 };
-pub use model::{Coord, ModelError, Motion, RobotEval, RobotModel};
+pub use fulcrum_types::{BackendShape, CommandMode, Coord, Motion, Space, TaskShape};
+pub use model::{ModelError, RobotEval, RobotModel};
 pub use qp::{Qp, SolveInfo, SolveStatus, Solver};
-pub use task::{TaskModel, TaskRows, TaskShape, TickData};
+pub use task::{TaskModel, TaskRows, TickData};

@@ -1,48 +1,8 @@
 //! What the core needs from a robot, independent of how it is provided (a dynamic
 //! plugin through the host, or Rust code in a test).
 
+use fulcrum_types::Coord;
 use nalgebra::DMatrix;
-
-/// How a coordinate moves, which fixes its SI unit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Motion {
-    /// m
-    Linear,
-    /// rad
-    Angular,
-}
-
-impl Motion {
-    /// SI unit of positions.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Motion::Linear => "m",
-            Motion::Angular => "rad",
-        }
-    }
-    /// SI unit of speeds.
-    pub fn speed_unit(self) -> &'static str {
-        match self {
-            Motion::Linear => "m/s",
-            Motion::Angular => "rad/s",
-        }
-    }
-}
-
-/// A joint or actuator coordinate with limits (SI; ±∞ when unlimited).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Coord {
-    /// Name.
-    pub name: String,
-    /// Linear or angular.
-    pub motion: Motion,
-    /// Lower position limit.
-    pub lower: f64,
-    /// Upper position limit.
-    pub upper: f64,
-    /// Symmetric speed limit.
-    pub max_speed: f64,
-}
 
 /// One evaluation of a robot, in buffers allocated once.
 #[derive(Clone, Debug)]

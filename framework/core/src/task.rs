@@ -6,21 +6,7 @@ use nalgebra::DMatrix;
 
 use crate::chain::Chain;
 use crate::model::ModelError;
-
-/// Row counts and outputs of a task; fixed for the run.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TaskShape {
-    /// Rows of `A ṡ ≈ b`.
-    pub objective_rows: usize,
-    /// Rows of `G ṡ ≥ h`.
-    pub inequality_rows: usize,
-    /// Dimensions of its second-order cones.
-    pub cone_dims: Vec<usize>,
-    /// Whether it writes per-joint rate bounds.
-    pub bounds: bool,
-    /// Names of its scalar telemetry outputs.
-    pub outputs: Vec<String>,
-}
+use fulcrum_types::TaskShape;
 
 /// The chain's state at one tick, in flat host-owned buffers (the layout of the ABI's
 /// `TickInputRaw`): poses column-major 4×4 per frame, Jacobians 6 × dof column-major

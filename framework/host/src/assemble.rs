@@ -64,17 +64,11 @@ fn round(x: f64) -> f64 {
 }
 
 fn position_dim(m: Motion) -> Dimension {
-    match m {
-        Motion::Linear => Dimension::LENGTH,
-        Motion::Angular => Dimension::ANGLE,
-    }
+    m.dimension()
 }
 
 fn speed_dim(m: Motion) -> Dimension {
-    match m {
-        Motion::Linear => Dimension::LINEAR_SPEED,
-        Motion::Angular => Dimension::ANGULAR_SPEED,
-    }
+    m.speed_dimension()
 }
 
 fn bounds_text(spec: &ParamSpec) -> Option<String> {
@@ -126,12 +120,17 @@ fn check_bounds(
 
 /// Checks a scene's `parameters` entries against a plugin's declarations and returns
 /// the values in declaration order (SI, defaults applied).
+///
+/// `frames` are the chain's frame names, against which frame parameters are resolved;
+/// `None` for robots, which are created before the chain exists (a robot plugin that
+/// declares a frame parameter is refused).
 pub fn validate_params(
     src: &Source,
     info_name: &str,
     specs: &[ParamSpec],
     entries: &[(String, Range<usize>, Value)],
     anchor: Range<usize>,
+    frames: Option<&[String]>,
 ) -> Result<Vec<ParamValue>, Diagnostic> {
     for (k, span, _) in entries {
         if !specs.iter().any(|s| &s.name == k) {
@@ -160,8 +159,33 @@ pub fn validate_params(
     let mut out = Vec::with_capacity(specs.len());
     for spec in specs {
         let given = entries.iter().find(|(k, _, _)| *k == spec.name);
+        let frame_index = |name: &str, span: Range<usize>, how: &str| {
+            let Some(frames) = frames else {
+                return Err(src.error(
+                    anchor.clone(),
+                    format!(
+                        "plugin `{info_name}` declares frame parameter `{}`, but a robot is \
+                         created before the chain has frames",
+                        spec.name
+                    ),
+                    Some("frame parameters are for tasks and backends".into()),
+                ));
+            };
+            match frames.iter().position(|f| f == name) {
+                Some(i) => Ok(ParamValue::Frame(i, name.to_string())),
+                None => Err(src.error(
+                    span,
+                    format!("`{}`{how}: no frame `{name}` in the chain", spec.name),
+                    Some(format!("one of: {}", frames.join(", "))),
+                )),
+            }
+        };
         let Some((_, _, v)) = given else {
             match &spec.default {
+                Some(ParamValue::Frame(_, name)) => {
+                    out.push(frame_index(name, anchor.clone(), " (its default)")?);
+                    continue;
+                }
                 Some(d) => {
                     out.push(d.clone());
                     continue;
@@ -229,6 +253,23 @@ pub fn validate_params(
                         v.span.clone(),
                         format!("`{}` must be a string, found {}", spec.name, k.type_name()),
                         Some(format!("`{} = \"...\"`", spec.name)),
+                    ))
+                }
+            },
+            ParamType::Frame => match &v.kind {
+                ValueKind::Str(s) => frame_index(s, v.span.clone(), "")?,
+                k => {
+                    return Err(src.error(
+                        v.span.clone(),
+                        format!(
+                            "`{}` must be a frame name (a string), found {}",
+                            spec.name,
+                            k.type_name()
+                        ),
+                        Some(match frames {
+                            Some(f) => format!("one of: {}", f.join(", ")),
+                            None => format!("`{} = \"gripper\"`", spec.name),
+                        }),
                     ))
                 }
             },
@@ -307,6 +348,7 @@ pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Dia
             &lib.info.params,
             &r.parameters,
             r.plugin.1.clone(),
+            None,
         )?;
         let robot = PluginRobot::new(&lib, &values).map_err(|e| {
             let msg = match e {
@@ -519,6 +561,7 @@ fn build_impl(
     let a = assemble(scene, registry)?;
     let opt = scene.optimizer.clone();
     let description = ChainDescription::new(&a.chain, opt.dt, &a.start);
+    let frames: Vec<String> = a.chain.frames().iter().map(|f| f.name.clone()).collect();
     let mut slots = Vec::new();
     let mut infos = Vec::new();
     for t in &scene.tasks {
@@ -536,6 +579,7 @@ fn build_impl(
             &lib.info.params,
             &t.parameters,
             t.plugin.1.clone(),
+            Some(&frames),
         )?;
         let model = PluginTask::new(&lib, &values, &description).map_err(|e| {
             let msg = match e {
@@ -580,6 +624,7 @@ fn build_impl(
             &lib.info.params,
             &b.parameters,
             b.plugin.1.clone(),
+            Some(&frames),
         )?;
         backend_info = Some((lib.info.name.clone(), lib.info.path.clone()));
         if create_backend {

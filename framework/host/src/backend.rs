@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use fulcrum_core::{BackendModel, BackendShape, CommandMode, ModelError, Space};
-use fulcrum_plugin_api::abi::{self, BackendShapeRaw, BackendVTable, MeasurementRaw};
+use fulcrum_plugin_api::abi::{BackendShapeRaw, BackendVTable, MeasurementRaw};
 
 use crate::loader::{CallError, Instance, Library, LoadError, ParamValue, PluginKind};
 use crate::task::ChainDescription;
@@ -75,24 +75,11 @@ impl PluginBackend {
                 (vtable.configure)(i, &raw_chain, &mut raw, e)
             })
             .map_err(BackendError::Call)?;
-        let space = match raw.space {
-            abi::SPACE_JOINT => Space::Joint,
-            abi::SPACE_ACTUATOR => Space::Actuator,
-            s => {
-                return Err(BackendError::Shape(format!(
-                    "backend `{name}` declared unknown space {s}"
-                )))
-            }
+        let declared = |e: fulcrum_plugin_api::CodeError| {
+            BackendError::Shape(format!("backend `{name}` declared an {e}"))
         };
-        let command_mode = match raw.command_mode {
-            abi::COMMAND_POSITION => CommandMode::Position,
-            abi::COMMAND_EFFORT => CommandMode::Effort,
-            m => {
-                return Err(BackendError::Shape(format!(
-                    "backend `{name}` declared unknown command mode {m}"
-                )))
-            }
-        };
+        let space = Space::try_from(raw.space).map_err(declared)?;
+        let command_mode = CommandMode::try_from(raw.command_mode).map_err(declared)?;
         Ok(PluginBackend {
             name: name.to_string(),
             instance,

@@ -13,65 +13,10 @@ use std::sync::Arc;
 
 use fulcrum_plugin_api::abi::{self, AbiHeader, ErrorBuffer, ParamDecl, PluginDescriptor};
 use fulcrum_plugin_api::Dimension;
+pub use fulcrum_plugin_api::{ParamType, PluginKind};
 
 /// Environment variable with extra plugin folders (`:`-separated, `;` on Windows).
 pub const PLUGIN_PATH_ENV: &str = "FULCRUM_PLUGIN_PATH";
-
-/// Plugin kinds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum PluginKind {
-    /// A robot.
-    Robot,
-    /// A task or constraint.
-    Task,
-    /// A hardware backend.
-    Backend,
-}
-
-impl PluginKind {
-    /// Lower-case name.
-    pub fn name(self) -> &'static str {
-        match self {
-            PluginKind::Robot => "robot",
-            PluginKind::Task => "task",
-            PluginKind::Backend => "backend",
-        }
-    }
-}
-
-impl std::fmt::Display for PluginKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// Parameter types (host side).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ParamType {
-    /// A number with a dimension.
-    Number,
-    /// A whole number.
-    Integer,
-    /// true / false.
-    Bool,
-    /// A string.
-    Text,
-    /// A list of numbers.
-    Vector,
-}
-
-impl ParamType {
-    /// Readable name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ParamType::Number => "number",
-            ParamType::Integer => "integer",
-            ParamType::Bool => "bool",
-            ParamType::Text => "string",
-            ParamType::Vector => "list of numbers",
-        }
-    }
-}
 
 /// A parameter value, owned by the host.
 #[derive(Clone, Debug, PartialEq)]
@@ -86,6 +31,8 @@ pub enum ParamValue {
     Text(String),
     /// A list of numbers (SI).
     Vector(Vec<f64>),
+    /// A frame of the chain: its index and name.
+    Frame(usize, String),
 }
 
 impl std::fmt::Display for ParamValue {
@@ -94,7 +41,7 @@ impl std::fmt::Display for ParamValue {
             ParamValue::Number(x) => write!(f, "{x}"),
             ParamValue::Integer(x) => write!(f, "{x}"),
             ParamValue::Bool(x) => write!(f, "{x}"),
-            ParamValue::Text(x) => write!(f, "\"{x}\""),
+            ParamValue::Text(x) | ParamValue::Frame(_, x) => write!(f, "\"{x}\""),
             ParamValue::Vector(v) => {
                 let parts: Vec<String> = v.iter().map(|x| x.to_string()).collect();
                 write!(f, "[{}]", parts.join(", "))
@@ -462,6 +409,10 @@ impl Library {
                     text: abi::AbiStr::borrow(s),
                     ..raw_number(0.0)
                 },
+                ParamValue::Frame(i, s) => abi::ParamValue {
+                    text: abi::AbiStr::borrow(s),
+                    ..raw_number(*i as f64)
+                },
                 ParamValue::Vector(v) => abi::ParamValue {
                     vector: v.as_ptr(),
                     vector_len: v.len(),
@@ -572,19 +523,28 @@ impl Drop for Instance {
 }
 
 /// Reads and checks a library's descriptor.
+///
+/// The loader is handed the canonical (absolute) path, never `path` itself: given a bare
+/// file name (`libx.so`, no `/`), `dlopen` searches the system library path
+/// (LD_LIBRARY_PATH, the ld.so cache) instead of the folder the name was meant in, and
+/// would load some other library of that name.
 pub fn open_library(path: &Path) -> Result<Library, LoadError> {
     if !path.is_file() {
         return Err(LoadError::NotFound {
             path: path.to_path_buf(),
         });
     }
-    let canonical = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-    // SAFETY: loading a library runs its initialisers; Fulcrum plugins have none beyond
-    // what Rust emits. This is the trust boundary the user chose by naming the file.
-    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| LoadError::NotALibrary {
+    let canonical = std::fs::canonicalize(path).map_err(|_| LoadError::NotFound {
         path: path.to_path_buf(),
-        reason: e.to_string(),
     })?;
+    // SAFETY: loading a library runs its initialisers: this is the trust boundary
+    // (docs/plugin-abi.md, "Trust"). Only a file the scene names, or a file of the plugin
+    // naming scheme in a folder of the search path, gets here.
+    let lib =
+        unsafe { libloading::Library::new(&canonical) }.map_err(|e| LoadError::NotALibrary {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
     // SAFETY: the symbol, if present, is the address of the descriptor static.
     let sym = unsafe { lib.get::<*const AbiHeader>(abi::DESCRIPTOR_SYMBOL) };
     let header_ptr: *const AbiHeader = match sym {
@@ -652,12 +612,7 @@ fn s(a: &abi::AbiStr, what: &str) -> Result<String, String> {
 }
 
 fn read_info(d: &PluginDescriptor, path: &Path) -> Result<PluginInfo, String> {
-    let kind = match d.kind {
-        abi::KIND_ROBOT => PluginKind::Robot,
-        abi::KIND_TASK => PluginKind::Task,
-        abi::KIND_BACKEND => PluginKind::Backend,
-        k => return Err(format!("unknown plugin kind {k}")),
-    };
+    let kind = PluginKind::try_from(d.kind).map_err(|e| e.to_string())?;
     let name = s(&d.name, "name")?;
     if name.is_empty() {
         return Err("empty plugin name".into());
@@ -674,14 +629,7 @@ fn read_info(d: &PluginDescriptor, path: &Path) -> Result<PluginInfo, String> {
     let mut params = Vec::new();
     for p in decls {
         let pname = s(&p.name, "parameter name")?;
-        let ty = match p.ty {
-            abi::PARAM_NUMBER => ParamType::Number,
-            abi::PARAM_INTEGER => ParamType::Integer,
-            abi::PARAM_BOOL => ParamType::Bool,
-            abi::PARAM_TEXT => ParamType::Text,
-            abi::PARAM_VECTOR => ParamType::Vector,
-            t => return Err(format!("parameter `{pname}` has unknown type {t}")),
-        };
+        let ty = ParamType::try_from(p.ty).map_err(|e| format!("parameter `{pname}`: {e}"))?;
         let default = if p.required != 0 {
             None
         } else {
@@ -690,6 +638,8 @@ fn read_info(d: &PluginDescriptor, path: &Path) -> Result<PluginInfo, String> {
                 ParamType::Integer => ParamValue::Integer(p.default_number as i64),
                 ParamType::Bool => ParamValue::Bool(p.default_number != 0.0),
                 ParamType::Text => ParamValue::Text(s(&p.default_text, "default")?),
+                // Resolved against the chain when the scene is validated.
+                ParamType::Frame => ParamValue::Frame(usize::MAX, s(&p.default_text, "default")?),
                 ParamType::Vector => ParamValue::Vector(if p.default_vector_len == 0 {
                     Vec::new()
                 } else {
@@ -739,6 +689,34 @@ pub enum Discovered {
 pub fn is_library_name(p: &Path) -> bool {
     p.extension()
         .is_some_and(|e| e == std::env::consts::DLL_EXTENSION)
+}
+
+/// The stems a plugin library's file name starts with (after the platform's `lib`):
+/// `libfulcrum_task_my_fixture.so` is the crate `fulcrum-task-my-fixture`. Discovery opens
+/// only such files; any other library in a search folder is never loaded (loading runs
+/// its constructors).
+pub const PLUGIN_FILE_STEMS: [&str; 4] = [
+    "fulcrum_plugin_",
+    "fulcrum_robot_",
+    "fulcrum_task_",
+    "fulcrum_backend_",
+];
+
+/// Does this file name follow the plugin naming scheme: the platform's library prefix and
+/// suffix around `fulcrum_{plugin,robot,task,backend}_NAME`?
+pub fn is_plugin_file_name(p: &Path) -> bool {
+    let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
+        return false;
+    };
+    let Some(stem) = name
+        .strip_prefix(std::env::consts::DLL_PREFIX)
+        .and_then(|n| n.strip_suffix(std::env::consts::DLL_SUFFIX))
+    else {
+        return false;
+    };
+    PLUGIN_FILE_STEMS
+        .iter()
+        .any(|s| stem.len() > s.len() && stem.starts_with(s))
 }
 
 /// Every library loaded in this process, by canonical path and by plugin name.
@@ -850,8 +828,9 @@ impl Registry {
         })
     }
 
-    /// Opens every library in `dirs` (in order, each folder sorted by file name) and
-    /// reports what it found. Does not register anything.
+    /// Opens every library of the plugin naming scheme ([`is_plugin_file_name`]) in
+    /// `dirs` (in order, each folder sorted by file name) and reports what it found.
+    /// Other files are not opened. Does not register anything.
     pub fn discover(&mut self, dirs: &[PathBuf]) -> Vec<Discovered> {
         let mut out = Vec::new();
         for dir in dirs {
@@ -860,7 +839,7 @@ impl Registry {
             };
             let mut files: Vec<PathBuf> = entries
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.is_file() && is_library_name(p))
+                .filter(|p| p.is_file() && is_plugin_file_name(p))
                 .collect();
             files.sort();
             for f in files {

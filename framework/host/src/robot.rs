@@ -20,11 +20,7 @@ fn coord(d: &CoordDesc) -> Result<Coord, String> {
     let name = unsafe { d.name.as_str() }
         .map_err(|e| format!("coordinate name is not UTF-8: {e}"))?
         .to_string();
-    let motion = match d.motion {
-        abi::MOTION_LINEAR => Motion::Linear,
-        abi::MOTION_ANGULAR => Motion::Angular,
-        m => return Err(format!("coordinate `{name}` has unknown motion type {m}")),
-    };
+    let motion = Motion::try_from(d.motion).map_err(|e| format!("coordinate `{name}`: {e}"))?;
     Ok(Coord {
         name,
         motion,

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use fulcrum_core::{Chain, Coord, ModelError, Motion, TaskModel, TaskRows, TaskShape, TickData};
+use fulcrum_core::{Chain, Coord, ModelError, TaskModel, TaskRows, TaskShape, TickData};
 use fulcrum_plugin_api::abi::{
     self, AbiStr, ChainInfoRaw, CoordDesc, FrameDesc, MatMutRaw, MatRefRaw, TaskRowsRaw,
     TaskShapeRaw, TaskVTable, TickInputRaw,
@@ -25,10 +25,7 @@ pub struct ChainDescription {
 fn desc(c: &Coord, name: &str) -> CoordDesc {
     CoordDesc {
         name: AbiStr::borrow(name),
-        motion: match c.motion {
-            Motion::Linear => abi::MOTION_LINEAR,
-            Motion::Angular => abi::MOTION_ANGULAR,
-        },
+        motion: c.motion.code(),
         _reserved: 0,
         lower: c.lower,
         upper: c.upper,

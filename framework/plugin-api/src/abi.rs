@@ -42,23 +42,17 @@ pub const STATUS_ERROR: Status = 1;
 /// The plugin panicked; the panic was caught in the trampoline (message in the buffer).
 pub const STATUS_PANIC: Status = 2;
 
-/// Plugin kinds. Plain `u32` constants rather than a Rust enum: an unknown value coming
-/// from a newer plugin must be a reportable error, not undefined behaviour.
-pub const KIND_ROBOT: u32 = 1;
-/// A task or constraint: contributes objective rows and/or inequality and cone rows.
-pub const KIND_TASK: u32 = 2;
-/// A hardware backend (simulated or real motors).
-pub const KIND_BACKEND: u32 = 3;
+// The `u32` codes below are those of the enums of `fulcrum-types` (their discriminants),
+// named here for the C side of the ABI. Fields carry plain `u32`, never a Rust enum: an
+// unknown value from a newer plugin must be a reportable error (`TryFrom<u32>`), not
+// undefined behaviour.
 
-/// Human-readable name of a plugin kind.
-pub fn kind_name(kind: u32) -> &'static str {
-    match kind {
-        KIND_ROBOT => "robot",
-        KIND_TASK => "task",
-        KIND_BACKEND => "backend",
-        _ => "unknown",
-    }
-}
+/// A robot plugin ([`PluginKind::Robot`]).
+pub const KIND_ROBOT: u32 = PluginKind::Robot.code();
+/// A task or constraint: contributes objective rows and/or inequality and cone rows.
+pub const KIND_TASK: u32 = PluginKind::Task.code();
+/// A hardware backend (simulated or real motors).
+pub const KIND_BACKEND: u32 = PluginKind::Backend.code();
 
 /// Fixed-layout start of every descriptor: never changes between ABI versions.
 #[repr(C)]
@@ -157,96 +151,22 @@ pub struct MatRefRaw {
     pub col_stride: usize,
 }
 
-/// Physical dimension of a quantity as exponents of (m, kg, s, A, rad), 4-bit signed each.
-///
-/// Angles are kept as their own base dimension (although SI calls the radian
-/// dimensionless) so that `"45 mm"` given for an angle is caught.
-#[repr(transparent)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct Dimension(pub u32);
+pub use fulcrum_types::Dimension;
+use fulcrum_types::{CommandMode, Motion, ParamType, PluginKind, Space};
 
-impl Dimension {
-    /// Builds a dimension from exponents of m, kg, s, A, rad (each in -8..=7).
-    pub const fn new(m: i8, kg: i8, s: i8, a: i8, rad: i8) -> Self {
-        const fn nib(x: i8, shift: u32) -> u32 {
-            ((x as u32) & 0xF) << shift
-        }
-        Dimension(nib(m, 0) | nib(kg, 4) | nib(s, 8) | nib(a, 12) | nib(rad, 16))
-    }
-    /// The exponents (m, kg, s, A, rad).
-    pub const fn exponents(self) -> [i8; 5] {
-        const fn get(bits: u32, shift: u32) -> i8 {
-            let v = ((bits >> shift) & 0xF) as i8;
-            if v >= 8 {
-                v - 16
-            } else {
-                v
-            }
-        }
-        [
-            get(self.0, 0),
-            get(self.0, 4),
-            get(self.0, 8),
-            get(self.0, 12),
-            get(self.0, 16),
-        ]
-    }
-    /// A pure number.
-    pub const NONE: Dimension = Dimension::new(0, 0, 0, 0, 0);
-    /// m
-    pub const LENGTH: Dimension = Dimension::new(1, 0, 0, 0, 0);
-    /// rad
-    pub const ANGLE: Dimension = Dimension::new(0, 0, 0, 0, 1);
-    /// s
-    pub const TIME: Dimension = Dimension::new(0, 0, 1, 0, 0);
-    /// m/s
-    pub const LINEAR_SPEED: Dimension = Dimension::new(1, 0, -1, 0, 0);
-    /// rad/s
-    pub const ANGULAR_SPEED: Dimension = Dimension::new(0, 0, -1, 0, 1);
-    /// 1/s
-    pub const FREQUENCY: Dimension = Dimension::new(0, 0, -1, 0, 0);
-    /// s/m: weight of a linear-velocity residual.
-    pub const PER_LINEAR_SPEED: Dimension = Dimension::new(-1, 0, 1, 0, 0);
-    /// s/rad: weight of an angular-velocity residual.
-    pub const PER_ANGULAR_SPEED: Dimension = Dimension::new(0, 0, 1, 0, -1);
-    /// kg
-    pub const MASS: Dimension = Dimension::new(0, 1, 0, 0, 0);
-    /// A
-    pub const CURRENT: Dimension = Dimension::new(0, 0, 0, 1, 0);
-    /// V = kg·m²·s⁻³·A⁻¹
-    pub const VOLTAGE: Dimension = Dimension::new(2, 1, -3, -1, 0);
-    /// Ω = kg·m²·s⁻³·A⁻²
-    pub const RESISTANCE: Dimension = Dimension::new(2, 1, -3, -2, 0);
-    /// N·m = kg·m²·s⁻²
-    pub const TORQUE: Dimension = Dimension::new(2, 1, -2, 0, 0);
-    /// N·m/A = kg·m²·s⁻²·A⁻¹
-    pub const TORQUE_CONSTANT: Dimension = Dimension::new(2, 1, -2, -1, 0);
-    /// kg·m²
-    pub const INERTIA: Dimension = Dimension::new(2, 1, 0, 0, 0);
-}
-
-/// Parameter types, as `u32` constants (see the note on [`KIND_ROBOT`]).
-pub const PARAM_NUMBER: u32 = 1;
+/// A number with a dimension (SI), passed in `ParamValue::number`.
+pub const PARAM_NUMBER: u32 = ParamType::Number.code();
 /// A whole number (passed as an exact `f64`).
-pub const PARAM_INTEGER: u32 = 2;
+pub const PARAM_INTEGER: u32 = ParamType::Integer.code();
 /// true / false (passed as 1.0 / 0.0).
-pub const PARAM_BOOL: u32 = 3;
+pub const PARAM_BOOL: u32 = ParamType::Bool.code();
 /// A string, optionally restricted to a list of choices.
-pub const PARAM_TEXT: u32 = 4;
+pub const PARAM_TEXT: u32 = ParamType::Text.code();
 /// A list of numbers of one dimension, optionally of a fixed length.
-pub const PARAM_VECTOR: u32 = 5;
-
-/// Human-readable name of a parameter type.
-pub fn param_type_name(ty: u32) -> &'static str {
-    match ty {
-        PARAM_NUMBER => "number",
-        PARAM_INTEGER => "integer",
-        PARAM_BOOL => "bool",
-        PARAM_TEXT => "string",
-        PARAM_VECTOR => "list of numbers",
-        _ => "unknown",
-    }
-}
+pub const PARAM_VECTOR: u32 = ParamType::Vector.code();
+/// A frame of the chain: the scene names it, the host checks the name against the
+/// chain's frames and passes the frame's index in `number` and its name in `text`.
+pub const PARAM_FRAME: u32 = ParamType::Frame.code();
 
 /// One declared parameter of a plugin. Built with the `const` constructors below so that a
 /// plugin's parameter list is a `static` array.
@@ -257,7 +177,7 @@ pub struct ParamDecl {
     pub name: AbiStr,
     /// One-line description.
     pub doc: AbiStr,
-    /// One of `PARAM_*`.
+    /// One of `PARAM_*` ([`ParamType`] codes).
     pub ty: u32,
     /// Dimension of a number or of each vector element.
     pub dimension: Dimension,
@@ -307,6 +227,49 @@ impl ParamDecl {
             default_vector_len: 0,
             choices: AbiStr::EMPTY,
         }
+    }
+    /// The declaration of a field of type `ty`, unnamed and required: the start of what
+    /// `#[plugin]` generates (`.named(..)`, `.unit(..)`, a default, bounds).
+    pub const fn field(ty: ParamType) -> Self {
+        let mut p = Self::base("", ty.code(), Dimension::NONE, "");
+        p.required = 1;
+        p
+    }
+    /// With its key and one-line description.
+    pub const fn named(mut self, name: &'static str, doc: &'static str) -> Self {
+        self.name = AbiStr::from_static(name);
+        self.doc = AbiStr::from_static(doc);
+        self
+    }
+    /// Numbers (or vector elements) of `dimension`.
+    pub const fn unit(mut self, dimension: Dimension) -> Self {
+        self.dimension = dimension;
+        self
+    }
+    /// Default of a number or integer (SI); the scene may then leave it out.
+    pub const fn default_number(mut self, x: f64) -> Self {
+        self.default_number = x;
+        self.required = 0;
+        self
+    }
+    /// Default of a boolean.
+    pub const fn default_bool(mut self, b: bool) -> Self {
+        self.default_number = if b { 1.0 } else { 0.0 };
+        self.required = 0;
+        self
+    }
+    /// Default of a text, choice or frame parameter.
+    pub const fn default_text(mut self, s: &'static str) -> Self {
+        self.default_text = AbiStr::from_static(s);
+        self.required = 0;
+        self
+    }
+    /// Default of a vector (SI).
+    pub const fn default_vector(mut self, v: &'static [f64]) -> Self {
+        self.default_vector = v.as_ptr();
+        self.default_vector_len = v.len();
+        self.required = 0;
+        self
     }
     /// A number of `dimension`, default in SI.
     pub const fn number(
@@ -364,6 +327,18 @@ impl ParamDecl {
     pub const fn max(mut self, upper: f64) -> Self {
         self.upper = upper;
         self.upper_open = 0;
+        self
+    }
+    /// Value > `lower` (SI), exclusive.
+    pub const fn above(mut self, lower: f64) -> Self {
+        self.lower = lower;
+        self.lower_open = 1;
+        self
+    }
+    /// Value < `upper` (SI), exclusive.
+    pub const fn below(mut self, upper: f64) -> Self {
+        self.upper = upper;
+        self.upper_open = 1;
         self
     }
     /// Value > 0.
@@ -440,10 +415,10 @@ unsafe impl Sync for PluginDescriptor {}
 // Robots
 // ---------------------------------------------------------------------------------------
 
-/// Joint / actuator motion types.
-pub const MOTION_LINEAR: u32 = 1;
+/// Translation or length: m ([`Motion::Linear`]).
+pub const MOTION_LINEAR: u32 = Motion::Linear.code();
 /// Rotation or bending angle: rad.
-pub const MOTION_ANGULAR: u32 = 2;
+pub const MOTION_ANGULAR: u32 = Motion::Angular.code();
 
 /// A joint (state coordinate) or an actuator coordinate of a robot.
 #[repr(C)]
@@ -687,14 +662,14 @@ pub struct TaskVTable {
 // ---------------------------------------------------------------------------------------
 
 /// A backend's channels are the chain's joints.
-pub const SPACE_JOINT: u32 = 1;
+pub const SPACE_JOINT: u32 = Space::Joint.code();
 /// A backend's channels are the chain's actuator coordinates.
-pub const SPACE_ACTUATOR: u32 = 2;
+pub const SPACE_ACTUATOR: u32 = Space::Actuator.code();
 
 /// The backend takes position setpoints (smart drives that close their own loop).
-pub const COMMAND_POSITION: u32 = 1;
+pub const COMMAND_POSITION: u32 = CommandMode::Position.code();
 /// The backend takes efforts / voltages (plain amplifiers; Fulcrum's servo closes the loop).
-pub const COMMAND_EFFORT: u32 = 2;
+pub const COMMAND_EFFORT: u32 = CommandMode::Effort.code();
 
 /// What a backend declares at configure.
 #[repr(C)]

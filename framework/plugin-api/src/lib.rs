@@ -4,16 +4,37 @@
 //! libraries. This crate defines the versioned C ABI they share with the host ([`abi`]),
 //! the safe Rust traits a plugin implements ([`Robot`], [`Task`], [`Backend`], all on top
 //! of [`Plugin`]), the views over host-owned buffers ([`MatMut`], [`MatRef`], [`Pose`]),
-//! parameter declarations ([`ParamDecl`]) and the export macros ([`export_robot!`],
-//! [`export_task!`], [`export_backend!`]). It has no dependencies and knows nothing of the
-//! engine, the solver or the scheduler: a plugin builds against this crate alone.
+//! parameters ([`ParamField`], [`Frame`], [`Direction`], `#[derive(Choice)]`) and the one
+//! export macro ([`export_plugin!`]). It knows nothing of the engine, the solver or the
+//! scheduler: a plugin builds against this crate alone (which brings the shared value
+//! types of `fulcrum-types` and the code generators of `fulcrum-macros`).
 //!
-//! Writing a plugin is implementing one trait and calling one macro at the end of the
-//! file; see `plugins/template` in the repository for a complete crate to copy.
+//! Writing a plugin is a struct whose fields are its parameters under
+//! `#[plugin(task)]` (or `robot`, `backend`) and the kind's trait:
+//!
+//! ```ignore
+//! use fulcrum_plugin_api::prelude::*;
+//!
+//! /// Keeps a frame's origin at or above a height (world z).
+//! #[plugin(task)]
+//! pub struct Floor {
+//!     /// The frame kept above the floor.
+//!     frame: Frame,
+//!     /// The floor's height, world frame.
+//!     #[param(unit = "m", default = 0.0)]
+//!     height: f64,
+//! }
+//! ```
+//!
+//! `fulcrum new task NAME` writes a complete crate; `plugins/examples/plane_fixture` is the
+//! worked example of docs/writing-a-constraint-plugin.md.
 //!
 //! Every trampoline the macros generate runs the plugin's code under `catch_unwind`: a
 //! panic becomes an error the host reports with the plugin's name and the call, and the
 //! host stays up. (A plugin built with `panic = "abort"` cannot be protected this way.)
+
+// The generated code names this crate by its path; this makes the path valid inside it.
+extern crate self as fulcrum_plugin_api;
 
 pub mod abi;
 pub mod geom;
@@ -22,14 +43,30 @@ mod params;
 pub mod trampolines;
 mod view;
 
-pub use abi::{Dimension, ParamDecl, ABI_VERSION};
-pub use params::Params;
+pub use abi::{ParamDecl, ABI_VERSION};
+pub use fulcrum_macros::{plugin, Choice, ParamSet};
+pub use fulcrum_types::{
+    BackendShape, CodeError, CommandMode, Coord, Dimension, Motion, ParamType, PluginKind, Space,
+    TaskShape,
+};
+pub use params::{Direction, Frame, ParamField, ParamSet, Params};
 pub use view::{MatMut, MatRef, Pose};
 
 #[doc(hidden)]
 pub use trampolines as __private;
 
-use abi::{CoordDesc, MOTION_ANGULAR, MOTION_LINEAR};
+use abi::CoordDesc;
+
+/// What a plugin file usually needs, in one `use fulcrum_plugin_api::prelude::*;`.
+pub mod prelude {
+    pub use crate::export_plugin;
+    pub use crate::geom::{add, cross, dot, norm, scale, sub};
+    pub use crate::{
+        plugin, Backend, BackendShape, ChainView, Choice, CommandMode, Coord, Dimension, Direction,
+        Frame, MatMut, MatRef, Measurement, Motion, ParamDecl, ParamSet, Params, Plugin,
+        PluginError, Pose, Robot, RobotOutput, Space, Task, TaskRows, TaskShape, TickView,
+    };
+}
 
 /// An error a plugin reports to the host: a message, shown with the plugin's name and the
 /// call that failed.
@@ -68,78 +105,15 @@ pub trait Plugin: Sized + Send + 'static {
     fn create(params: &Params<'_>) -> Result<Self, PluginError>;
 }
 
-/// How a coordinate moves, which fixes its SI unit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Motion {
-    /// Translation or length: m.
-    Linear,
-    /// Rotation or bending angle: rad.
-    Angular,
-}
-
-impl Motion {
-    /// The ABI code.
-    pub fn code(self) -> u32 {
-        match self {
-            Motion::Linear => MOTION_LINEAR,
-            Motion::Angular => MOTION_ANGULAR,
-        }
-    }
-    /// The SI unit.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Motion::Linear => "m",
-            Motion::Angular => "rad",
-        }
-    }
-}
-
-/// A joint or actuator coordinate with its default limits (SI; ±∞ when unlimited).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Coord {
-    /// Name, e.g. `theta_l`.
-    pub name: String,
-    /// Linear (m) or angular (rad).
-    pub motion: Motion,
-    /// Default lower position limit.
-    pub lower: f64,
-    /// Default upper position limit.
-    pub upper: f64,
-    /// Default symmetric speed limit.
-    pub max_speed: f64,
-}
-
-impl Coord {
-    /// A coordinate without limits.
-    pub fn new(name: impl Into<String>, motion: Motion) -> Self {
-        Coord {
-            name: name.into(),
-            motion,
-            lower: f64::NEG_INFINITY,
-            upper: f64::INFINITY,
-            max_speed: f64::INFINITY,
-        }
-    }
-    /// With position limits.
-    pub fn limits(mut self, lower: f64, upper: f64) -> Self {
-        self.lower = lower;
-        self.upper = upper;
-        self
-    }
-    /// With a speed limit.
-    pub fn max_speed(mut self, max_speed: f64) -> Self {
-        self.max_speed = max_speed;
-        self
-    }
-    pub(crate) fn to_raw(&self) -> CoordDesc {
-        CoordDesc {
-            name: abi::AbiStr::borrow(&self.name),
-            motion: self.motion.code(),
-            _reserved: 0,
-            lower: self.lower,
-            upper: self.upper,
-            max_speed: self.max_speed,
-        }
+/// A coordinate as the ABI carries it (the strings stay borrowed from `c`).
+pub(crate) fn coord_raw(c: &Coord) -> CoordDesc {
+    CoordDesc {
+        name: abi::AbiStr::borrow(&c.name),
+        motion: c.motion.code(),
+        _reserved: 0,
+        lower: c.lower,
+        upper: c.upper,
+        max_speed: c.max_speed,
     }
 }
 
@@ -209,11 +183,9 @@ fn coord_info<'a>(c: &'a CoordDesc, robot: *const abi::AbiStr) -> CoordInfo<'a> 
             // SAFETY: as above.
             unsafe { (*robot).as_str() }.unwrap_or("?")
         },
-        motion: if c.motion == MOTION_LINEAR {
-            Motion::Linear
-        } else {
-            Motion::Angular
-        },
+        // The host writes the codes from `Motion` itself; anything else is read as angular
+        // only so that a view never fails (the host never sends it).
+        motion: Motion::try_from(c.motion).unwrap_or(Motion::Angular),
         lower: c.lower,
         upper: c.upper,
         max_speed: c.max_speed,
@@ -309,19 +281,6 @@ unsafe fn opt_add<T>(p: *const T, i: usize) -> *const T {
     }
 }
 
-/// Row counts a task declares at setup; fixed for the run.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TaskShape {
-    /// Rows of `A ṡ ≈ b`.
-    pub objective_rows: usize,
-    /// Rows of `G ṡ ≥ h`.
-    pub inequality_rows: usize,
-    /// Dimension of each second-order cone `C ṡ + d ∈ {(t, x): t ≥ ‖x‖}`.
-    pub cone_dims: Vec<usize>,
-    /// True when the task writes per-joint rate bounds ([`TaskRows::lower`], `upper`).
-    pub bounds: bool,
-}
-
 /// The chain's state at one tick.
 pub struct TickView<'a> {
     raw: &'a abi::TickInputRaw,
@@ -356,15 +315,22 @@ impl<'a> TickView<'a> {
     pub fn dof(&self) -> usize {
         self.raw.dof
     }
-    /// `T_world_frame` of frame `i`.
-    pub fn pose(&self, i: usize) -> Pose {
+    /// `T_world_frame` of a frame (a [`Frame`] parameter or an index).
+    pub fn pose(&self, frame: impl Into<usize>) -> Pose {
+        let i = frame.into();
         assert!(i < self.raw.n_frames, "frame {i} out of range");
         // SAFETY: `from_raw` contract.
         let m = unsafe { core::slice::from_raw_parts(self.raw.poses.add(16 * i), 16) };
         Pose::from_column_major(m)
     }
-    /// World-frame Jacobian (6 × dof, `[v; ω]`, v of the frame origin) of frame `i`.
-    pub fn jacobian(&self, i: usize) -> MatRef<'a> {
+    /// Origin of a frame in the world frame, m.
+    pub fn position(&self, frame: impl Into<usize>) -> [f64; 3] {
+        self.pose(frame).translation
+    }
+    /// World-frame Jacobian (6 × dof, `[v; ω]`, v of the frame origin) of a frame; its
+    /// columns' parts are [`MatRef::linear`] and [`MatRef::angular`].
+    pub fn jacobian(&self, frame: impl Into<usize>) -> MatRef<'a> {
+        let i = frame.into();
         assert!(i < self.raw.n_frames, "frame {i} out of range");
         let dof = self.raw.dof;
         // SAFETY: `from_raw` contract.
@@ -422,47 +388,15 @@ pub struct TaskRows<'a> {
 /// A task or constraint: contributes weighted objective rows, inequality rows and
 /// second-order cones each tick. Priority level and a weight scale come from the scene.
 pub trait Task: Plugin {
-    /// Sees the chain once and declares the row counts (fixed for the run).
+    /// Sees the chain once and declares the row counts and telemetry outputs (fixed for
+    /// the run).
     fn setup(&mut self, chain: &ChainView<'_>) -> Result<TaskShape, PluginError>;
-    /// Names of scalar telemetry outputs written each tick (e.g. `drift`).
-    fn output_names(&self) -> &[String] {
-        &[]
-    }
     /// Called once with the start state, before the first `update`.
     fn start(&mut self, _tick: &TickView<'_>) -> Result<(), PluginError> {
         Ok(())
     }
     /// Writes this tick's rows.
     fn update(&mut self, tick: &TickView<'_>, rows: &mut TaskRows<'_>) -> Result<(), PluginError>;
-}
-
-/// Whether a backend's channels are joints or actuators.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Space {
-    /// The chain's joints.
-    Joint,
-    /// The chain's actuator coordinates.
-    Actuator,
-}
-
-/// What a backend takes as commands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CommandMode {
-    /// Position setpoints (smart drives with their own loop).
-    Position,
-    /// Effort / voltage (Fulcrum's software servo closes the loop).
-    Effort,
-}
-
-/// A backend's channels and command mode.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct BackendShape {
-    /// Joint or actuator space.
-    pub space: Space,
-    /// Command mode.
-    pub command_mode: CommandMode,
-    /// Number of channels.
-    pub channels: usize,
 }
 
 /// One reading of a backend.
@@ -490,62 +424,31 @@ pub trait Backend: Plugin {
     fn write(&mut self, t: f64, dt: f64, command: &[f64]) -> Result<(), PluginError>;
 }
 
-/// Exports a [`Robot`] type as this library's plugin. Call once, at the end of the crate.
+/// Exports a plugin type as this library's plugin: `export_plugin!(robot MyRobot)`,
+/// `export_plugin!(task MyTask)` or `export_plugin!(backend MyBackend)`. `#[plugin]` calls
+/// it for you; call it once, yourself, only for a hand-written `impl Plugin`.
 #[macro_export]
-macro_rules! export_robot {
-    ($t:ty) => {
-        #[doc(hidden)]
-        static __FULCRUM_ROBOT_VTABLE: $crate::abi::RobotVTable =
-            $crate::__private::robot_vtable::<$t>();
-        #[doc(hidden)]
-        #[allow(non_upper_case_globals)]
-        #[no_mangle]
-        pub static fulcrum_plugin_descriptor: $crate::abi::PluginDescriptor =
-            $crate::__private::descriptor::<$t>(
-                $crate::abi::KIND_ROBOT,
-                env!("CARGO_PKG_VERSION"),
-                &__FULCRUM_ROBOT_VTABLE as *const $crate::abi::RobotVTable
-                    as *const ::core::ffi::c_void,
-            );
+macro_rules! export_plugin {
+    (robot $t:ty) => {
+        $crate::export_plugin!(@ $t, KIND_ROBOT, RobotVTable, robot_vtable);
     };
-}
-
-/// Exports a [`Task`] type as this library's plugin. Call once, at the end of the crate.
-#[macro_export]
-macro_rules! export_task {
-    ($t:ty) => {
-        #[doc(hidden)]
-        static __FULCRUM_TASK_VTABLE: $crate::abi::TaskVTable =
-            $crate::__private::task_vtable::<$t>();
-        #[doc(hidden)]
-        #[allow(non_upper_case_globals)]
-        #[no_mangle]
-        pub static fulcrum_plugin_descriptor: $crate::abi::PluginDescriptor =
-            $crate::__private::descriptor::<$t>(
-                $crate::abi::KIND_TASK,
-                env!("CARGO_PKG_VERSION"),
-                &__FULCRUM_TASK_VTABLE as *const $crate::abi::TaskVTable
-                    as *const ::core::ffi::c_void,
-            );
+    (task $t:ty) => {
+        $crate::export_plugin!(@ $t, KIND_TASK, TaskVTable, task_vtable);
     };
-}
-
-/// Exports a [`Backend`] type as this library's plugin. Call once, at the end of the crate.
-#[macro_export]
-macro_rules! export_backend {
-    ($t:ty) => {
+    (backend $t:ty) => {
+        $crate::export_plugin!(@ $t, KIND_BACKEND, BackendVTable, backend_vtable);
+    };
+    (@ $t:ty, $kind:ident, $vt:ident, $make:ident) => {
         #[doc(hidden)]
-        static __FULCRUM_BACKEND_VTABLE: $crate::abi::BackendVTable =
-            $crate::__private::backend_vtable::<$t>();
+        static __FULCRUM_VTABLE: $crate::abi::$vt = $crate::__private::$make::<$t>();
         #[doc(hidden)]
         #[allow(non_upper_case_globals)]
         #[no_mangle]
         pub static fulcrum_plugin_descriptor: $crate::abi::PluginDescriptor =
             $crate::__private::descriptor::<$t>(
-                $crate::abi::KIND_BACKEND,
+                $crate::abi::$kind,
                 env!("CARGO_PKG_VERSION"),
-                &__FULCRUM_BACKEND_VTABLE as *const $crate::abi::BackendVTable
-                    as *const ::core::ffi::c_void,
+                &__FULCRUM_VTABLE as *const $crate::abi::$vt as *const ::core::ffi::c_void,
             );
     };
 }

@@ -9,9 +9,16 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::abi::*;
 use crate::MatMut;
 use crate::{
-    Backend, ChainView, CommandMode, Measurement, Params, Plugin, PluginError, Robot, RobotOutput,
-    Space, Task, TaskRows, TickView,
+    Backend, ChainView, Measurement, Params, Plugin, PluginError, Robot, RobotOutput, Task,
+    TaskRows, TickView,
 };
+
+/// What an instance handle points to: the plugin, and the output names a task declared at
+/// setup (kept here so that the plugin states them once, in its `TaskShape`).
+struct Slot<T> {
+    plugin: T,
+    outputs: Vec<String>,
+}
 
 /// Copies `msg` (truncated at a char boundary) into the host's buffer.
 ///
@@ -132,7 +139,11 @@ unsafe extern "C" fn create<T: Plugin>(
         let values = slice(params, n);
         let p = Params::new(T::PARAMS, values);
         let inst = T::create(&p)?;
-        *out = Box::into_raw(Box::new(inst)) as RawInstance;
+        let slot = Slot {
+            plugin: inst,
+            outputs: Vec::new(),
+        };
+        *out = Box::into_raw(Box::new(slot)) as RawInstance;
         Ok(())
     })
 }
@@ -140,7 +151,7 @@ unsafe extern "C" fn create<T: Plugin>(
 unsafe extern "C" fn destroy<T: Plugin>(instance: RawInstance, err: *mut ErrorBuffer) -> Status {
     guard(err, || {
         if !instance.is_null() {
-            drop(Box::from_raw(instance as *mut T));
+            drop(Box::from_raw(instance as *mut Slot<T>));
         }
         Ok(())
     })
@@ -149,7 +160,13 @@ unsafe extern "C" fn destroy<T: Plugin>(instance: RawInstance, err: *mut ErrorBu
 /// # Safety
 /// `instance` was created by `create::<T>` and is not aliased during the call.
 unsafe fn inst<'a, T>(instance: RawInstance) -> &'a mut T {
-    &mut *(instance as *mut T)
+    &mut (*(instance as *mut Slot<T>)).plugin
+}
+
+/// # Safety
+/// As [`inst`].
+unsafe fn slot<'a, T>(instance: RawInstance) -> &'a mut Slot<T> {
+    &mut *(instance as *mut Slot<T>)
 }
 
 // --- robots ----------------------------------------------------------------------------
@@ -191,7 +208,7 @@ unsafe extern "C" fn robot_joint<T: Robot>(
             .joints()
             .get(index)
             .ok_or_else(|| PluginError::new(format!("no joint {index}")))?;
-        *out = j.to_raw();
+        *out = crate::coord_raw(j);
         Ok(())
     })
 }
@@ -208,7 +225,7 @@ unsafe extern "C" fn robot_actuator<T: Robot>(
             .actuators()
             .get(index)
             .ok_or_else(|| PluginError::new(format!("no actuator {index}")))?;
-        *out = a.to_raw();
+        *out = crate::coord_raw(a);
         Ok(())
     })
 }
@@ -272,9 +289,9 @@ unsafe extern "C" fn task_setup<T: Task>(
     err: *mut ErrorBuffer,
 ) -> Status {
     guard(err, || {
-        let t = inst::<T>(instance);
+        let s = slot::<T>(instance);
         let view = ChainView::from_raw(&*chain);
-        let shape = t.setup(&view)?;
+        let shape = s.plugin.setup(&view)?;
         check(shape.cone_dims.len() <= MAX_CONES_PER_TASK, || {
             format!(
                 "{} cones declared, at most {MAX_CONES_PER_TASK} per task",
@@ -288,11 +305,12 @@ unsafe extern "C" fn task_setup<T: Task>(
             objective_rows: shape.objective_rows,
             inequality_rows: shape.inequality_rows,
             cones: shape.cone_dims.len(),
-            outputs: t.output_names().len(),
+            outputs: shape.outputs.len(),
             bounds: shape.bounds as u8,
             ..TaskShapeRaw::default()
         };
         raw.cone_dims[..shape.cone_dims.len()].copy_from_slice(&shape.cone_dims);
+        s.outputs = shape.outputs;
         *out = raw;
         Ok(())
     })
@@ -305,9 +323,8 @@ unsafe extern "C" fn task_output_name<T: Task>(
     err: *mut ErrorBuffer,
 ) -> Status {
     guard(err, || {
-        let t = inst::<T>(instance);
-        let name = t
-            .output_names()
+        let name = slot::<T>(instance)
+            .outputs
             .get(index)
             .ok_or_else(|| PluginError::new(format!("no output {index}")))?;
         *out = AbiStr::borrow(name);
@@ -333,9 +350,10 @@ unsafe extern "C" fn task_update<T: Task>(
     err: *mut ErrorBuffer,
 ) -> Status {
     guard(err, || {
-        let t = inst::<T>(instance);
+        let s = slot::<T>(instance);
         let o = &mut *out;
-        let n_outputs = t.output_names().len();
+        let n_outputs = s.outputs.len();
+        let t = &mut s.plugin;
         let mut rows = TaskRows {
             a: MatMut::from_raw(o.a),
             b: slice_mut(o.b, o.a.rows),
@@ -375,14 +393,8 @@ unsafe extern "C" fn backend_configure<T: Backend>(
         let b = inst::<T>(instance);
         let shape = b.configure(&ChainView::from_raw(&*chain))?;
         *out = BackendShapeRaw {
-            space: match shape.space {
-                Space::Joint => SPACE_JOINT,
-                Space::Actuator => SPACE_ACTUATOR,
-            },
-            command_mode: match shape.command_mode {
-                CommandMode::Position => COMMAND_POSITION,
-                CommandMode::Effort => COMMAND_EFFORT,
-            },
+            space: shape.space.code(),
+            command_mode: shape.command_mode.code(),
             channels: shape.channels,
         };
         Ok(())

@@ -92,6 +92,12 @@ impl<'a> MatMut<'a> {
             self.set(r, c, *v);
         }
     }
+    /// Row `r` from a function of the column: `g.set_row_with(0, |c| dot(&n, &j.linear(c)))`.
+    pub fn set_row_with(&mut self, r: usize, mut f: impl FnMut(usize) -> f64) {
+        for c in 0..self.cols {
+            self.set(r, c, f(c));
+        }
+    }
     /// Column `c` as a mutable slice of `rows` values.
     pub fn col_mut(&mut self, c: usize) -> &mut [f64] {
         assert!(c < self.cols, "column {c} out of range");
@@ -169,6 +175,28 @@ impl<'a> MatRef<'a> {
         let s = c * self.stride;
         &self.data[s..s + self.rows]
     }
+    /// Rows 0..3 of column `c`: of a twist Jacobian, the linear velocity `v` (m/s per unit
+    /// rate of joint `c`).
+    pub fn linear(&self, c: usize) -> [f64; 3] {
+        let col = self.col(c);
+        assert!(
+            col.len() >= 3,
+            "a {}-row matrix has no linear part",
+            self.rows
+        );
+        [col[0], col[1], col[2]]
+    }
+    /// Rows 3..6 of column `c`: of a twist Jacobian, the angular velocity `ω` (rad/s per
+    /// unit rate of joint `c`).
+    pub fn angular(&self, c: usize) -> [f64; 3] {
+        let col = self.col(c);
+        assert!(
+            col.len() >= 6,
+            "a {}-row matrix has no angular part",
+            self.rows
+        );
+        [col[3], col[4], col[5]]
+    }
 }
 
 /// A rigid transform read from a column-major 4×4 pose.
@@ -178,6 +206,13 @@ pub struct Pose {
     pub rotation: [[f64; 3]; 3],
     /// Translation, m.
     pub translation: [f64; 3],
+}
+
+impl Default for Pose {
+    /// The identity.
+    fn default() -> Self {
+        Pose::IDENTITY
+    }
 }
 
 impl Pose {

@@ -33,10 +33,7 @@ use std::time::{Duration, Instant};
 use dynamixel2::instructions::{instruction_id, packet_id, SyncWriteData};
 use dynamixel2::serial2::SerialPort;
 use dynamixel2::{Bus, ReadError};
-use fulcrum_plugin_api::{
-    export_backend, Backend, BackendShape, ChainView, CommandMode, Dimension, Measurement, Motion,
-    ParamDecl, Params, Plugin, PluginError, Space,
-};
+use fulcrum_plugin_api::prelude::*;
 use link::{DxlBus, TxError};
 
 /// Control-table addresses used (the same on every X-series servo).
@@ -105,6 +102,38 @@ pub struct Config {
     pub direction: Vec<f64>,
 }
 
+/// The scene's parameters as declared; [`Config::from_params`] turns them into a
+/// [`Config`] (IDs as bytes, joint names as a list, the timeout as a duration).
+#[derive(Clone, Debug, PartialEq, ParamSet)]
+pub struct DynamixelParams {
+    /// serial device of the bus, e.g. "/dev/ttyUSB0"
+    pub port: String,
+    /// baud rate; the servos' Baud Rate (8) must match
+    #[param(default = 1_000_000, min = 9600, max = 10_500_000)]
+    pub baud: u32,
+    /// longest wait for the answers of one bus transaction (≥ 1 ms)
+    #[param(unit = "s", default = 0.005, min = 0.001, max = 1.0)]
+    pub timeout: f64,
+    /// Dynamixel ID (0..252) of each servo, one per channel
+    #[param(min = 0, max = 252)]
+    pub ids: Vec<f64>,
+    /// comma-separated chain joint of each ID; empty: the chain's joints in order
+    #[param(default = "")]
+    pub joints: String,
+    /// encoder ticks per motor revolution
+    #[param(default = 4096, min = 1, max = 16_777_216)]
+    pub ticks_per_rev: u32,
+    /// per ID: motor rad per joint unit (rad/rad, or rad/m for a linear joint); empty: all 1
+    #[param(default = [])]
+    pub gear_ratio: Vec<f64>,
+    /// per ID: Present Position ticks at joint zero; empty: all 2048
+    #[param(default = [])]
+    pub zero_offset: Vec<f64>,
+    /// per ID: 1 or -1, sign between motor angle and joint; empty: all 1
+    #[param(default = [])]
+    pub direction: Vec<f64>,
+}
+
 /// Default `zero_offset`: the middle of the 0..4095 range of position mode, so that the
 /// joint spans ±π around the horn's middle position.
 pub const DEFAULT_ZERO_OFFSET: f64 = 2048.0;
@@ -127,8 +156,9 @@ impl Config {
 
     /// Reads the host-validated parameters.
     pub fn from_params(params: &Params<'_>) -> Result<Self, PluginError> {
+        let p = DynamixelParams::read(params)?;
         let mut ids = Vec::new();
-        for &v in params.vector("ids")? {
+        for &v in &p.ids {
             if v.fract() != 0.0 || !(0.0..=252.0).contains(&v) {
                 return Err(PluginError::new(format!(
                     "`ids`: {v} is not a Dynamixel ID (a whole number 0..=252)"
@@ -136,8 +166,8 @@ impl Config {
             }
             ids.push(v as u8);
         }
-        let joints = params
-            .text("joints")?
+        let joints = p
+            .joints
             .split(',')
             .map(str::trim)
             .map(String::from)
@@ -149,19 +179,19 @@ impl Config {
             joints
         };
         let config = Config {
-            port: params.text("port")?.to_string(),
-            baud: params.integer("baud")? as u32,
+            port: p.port,
+            baud: p.baud,
             timeout: {
-                let t = params.number("timeout")?;
+                let t = p.timeout;
                 Duration::try_from_secs_f64(t)
                     .map_err(|_| PluginError::new(format!("`timeout`: {t} s is not a duration")))?
             },
             ids,
             joints,
-            ticks_per_rev: params.integer("ticks_per_rev")? as u32,
-            gear_ratio: params.vector("gear_ratio")?.to_vec(),
-            zero_offset: params.vector("zero_offset")?.to_vec(),
-            direction: params.vector("direction")?.to_vec(),
+            ticks_per_rev: p.ticks_per_rev,
+            gear_ratio: p.gear_ratio,
+            zero_offset: p.zero_offset,
+            direction: p.direction,
         };
         config.validate()?;
         Ok(config)
@@ -499,65 +529,7 @@ impl Plugin for Dynamixel {
     const NAME: &'static str = "dynamixel";
     const DESCRIPTION: &'static str =
         "ROBOTIS Dynamixel X-series servos in position mode on one serial bus (Protocol 2.0)";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::text(
-            "port",
-            "",
-            "serial device of the bus, e.g. \"/dev/ttyUSB0\"",
-        )
-        .required(),
-        ParamDecl::integer(
-            "baud",
-            1_000_000,
-            "baud rate; the servos' Baud Rate (8) must match",
-        )
-        .min(9600.0)
-        .max(10_500_000.0),
-        ParamDecl::number(
-            "timeout",
-            Dimension::TIME,
-            0.005,
-            "longest wait for the answers of one bus transaction (≥ 1 ms)",
-        )
-        .min(0.001)
-        .max(1.0),
-        ParamDecl::vector(
-            "ids",
-            Dimension::NONE,
-            &[],
-            "Dynamixel ID (0..252) of each servo, one per channel",
-        )
-        .required()
-        .min(0.0)
-        .max(252.0),
-        ParamDecl::text(
-            "joints",
-            "",
-            "comma-separated chain joint of each ID; empty: the chain's joints in order",
-        ),
-        ParamDecl::integer("ticks_per_rev", 4096, "encoder ticks per motor revolution")
-            .min(1.0)
-            .max(16_777_216.0),
-        ParamDecl::vector(
-            "gear_ratio",
-            Dimension::NONE,
-            &[],
-            "per ID: motor rad per joint unit (rad/rad, or rad/m for a linear joint); \
-             empty: all 1",
-        ),
-        ParamDecl::vector(
-            "zero_offset",
-            Dimension::NONE,
-            &[],
-            "per ID: Present Position ticks at joint zero; empty: all 2048",
-        ),
-        ParamDecl::vector(
-            "direction",
-            Dimension::NONE,
-            &[],
-            "per ID: 1 or -1, sign between motor angle and joint; empty: all 1",
-        ),
-    ];
+    const PARAMS: &'static [ParamDecl] = DynamixelParams::DECLS;
 
     fn create(params: &Params<'_>) -> Result<Self, PluginError> {
         Dynamixel::new(Config::from_params(params)?)
@@ -830,4 +802,4 @@ impl Drop for Dynamixel {
     }
 }
 
-export_backend!(Dynamixel);
+export_plugin!(backend Dynamixel);

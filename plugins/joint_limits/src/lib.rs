@@ -4,34 +4,17 @@
 //! gives the paper's `s_L,slu = −ψ̇_max ΔT`; for joints without a speed limit only the
 //! position limits act.
 
-use fulcrum_plugin_api::{
-    export_task, ChainView, ParamDecl, Params, Plugin, PluginError, Task, TaskRows, TaskShape,
-    TickView,
-};
+use fulcrum_plugin_api::prelude::*;
 
-/// The limits constraint.
+/// joint position limits as rate bounds for the coming tick, and speed limits (eqs 22, 24)
+#[plugin(task)]
 pub struct JointLimits {
+    /// bound only this robot's joints (empty: every robot)
+    #[param(default = "")]
     robot: String,
     /// (joint index, lower, upper, max speed).
+    #[state]
     joints: Vec<(usize, f64, f64, f64)>,
-}
-
-impl Plugin for JointLimits {
-    const NAME: &'static str = "joint_limits";
-    const DESCRIPTION: &'static str =
-        "joint position limits as rate bounds for the coming tick, and speed limits (eqs 22, 24)";
-    const PARAMS: &'static [ParamDecl] = &[ParamDecl::text(
-        "robot",
-        "",
-        "bound only this robot's joints (empty: every robot)",
-    )];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        Ok(JointLimits {
-            robot: params.text("robot")?.to_string(),
-            joints: Vec::new(),
-        })
-    }
 }
 
 impl Task for JointLimits {
@@ -48,10 +31,7 @@ impl Task for JointLimits {
                 self.robot
             )));
         }
-        Ok(TaskShape {
-            bounds: true,
-            ..TaskShape::default()
-        })
+        Ok(TaskShape::bounds())
     }
 
     fn update(&mut self, tick: &TickView<'_>, rows: &mut TaskRows<'_>) -> Result<(), PluginError> {
@@ -64,5 +44,3 @@ impl Task for JointLimits {
         Ok(())
     }
 }
-
-export_task!(JointLimits);

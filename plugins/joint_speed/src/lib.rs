@@ -5,34 +5,17 @@
 //! (for the SLU: the backbone lengths through J_lψ, eq 13). All `+` rows come first, then
 //! all `−` rows (H_t = (I, −I)ᵀ, eq 21).
 
-use fulcrum_plugin_api::{
-    export_task, ChainView, ParamDecl, Params, Plugin, PluginError, Task, TaskRows, TaskShape,
-    TickView,
-};
+use fulcrum_plugin_api::prelude::*;
 
-/// The speed-limit constraint.
+/// actuator speed limits through each robot's actuator map (eqs 19-21)
+#[plugin(task)]
 pub struct JointSpeed {
+    /// limit only this robot's actuators (empty: every robot)
+    #[param(default = "")]
     robot: String,
     /// (actuator index, v_max).
+    #[state]
     limited: Vec<(usize, f64)>,
-}
-
-impl Plugin for JointSpeed {
-    const NAME: &'static str = "joint_speed";
-    const DESCRIPTION: &'static str =
-        "actuator speed limits through each robot's actuator map (eqs 19-21)";
-    const PARAMS: &'static [ParamDecl] = &[ParamDecl::text(
-        "robot",
-        "",
-        "limit only this robot's actuators (empty: every robot)",
-    )];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        Ok(JointSpeed {
-            robot: params.text("robot")?.to_string(),
-            limited: Vec::new(),
-        })
-    }
 }
 
 impl Task for JointSpeed {
@@ -54,10 +37,7 @@ impl Task for JointSpeed {
                 self.robot
             )));
         }
-        Ok(TaskShape {
-            inequality_rows: 2 * self.limited.len(),
-            ..TaskShape::default()
-        })
+        Ok(TaskShape::inequalities(2 * self.limited.len()))
     }
 
     fn update(&mut self, tick: &TickView<'_>, rows: &mut TaskRows<'_>) -> Result<(), PluginError> {
@@ -79,5 +59,3 @@ impl Task for JointSpeed {
         Ok(())
     }
 }
-
-export_task!(JointSpeed);

@@ -4,49 +4,23 @@
 //! lets a scene give each robot its own weights (the paper's W_s has 0.1π/180 for the LARS
 //! angles and 0.01π/180 for the SLU's, per rad/s, in mm and rad).
 
-use fulcrum_plugin_api::{
-    export_task, ChainView, Dimension, Motion, ParamDecl, Params, Plugin, PluginError, Task,
-    TaskRows, TaskShape, TickView,
-};
+use fulcrum_plugin_api::prelude::*;
 
-/// The minimal-motion objective.
+/// W_s-weighted joint rates as small as possible (eq 23)
+#[plugin(task)]
 pub struct MinMotion {
+    /// only this robot's joints (empty: every robot)
+    #[param(default = "")]
     robot: String,
+    /// weight of a prismatic joint's rate (the paper's 1 per mm/s)
+    #[param(name = "linear_weight", unit = "s/m", default = 1e3, min = 0.0)]
     w_lin: f64,
+    /// weight of an angle's rate (the paper's 0.1π/180 per rad/s for the LARS)
+    #[param(name = "angular_weight", unit = "s/rad", default = 0.1 * core::f64::consts::PI / 180.0, min = 0.0)]
     w_ang: f64,
     /// (joint index, weight).
+    #[state]
     joints: Vec<(usize, f64)>,
-}
-
-impl Plugin for MinMotion {
-    const NAME: &'static str = "min_motion";
-    const DESCRIPTION: &'static str = "W_s-weighted joint rates as small as possible (eq 23)";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::text("robot", "", "only this robot's joints (empty: every robot)"),
-        ParamDecl::number(
-            "linear_weight",
-            Dimension::PER_LINEAR_SPEED,
-            1e3,
-            "weight of a prismatic joint's rate (the paper's 1 per mm/s)",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "angular_weight",
-            Dimension::PER_ANGULAR_SPEED,
-            0.1 * core::f64::consts::PI / 180.0,
-            "weight of an angle's rate (the paper's 0.1π/180 per rad/s for the LARS)",
-        )
-        .min(0.0),
-    ];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        Ok(MinMotion {
-            robot: params.text("robot")?.to_string(),
-            w_lin: params.number("linear_weight")?,
-            w_ang: params.number("angular_weight")?,
-            joints: Vec::new(),
-        })
-    }
 }
 
 impl Task for MinMotion {
@@ -67,10 +41,7 @@ impl Task for MinMotion {
                 self.robot
             )));
         }
-        Ok(TaskShape {
-            objective_rows: self.joints.len(),
-            ..TaskShape::default()
-        })
+        Ok(TaskShape::objectives(self.joints.len()))
     }
 
     fn update(&mut self, _tick: &TickView<'_>, rows: &mut TaskRows<'_>) -> Result<(), PluginError> {
@@ -81,5 +52,3 @@ impl Task for MinMotion {
         Ok(())
     }
 }
-
-export_task!(MinMotion);

@@ -54,10 +54,7 @@
 
 use core::f64::consts::PI;
 
-use fulcrum_plugin_api::{
-    export_backend, Backend, BackendShape, ChainView, CommandMode, Dimension, Measurement, Motion,
-    ParamDecl, Params, Plugin, PluginError, Space,
-};
+use fulcrum_plugin_api::prelude::*;
 
 /// Default parameter values (SI). The motor numbers are of the order of a Ø25 mm
 /// graphite-brush DC motor with a 24 V winding (e.g. a Maxon RE 25 class motor), not a
@@ -102,40 +99,57 @@ pub mod defaults {
 /// period's cost grows without bound.
 pub const MAX_SUBSTEPS: u32 = 10_000;
 
-/// The model's parameters, shared by every channel (SI units).
-#[derive(Clone, Debug, PartialEq)]
+/// The model's parameters, shared by every channel (SI units). The field docs are the
+/// parameters' descriptions (`fulcrum plugins --describe sim_motor`).
+#[derive(Clone, Debug, PartialEq, ParamSet)]
 pub struct MotorParams {
-    /// Rotor inertia, kg·m².
+    /// rotor inertia (motor side)
+    #[param(unit = "kg*m^2", default = defaults::ROTOR_INERTIA, positive)]
     pub rotor_inertia: f64,
-    /// Load inertia on the joint side of angular joints, kg·m² (reflected as J/N²).
+    /// load inertia on the joint side of angular joints, reflected as J/N²
+    #[param(unit = "kg*m^2", default = defaults::LOAD_INERTIA, min = 0.0)]
     pub load_inertia: f64,
-    /// Load mass on the joint side of linear joints, kg (reflected as m/N²).
+    /// load mass on the joint side of linear joints, reflected as m/N²
+    #[param(unit = "kg", default = defaults::LOAD_MASS, min = 0.0)]
     pub load_mass: f64,
-    /// Viscous friction b at the motor, N·m·s/rad.
+    /// viscous friction at the motor, N·m·s/rad
+    #[param(unit = "N*m*s/rad", default = defaults::VISCOUS, min = 0.0)]
     pub viscous: f64,
-    /// Coulomb friction τ_c at the motor, N·m.
+    /// Coulomb (and stiction) friction torque at the motor
+    #[param(unit = "N*m", default = defaults::COULOMB, min = 0.0)]
     pub coulomb: f64,
-    /// Torque constant K_t (= back-EMF constant K_e), N·m/A.
+    /// torque constant K_t, also the back-EMF constant K_e (V·s/rad)
+    #[param(unit = "N*m/A", default = defaults::TORQUE_CONSTANT, positive)]
     pub torque_constant: f64,
-    /// Terminal resistance R, Ω.
+    /// armature terminal resistance
+    #[param(unit = "ohm", default = defaults::RESISTANCE, positive)]
     pub resistance: f64,
-    /// Amplifier saturation, V.
+    /// amplifier saturation: the output is clamped to ±voltage_limit
+    #[param(unit = "V", default = defaults::VOLTAGE_LIMIT, positive)]
     pub voltage_limit: f64,
-    /// Motor rad per joint rad (angular joints).
+    /// motor rad per joint rad, angular joints
+    #[param(default = defaults::GEAR_RATIO, positive)]
     pub gear_ratio: f64,
-    /// Motor rad per joint metre (linear joints).
+    /// motor rad per joint metre, linear joints (2π / lead for a direct lead screw)
+    #[param(unit = "rad/m", default = defaults::SCREW_RATIO, positive)]
     pub screw_ratio: f64,
-    /// Encoder counts per motor revolution.
+    /// encoder counts per motor revolution (4 × lines for quadrature)
+    #[param(default = defaults::COUNTS_PER_REV, min = 1)]
     pub counts_per_rev: u32,
-    /// Dead band of angular joints, rad.
+    /// dead band between motor and joint, angular joints (joint side)
+    #[param(unit = "rad", default = defaults::BACKLASH, min = 0.0)]
     pub backlash: f64,
-    /// Dead band of linear joints, m.
+    /// dead band between motor and joint, linear joints (joint side)
+    #[param(unit = "m", default = defaults::BACKLASH_LINEAR, min = 0.0)]
     pub backlash_linear: f64,
-    /// Encoder noise, standard deviation in counts.
+    /// Gaussian encoder noise, standard deviation in counts (before rounding)
+    #[param(default = defaults::NOISE_COUNTS, min = 0.0)]
     pub noise_counts: f64,
-    /// Seed of the noise generator.
+    /// seed of the encoder noise (same seed, same noise)
+    #[param(default = defaults::SEED)]
     pub seed: u64,
-    /// Sub-steps per servo period.
+    /// integration sub-steps per servo period (dead-band checks)
+    #[param(default = defaults::SUBSTEPS, min = 1, max = MAX_SUBSTEPS)]
     pub substeps: u32,
 }
 
@@ -524,140 +538,10 @@ impl Plugin for SimMotor {
     const NAME: &'static str = "sim_motor";
     const DESCRIPTION: &'static str =
         "simulated DC motors, gears and encoders behind voltage amplifiers (effort backend)";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::number(
-            "rotor_inertia",
-            Dimension::INERTIA,
-            defaults::ROTOR_INERTIA,
-            "rotor inertia (motor side)",
-        )
-        .positive(),
-        ParamDecl::number(
-            "load_inertia",
-            Dimension::INERTIA,
-            defaults::LOAD_INERTIA,
-            "load inertia on the joint side of angular joints, reflected as J/N²",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "load_mass",
-            Dimension::MASS,
-            defaults::LOAD_MASS,
-            "load mass on the joint side of linear joints, reflected as m/N²",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "viscous",
-            Dimension::new(2, 1, -1, 0, -1),
-            defaults::VISCOUS,
-            "viscous friction at the motor, N·m·s/rad",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "coulomb",
-            Dimension::TORQUE,
-            defaults::COULOMB,
-            "Coulomb (and stiction) friction torque at the motor",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "torque_constant",
-            Dimension::TORQUE_CONSTANT,
-            defaults::TORQUE_CONSTANT,
-            "torque constant K_t, also the back-EMF constant K_e (V·s/rad)",
-        )
-        .positive(),
-        ParamDecl::number(
-            "resistance",
-            Dimension::RESISTANCE,
-            defaults::RESISTANCE,
-            "armature terminal resistance",
-        )
-        .positive(),
-        ParamDecl::number(
-            "voltage_limit",
-            Dimension::VOLTAGE,
-            defaults::VOLTAGE_LIMIT,
-            "amplifier saturation: the output is clamped to ±voltage_limit",
-        )
-        .positive(),
-        ParamDecl::number(
-            "gear_ratio",
-            Dimension::NONE,
-            defaults::GEAR_RATIO,
-            "motor rad per joint rad, angular joints",
-        )
-        .positive(),
-        ParamDecl::number(
-            "screw_ratio",
-            Dimension::new(-1, 0, 0, 0, 1),
-            defaults::SCREW_RATIO,
-            "motor rad per joint metre, linear joints (2π / lead for a direct lead screw)",
-        )
-        .positive(),
-        ParamDecl::integer(
-            "counts_per_rev",
-            defaults::COUNTS_PER_REV as i64,
-            "encoder counts per motor revolution (4 × lines for quadrature)",
-        )
-        .min(1.0)
-        .max(u32::MAX as f64),
-        ParamDecl::number(
-            "backlash",
-            Dimension::ANGLE,
-            defaults::BACKLASH,
-            "dead band between motor and joint, angular joints (joint side)",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "backlash_linear",
-            Dimension::LENGTH,
-            defaults::BACKLASH_LINEAR,
-            "dead band between motor and joint, linear joints (joint side)",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "noise_counts",
-            Dimension::NONE,
-            defaults::NOISE_COUNTS,
-            "Gaussian encoder noise, standard deviation in counts (before rounding)",
-        )
-        .min(0.0),
-        ParamDecl::integer(
-            "seed",
-            defaults::SEED as i64,
-            "seed of the encoder noise (same seed, same noise)",
-        ),
-        ParamDecl::integer(
-            "substeps",
-            defaults::SUBSTEPS as i64,
-            "integration sub-steps per servo period (dead-band checks)",
-        )
-        .min(1.0)
-        .max(MAX_SUBSTEPS as f64),
-    ];
+    const PARAMS: &'static [ParamDecl] = MotorParams::DECLS;
 
     fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        SimMotor::new(MotorParams {
-            rotor_inertia: params.number("rotor_inertia")?,
-            load_inertia: params.number("load_inertia")?,
-            load_mass: params.number("load_mass")?,
-            viscous: params.number("viscous")?,
-            coulomb: params.number("coulomb")?,
-            torque_constant: params.number("torque_constant")?,
-            resistance: params.number("resistance")?,
-            voltage_limit: params.number("voltage_limit")?,
-            gear_ratio: params.number("gear_ratio")?,
-            screw_ratio: params.number("screw_ratio")?,
-            // The host checked the range against the declaration.
-            counts_per_rev: params.integer("counts_per_rev")? as u32,
-            backlash: params.number("backlash")?,
-            backlash_linear: params.number("backlash_linear")?,
-            noise_counts: params.number("noise_counts")?,
-            // Any integer is a seed; negative ones keep their bits.
-            seed: params.integer("seed")? as u64,
-            substeps: params.integer("substeps")? as u32,
-        })
+        SimMotor::new(MotorParams::read(params)?)
     }
 }
 
@@ -794,4 +678,4 @@ impl Backend for SimMotor {
     }
 }
 
-export_backend!(SimMotor);
+export_plugin!(backend SimMotor);

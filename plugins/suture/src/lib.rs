@@ -21,19 +21,18 @@
 //! tick, the drift can exceed the bound by at most this error.
 
 use fulcrum_plugin_api::geom::{self, Vec3};
-use fulcrum_plugin_api::{
-    export_task, ChainView, Dimension, ParamDecl, Params, Plugin, PluginError, Task, TaskRows,
-    TaskShape, TickView,
-};
+use fulcrum_plugin_api::prelude::*;
 
 /// Largest n and m of the facet polytope: 256 × 256 facets are 65,536 rows per tick, far
 /// past any accuracy the sphere needs (32 × 32 already bounds it to 0.5 %), and a count
 /// above it is refused at the scene's key instead of sizing the QP buffers by it (10⁹ facets
 /// asked for a 192 GB allocation and aborted the process).
-const MAX_FACETS_PER_AXIS: i64 = 256;
+const MAX_FACETS_PER_AXIS: usize = 256;
+
+const DEG: f64 = core::f64::consts::PI / 180.0;
 
 /// How the drift sphere is represented.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Choice)]
 pub enum Sphere {
     /// n×m facets (eqs 16-17).
     Facets,
@@ -41,124 +40,72 @@ pub enum Sphere {
     Cone,
 }
 
-/// The suturing task.
+/// rotate a suture about its centre at ω_d, centre kept within ε of its start (eqs 15-18)
+#[plugin(task, init = facets)]
 pub struct Suture {
-    frame_name: String,
-    frame: usize,
+    /// frame whose origin is the suture centre
+    #[param(default = "gripper")]
+    frame: Frame,
+    /// ω_d about the start z axis
+    #[param(unit = "rad/s", default = DEG)]
     omega: f64,
+    /// ε: radius of the drift sphere
+    #[param(unit = "m", default = 1e-7, positive)]
     epsilon: f64,
+    /// drift bound as n×m facets or one exact cone
+    #[param(default = "facets")]
     sphere: Sphere,
+    /// n: facet azimuths η_i = 2πi/n
+    #[param(name = "facets_n", default = 8, min = 3, max = MAX_FACETS_PER_AXIS)]
     n: usize,
+    /// m: facet polar angles ξ_j = jπ/m
+    #[param(name = "facets_m", default = 8, min = 1, max = MAX_FACETS_PER_AXIS)]
     m: usize,
+    /// W_g on the linear-velocity rows (the paper's 10³ per mm/s)
+    #[param(name = "weight_linear", unit = "s/m", default = 1e6, positive)]
     w_lin: f64,
+    /// W_g on the angular-velocity rows (the paper's 10³ per rad/s)
+    #[param(name = "weight_angular", unit = "s/rad", default = 1e3, positive)]
     w_ang: f64,
     /// Facet normals M_k (world), k = (i−1)m + (j−1).
+    #[state]
     normals: Vec<Vec3>,
     /// The same normals by component (x, y, z), for the row loop to run on whole vectors.
+    #[state]
     normals_xyz: [Vec<f64>; 3],
+    #[state]
     p_start: Vec3,
+    #[state]
     axis: Vec3,
-    outputs: Vec<String>,
     /// Previous tick: centre position, its linear Jacobian (3 × dof, column-major), state.
+    #[state]
     prev_p: Vec3,
+    #[state]
     prev_jv: Vec<f64>,
+    #[state]
     prev_q: Vec<f64>,
 }
 
-const DEG: f64 = core::f64::consts::PI / 180.0;
-
-impl Plugin for Suture {
-    const NAME: &'static str = "suture";
-    const DESCRIPTION: &'static str =
-        "rotate a suture about its centre at ω_d, centre kept within ε of its start (eqs 15-18)";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::text(
-            "frame",
-            "gripper",
-            "frame whose origin is the suture centre",
-        ),
-        ParamDecl::number(
-            "omega",
-            Dimension::ANGULAR_SPEED,
-            DEG,
-            "ω_d about the start z axis",
-        ),
-        ParamDecl::number(
-            "epsilon",
-            Dimension::LENGTH,
-            1e-7,
-            "ε: radius of the drift sphere",
-        )
-        .positive(),
-        ParamDecl::text(
-            "sphere",
-            "facets",
-            "drift bound as n×m facets or one exact cone",
-        )
-        .choices("facets|cone"),
-        ParamDecl::integer("facets_n", 8, "n: facet azimuths η_i = 2πi/n")
-            .min(3.0)
-            .max(MAX_FACETS_PER_AXIS as f64),
-        ParamDecl::integer("facets_m", 8, "m: facet polar angles ξ_j = jπ/m")
-            .min(1.0)
-            .max(MAX_FACETS_PER_AXIS as f64),
-        ParamDecl::number(
-            "weight_linear",
-            Dimension::PER_LINEAR_SPEED,
-            1e6,
-            "W_g on the linear-velocity rows (the paper's 10³ per mm/s)",
-        )
-        .positive(),
-        ParamDecl::number(
-            "weight_angular",
-            Dimension::PER_ANGULAR_SPEED,
-            1e3,
-            "W_g on the angular-velocity rows (the paper's 10³ per rad/s)",
-        )
-        .positive(),
-    ];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        let n = params.integer("facets_n")? as usize;
-        let m = params.integer("facets_m")? as usize;
-        let mut normals = Vec::with_capacity(n * m);
+impl Suture {
+    /// The facet normals M_k from n and m (eq 16).
+    fn facets(&mut self) -> Result<(), PluginError> {
+        let (n, m) = (self.n, self.m);
+        self.normals = Vec::with_capacity(n * m);
         for i in 1..=n {
             let eta = i as f64 * core::f64::consts::TAU / n as f64;
             for j in 1..=m {
                 let xi = j as f64 * core::f64::consts::PI / m as f64;
-                normals.push([eta.cos() * xi.sin(), eta.sin() * xi.sin(), xi.cos()]);
+                self.normals
+                    .push([eta.cos() * xi.sin(), eta.sin() * xi.sin(), xi.cos()]);
             }
         }
-        let normals_xyz = [0, 1, 2].map(|i| normals.iter().map(|v| v[i]).collect());
-        Ok(Suture {
-            normals_xyz,
-            frame_name: params.text("frame")?.to_string(),
-            frame: 0,
-            omega: params.number("omega")?,
-            epsilon: params.number("epsilon")?,
-            sphere: if params.text("sphere")? == "cone" {
-                Sphere::Cone
-            } else {
-                Sphere::Facets
-            },
-            n,
-            m,
-            w_lin: params.number("weight_linear")?,
-            w_ang: params.number("weight_angular")?,
-            normals,
-            p_start: [0.0; 3],
-            axis: [0.0, 0.0, 1.0],
-            outputs: vec!["drift".to_string(), "linearization_error".to_string()],
-            prev_p: [0.0; 3],
-            prev_jv: Vec::new(),
-            prev_q: Vec::new(),
-        })
+        self.normals_xyz = [0, 1, 2].map(|i| self.normals.iter().map(|v| v[i]).collect());
+        Ok(())
     }
 }
 
 impl Task for Suture {
     fn setup(&mut self, chain: &ChainView<'_>) -> Result<TaskShape, PluginError> {
-        self.frame = chain.require_frame(&self.frame_name)?;
         self.prev_jv = vec![0.0; 3 * chain.dof()];
         self.prev_q = vec![0.0; chain.dof()];
         Ok(TaskShape {
@@ -172,11 +119,8 @@ impl Task for Suture {
                 Sphere::Cone => vec![4],
             },
             bounds: false,
+            outputs: vec!["drift".into(), "linearization_error".into()],
         })
-    }
-
-    fn output_names(&self) -> &[String] {
-        &self.outputs
     }
 
     fn start(&mut self, tick: &TickView<'_>) -> Result<(), PluginError> {
@@ -252,5 +196,3 @@ impl Task for Suture {
         Ok(())
     }
 }
-
-export_task!(Suture);

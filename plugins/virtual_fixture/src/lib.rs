@@ -35,10 +35,7 @@
 //! infeasible.
 
 use fulcrum_plugin_api::geom::{self, Vec3};
-use fulcrum_plugin_api::{
-    export_task, ChainView, Dimension, MatRef, ParamDecl, Params, Plugin, PluginError, Pose, Task,
-    TaskRows, TaskShape, TickView,
-};
+use fulcrum_plugin_api::prelude::*;
 
 #[cfg(test)]
 mod tests;
@@ -53,24 +50,22 @@ const CENTRE_FALLBACK: Vec3 = [0.0, 0.0, 1.0];
 
 /// Upper bounds on the row count, so that a typo cannot ask for millions of rows; far
 /// beyond any useful polygon (the inscribed 64-gon is within 0.12 % of the circle).
-const MAX_FACETS: i64 = 360;
+const MAX_FACETS: usize = 360;
 /// See [`MAX_FACETS`].
-const MAX_SAMPLES: i64 = 1000;
+const MAX_SAMPLES: usize = 1000;
 
-/// Half-angle declaration: the host's builders only make inclusive upper bounds, and
-/// π/2 itself would be a half-space, not a cone.
-const HALF_ANGLE_DECL: ParamDecl = {
-    let mut p = ParamDecl::number(
-        "half_angle",
-        Dimension::ANGLE,
-        0.0,
-        "cone: half opening angle in (0, 90°); the default 0 means not given, which it refuses",
-    )
-    .positive()
-    .max(core::f64::consts::FRAC_PI_2);
-    p.upper_open = 1;
-    p
-};
+/// The fixture's shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Choice)]
+pub enum Shape {
+    /// Stay on the `normal` side of a plane.
+    Plane,
+    /// Stay inside a cylinder.
+    Cylinder,
+    /// Stay inside a cone.
+    Cone,
+    /// Stay outside a sphere.
+    Sphere,
+}
 
 /// One linear boundary function `d(p) = normal · (p − origin) + offset`, `normal` a unit
 /// vector pointing into the allowed side, so d is a signed distance in m.
@@ -87,6 +82,13 @@ enum Boundary {
     HalfSpaces(Vec<HalfSpace>),
     /// Outside the ball of `radius` (margin already added) about the origin.
     OutsideSphere { radius: f64 },
+}
+
+impl Default for Boundary {
+    /// No half-space: what an instance holds until `build` runs.
+    fn default() -> Self {
+        Boundary::HalfSpaces(Vec::new())
+    }
 }
 
 impl Boundary {
@@ -184,27 +186,61 @@ fn point_kinematics(pose: &Pose, jac: &MatRef<'_>, local: &Vec3, jp: &mut [Vec3]
     p
 }
 
-/// The virtual-fixture task.
+/// virtual fixture: keeps tool points beyond a plane, inside a cylinder or cone, or outside a sphere
+#[plugin(task, init = build)]
 #[derive(Debug)]
 pub struct VirtualFixture {
-    /// The shape's name, for messages.
-    shape: String,
-    /// Reference point of the shape (plane point, axis point, apex, centre), world, m.
+    /// plane: stay on the `normal` side; cylinder, cone: stay inside; sphere: stay outside
+    shape: Shape,
+    /// world point of the plane, of the cylinder's axis, the cone's apex or the sphere's centre
+    #[param(unit = "m", default = [0.0; 3])]
     origin: Vec3,
-    boundary: Boundary,
-    /// Fraction of the remaining distance the boundary may be approached per tick.
+    /// plane: normal pointing to the allowed side, world (normalised; not zero)
+    #[param(default = [0.0, 0.0, 1.0])]
+    normal: Vec3,
+    /// cylinder: axis direction; cone: opening direction, world (normalised; not zero)
+    #[param(default = [0.0, 0.0, 1.0])]
+    axis: Vec3,
+    /// cylinder, sphere: radius, > 0; the default 0 means not given, which they refuse
+    #[param(unit = "m", default = 0.0, positive)]
+    radius: f64,
+    /// cone: half opening angle in (0, 90°); the default 0 means not given, which it refuses
+    // π/2 itself would be a half-space, not a cone: the upper bound is exclusive.
+    #[param(unit = "rad", default = 0.0, positive, below = core::f64::consts::FRAC_PI_2)]
+    half_angle: f64,
+    /// clearance: the boundary is moved this far into the allowed region
+    #[param(unit = "m", default = 0.0, min = 0.0)]
+    margin: f64,
+    /// fraction of the remaining distance the boundary may be approached per tick
+    #[param(default = 1.0, positive, max = 1.0)]
     gain: f64,
-    /// Frame the points are fixed in.
-    frame_name: String,
-    /// Constrained points, in that frame, m.
+    /// cylinder, cone: planes of the inscribed polygon around the axis
+    #[param(default = 8, min = 3, max = MAX_FACETS)]
+    facets: usize,
+    /// chain frame the constrained points are fixed in
+    #[param(default = "gripper")]
+    frame: Frame,
+    /// constrained point, in `frame`
+    #[param(unit = "m", default = [0.0; 3])]
+    point: Vec3,
+    /// if given, constrain `samples` points from `point` to here, in `frame`; empty: `point` alone
+    #[param(unit = "m", default = [], len = 3)]
+    segment_to: Vec<f64>,
+    /// points on the segment, ends included (used with `segment_to`)
+    #[param(default = 2, min = 2, max = MAX_SAMPLES)]
+    samples: usize,
+    /// The allowed region, built from the parameters at create.
+    #[state]
+    boundary: Boundary,
+    /// Constrained points, in `frame`, m.
+    #[state]
     points: Vec<Vec3>,
-    /// Resolved at setup.
-    frame: Option<usize>,
+    #[state]
     dof: usize,
     /// Scratch for one point's Jacobian (dof columns), allocated at setup so that
     /// `update` does not allocate.
+    #[state]
     jp: Vec<Vec3>,
-    outputs: Vec<String>,
 }
 
 impl VirtualFixture {
@@ -228,133 +264,44 @@ fn positive(name: &str, shape: &str, x: f64) -> Result<f64, PluginError> {
     }
 }
 
-/// An integer parameter in `min..=max`. Checked here too (the host checks the
-/// declaration's bounds) because `create` is also reachable from Rust directly.
-fn count(params: &Params<'_>, name: &str, min: i64, max: i64) -> Result<usize, PluginError> {
-    let n = params.integer(name)?;
+/// A count in `min..=max`. Checked here too (the host checks the declaration's bounds)
+/// because `create` is also reachable from Rust directly.
+fn count(name: &str, n: usize, min: usize, max: usize) -> Result<usize, PluginError> {
     if n < min || n > max {
         return Err(PluginError::new(format!(
             "`{name}` must be in {min}..={max} (got {n})"
         )));
     }
-    Ok(n as usize)
+    Ok(n)
 }
 
-impl Plugin for VirtualFixture {
-    const NAME: &'static str = "virtual_fixture";
-    const DESCRIPTION: &'static str =
-        "virtual fixture: keeps tool points beyond a plane, inside a cylinder or cone, or outside a sphere";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::text(
-            "shape",
-            "",
-            "plane: stay on the `normal` side; cylinder, cone: stay inside; sphere: stay outside",
-        )
-        .choices("plane|cylinder|cone|sphere")
-        .required(),
-        ParamDecl::vector(
-            "origin",
-            Dimension::LENGTH,
-            &[0.0, 0.0, 0.0],
-            "world point of the plane, of the cylinder's axis, the cone's apex or the sphere's centre",
-        )
-        .len(3),
-        ParamDecl::vector(
-            "normal",
-            Dimension::NONE,
-            &[0.0, 0.0, 1.0],
-            "plane: normal pointing to the allowed side, world (normalised; not zero)",
-        )
-        .len(3),
-        ParamDecl::vector(
-            "axis",
-            Dimension::NONE,
-            &[0.0, 0.0, 1.0],
-            "cylinder: axis direction; cone: opening direction, world (normalised; not zero)",
-        )
-        .len(3),
-        ParamDecl::number(
-            "radius",
-            Dimension::LENGTH,
-            0.0,
-            "cylinder, sphere: radius, > 0; the default 0 means not given, which they refuse",
-        )
-        .positive(),
-        HALF_ANGLE_DECL,
-        ParamDecl::number(
-            "margin",
-            Dimension::LENGTH,
-            0.0,
-            "clearance: the boundary is moved this far into the allowed region",
-        )
-        .min(0.0),
-        ParamDecl::number(
-            "gain",
-            Dimension::NONE,
-            1.0,
-            "fraction of the remaining distance the boundary may be approached per tick",
-        )
-        .positive()
-        .max(1.0),
-        ParamDecl::integer(
-            "facets",
-            8,
-            "cylinder, cone: planes of the inscribed polygon around the axis",
-        )
-        .min(3.0)
-        .max(MAX_FACETS as f64),
-        ParamDecl::text(
-            "frame",
-            "gripper",
-            "chain frame the constrained points are fixed in",
-        ),
-        ParamDecl::vector(
-            "point",
-            Dimension::LENGTH,
-            &[0.0, 0.0, 0.0],
-            "constrained point, in `frame`",
-        )
-        .len(3),
-        ParamDecl::vector(
-            "segment_to",
-            Dimension::LENGTH,
-            &[],
-            "if given, constrain `samples` points from `point` to here, in `frame`; empty: `point` alone",
-        )
-        .len(3),
-        ParamDecl::integer(
-            "samples",
-            2,
-            "points on the segment, ends included (used with `segment_to`)",
-        )
-        .min(2.0)
-        .max(MAX_SAMPLES as f64),
-    ];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        let shape = params.text("shape")?.to_string();
-        let origin = vec3("origin", params.vector("origin")?)?;
-        let margin = params.number("margin")?;
+impl VirtualFixture {
+    /// Checks the geometry and builds the boundary and the points (the host has checked
+    /// each parameter against its declaration; this checks them together).
+    fn build(&mut self) -> Result<(), PluginError> {
+        let shape = self.shape.choice_name();
+        vec3("origin", &self.origin)?;
+        let margin = self.margin;
         if !(margin >= 0.0 && margin.is_finite()) {
             return Err(PluginError::new(format!(
                 "`margin` must be ≥ 0 (got {margin})"
             )));
         }
-        let gain = params.number("gain")?;
+        let gain = self.gain;
         if !(gain > 0.0 && gain <= 1.0) {
             return Err(PluginError::new(format!(
                 "`gain` must be in (0, 1] (got {gain})"
             )));
         }
-        let boundary = match shape.as_str() {
-            "plane" => Boundary::HalfSpaces(vec![HalfSpace {
-                normal: unit_vector("normal", params.vector("normal")?)?,
+        let boundary = match self.shape {
+            Shape::Plane => Boundary::HalfSpaces(vec![HalfSpace {
+                normal: unit_vector("normal", &self.normal)?,
                 offset: -margin,
             }]),
-            "cylinder" => {
-                let axis = unit_vector("axis", params.vector("axis")?)?;
-                let radius = positive("radius", &shape, params.number("radius")?)?;
-                let n = count(params, "facets", 3, MAX_FACETS)?;
+            Shape::Cylinder => {
+                let axis = unit_vector("axis", &self.axis)?;
+                let radius = positive("radius", shape, self.radius)?;
+                let n = count("facets", self.facets, 3, MAX_FACETS)?;
                 if margin >= radius {
                     return Err(PluginError::new(format!(
                         "`margin` ({margin} m) must be smaller than `radius` ({radius} m): \
@@ -375,15 +322,15 @@ impl Plugin for VirtualFixture {
                         .collect(),
                 )
             }
-            "cone" => {
-                let axis = unit_vector("axis", params.vector("axis")?)?;
-                let alpha = params.number("half_angle")?;
+            Shape::Cone => {
+                let axis = unit_vector("axis", &self.axis)?;
+                let alpha = self.half_angle;
                 if !(alpha > 0.0 && alpha < core::f64::consts::FRAC_PI_2) {
                     return Err(PluginError::new(format!(
                         "shape = \"cone\" needs `half_angle` in (0, 90°) (got {alpha} rad)"
                     )));
                 }
-                let n = count(params, "facets", 3, MAX_FACETS)?;
+                let n = count("facets", self.facets, 3, MAX_FACETS)?;
                 // The margin-shrunk cone is the same cone with its apex moved along the
                 // axis by margin / sin α. The inscribed pyramid of n facets has, at height
                 // t, apothem t tan β with tan β = tan α cos(π/n); facet k's inward unit
@@ -402,23 +349,18 @@ impl Plugin for VirtualFixture {
                         .collect(),
                 )
             }
-            "sphere" => Boundary::OutsideSphere {
-                radius: positive("radius", &shape, params.number("radius")?)? + margin,
+            Shape::Sphere => Boundary::OutsideSphere {
+                radius: positive("radius", shape, self.radius)? + margin,
             },
-            other => {
-                return Err(PluginError::new(format!(
-                    "unknown shape \"{other}\": one of plane, cylinder, cone, sphere"
-                )))
-            }
         };
 
-        let point = vec3("point", params.vector("point")?)?;
-        let seg = params.vector("segment_to")?;
+        let point = vec3("point", &self.point)?;
+        let seg = &self.segment_to;
         let points = if seg.is_empty() {
             vec![point]
         } else {
             let end = vec3("segment_to", seg)?;
-            let n = count(params, "samples", 2, MAX_SAMPLES)?;
+            let n = count("samples", self.samples, 2, MAX_SAMPLES)?;
             (0..n)
                 .map(|i| {
                     let s = i as f64 / (n - 1) as f64;
@@ -427,41 +369,24 @@ impl Plugin for VirtualFixture {
                 .collect()
         };
 
-        Ok(VirtualFixture {
-            shape,
-            origin,
-            boundary,
-            gain,
-            frame_name: params.text("frame")?.to_string(),
-            points,
-            frame: None,
-            dof: 0,
-            jp: Vec::new(),
-            outputs: vec!["min_distance".to_string()],
-        })
+        self.boundary = boundary;
+        self.points = points;
+        Ok(())
     }
 }
 
 impl Task for VirtualFixture {
     fn setup(&mut self, chain: &ChainView<'_>) -> Result<TaskShape, PluginError> {
-        let frame = chain.require_frame(&self.frame_name)?;
-        self.frame = Some(frame);
         self.dof = chain.dof();
         self.jp = vec![[0.0; 3]; self.dof];
-        Ok(TaskShape {
-            inequality_rows: self.points.len() * self.boundary.rows_per_point(),
-            ..TaskShape::default()
-        })
-    }
-
-    fn output_names(&self) -> &[String] {
-        &self.outputs
+        Ok(
+            TaskShape::inequalities(self.points.len() * self.boundary.rows_per_point())
+                .with_outputs(&["min_distance"]),
+        )
     }
 
     fn update(&mut self, tick: &TickView<'_>, rows: &mut TaskRows<'_>) -> Result<(), PluginError> {
-        let frame = self
-            .frame
-            .ok_or_else(|| PluginError::new("update called before setup"))?;
+        let frame = self.frame;
         if tick.dof() != self.dof {
             return Err(PluginError::new(format!(
                 "the chain had {} joints at setup, this tick has {}",
@@ -511,8 +436,9 @@ impl Task for VirtualFixture {
         }
         if !check.is_finite() {
             return Err(PluginError::new(format!(
-                "{}: frame `{}` has a non-finite pose or Jacobian",
-                self.shape, self.frame_name
+                "{}: frame {} has a non-finite pose or Jacobian",
+                self.shape.choice_name(),
+                self.frame.index
             )));
         }
         if let Some(o) = rows.outputs.first_mut() {
@@ -521,5 +447,3 @@ impl Task for VirtualFixture {
         Ok(())
     }
 }
-
-export_task!(VirtualFixture);

@@ -6,9 +6,10 @@ use super::*;
 use fulcrum_plugin_api::abi::{
     AbiStr, ChainInfoRaw, CoordDesc, ErrorBuffer, FrameDesc, MatMutRaw, MatRefRaw, ParamValue,
     TaskRowsRaw, TaskShapeRaw, TaskVTable, TickInputRaw, KIND_TASK, MOTION_ANGULAR, MOTION_LINEAR,
-    PARAM_BOOL, PARAM_INTEGER, PARAM_NUMBER, PARAM_TEXT, PARAM_VECTOR, STATUS_ERROR, STATUS_OK,
+    PARAM_BOOL, PARAM_FRAME, PARAM_INTEGER, PARAM_NUMBER, PARAM_TEXT, PARAM_VECTOR, STATUS_ERROR,
+    STATUS_OK,
 };
-use fulcrum_plugin_api::MatMut;
+use fulcrum_plugin_api::{MatMut, Params};
 
 const DT: f64 = 0.01;
 const DOF: usize = 3;
@@ -216,6 +217,18 @@ fn param_set(overrides: &[(&str, Val)]) -> ParamSet {
             (PARAM_NUMBER, Some(Val::N(x))) => value.number = *x,
             (PARAM_INTEGER, Some(Val::I(i))) => value.number = *i as f64,
             (PARAM_TEXT, Some(Val::T(s))) => value.text = AbiStr::from_static(s),
+            // The host resolves a frame's name to its index before create.
+            (PARAM_FRAME, given) => {
+                let name = match given {
+                    Some(Val::T(s)) => *s,
+                    None => unsafe { d.default_text.as_str() }.unwrap(),
+                    Some(v) => panic!("test bug: frame `{name}` given {v:?}"),
+                };
+                let index = FRAME_NAMES.iter().position(|f| *f == name);
+                value.number =
+                    index.unwrap_or_else(|| panic!("test bug: unknown frame `{name}`")) as f64;
+                value.text = AbiStr::from_static(FRAME_NAMES[value.number as usize]);
+            }
             (PARAM_VECTOR, Some(Val::V(v))) => {
                 // The heap buffer does not move when the Vec is moved into `vectors`.
                 value.vector = v.as_ptr();
@@ -299,7 +312,7 @@ fn run(task: &mut VirtualFixture, kin: Kinematics, q: &[f64]) -> Out {
     let n = task.n_points() * task.rows_per_point();
     let mut g = vec![0.0; n * DOF];
     let mut h = vec![0.0; n];
-    let mut outputs = vec![f64::NAN; task.output_names().len()];
+    let mut outputs = vec![f64::NAN; 1];
     let (mut lower, mut upper) = (vec![f64::NEG_INFINITY; DOF], vec![f64::INFINITY; DOF]);
     let mut rows = TaskRows {
         a: MatMut::from_slice(&mut [], 0, DOF),
@@ -377,7 +390,7 @@ fn plane_rows_inside_on_outside() {
         ("gain", Val::N(gain)),
     ]);
     assert_eq!(t.n_points() * t.rows_per_point(), 1);
-    assert_eq!(t.output_names(), ["min_distance".to_string()]);
+    assert_eq!(setup(&mut t).unwrap().outputs, ["min_distance".to_string()]);
 
     // Inside: d = 0.2 − 0.11 = 0.09 m, h = −0.5 · 0.09 / 0.01 = −4.5 m/s.
     let o = run(&mut t, point_robot, &[0.3, -0.2, 0.2]);
@@ -1015,7 +1028,10 @@ fn bad_geometry_is_refused_with_a_reason() {
             vec![("shape", Val::T("plane")), ("margin", Val::N(-0.001))],
             "`margin`",
         ),
-        (vec![("shape", Val::T("torus"))], "unknown shape"),
+        (
+            vec![("shape", Val::T("torus"))],
+            "\"torus\" is not one of: plane, cylinder, cone, sphere",
+        ),
     ];
     for (params, expected) in cases {
         let msg = create_err(&params);
@@ -1026,15 +1042,10 @@ fn bad_geometry_is_refused_with_a_reason() {
     }
 }
 
+// An unknown frame is refused by the host, at the scene's key, before create (the
+// `frame` parameter is a frame parameter): tests/tests/loading.rs.
 #[test]
-fn unknown_frame_lists_the_frames() {
-    let mut t = create(&[("shape", Val::T("plane")), ("frame", Val::T("slu.tool"))]).unwrap();
-    let msg = setup(&mut t).unwrap_err().message;
-    assert!(
-        msg.contains("`slu.tool`") && msg.contains("world, gripper"),
-        "{msg}"
-    );
-
+fn a_point_in_the_world_frame_has_zero_rows() {
     // A point in `world` is valid (it cannot move: its rows are zero).
     let mut t = create(&[("shape", Val::T("plane")), ("frame", Val::T("world"))]).unwrap();
     setup(&mut t).unwrap();
@@ -1150,18 +1161,16 @@ fn works_through_the_exported_vtable() {
         assert_close(out[0], 0.05, 1e-15, "min_distance");
         assert_eq!((desc.destroy)(inst, &mut err), STATUS_OK);
 
-        // Setup errors come back as STATUS_ERROR with the message.
-        let set = param_set(&[("shape", Val::T("plane")), ("frame", Val::T("tool"))]);
+        // Create errors come back as STATUS_ERROR with the message.
+        let set = param_set(&[("shape", Val::T("cylinder"))]);
         assert_eq!(
             (desc.create)(set.values.as_ptr(), set.values.len(), &mut inst, &mut err),
-            STATUS_OK
-        );
-        let mut shape = TaskShapeRaw::default();
-        assert_eq!(
-            (vt.setup)(inst, &chain_raw, &mut shape, &mut err),
             STATUS_ERROR
         );
-        assert!(error_text(&buf, &err).contains("world, gripper"));
-        assert_eq!((desc.destroy)(inst, &mut err), STATUS_OK);
+        assert!(
+            error_text(&buf, &err).contains("needs `radius` > 0"),
+            "{}",
+            error_text(&buf, &err)
+        );
     }
 }

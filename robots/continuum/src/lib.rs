@@ -68,6 +68,17 @@ pub fn shape_functions(alpha: f64) -> (f64, f64, f64, f64) {
     }
 }
 
+impl Default for Segment {
+    /// The reference SLU of Kapoor, Simaan & Taylor: L = 45 mm, r = 10 mm, 3 backbones.
+    fn default() -> Self {
+        Segment {
+            length: 0.045,
+            pitch_radius: 0.010,
+            backbones: 3,
+        }
+    }
+}
+
 /// One evaluation of a segment at `(θL, δ)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SegmentPose {

@@ -9,15 +9,15 @@
 //! themselves (identity map). SI units: m, rad.
 
 use fulcrum_plugin_api::geom::{self, Vec3};
-use fulcrum_plugin_api::{
-    export_robot, Coord, Dimension, Motion, ParamDecl, Params, Plugin, PluginError, Pose, Robot,
-    RobotOutput,
-};
+use fulcrum_plugin_api::prelude::*;
 
-/// The LARS with its tool offset.
+/// LARS: X-Y-Z stage, two rotations about a remote centre of motion, tool roll (eq 1)
+#[plugin(robot, init = reference_limits)]
 pub struct Lars {
-    /// Tool-frame origin relative to the RCM, in the RCM frame before the roll, m.
+    /// tool-frame origin from the remote centre of motion, in the RCM frame (eq 1)
+    #[param(unit = "m", default = [0.0, 0.0, -0.1])]
     pub p_offset: Vec3,
+    #[state]
     joints: Vec<Coord>,
 }
 
@@ -26,19 +26,31 @@ const DEG: f64 = core::f64::consts::PI / 180.0;
 impl Lars {
     /// A LARS with the given offset and the reference limits.
     pub fn new(p_offset: Vec3) -> Self {
+        let mut lars = Lars {
+            p_offset,
+            joints: Vec::new(),
+        };
+        lars.set_reference_limits();
+        lars
+    }
+
+    /// The joints with the reference limits (±250 mm, ±80°, ±360°).
+    fn set_reference_limits(&mut self) {
         let lin = |n: &str| Coord::new(n, Motion::Linear).limits(-0.25, 0.25);
         let ang = |n: &str, lim: f64| Coord::new(n, Motion::Angular).limits(-lim, lim);
-        Lars {
-            p_offset,
-            joints: vec![
-                lin("d1"),
-                lin("d2"),
-                lin("d3"),
-                ang("theta4", 80.0 * DEG),
-                ang("theta5", 80.0 * DEG),
-                ang("theta6", 360.0 * DEG),
-            ],
-        }
+        self.joints = vec![
+            lin("d1"),
+            lin("d2"),
+            lin("d3"),
+            ang("theta4", 80.0 * DEG),
+            ang("theta5", 80.0 * DEG),
+            ang("theta6", 360.0 * DEG),
+        ];
+    }
+
+    fn reference_limits(&mut self) -> Result<(), PluginError> {
+        self.set_reference_limits();
+        Ok(())
     }
 
     /// `T_base_tool` and the 6×6 Jacobian (columns `[v; ω]`) at `q`.
@@ -76,24 +88,6 @@ impl Lars {
     }
 }
 
-impl Plugin for Lars {
-    const NAME: &'static str = "lars";
-    const DESCRIPTION: &'static str =
-        "LARS: X-Y-Z stage, two rotations about a remote centre of motion, tool roll (eq 1)";
-    const PARAMS: &'static [ParamDecl] = &[ParamDecl::vector(
-        "p_offset",
-        Dimension::LENGTH,
-        &[0.0, 0.0, -0.1],
-        "tool-frame origin from the remote centre of motion, in the RCM frame (eq 1)",
-    )
-    .len(3)];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        let p = params.vector("p_offset")?;
-        Ok(Lars::new([p[0], p[1], p[2]]))
-    }
-}
-
 impl Robot for Lars {
     fn joints(&self) -> &[Coord] {
         &self.joints
@@ -115,5 +109,3 @@ impl Robot for Lars {
         Ok(())
     }
 }
-
-export_robot!(Lars);

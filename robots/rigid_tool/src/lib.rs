@@ -3,62 +3,44 @@
 //! fixed transform `T_base_tool` with no joints and no actuators.
 
 use fulcrum_continuum::Segment;
-use fulcrum_plugin_api::{
-    export_robot, Coord, Dimension, ParamDecl, Params, Plugin, PluginError, Pose, Robot,
-    RobotOutput,
-};
+use fulcrum_plugin_api::prelude::*;
 
-/// A rigid tool shaped like an SLU at one configuration.
+/// bent rigid tool: the SLU frozen at (theta_l, delta), 0 DoF (Fig. 6b)
+#[plugin(robot, init = freeze)]
 pub struct RigidTool {
+    /// frozen bending angle θL (π/2 is straight)
+    #[param(unit = "rad", default = core::f64::consts::FRAC_PI_4, min = 0.0, max = core::f64::consts::PI)]
+    theta_l: f64,
+    /// frozen bending-plane angle δ
+    #[param(unit = "rad", default = 0.0)]
+    delta: f64,
+    /// backbone length L
+    #[param(unit = "m", default = 0.045, positive)]
+    length: f64,
+    /// pitch radius r of the SLU it copies (shape only)
+    #[param(unit = "m", default = 0.010, positive)]
+    pitch_radius: f64,
+    /// backbones k of the SLU it copies
+    #[param(default = 3, min = 3, max = 64)]
+    backbones: usize,
     /// The fixed `T_base_tool`.
+    #[state]
     pub pose: Pose,
 }
 
-impl Plugin for RigidTool {
-    const NAME: &'static str = "rigid_tool";
-    const DESCRIPTION: &'static str =
-        "bent rigid tool: the SLU frozen at (theta_l, delta), 0 DoF (Fig. 6b)";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::number(
-            "theta_l",
-            Dimension::ANGLE,
-            core::f64::consts::FRAC_PI_4,
-            "frozen bending angle θL (π/2 is straight)",
-        )
-        .min(0.0)
-        .max(core::f64::consts::PI),
-        ParamDecl::number(
-            "delta",
-            Dimension::ANGLE,
-            0.0,
-            "frozen bending-plane angle δ",
-        ),
-        ParamDecl::number("length", Dimension::LENGTH, 0.045, "backbone length L").positive(),
-        ParamDecl::number(
-            "pitch_radius",
-            Dimension::LENGTH,
-            0.010,
-            "pitch radius r of the SLU it copies (shape only)",
-        )
-        .positive(),
-        ParamDecl::integer("backbones", 3, "backbones k of the SLU it copies")
-            .min(3.0)
-            .max(64.0),
-    ];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
+impl RigidTool {
+    fn freeze(&mut self) -> Result<(), PluginError> {
         let segment = Segment {
-            length: params.number("length")?,
-            pitch_radius: params.number("pitch_radius")?,
-            backbones: params.integer("backbones")? as usize,
+            length: self.length,
+            pitch_radius: self.pitch_radius,
+            backbones: self.backbones,
         };
-        let e = segment.evaluate(params.number("theta_l")?, params.number("delta")?);
-        Ok(RigidTool {
-            pose: Pose {
-                rotation: e.rotation,
-                translation: e.position,
-            },
-        })
+        let e = segment.evaluate(self.theta_l, self.delta);
+        self.pose = Pose {
+            rotation: e.rotation,
+            translation: e.position,
+        };
+        Ok(())
     }
 }
 
@@ -74,5 +56,3 @@ impl Robot for RigidTool {
         Ok(())
     }
 }
-
-export_robot!(RigidTool);

@@ -8,25 +8,40 @@
 //! (eq 3) with J_lψ (eq 13), so that speed limits can be stated on the backbones.
 
 use fulcrum_continuum::Segment;
-use fulcrum_plugin_api::{
-    export_robot, Coord, Dimension, Motion, ParamDecl, Params, Plugin, PluginError, Pose, Robot,
-    RobotOutput,
-};
+use fulcrum_plugin_api::prelude::*;
 
 const DEG: f64 = core::f64::consts::PI / 180.0;
 
-/// An SLU segment.
+/// multi-backbone continuum snake-like unit, constant curvature (eqs 3-9, 13)
+#[plugin(robot, init = build)]
 pub struct Slu {
-    /// Its geometry.
+    /// primary backbone length L
+    #[param(unit = "m", default = 0.045, positive)]
+    length: f64,
+    /// radius r of the circle the secondary backbones sit on
+    #[param(unit = "m", default = 0.010, positive)]
+    pitch_radius: f64,
+    /// number k of secondary backbones
+    #[param(default = 3, min = 3, max = 64)]
+    backbones: usize,
+    /// Its geometry, from the three parameters.
+    #[state]
     pub segment: Segment,
+    #[state]
     joints: Vec<Coord>,
+    #[state]
     actuators: Vec<Coord>,
 }
 
 impl Slu {
-    /// An SLU of the given geometry with the reference limits: θL ∈ [0°, 90°], δ ∈ ±360°,
-    /// ψ̇ ≤ 5°/s, backbone speeds ≤ 1 mm/s.
-    pub fn new(segment: Segment) -> Self {
+    /// The geometry and the reference limits: θL ∈ [0°, 90°], δ ∈ ±360°, ψ̇ ≤ 5°/s,
+    /// backbone speeds ≤ 1 mm/s.
+    fn build(&mut self) -> Result<(), PluginError> {
+        let segment = Segment {
+            length: self.length,
+            pitch_radius: self.pitch_radius,
+            backbones: self.backbones,
+        };
         let joints = vec![
             Coord::new("theta_l", Motion::Angular)
                 .limits(0.0, 90.0 * DEG)
@@ -38,44 +53,8 @@ impl Slu {
         let actuators = (0..segment.backbones)
             .map(|i| Coord::new(format!("backbone{}", i + 1), Motion::Linear).max_speed(1e-3))
             .collect();
-        Slu {
-            segment,
-            joints,
-            actuators,
-        }
-    }
-}
-
-impl Plugin for Slu {
-    const NAME: &'static str = "slu";
-    const DESCRIPTION: &'static str =
-        "multi-backbone continuum snake-like unit, constant curvature (eqs 3-9, 13)";
-    const PARAMS: &'static [ParamDecl] = &[
-        ParamDecl::number(
-            "length",
-            Dimension::LENGTH,
-            0.045,
-            "primary backbone length L",
-        )
-        .positive(),
-        ParamDecl::number(
-            "pitch_radius",
-            Dimension::LENGTH,
-            0.010,
-            "radius r of the circle the secondary backbones sit on",
-        )
-        .positive(),
-        ParamDecl::integer("backbones", 3, "number k of secondary backbones")
-            .min(3.0)
-            .max(64.0),
-    ];
-
-    fn create(params: &Params<'_>) -> Result<Self, PluginError> {
-        Ok(Slu::new(Segment {
-            length: params.number("length")?,
-            pitch_radius: params.number("pitch_radius")?,
-            backbones: params.integer("backbones")? as usize,
-        }))
+        (self.segment, self.joints, self.actuators) = (segment, joints, actuators);
+        Ok(())
     }
 }
 
@@ -104,5 +83,3 @@ impl Robot for Slu {
         Ok(())
     }
 }
-
-export_robot!(Slu);

@@ -1,0 +1,323 @@
+//! The vocabulary the Fulcrum engine and its plugins share: how a coordinate moves
+//! ([`Motion`]), a joint or actuator with its limits ([`Coord`]), what a task declares
+//! ([`TaskShape`]) and a backend ([`BackendShape`], [`Space`], [`CommandMode`]), the plugin
+//! kinds ([`PluginKind`]), parameter types ([`ParamType`]) and physical dimensions
+//! ([`Dimension`]).
+//!
+//! Each type is defined once, here. `fulcrum-core` (the engine) and `fulcrum-plugin-api`
+//! (what a plugin builds against) both re-export it, so a value a plugin returns is the
+//! value the engine uses, with no conversion in between. The enums that cross the C ABI
+//! carry their `u32` code as the discriminant; [`TryFrom<u32>`] is the one place a code
+//! from the other side of the boundary becomes a value, and an unknown code is a
+//! [`CodeError`] (a newer plugin's code must be a reportable error, not undefined
+//! behaviour). The crate has no dependencies.
+
+mod dimension;
+
+pub use dimension::Dimension;
+
+/// A `u32` from the other side of the ABI that names no value of the enum it was read as.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CodeError {
+    /// What the code was meant to be (`"motion"`, `"plugin kind"`, ...).
+    pub what: &'static str,
+    /// The code received.
+    pub code: u32,
+}
+
+impl core::fmt::Display for CodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "unknown {} code {}", self.what, self.code)
+    }
+}
+
+impl std::error::Error for CodeError {}
+
+/// Defines an ABI enum: variants with their codes, `code()`, `name()` and `TryFrom<u32>`.
+macro_rules! abi_enum {
+    (
+        $(#[$m:meta])*
+        $name:ident, $what:literal {
+            $($(#[$vm:meta])* $variant:ident = $code:literal, $text:literal;)+
+        }
+    ) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+        #[repr(u32)]
+        pub enum $name {
+            $($(#[$vm])* $variant = $code,)+
+        }
+
+        impl $name {
+            /// Every value, in code order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+            /// The `u32` code this value has in the C ABI.
+            pub const fn code(self) -> u32 {
+                self as u32
+            }
+            /// The lower-case name used in messages and scenes.
+            pub const fn name(self) -> &'static str {
+                match self {
+                    $($name::$variant => $text,)+
+                }
+            }
+        }
+
+        impl TryFrom<u32> for $name {
+            type Error = CodeError;
+            fn try_from(code: u32) -> Result<Self, CodeError> {
+                match code {
+                    $($code => Ok($name::$variant),)+
+                    _ => Err(CodeError { what: $what, code }),
+                }
+            }
+        }
+
+        impl core::fmt::Display for $name {
+            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
+
+abi_enum! {
+    /// How a coordinate moves, which fixes its SI unit.
+    Motion, "motion" {
+        /// Translation or length: m.
+        Linear = 1, "linear";
+        /// Rotation or bending angle: rad.
+        Angular = 2, "angular";
+    }
+}
+
+impl Motion {
+    /// SI unit of positions.
+    pub const fn unit(self) -> &'static str {
+        match self {
+            Motion::Linear => "m",
+            Motion::Angular => "rad",
+        }
+    }
+    /// SI unit of speeds.
+    pub const fn speed_unit(self) -> &'static str {
+        match self {
+            Motion::Linear => "m/s",
+            Motion::Angular => "rad/s",
+        }
+    }
+    /// Dimension of positions.
+    pub const fn dimension(self) -> Dimension {
+        match self {
+            Motion::Linear => Dimension::LENGTH,
+            Motion::Angular => Dimension::ANGLE,
+        }
+    }
+    /// Dimension of speeds.
+    pub const fn speed_dimension(self) -> Dimension {
+        match self {
+            Motion::Linear => Dimension::LINEAR_SPEED,
+            Motion::Angular => Dimension::ANGULAR_SPEED,
+        }
+    }
+}
+
+abi_enum! {
+    /// The three things a plugin library can be.
+    PluginKind, "plugin kind" {
+        /// A robot: joints, forward kinematics, Jacobian, actuator map.
+        Robot = 1, "robot";
+        /// A task or constraint: objective, inequality and cone rows.
+        Task = 2, "task";
+        /// A hardware backend (simulated or real motors).
+        Backend = 3, "backend";
+    }
+}
+
+abi_enum! {
+    /// Types of a declared plugin parameter.
+    ParamType, "parameter type" {
+        /// A number with a dimension (SI).
+        Number = 1, "number";
+        /// A whole number.
+        Integer = 2, "integer";
+        /// true / false.
+        Bool = 3, "bool";
+        /// A string, optionally one of a list of choices.
+        Text = 4, "string";
+        /// A list of numbers of one dimension, optionally of a fixed length.
+        Vector = 5, "list of numbers";
+        /// The name of a frame of the composed chain, resolved by the host to the frame's
+        /// index before the plugin is created (tasks and backends only).
+        Frame = 6, "frame";
+    }
+}
+
+abi_enum! {
+    /// Whether a backend's channels are the chain's joints or its actuators.
+    Space, "backend space" {
+        /// One channel per joint of the chain.
+        Joint = 1, "joint";
+        /// One channel per actuator coordinate.
+        Actuator = 2, "actuator";
+    }
+}
+
+abi_enum! {
+    /// What a backend takes as commands.
+    CommandMode, "command mode" {
+        /// Position setpoints: the drive closes its own loop (smart servos).
+        Position = 1, "position";
+        /// Efforts / voltages: Fulcrum's software servo closes the loop.
+        Effort = 2, "effort";
+    }
+}
+
+/// A joint or actuator coordinate with its limits (SI; ±∞ when unlimited).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coord {
+    /// Name, e.g. `theta_l`.
+    pub name: String,
+    /// Linear (m) or angular (rad).
+    pub motion: Motion,
+    /// Lower position limit.
+    pub lower: f64,
+    /// Upper position limit.
+    pub upper: f64,
+    /// Symmetric speed limit.
+    pub max_speed: f64,
+}
+
+impl Coord {
+    /// A coordinate without limits.
+    pub fn new(name: impl Into<String>, motion: Motion) -> Self {
+        Coord {
+            name: name.into(),
+            motion,
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
+            max_speed: f64::INFINITY,
+        }
+    }
+    /// With position limits.
+    pub fn limits(mut self, lower: f64, upper: f64) -> Self {
+        self.lower = lower;
+        self.upper = upper;
+        self
+    }
+    /// With a speed limit.
+    pub fn max_speed(mut self, max_speed: f64) -> Self {
+        self.max_speed = max_speed;
+        self
+    }
+}
+
+/// What a task contributes each tick; declared once at setup, fixed for the run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TaskShape {
+    /// Rows of `A ṡ ≈ b`.
+    pub objective_rows: usize,
+    /// Rows of `G ṡ ≥ h`.
+    pub inequality_rows: usize,
+    /// Dimension of each second-order cone `C ṡ + d ∈ {(t, x): t ≥ ‖x‖}`.
+    pub cone_dims: Vec<usize>,
+    /// True when the task writes per-joint rate bounds.
+    pub bounds: bool,
+    /// Names of the scalar telemetry outputs it writes each tick (e.g. `drift`).
+    pub outputs: Vec<String>,
+}
+
+impl TaskShape {
+    /// `n` objective rows.
+    pub fn objectives(n: usize) -> Self {
+        TaskShape {
+            objective_rows: n,
+            ..TaskShape::default()
+        }
+    }
+    /// `n` inequality rows.
+    pub fn inequalities(n: usize) -> Self {
+        TaskShape {
+            inequality_rows: n,
+            ..TaskShape::default()
+        }
+    }
+    /// Per-joint rate bounds only.
+    pub fn bounds() -> Self {
+        TaskShape {
+            bounds: true,
+            ..TaskShape::default()
+        }
+    }
+    /// With `n` inequality rows.
+    pub fn with_inequalities(mut self, n: usize) -> Self {
+        self.inequality_rows = n;
+        self
+    }
+    /// With second-order cones of these dimensions.
+    pub fn with_cones(mut self, dims: &[usize]) -> Self {
+        self.cone_dims = dims.to_vec();
+        self
+    }
+    /// With per-joint rate bounds.
+    pub fn with_bounds(mut self) -> Self {
+        self.bounds = true;
+        self
+    }
+    /// With named telemetry outputs.
+    pub fn with_outputs(mut self, names: &[&str]) -> Self {
+        self.outputs = names.iter().map(|s| s.to_string()).collect();
+        self
+    }
+}
+
+/// A backend's channels and command mode (fixed after configuration).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BackendShape {
+    /// Joint or actuator space.
+    pub space: Space,
+    /// Position or effort commands.
+    pub command_mode: CommandMode,
+    /// Number of channels.
+    pub channels: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_code_round_trips_and_an_unknown_code_is_an_error() {
+        for m in Motion::ALL {
+            assert_eq!(Motion::try_from(m.code()), Ok(*m));
+        }
+        for k in PluginKind::ALL {
+            assert_eq!(PluginKind::try_from(k.code()), Ok(*k));
+        }
+        for t in ParamType::ALL {
+            assert_eq!(ParamType::try_from(t.code()), Ok(*t));
+        }
+        assert_eq!(
+            Space::try_from(7),
+            Err(CodeError {
+                what: "backend space",
+                code: 7
+            })
+        );
+        assert_eq!(
+            CommandMode::try_from(0).unwrap_err().to_string(),
+            "unknown command mode code 0"
+        );
+        // The codes are the ABI's: fixed forever for a given ABI version.
+        assert_eq!((Motion::Linear.code(), Motion::Angular.code()), (1, 2));
+        assert_eq!(
+            (
+                PluginKind::Robot.code(),
+                PluginKind::Task.code(),
+                PluginKind::Backend.code()
+            ),
+            (1, 2, 3)
+        );
+        assert_eq!(ParamType::Frame.code(), 6);
+    }
+}
