@@ -69,6 +69,14 @@ fn the_documented_plane_fixture_builds_outside_and_binds_in_a_run() {
         doc.contains(code.trim()),
         "the doc's code is not the tested example's"
     );
+    // The issue's promise: a constraint plugin in 20 lines of Rust (blank lines and
+    // comments not counted).
+    let lines = code
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("//"))
+        .count();
+    assert!(lines <= 20, "the plane fixture is {lines} lines of code");
 
     let dir = temp_dir("plane_fixture");
     let crate_dir = dir.join("plane_fixture");
@@ -135,5 +143,127 @@ parameters = {{ frame = "gripper", origin = ["20 mm", "0 mm", "0 mm"], normal = 
     // The row is active at every solved tick.
     for r in &rows[..rows.len() - 1] {
         assert_eq!(r[active], "1", "{r:?}");
+    }
+}
+
+/// `fulcrum new KIND NAME --path DIR` writes a crate that builds out of tree against the
+/// plugin API, passes its own test, and is listed by `fulcrum plugins --path`; the task it
+/// writes runs in a scene and its row binds.
+#[test]
+fn fulcrum_new_writes_crates_that_build_test_and_are_listed() {
+    let dir = temp_dir("fulcrum_new");
+    let target = out_of_tree_target();
+    for (kind, name) in [
+        ("task", "my_fixture"),
+        ("robot", "my_stage"),
+        ("backend", "my_motors"),
+    ] {
+        let (code, out, err) = fulcrum_tests::run_fulcrum([
+            "new".as_ref(),
+            kind.as_ref(),
+            name.as_ref(),
+            "--path".as_ref(),
+            dir.as_os_str(),
+        ]);
+        assert_eq!(code, 0, "{out}{err}");
+        let manifest = dir.join(name).join("Cargo.toml");
+        assert!(manifest.is_file(), "{out}");
+        cargo_build(&manifest, &target);
+        // Its own test passes.
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let t = std::process::Command::new(cargo)
+            .args(["test", "--quiet", "--manifest-path"])
+            .arg(&manifest)
+            .arg("--target-dir")
+            .arg(&target)
+            .output()
+            .unwrap();
+        assert!(
+            t.status.success(),
+            "cargo test of {name}: {}",
+            String::from_utf8_lossy(&t.stderr)
+        );
+        let lib = target
+            .join("debug")
+            .join(lib_name(&format!("fulcrum_{kind}_{name}")));
+        assert!(lib.is_file(), "{} was not built", lib.display());
+    }
+    // Listed by name from the build folder (the naming scheme), with its kind.
+    let (code, out, err) = fulcrum_tests::run_fulcrum([
+        "plugins".as_ref(),
+        "--path".as_ref(),
+        target.join("debug").as_os_str(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for (kind, name) in [
+        ("task", "my_fixture"),
+        ("robot", "my_stage"),
+        ("backend", "my_motors"),
+    ] {
+        let line = out
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("{name} not listed:\n{out}"));
+        assert!(line.contains(kind), "{line}");
+    }
+    // A second `new` of the same name is refused, naming the folder.
+    let (code, _, err) = fulcrum_tests::run_fulcrum([
+        "new".as_ref(),
+        "task".as_ref(),
+        "my_fixture".as_ref(),
+        "--path".as_ref(),
+        dir.as_os_str(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("exists already"), "{err}");
+
+    // The task by name, from a scene whose plugin path is the build folder: the gripper
+    // starts at z = −140.5 mm, 5.5 mm below a floor at −135 mm; the row lifts it above the
+    // floor in one tick (the least-motion answer turns the LARS about its remote centre, so
+    // the linearized step lands above the floor, which the row allows) and it stays there.
+    let scene = format!(
+        r#"[scene]
+name = "floor"
+plugin_path = ["{}"]
+[[robot]]
+plugin = "lars"
+[[robot]]
+plugin = "rigid_tool"
+[optimizer]
+duration = "1 s"
+[[task]]
+plugin = "min_motion"
+[[task]]
+plugin = "my_fixture"
+parameters = {{ height = "-135 mm" }}
+"#,
+        target.join("debug").display()
+    );
+    let scene_path = dir.join("floor.toml");
+    std::fs::write(&scene_path, scene).unwrap();
+    let run = dir.join("run");
+    let (code, out, err) = fulcrum_tests::run_fulcrum([
+        "run".as_ref(),
+        "--no-plots".as_ref(),
+        "--out".as_ref(),
+        run.as_os_str(),
+        scene_path.as_os_str(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let csv = std::fs::read_to_string(run.join("trajectory.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let gz = header.iter().position(|h| *h == "gz").expect("gz column");
+    let z: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(gz).unwrap().parse().unwrap())
+        .collect();
+    assert!(z.len() > 50, "{} rows", z.len());
+    assert!(z[0] < -0.140, "start z {}", z[0]);
+    for (k, zk) in z.iter().enumerate().skip(1) {
+        assert!(
+            *zk >= -0.135 - 1e-12,
+            "tick {k}: gripper z = {zk}, below the floor at −135 mm"
+        );
     }
 }

@@ -190,7 +190,7 @@ impl std::fmt::Display for LoadError {
             LoadError::MissingSymbol { path, symbol } => write!(
                 f,
                 "{}: not a Fulcrum plugin: symbol `{symbol}` is missing \
-                 (a plugin ends with `export_robot!`, `export_task!` or `export_backend!`)",
+                 (a plugin is a struct under `#[plugin(KIND)]`, or calls `export_plugin!`)",
                 path.display()
             ),
             LoadError::BadMagic { path } => write!(
@@ -522,6 +522,19 @@ impl Drop for Instance {
     }
 }
 
+/// The loader's whole message: libloading's `Display` says only "dlopen failed"; the
+/// words of `dlerror` (e.g. "invalid ELF header", "cannot open shared object file",
+/// "undefined symbol: …") are in its source.
+fn loader_reason(e: &libloading::Error) -> String {
+    let mut reason = e.to_string();
+    let mut source = std::error::Error::source(e);
+    while let Some(s) = source {
+        reason = format!("{reason}: {s}");
+        source = s.source();
+    }
+    reason
+}
+
 /// Reads and checks a library's descriptor.
 ///
 /// The loader is handed the canonical (absolute) path, never `path` itself: given a bare
@@ -543,7 +556,7 @@ pub fn open_library(path: &Path) -> Result<Library, LoadError> {
     let lib =
         unsafe { libloading::Library::new(&canonical) }.map_err(|e| LoadError::NotALibrary {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason: loader_reason(&e),
         })?;
     // SAFETY: the symbol, if present, is the address of the descriptor static.
     let sym = unsafe { lib.get::<*const AbiHeader>(abi::DESCRIPTOR_SYMBOL) };
