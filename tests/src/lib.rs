@@ -60,6 +60,12 @@ pub fn run_scene(scene: &Path, out: &Path, extra: &[&str]) -> String {
 
 /// As [`run_scene`], and the run's stdout too.
 pub fn run_scene_printing(scene: &Path, out: &Path, extra: &[&str]) -> (String, String) {
+    run_scene_exiting(scene, out, extra, 0)
+}
+
+/// As [`run_scene_printing`] for a run that must exit with `code` (3 for a FAULT: README,
+/// "Exit codes").
+pub fn run_scene_exiting(scene: &Path, out: &Path, extra: &[&str], code: i32) -> (String, String) {
     let o = std::process::Command::new(fulcrum_bin())
         .arg("run")
         .arg(scene)
@@ -69,8 +75,9 @@ pub fn run_scene_printing(scene: &Path, out: &Path, extra: &[&str]) -> (String, 
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert!(
-        o.status.success(),
+    assert_eq!(
+        o.status.code(),
+        Some(code),
         "{stdout}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );

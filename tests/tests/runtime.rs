@@ -52,12 +52,22 @@ fn two_lockstep_servo_runs_are_byte_identical_and_reproduce_fig_11() {
 #[test]
 fn three_failed_solves_in_a_row_raise_fault_and_the_log_up_to_it_is_on_disk() {
     let out = temp_dir("servo_conflict");
-    let s = run(
+    // A FAULT is not a success: exit code 3.
+    let (s, _) = fulcrum_tests::run_scene_exiting(
         &repo_root().join("tests/scenes/servo_conflict.toml"),
         &out,
         &["--no-plots"],
+        3,
     );
+    let s: Value = serde_json::from_str(&s).unwrap();
     assert_eq!(s["operating_state"], "FAULT");
+    assert_eq!(s["ended"], "fault");
+    // The run ends at the FAULT (t = 20 ms), not at the end of its 0.5 s duration.
+    assert!(
+        (s["ended_t"].as_f64().unwrap() - 0.02).abs() < 1e-12,
+        "{}",
+        s["ended_t"]
+    );
     let f = &s["fault"];
     assert!(
         f["message"]
@@ -69,8 +79,9 @@ fn three_failed_solves_in_a_row_raise_fault_and_the_log_up_to_it_is_on_disk() {
     assert!((f["t"].as_f64().unwrap() - 0.02).abs() < 1e-12, "{f}");
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
-    // Ticks 0 and 1 (infeasible, held) are logged before the fault at tick 2.
-    assert!(rows.len() >= 2, "{csv}");
+    // Ticks 0 and 1 (infeasible, held) are logged before the fault at tick 2, and nothing
+    // after it: the run stopped there.
+    assert_eq!(rows.len(), 2, "{csv}");
     assert!(
         rows[0].contains(",infeasible,") && rows[1].contains(",infeasible,"),
         "{csv}"

@@ -6,6 +6,7 @@ mod new;
 mod qp;
 mod run;
 mod servo_run;
+mod signals;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -132,7 +133,7 @@ fn main() -> ExitCode {
     }
     let cli = Cli::parse();
     let r = match cli.command {
-        Command::Plugins { describe, path } => cmd_plugins(describe, path),
+        Command::Plugins { describe, path } => cmd_plugins(describe, path).map(|()| 0),
         Command::New {
             kind,
             name,
@@ -145,9 +146,12 @@ fn main() -> ExitCode {
                 root.display(),
                 root.join("target/debug").display()
             );
+            0
         }),
-        Command::Check { scene } => cmd_check(scene),
-        Command::Kinematics { scene, state, json } => cmd_kinematics(scene, state, json),
+        Command::Check { scene } => cmd_check(scene).map(|()| 0),
+        Command::Kinematics { scene, state, json } => {
+            cmd_kinematics(scene, state, json).map(|()| 0)
+        }
         Command::Run {
             scene,
             out,
@@ -171,6 +175,8 @@ fn main() -> ExitCode {
                 })
                 .transpose()?;
             let ticks = ticks.map(|t| run::parse_tick_range(&t)).transpose()?;
+            // From here a signal is a request to stop in a controlled way.
+            signals::install();
             run::run(&run::RunOptions {
                 scene,
                 out,
@@ -181,16 +187,16 @@ fn main() -> ExitCode {
                 solver,
                 realtime,
             })
-            .map(|_| ())
+            .map(|(_, ended)| run::exit_code(&ended))
         })(),
-        Command::Qp { file, solver, json } => qp::cmd_qp(&file, &solver, json),
-        Command::Bench { scene, ticks, json } => bench::cmd_bench(&scene, ticks, json),
+        Command::Qp { file, solver, json } => qp::cmd_qp(&file, &solver, json).map(|()| 0),
+        Command::Bench { scene, ticks, json } => bench::cmd_bench(&scene, ticks, json).map(|()| 0),
     };
     match r {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(code),
         Err(msg) => {
             eprintln!("{msg}");
-            ExitCode::from(2)
+            ExitCode::from(run::exit::REFUSED)
         }
     }
 }

@@ -257,6 +257,8 @@ impl Backend for {ty} {{
             space: Space::Joint,
             command_mode: CommandMode::Position,
             channels: chain.dof(),
+            // A simulation: the run may use the virtual clock. Say true for real motors.
+            hardware: false,
         }})
     }}
     fn activate(&mut self) -> Result<(), PluginError> {{

@@ -12,6 +12,7 @@ use fulcrum_host::assemble::{build, Built};
 use fulcrum_host::loader::ParamValue;
 use fulcrum_host::{Registry, Scene};
 use fulcrum_plot::{Figure, Panel, Series, Unit};
+use fulcrum_runtime::Ended;
 use nalgebra::{DVector, Matrix3, UnitQuaternion, Vector3};
 use serde_json::{json, Map, Value};
 
@@ -145,7 +146,42 @@ pub(crate) fn param_json(v: &ParamValue) -> Value {
 }
 
 /// Runs the scene; returns the output folder.
-pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
+/// Exit codes of `fulcrum run` (README, docs/runtime.md): how the run ended.
+pub mod exit {
+    /// The whole duration ran.
+    pub const COMPLETED: u8 = 0;
+    /// Anything refused before the run started: the scene, an option, the output folder.
+    pub const REFUSED: u8 = 2;
+    /// The run ended in FAULT.
+    pub const FAULT: u8 = 3;
+    /// Writing the logs failed during the run (disk full, unwritable file).
+    pub const IO_ERROR: u8 = 4;
+    /// A signal stopped the run: 128 + its number (130 for SIGINT, 143 for SIGTERM), as
+    /// shells report a process killed by it.
+    pub const SIGNAL_BASE: u8 = 128;
+}
+
+/// The exit code of a run that ended so.
+pub fn exit_code(ended: &Ended) -> u8 {
+    match ended {
+        Ended::Completed => exit::COMPLETED,
+        Ended::Fault => exit::FAULT,
+        Ended::IoError(_) => exit::IO_ERROR,
+        Ended::Signal(s) => exit::SIGNAL_BASE.saturating_add((*s).clamp(0, 127) as u8),
+    }
+}
+
+/// `SIGINT`, `SIGTERM`, or the number.
+pub fn signal_name(s: i32) -> String {
+    match s {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// Runs the scene; returns the output folder and how the run ended.
+pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     let mut scene = Scene::load(&opts.scene).map_err(|e| e.to_string())?;
     if let Some(name) = &opts.solver {
         if !fulcrum_host::solvers::SOLVER_NAMES.contains(&name.as_str()) {
@@ -235,10 +271,19 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
     let tty = std::io::stderr().is_terminal();
     let wall = Instant::now();
     let levels = controller.levels();
+    let mut ended = Ended::Completed;
+    let mut ticks_run = 0u64;
+    // The first failed write of the loop: the run stops at it (no `?` mid-run, so that the
+    // summary still says how it ended).
+    let mut io_error: Option<String> = None;
 
     for k in 0..=ticks {
         let t = k as f64 * dt;
         let last = k == ticks;
+        if let Some(sig) = crate::signals::received() {
+            ended = Ended::Signal(sig);
+            break;
+        }
         let outcome = if last {
             match controller.chain_mut().evaluate(&q) {
                 // A robot that gives NaN at the final state: the row shows NaN, the run ends.
@@ -270,12 +315,13 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
             None => (0, "final".to_string()),
             Some(o) => {
                 solve_times.push(o.solve_us);
-                writeln!(
+                if let Err(e) = writeln!(
                     timing,
                     "{t},{:.3},{:.3},{:.3}",
                     o.kinematics_us, o.assembly_us, o.solve_us
-                )
-                .map_err(io)?;
+                ) {
+                    io_error.get_or_insert(io(e));
+                }
                 let name = o.status.name().to_string();
                 *status_counts.entry(name.clone()).or_insert(json!(0)) = json!(
                     status_counts
@@ -323,7 +369,14 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
                 line.push_str(&format!(",{v}"));
             }
         }
-        writeln!(csv, "{line}").map_err(io)?;
+        if let Err(e) = writeln!(csv, "{line}") {
+            io_error.get_or_insert(io(e));
+        }
+        if let Some(e) = io_error.take() {
+            ended = Ended::IoError(e);
+            break;
+        }
+        ticks_run = k;
         series_t.push(t);
         for (i, v) in q.iter().enumerate() {
             series_q[i].push(*v);
@@ -374,8 +427,11 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
     if tty {
         eprintln!();
     }
-    csv.flush().map_err(io)?;
-    timing.flush().map_err(io)?;
+    if let Err(e) = csv.flush().and_then(|_| timing.flush()) {
+        if !matches!(ended, Ended::IoError(_)) {
+            ended = Ended::IoError(io(e));
+        }
+    }
     let wall_s = wall.elapsed().as_secs_f64();
 
     solve_times.sort_by(f64::total_cmp);
@@ -389,6 +445,9 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
         "scene": scene.name,
         "scene_file": opts.scene.display().to_string(),
         "ticks": ticks,
+        "ticks_run": ticks_run,
+        "ended": ended.name(),
+        "ended_reason": crate::servo_run::ended_reason(&ended, None, &out),
         "dt_s": dt,
         "duration_s": ticks as f64 * dt,
         "rows_per_tick": controller.rows_per_tick(),
@@ -425,11 +484,16 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
         "units": "SI: m, rad, s; drift is the gripper origin's displacement from its start point, in the world frame",
     });
     let summary_path = out.join("summary.json");
-    std::fs::write(
+    if let Err(e) = std::fs::write(
         &summary_path,
         serde_json::to_string_pretty(&summary).unwrap_or_default(),
-    )
-    .map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    ) {
+        let msg = format!("{}: {e}", summary_path.display());
+        if ended == Ended::Completed {
+            return Err(msg);
+        }
+        eprintln!("error: {msg}");
+    }
 
     if let Some(dump) = &opts.dump_qp {
         let meta = json!({
@@ -444,7 +508,7 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
         qpfile::write(dump, meta, &dumps).map_err(|e| e.to_string())?;
     }
 
-    if !opts.no_plots {
+    if !opts.no_plots && !matches!(ended, Ended::IoError(_)) {
         write_plots(
             &out,
             &scene.name,
@@ -501,7 +565,17 @@ pub fn run(opts: &RunOptions) -> Result<PathBuf, String> {
             ", joints.png/svg, drift.png/svg"
         }
     );
-    Ok(out)
+    if ended != Ended::Completed {
+        println!(
+            "  ended: {} after {ticks_run} of {ticks} ticks{}",
+            ended.name(),
+            match crate::servo_run::ended_reason(&ended, None, &out) {
+                Value::String(r) => format!(" ({r})"),
+                _ => String::new(),
+            }
+        );
+    }
+    Ok((out, ended))
 }
 
 /// A failed tick for summary.json: where, how, and (when a level was infeasible) the

@@ -9,7 +9,7 @@ use fulcrum_core::Motion;
 use fulcrum_host::assemble::{build, Built};
 use fulcrum_host::{Registry, Scene};
 use fulcrum_runtime::{
-    run, Gains, Mode, PlanBasis, Record, RunConfig, Servo, ServoConfig, Sink, ThreadPolicy,
+    run, Ended, Gains, Mode, PlanBasis, Record, RunConfig, Servo, ServoConfig, Sink, ThreadPolicy,
     MAX_OUTPUTS,
 };
 use serde_json::{json, Map, Value};
@@ -81,8 +81,12 @@ impl Sink for CsvSink {
         self.solve.push(r.solve_us);
     }
     fn flush(&mut self) {
-        let _ = self.traj.flush();
-        let _ = self.timing.flush();
+        if let Err(e) = self.traj.flush().and_then(|_| self.timing.flush()) {
+            self.error.get_or_insert(e.to_string());
+        }
+    }
+    fn error(&self) -> Option<String> {
+        self.error.clone()
     }
 }
 
@@ -92,12 +96,12 @@ pub struct ServoOptions {
     pub realtime: bool,
 }
 
-/// Runs a scene with a backend; returns the output folder.
+/// Runs a scene with a backend; returns the output folder and how the run ended.
 pub fn run_servo(
     opts: &RunOptions,
     sopts: &ServoOptions,
     mut scene: Scene,
-) -> Result<PathBuf, String> {
+) -> Result<(PathBuf, Ended), String> {
     if let Some(name) = &opts.solver {
         scene.optimizer.solver.0 = name.clone();
     }
@@ -112,7 +116,18 @@ pub fn run_servo(
         backend_info,
     } = build(&scene, &mut reg).map_err(|e| e.to_string())?;
     let backend = backend.ok_or("the scene has no [backend]")?;
-    if sopts.realtime {
+    // Real hardware is never driven by the virtual clock: lockstep would send a 10 s motion
+    // in a second or two of wall time, faster than every speed limit of the scene.
+    let hardware = backend.shape().hardware;
+    let realtime = sopts.realtime || hardware;
+    if hardware && !sopts.realtime {
+        eprintln!(
+            "note: backend `{}` drives hardware: running in real time (lockstep is for \
+             simulated backends; pass --realtime to say so yourself)",
+            backend_info.as_ref().map_or("?", |(n, _)| n.as_str())
+        );
+    }
+    if realtime {
         controller.set_solve_budget(optimizer.solve_budget(true));
     }
     let spec = &scene.servo;
@@ -170,7 +185,7 @@ pub fn run_servo(
     let mode_name = servo.mode();
     let duration = opts.duration.unwrap_or(optimizer.duration);
     let rt = &scene.runtime;
-    let mode = if sopts.realtime {
+    let mode = if realtime {
         Mode::Realtime {
             optimizer: ThreadPolicy {
                 fifo_priority: rt.optimizer_priority,
@@ -244,11 +259,15 @@ pub fn run_servo(
         telemetry_capacity: 4096,
     };
     let wall = Instant::now();
-    let report = run(controller, servo, &start, rc, &mut sink)?;
+    let report = run(
+        controller,
+        servo,
+        &start,
+        rc,
+        &mut sink,
+        &crate::signals::STOP,
+    )?;
     let wall_s = wall.elapsed().as_secs_f64();
-    if let Some(e) = &sink.error {
-        return Err(format!("{}: {e}", out.display()));
-    }
     let mut excursion = Map::new();
     for (j, (name, _)) in joints.iter().enumerate() {
         let (lo, hi) = sink.q[j]
@@ -277,7 +296,10 @@ pub fn run_servo(
     let summary = json!({
         "scene": scene.name,
         "scene_file": opts.scene.display().to_string(),
-        "mode": if sopts.realtime { "realtime" } else { "lockstep" },
+        "mode": if realtime { "realtime" } else { "lockstep" },
+        "ended": report.ended.name(),
+        "ended_reason": ended_reason(&report.ended, report.fault.as_ref().map(|f| f.message.as_str()), &out),
+        "ended_t": report.end_t,
         "ticks": report.optimizer_ticks,
         "dt_s": optimizer.dt,
         "servo_dt_s": spec.dt,
@@ -306,12 +328,19 @@ pub fn run_servo(
         "tasks": tasks.iter().map(|t| json!({"name": t.name, "plugin": t.plugin, "level": t.level, "weight": t.weight})).collect::<Vec<_>>(),
         "units": "SI: m, rad, s",
     });
-    std::fs::write(
+    // Written whatever the ending; after an I/O error it may fail too, which is reported
+    // and does not change the exit code (the run already ended in io_error).
+    if let Err(e) = std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&summary).unwrap_or_default(),
-    )
-    .map_err(|e| format!("{}: {e}", out.join("summary.json").display()))?;
-    if !opts.no_plots && !sink.t.is_empty() {
+    ) {
+        let msg = format!("{}: {e}", out.join("summary.json").display());
+        if report.ended == Ended::Completed {
+            return Err(msg);
+        }
+        eprintln!("error: {msg}");
+    }
+    if !opts.no_plots && !sink.t.is_empty() && !matches!(report.ended, Ended::IoError(_)) {
         write_plots(
             &out,
             &scene.name,
@@ -328,11 +357,7 @@ pub fn run_servo(
     println!(
         "scene {} ({}): {} optimizer ticks of {} s over a {} s servo, backend {}",
         scene.name,
-        if sopts.realtime {
-            "real time"
-        } else {
-            "lockstep"
-        },
+        if realtime { "real time" } else { "lockstep" },
         report.optimizer_ticks,
         optimizer.dt,
         spec.dt,
@@ -368,5 +393,31 @@ pub fn run_servo(
         report.dropped,
         out.display()
     );
-    Ok(out)
+    println!(
+        "  ended: {} at t = {} s{}",
+        report.ended.name(),
+        report.end_t,
+        match ended_reason(
+            &report.ended,
+            report.fault.as_ref().map(|f| f.message.as_str()),
+            &out
+        ) {
+            Value::String(r) => format!(" ({r})"),
+            _ => String::new(),
+        }
+    );
+    Ok((out, report.ended))
+}
+
+/// Why a run ended, for the summary (`null` when it completed).
+pub(crate) fn ended_reason(ended: &Ended, fault: Option<&str>, out: &std::path::Path) -> Value {
+    match ended {
+        Ended::Completed => Value::Null,
+        Ended::Fault => json!(fault.unwrap_or("FAULT")),
+        Ended::Signal(s) => json!(format!(
+            "{} received; stopped, drives deactivated",
+            crate::run::signal_name(*s)
+        )),
+        Ended::IoError(e) => json!(format!("writing the logs in {}: {e}", out.display())),
+    }
 }

@@ -88,6 +88,7 @@ impl PluginBackend {
                 space,
                 command_mode,
                 channels: raw.channels,
+                hardware: raw.hardware != 0,
             },
         })
     }

@@ -25,7 +25,7 @@ pub const MAGIC: [u8; 8] = *b"FULCRUM\0";
 
 /// The ABI version this crate speaks. The host refuses a plugin whose header says
 /// otherwise. Bump on any change to a `#[repr(C)]` type or vtable in this module.
-pub const ABI_VERSION: u32 = 1;
+pub const ABI_VERSION: u32 = 2;
 
 /// Name of the one symbol a plugin library exports (NUL-terminated for `dlsym`).
 pub const DESCRIPTOR_SYMBOL: &[u8] = b"fulcrum_plugin_descriptor\0";
@@ -681,6 +681,11 @@ pub struct BackendShapeRaw {
     pub command_mode: u32,
     /// Number of channels.
     pub channels: usize,
+    /// 1 when the channels drive real hardware (the run is then real time), 0 for a
+    /// simulation. Added in ABI version 2.
+    pub hardware: u32,
+    /// Padding, always 0.
+    pub _reserved: u32,
 }
 
 /// Where a backend writes one reading.

@@ -396,6 +396,8 @@ unsafe extern "C" fn backend_configure<T: Backend>(
             space: shape.space.code(),
             command_mode: shape.command_mode.code(),
             channels: shape.channels,
+            hardware: u32::from(shape.hardware),
+            _reserved: 0,
         };
         Ok(())
     })

@@ -9,6 +9,6 @@ pub mod servo;
 
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
 pub use runner::{
-    run, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy, MAX_OUTPUTS,
+    run, Ended, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy, MAX_OUTPUTS,
 };
 pub use servo::{Fault, Gains, OperatingState, Segment, Servo, ServoConfig, MAX_DOF};

@@ -14,7 +14,7 @@
 //! mode runs each loop on its own thread (crossbeam scoped threads) against the wall clock
 //! with absolute deadlines, optionally SCHED_FIFO and pinned to a CPU.
 
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 
 use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use crossbeam_utils::atomic::AtomicCell;
@@ -105,9 +105,40 @@ pub struct Record {
     pub outputs: [f64; MAX_OUTPUTS],
 }
 
+/// How a run ended. Every ending goes through the same stop sequence: zero motion
+/// commanded, the backend deactivated (torque off), the telemetry drained and flushed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ended {
+    /// The whole duration ran.
+    Completed,
+    /// FAULT (the servo's supervisor or the optimizer): the run stopped at it.
+    Fault,
+    /// A signal asked to stop (its number: SIGINT 2, SIGTERM 15).
+    Signal(i32),
+    /// The telemetry sink could not write (disk full, unwritable log): the run stopped at
+    /// the first failed write.
+    IoError(String),
+}
+
+impl Ended {
+    /// `completed`, `fault`, `signal` or `io_error` (the summary's `ended`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Ended::Completed => "completed",
+            Ended::Fault => "fault",
+            Ended::Signal(_) => "signal",
+            Ended::IoError(_) => "io_error",
+        }
+    }
+}
+
 /// What a run produced besides the records.
 #[derive(Clone, Debug)]
 pub struct RunReport {
+    /// How it ended.
+    pub ended: Ended,
+    /// Run time at which it ended (the stop sequence started), s.
+    pub end_t: f64,
     /// Per-loop timing.
     pub stats: Vec<LoopStats>,
     /// Telemetry records dropped because the channel was full.
@@ -123,7 +154,7 @@ pub struct RunReport {
     /// Largest |setpoint − measured| per joint over the run.
     pub max_tracking_error: Vec<f64>,
     /// Solve status counts, in the order of [`STATUS_NAMES`].
-    pub status_counts: [u64; 4],
+    pub status_counts: [u64; 5],
     /// Ticks on which the primary solver failed and the fallback was asked.
     pub primary_failures: u64,
     /// Of those, the ticks the fallback solved.
@@ -143,7 +174,7 @@ struct Optimizer {
     max_failures: u32,
     basis: PlanBasis,
     n_outputs: usize,
-    status_counts: [u64; 4],
+    status_counts: [u64; 5],
     primary_failures: u64,
     fallback_successes: u64,
     first_primary_failure: Option<(u64, f64, String)>,
@@ -185,8 +216,18 @@ impl Optimizer {
         let pm = chain.pose(g).translation.vector;
         rec.gripper_meas = [pm.x, pm.y, pm.z];
         if servo_state == OperatingState::Fault {
-            // Zero commanded motion: the plan stays where it is.
+            // Zero commanded motion: the plan stays where it is, and so do the commanded
+            // figures (the pose of the frozen plan); the row says `fault`, not `solved`.
             rec.setpoint[..n].copy_from_slice(&self.plan);
+            rec.status = STATUS_FAULT;
+            let chain = self.controller.chain_mut();
+            if chain.evaluate(&self.plan).is_ok() {
+                let pc = chain.pose(chain.gripper_index()).translation.vector;
+                rec.gripper_cmd = [pc.x, pc.y, pc.z];
+            } else {
+                rec.gripper_cmd = [f64::NAN; 3];
+            }
+            self.status_counts[STATUS_FAULT as usize] += 1;
             return Ok((Segment::hold(&self.plan, t, self.dt), rec));
         }
         if self.basis == PlanBasis::Measured {
@@ -257,8 +298,12 @@ impl Optimizer {
     }
 }
 
-/// Names of the solve statuses, indexed by [`Record::status`].
-pub const STATUS_NAMES: [&str; 4] = ["solved", "infeasible", "failed", "over_budget"];
+/// Names of the solve statuses, indexed by [`Record::status`]; `fault` marks the ticks
+/// after a FAULT, when nothing is solved.
+pub const STATUS_NAMES: [&str; 5] = ["solved", "infeasible", "failed", "over_budget", "fault"];
+
+/// [`Record::status`] of a tick after a FAULT.
+pub const STATUS_FAULT: u8 = 4;
 
 /// Receives telemetry records off the real-time path (CSV writers and the like).
 pub trait Sink: Send {
@@ -266,6 +311,18 @@ pub trait Sink: Send {
     fn record(&mut self, r: &Record);
     /// Everything so far to disk (called on a fault and at the end).
     fn flush(&mut self);
+    /// The first write that failed, if any: the run stops at it (`Ended::IoError`).
+    fn error(&self) -> Option<String> {
+        None
+    }
+}
+
+/// The signal asking the run to stop, if any (0: none).
+fn signalled(stop: &AtomicI32) -> Option<i32> {
+    match stop.load(Ordering::Acquire) {
+        0 => None,
+        s => Some(s),
+    }
 }
 
 fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) {
@@ -303,13 +360,16 @@ fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) {
 
 /// Runs the controller and the servo for `config.duration`, feeding `sink`.
 /// `start` is the scene's start state (the optimizer's first plan when planning from the
-/// setpoint).
+/// setpoint). `stop` is set (to a signal number) by whoever wants the run to end early:
+/// the loops see it within one servo cycle. A FAULT, a signal and a failed telemetry write
+/// each end the run at once, through the same stop sequence as the end of the duration.
 pub fn run(
     controller: Controller,
     mut servo: Servo,
     start: &[f64],
     config: RunConfig,
     sink: &mut dyn Sink,
+    stop: &AtomicI32,
 ) -> Result<RunReport, String> {
     let n = start.len();
     if n > MAX_DOF {
@@ -351,7 +411,7 @@ pub fn run(
         max_failures: config.max_qp_failures.max(1),
         basis: config.basis,
         n_outputs,
-        status_counts: [0; 4],
+        status_counts: [0; 5],
         primary_failures: 0,
         fallback_successes: 0,
         first_primary_failure: None,
@@ -368,6 +428,8 @@ pub fn run(
     let mut opt_stats = LoopStats::new("optimizer", config.optimizer_dt, opt_ticks as usize + 1);
     let mut servo_stats = LoopStats::new("servo", config.servo_dt, servo_ticks as usize + 1);
     let mut fault: Option<Fault> = None;
+    let mut ended = Ended::Completed;
+    let mut end_t = 0.0;
 
     match config.mode {
         Mode::Lockstep => {
@@ -376,6 +438,11 @@ pub fn run(
             for k in 0..servo_ticks {
                 let t = k as f64 * config.servo_dt;
                 clock.set(t);
+                end_t = t;
+                if let Some(sig) = signalled(stop) {
+                    ended = Ended::Signal(sig);
+                    break;
+                }
                 if k % ratio == 0 {
                     match opt.step(t, k / ratio, servo.measured(), servo.state()) {
                         Ok((seg, rec)) => {
@@ -404,14 +471,20 @@ pub fn run(
                 if fault.is_none() {
                     if let Some(f) = servo.fault() {
                         fault = Some(f.clone());
-                        for r in rx.try_iter() {
-                            sink.record(&r);
-                        }
-                        sink.flush();
                     }
                 }
                 for r in rx.try_iter() {
                     sink.record(&r);
+                }
+                if let Some(e) = sink.error() {
+                    ended = Ended::IoError(e);
+                    break;
+                }
+                if fault.is_some() {
+                    // The FAULT cycle commanded zero motion; the run ends here (the stop
+                    // sequence below), not at the end of the duration.
+                    ended = Ended::Fault;
+                    break;
                 }
             }
         }
@@ -423,8 +496,13 @@ pub fn run(
             let latest = AtomicCell::new(Segment::hold(&measured0, 0.0, config.optimizer_dt));
             let measured = AtomicCell::new(Segment::hold(servo.measured(), 0.0, 0.0));
             let servo_state = AtomicCell::new(OperatingState::Enabled);
+            // `stop` below is the loops' own "servo done" flag; the caller's is `signal`.
+            let signal: &AtomicI32 = stop;
             let stop = AtomicBool::new(false);
             let opt_fault: AtomicCell<bool> = AtomicCell::new(false);
+            // Set by the telemetry thread at the first failed write.
+            let io_failed = AtomicBool::new(false);
+            let servo_end = AtomicCell::new(0.0f64);
             let mut opt_result: Option<Fault> = None;
             let mut w_opt = Vec::new();
             let mut w_servo = Vec::new();
@@ -436,6 +514,8 @@ pub fn run(
                 let servo_state = &servo_state;
                 let stop = &stop;
                 let opt_fault = &opt_fault;
+                let io_failed = &io_failed;
+                let servo_end = &servo_end;
                 let tx_opt = tx.clone();
                 let send = &send;
                 let opt = &mut opt;
@@ -474,6 +554,10 @@ pub fn run(
                     for k in 0..servo_ticks {
                         let deadline = k as f64 * config.servo_dt;
                         let late = clock.wait_until(deadline);
+                        servo_end.store(clock.now());
+                        if signalled(signal).is_some() || io_failed.load(Ordering::Acquire) {
+                            break;
+                        }
                         if opt_fault.load() && servo.state() != OperatingState::Fault {
                             servo.force_fault(deadline, "optimizer fault".into());
                         }
@@ -483,6 +567,10 @@ pub fn run(
                         servo_state.store(servo.state());
                         let overran = clock.now() > deadline + config.servo_dt;
                         servo_stats.record(late, overran);
+                        if servo.state() == OperatingState::Fault {
+                            // Zero motion was commanded in this cycle; end the run.
+                            break;
+                        }
                     }
                     stop.store(true, Ordering::Release);
                 });
@@ -490,7 +578,12 @@ pub fn run(
                 drop(tx);
                 loop {
                     match rx2.recv_timeout(std::time::Duration::from_millis(20)) {
-                        Ok(r) => sink.record(&r),
+                        Ok(r) => {
+                            sink.record(&r);
+                            if !io_failed.load(Ordering::Relaxed) && sink.error().is_some() {
+                                io_failed.store(true, Ordering::Release);
+                            }
+                        }
                         Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
                             if stop.load(Ordering::Acquire) && rx2.is_empty() {
                                 break;
@@ -507,11 +600,35 @@ pub fn run(
             warnings.extend(w_opt);
             warnings.extend(w_servo);
             fault = opt_result.or_else(|| servo.fault().cloned());
+            end_t = servo_end.load();
+            ended = if fault.is_some() {
+                Ended::Fault
+            } else if let Some(e) = sink.error() {
+                Ended::IoError(e)
+            } else if let Some(sig) = signalled(signal) {
+                Ended::Signal(sig)
+            } else {
+                Ended::Completed
+            };
         }
     }
-    sink.flush();
+    // The stop sequence, the same for every ending: zero motion, torque off, logs out.
+    // Deactivation comes before the flush, so a slow or full disk cannot keep the drives
+    // on.
+    servo.stop(end_t);
     servo.deactivate();
+    for r in rx.try_iter() {
+        sink.record(&r);
+    }
+    sink.flush();
+    if ended == Ended::Completed {
+        if let Some(e) = sink.error() {
+            ended = Ended::IoError(e);
+        }
+    }
     Ok(RunReport {
+        ended,
+        end_t,
         stats: vec![opt_stats, servo_stats],
         dropped: dropped.load(Ordering::Relaxed),
         fault: fault.or_else(|| servo.fault().cloned()),

@@ -154,6 +154,9 @@ pub struct Servo {
     hold_pos: [f64; MAX_DOF],
     setpoint: [f64; MAX_DOF],
     silent: u32,
+    /// Run time of the last fresh reading: silence is measured from it, in seconds of the
+    /// run's clock (wall time in real time), not in cycles.
+    last_fresh_t: f64,
     state: OperatingState,
     fault: Option<Fault>,
     /// Cycles without fresh data.
@@ -205,6 +208,7 @@ impl Servo {
             hold_pos: [0.0; MAX_DOF],
             setpoint: [0.0; MAX_DOF],
             silent: 0,
+            last_fresh_t: 0.0,
             state: OperatingState::Disabled,
             fault: None,
             stale_cycles: 0,
@@ -216,6 +220,10 @@ impl Servo {
     /// The backend's name.
     pub fn backend_name(&self) -> &str {
         self.backend.name()
+    }
+    /// Whether the backend drives real hardware (its runs are real time only).
+    pub fn drives_hardware(&self) -> bool {
+        self.backend.shape().hardware
     }
     /// The command mode.
     pub fn mode(&self) -> CommandMode {
@@ -284,6 +292,7 @@ impl Servo {
         }
         self.prev_pos = self.pos;
         self.have_prev = true;
+        self.last_fresh_t = t;
         self.setpoint = self.pos;
         self.last_cmd = match self.mode {
             CommandMode::Position => self.pos,
@@ -291,6 +300,20 @@ impl Servo {
         };
         self.state = OperatingState::Enabled;
         Ok(())
+    }
+
+    /// The first step of a controlled stop (signal, I/O error, end of run): commands zero
+    /// motion once (the measured positions to a position drive, zero effort to an
+    /// amplifier). The caller deactivates next.
+    pub fn stop(&mut self, t: f64) {
+        if self.state == OperatingState::Disabled {
+            return;
+        }
+        if self.state == OperatingState::Enabled {
+            self.hold_pos = self.pos;
+        }
+        self.zero_motion();
+        self.write(t);
     }
 
     /// Disables the drives.
@@ -307,6 +330,7 @@ impl Servo {
         self.setpoint = self.pos;
         self.integ = [0.0; MAX_DOF];
         self.silent = 0;
+        self.last_fresh_t = f64::NEG_INFINITY;
         self.fault = None;
         self.state = OperatingState::Enabled;
     }
@@ -387,13 +411,18 @@ impl Servo {
             // A silent backend: hold the last command; past the time-out, FAULT.
             self.silent += 1;
             self.stale_cycles += 1;
-            let silent_time = self.silent as f64 * dt;
-            if silent_time >= self.config.silent_timeout {
+            // Measured on the run's clock: a read that blocks for its own time-out makes a
+            // cycle longer than dt, and counting cycles would under-state the silence.
+            if !self.last_fresh_t.is_finite() {
+                self.last_fresh_t = t - dt;
+            }
+            let silent_time = t - self.last_fresh_t;
+            if silent_time >= self.config.silent_timeout - 1e-9 {
                 let msg = format!(
-                    "backend `{}` silent for {} cycles ({:.1} ms), over its {:.1} ms time-out",
+                    "backend `{}` silent for {:.1} ms ({} cycles without fresh data), over its {:.1} ms time-out",
                     self.backend.name(),
-                    self.silent,
                     silent_time * 1e3,
+                    self.silent,
                     self.config.silent_timeout * 1e3
                 );
                 self.raise(t, msg);
@@ -410,6 +439,7 @@ impl Servo {
         }
         let resumed_after_hold = self.silent >= self.config.silent_hold_cycles;
         self.silent = 0;
+        self.last_fresh_t = t;
         if !finite(&self.pos[..n]) || !finite(&self.vel[..n]) {
             // Refuse the cycle: nothing is computed from it; the last command is held.
             self.pos = self.prev_pos;

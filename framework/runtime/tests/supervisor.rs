@@ -39,6 +39,7 @@ impl BackendModel for Mock {
             space: Space::Joint,
             command_mode: CommandMode::Position,
             channels: self.n,
+            hardware: false,
         }
     }
     fn activate(&mut self) -> Result<(), ModelError> {
@@ -165,7 +166,8 @@ fn a_short_silence_holds_the_last_setpoint_and_a_long_one_faults_naming_backend_
     assert!(c[1..6].iter().all(|x| *x == c[0]), "{:?}", &c[..7]);
     drop(c);
 
-    // 25 silent cycles: FAULT at the 20th (20 ms).
+    // 25 silent cycles from the reading at activation (t = 0): FAULT when 20 ms of the
+    // run's clock have passed without fresh data, at t = 20 ms (time, not a cycle count).
     let (mut s, _) = servo(Script {
         silent: (2..=26).collect(),
         ..Script::default()
@@ -174,10 +176,33 @@ fn a_short_silence_holds_the_last_setpoint_and_a_long_one_faults_naming_backend_
         s.step(k as f64 * DT, &seg);
     }
     assert_eq!(s.state(), OperatingState::Fault);
-    let m = &s.fault().unwrap().message;
+    let f = s.fault().unwrap();
+    assert!((f.t - 0.020).abs() < 1e-12, "FAULT at t = {}", f.t);
     assert!(
-        m.contains("backend `mock` silent for 20 cycles (20.0 ms)"),
-        "{m}"
+        f.message
+            .contains("backend `mock` silent for 20.0 ms (21 cycles without fresh data), over its 20.0 ms time-out"),
+        "{}",
+        f.message
+    );
+
+    // Cycles longer than their period (a read that blocks): the silence is the time that
+    // passed, so the FAULT comes after 20 ms of the clock, at the 5th slow cycle, not the 20th.
+    let (mut s, _) = servo(Script {
+        silent: (2..=26).collect(),
+        ..Script::default()
+    });
+    for k in 0..30 {
+        s.step(k as f64 * 5.0 * DT, &seg);
+        if s.state() == OperatingState::Fault {
+            break;
+        }
+    }
+    let f = s.fault().expect("a FAULT");
+    assert!((f.t - 0.020).abs() < 1e-12, "FAULT at t = {}", f.t);
+    assert!(
+        f.message.contains("silent for 20.0 ms (5 cycles"),
+        "{}",
+        f.message
     );
 }
 

@@ -280,6 +280,10 @@ pub struct BackendShape {
     pub command_mode: CommandMode,
     /// Number of channels.
     pub channels: usize,
+    /// True when the channels drive real hardware: the run is then real time, never the
+    /// virtual clock (which would command the motors faster than the scene says). False
+    /// for simulations (simulated motors, the ideal backend), which may run in lockstep.
+    pub hardware: bool,
 }
 
 #[cfg(test)]

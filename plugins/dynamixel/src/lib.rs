@@ -102,6 +102,44 @@ pub struct Config {
     pub direction: Vec<f64>,
 }
 
+/// Takes the serial port for this process alone: an advisory `flock` that a second
+/// Fulcrum run (or any program that locks the port, as minicom and pyserial's exclusive
+/// mode do) is refused by, and `TIOCEXCL`, which makes the kernel refuse any further open
+/// of the device by an unprivileged process. Two runs on one bus would interleave their
+/// packets and fight over the servos: the second is refused here, before it writes a byte.
+#[cfg(unix)]
+fn lock_exclusively(serial: &SerialPort, port: &str) -> Result<(), PluginError> {
+    use std::os::unix::io::AsRawFd;
+    let fd = serial.as_raw_fd();
+    // SAFETY: `fd` is the open descriptor of `serial`, alive for the call.
+    if unsafe { libc::flock(fd, libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(PluginError::new(
+            if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+                format!(
+                    "serial port {port} is in use: another process holds it (a second Fulcrum \
+                     run on the same bus?); stop that one first"
+                )
+            } else {
+                format!("serial port {port}: cannot lock it: {e}")
+            },
+        ));
+    }
+    // SAFETY: as above; TIOCEXCL takes no argument.
+    if unsafe { libc::ioctl(fd, libc::TIOCEXCL) } != 0 {
+        return Err(PluginError::new(format!(
+            "serial port {port}: cannot make it exclusive (TIOCEXCL): {}",
+            std::io::Error::last_os_error()
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(not(unix))]
+fn lock_exclusively(_serial: &SerialPort, _port: &str) -> Result<(), PluginError> {
+    Ok(())
+}
+
 /// The scene's parameters as declared; [`Config::from_params`] turns them into a
 /// [`Config`] (IDs as bytes, joint names as a list, the timeout as a duration).
 #[derive(Clone, Debug, PartialEq, ParamSet)]
@@ -543,6 +581,8 @@ impl Backend for Dynamixel {
         }
         // Mapping first: a scene mistake is reported without touching the hardware.
         let channels = self.map_channels(chain)?;
+        // A second configure re-opens the port: the first handle (and its lock) goes first.
+        self.bus = None;
         let setup_timeout = self.setup_timeout();
         let cfg = &self.config;
         let port = &cfg.port;
@@ -552,6 +592,7 @@ impl Backend for Dynamixel {
                 cfg.baud
             ))
         })?;
+        lock_exclusively(&serial, port)?;
         serial
             .set_write_timeout(cfg.timeout)
             .and_then(|_| serial.set_read_timeout(cfg.timeout))
@@ -624,6 +665,8 @@ impl Backend for Dynamixel {
             space: Space::Joint,
             command_mode: CommandMode::Position,
             channels: n,
+            // Real servos: never driven by the virtual clock.
+            hardware: true,
         })
     }
 

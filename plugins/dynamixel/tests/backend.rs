@@ -91,7 +91,8 @@ fn configure_activate_write_read_deactivate() {
         BackendShape {
             space: Space::Joint,
             command_mode: CommandMode::Position,
-            channels: 3
+            channels: 3,
+            hardware: true,
         }
     );
     assert_eq!(b.channel_ids(), &[1, 2, 3]);

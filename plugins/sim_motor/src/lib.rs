@@ -595,6 +595,8 @@ impl Backend for SimMotor {
             space: Space::Joint,
             command_mode: CommandMode::Effort,
             channels: n,
+            // A simulation: lockstep on the virtual clock is exact and safe.
+            hardware: false,
         })
     }
 
