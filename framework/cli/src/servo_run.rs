@@ -66,10 +66,10 @@ impl Sink for CsvSink {
         }
         line.push_str(&format!(",{},{},{},{}", dm[0], dm[1], dm[2], norm(&dm)));
         if let Err(e) = writeln!(self.traj, "{line}") {
-            self.error.get_or_insert(e.to_string());
+            self.error.get_or_insert(format!("trajectory.csv: {e}"));
         }
         if let Err(e) = writeln!(self.timing, "{},{:.3}", r.t, r.solve_us) {
-            self.error.get_or_insert(e.to_string());
+            self.error.get_or_insert(format!("timing.csv: {e}"));
         }
         self.t.push(r.t);
         for (j, s) in self.q.iter_mut().enumerate() {
@@ -81,8 +81,11 @@ impl Sink for CsvSink {
         self.solve.push(r.solve_us);
     }
     fn flush(&mut self) {
-        if let Err(e) = self.traj.flush().and_then(|_| self.timing.flush()) {
-            self.error.get_or_insert(e.to_string());
+        if let Err(e) = self.traj.flush() {
+            self.error.get_or_insert(format!("trajectory.csv: {e}"));
+        }
+        if let Err(e) = self.timing.flush() {
+            self.error.get_or_insert(format!("timing.csv: {e}"));
         }
     }
     fn error(&self) -> Option<String> {

@@ -1,0 +1,296 @@
+//! Issue 10 against the emulated Dynamixel bus (tests/dxl-emulator): every way a run ends
+//! goes through the controlled stop (zero motion, torque off on every servo, logs flushed,
+//! summary with `ended`) and exits with its documented code; hardware is never driven by
+//! the virtual clock; the port is taken exclusively; the silence watchdog counts seconds.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
+use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir};
+use serde_json::Value;
+
+/// Eight emulated servos at the scene's start (θL at 45°) and the Dynamixel scene pointed
+/// at them, edited by `edit`, in a fresh folder.
+fn bus_and_scene(name: &str, edit: impl Fn(String) -> String) -> (EmulatorHandle, PathBuf) {
+    let servos: Vec<ServoConfig> = (1..=8u8)
+        .map(|id| ServoConfig::xl430(id).position(if id == 7 { 2560 } else { 2048 }))
+        .collect();
+    let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
+        .unwrap()
+        .replace("/dev/ttyUSB0", &port.display().to_string());
+    let dir = temp_dir(name);
+    let scene = dir.join("dxl.toml");
+    std::fs::write(&scene, edit(text)).unwrap();
+    (bus, scene)
+}
+
+fn spawn_run(scene: &Path, out: &Path, duration: &str, extra: &[&str]) -> Child {
+    Command::new(fulcrum_bin())
+        .args(["run", "--no-plots", "--duration", duration, "--out"])
+        .arg(out)
+        .args(extra)
+        .arg(scene)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn fulcrum")
+}
+
+/// Waits for the child, at most `limit`; (exit code, stdout + stderr, wall time).
+fn finish(mut child: Child, limit: Duration) -> (Option<i32>, String, Duration) {
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let o = child.wait_with_output().unwrap();
+            let text = format!(
+                "{}{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            );
+            return (status.code(), text, t0.elapsed());
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!(
+                "the run did not end within {limit:?}:\n{}{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn summary(out: &Path) -> Value {
+    let text = std::fs::read_to_string(out.join("summary.json"))
+        .unwrap_or_else(|e| panic!("no summary.json in {}: {e}", out.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn all_torque(bus: &EmulatorHandle, on: bool) -> bool {
+    (1..=8).all(|id| bus.torque_enabled(id) == Some(on))
+}
+
+fn kill(child: &Child, signal: &str) {
+    let ok = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {signal} failed");
+}
+
+/// SIGINT (twice: a second Ctrl-C during the stop must not skip it) and SIGTERM during a
+/// run: torque off on every servo, read back from the emulator; `ended: signal`; exit
+/// code 128 + the signal's number; the rows up to the stop are on disk.
+#[test]
+fn sigint_and_sigterm_stop_a_dynamixel_run_with_torque_off_and_their_exit_codes() {
+    for (signal, code, name, twice) in [
+        ("-INT", 130, "SIGINT", true),
+        ("-TERM", 143, "SIGTERM", false),
+    ] {
+        let (bus, scene) = bus_and_scene(&format!("signal{code}"), |t| t);
+        let out = scene.parent().unwrap().join("run");
+        let child = spawn_run(&scene, &out, "30s", &[]);
+        assert!(
+            bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)),
+            "the run never enabled the servos"
+        );
+        // Let it move for a while.
+        std::thread::sleep(Duration::from_millis(400));
+        kill(&child, signal);
+        if twice {
+            std::thread::sleep(Duration::from_millis(1));
+            kill(&child, signal);
+        }
+        let (c, text, took) = finish(child, Duration::from_secs(10));
+        assert_eq!(c, Some(code), "{name}: {text}");
+        assert!(
+            took < Duration::from_secs(3),
+            "{name}: the stop took {took:?}"
+        );
+        assert!(
+            bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)),
+            "{name}: torque still on after the stop"
+        );
+        let s = summary(&out);
+        assert_eq!(s["ended"], "signal", "{name}: {s}");
+        assert!(
+            s["ended_reason"].as_str().unwrap().contains(name),
+            "{}",
+            s["ended_reason"]
+        );
+        assert_eq!(s["mode"], "realtime");
+        let t_end = s["ended_t"].as_f64().unwrap();
+        assert!(t_end > 0.2 && t_end < 25.0, "ended at {t_end}");
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        let rows = csv.lines().count() - 1;
+        assert!(rows >= 20, "{rows} rows");
+        assert!(csv.ends_with('\n'), "the last row is cut");
+    }
+}
+
+/// The bus goes silent mid-run (every servo stops answering): the watchdog, at 50 ms,
+/// faults after 50 ms of silence measured in seconds (a silent read blocks for its 5 ms
+/// time-out, so counting 1 ms cycles would wait ten times longer), the message says the
+/// real figure, the run ends at once (not at the end of its 30 s), torque is sent off,
+/// exit code 3.
+#[test]
+fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_ends_with_code_3() {
+    let (bus, scene) = bus_and_scene("silent_bus", |t| {
+        t.replace("silent_timeout = \"20 ms\"", "silent_timeout = \"50 ms\"")
+    });
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "30s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+    std::thread::sleep(Duration::from_millis(300));
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    let (c, text, took) = finish(child, Duration::from_secs(10));
+    assert_eq!(c, Some(3), "{text}");
+    assert!(
+        took < Duration::from_secs(3),
+        "the run took {took:?} after the silence"
+    );
+    let s = summary(&out);
+    assert_eq!(s["ended"], "fault");
+    assert_eq!(s["operating_state"], "FAULT");
+    let msg = s["fault"]["message"].as_str().unwrap();
+    let ms: f64 = msg
+        .split("silent for ")
+        .nth(1)
+        .and_then(|r| r.split(" ms").next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no silence figure in `{msg}`"));
+    // At the time-out, within one slow cycle (the 5 ms read time-out and the 1 ms period).
+    assert!(
+        (50.0..=57.0).contains(&ms),
+        "faulted after {ms} ms of silence: {msg}"
+    );
+    assert!(msg.contains("over its 50.0 ms time-out"), "{msg}");
+    // Torque off was sent; the emulator's servos are silent but still obey writes.
+    for id in 1..=8 {
+        bus.set_silent(id, false);
+    }
+    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
+}
+
+/// Without --realtime the Dynamixel scene runs in real time, never on the virtual clock:
+/// a 2 s run takes at least 2 s of wall time.
+#[test]
+fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
+    let (_bus, scene) = bus_and_scene("never_lockstep", |t| t);
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "2s", &[]);
+    let (c, text, took) = finish(child, Duration::from_secs(20));
+    assert_eq!(c, Some(0), "{text}");
+    assert!(
+        took >= Duration::from_millis(1950),
+        "a 2 s run took {took:?}"
+    );
+    assert!(
+        text.contains("drives hardware: running in real time"),
+        "{text}"
+    );
+    let s = summary(&out);
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["ended"], "completed");
+    assert!(s["wall_time_s"].as_f64().unwrap() >= 1.95);
+}
+
+/// A second run on the same port is refused before it writes a byte, naming the port; the
+/// first run goes on unharmed.
+#[test]
+fn a_second_run_on_the_same_port_is_refused_and_the_first_is_unharmed() {
+    let (bus, scene) = bus_and_scene("port_lock", |t| t);
+    let dir = scene.parent().unwrap().to_path_buf();
+    let first = spawn_run(&scene, &dir.join("first"), "3s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+    let second = spawn_run(&scene, &dir.join("second"), "3s", &[]);
+    let (c2, text2, _) = finish(second, Duration::from_secs(20));
+    assert_eq!(c2, Some(2), "the second run was not refused: {text2}");
+    let port = bus.path().display().to_string();
+    assert!(
+        text2.contains(&format!("serial port {port} is in use")),
+        "{text2}"
+    );
+    let (c1, text1, _) = finish(first, Duration::from_secs(20));
+    assert_eq!(c1, Some(0), "{text1}");
+    let s = summary(&dir.join("first"));
+    assert_eq!(s["ended"], "completed");
+    assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
+    assert_eq!(s["status_counts"]["solved"], 300);
+}
+
+/// A kinematic run stops on SIGINT the same way: summary with `ended: signal` and the
+/// ticks it ran, exit code 130.
+#[test]
+fn sigint_stops_a_kinematic_run_with_its_summary_and_code_130() {
+    let dir = temp_dir("kinematic_sigint");
+    let out = dir.join("run");
+    // 1000 s of suturing: far longer than the test waits.
+    let child = spawn_run(
+        &repo_root().join("tasks/suture_slu.toml"),
+        &out,
+        "1000s",
+        &[],
+    );
+    // Until it has written rows.
+    let t0 = Instant::now();
+    while std::fs::metadata(out.join("trajectory.csv")).map_or(0, |m| m.len()) < 100_000 {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no rows written");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    kill(&child, "-INT");
+    let (c, text, _) = finish(child, Duration::from_secs(10));
+    assert_eq!(c, Some(130), "{text}");
+    let s = summary(&out);
+    assert_eq!(s["ended"], "signal");
+    let run = s["ticks_run"].as_u64().unwrap();
+    assert!(
+        run > 0 && run < s["ticks"].as_u64().unwrap(),
+        "{run} ticks run"
+    );
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.ends_with('\n'), "the last row is cut");
+    assert_eq!(
+        csv.lines().count() - 1,
+        run as usize + 1,
+        "rows vs ticks_run"
+    );
+}
+
+/// A full disk (the trajectory written to /dev/full, which fails every write with ENOSPC)
+/// stops a run in a controlled way: exit code 4, `ended: io_error` naming the file, for the
+/// kinematic path and for a servo run alike (whose motors are then deactivated).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_stops_the_run_with_io_error_and_code_4() {
+    for scene in ["tasks/suture_slu.toml", "tasks/suture_slu_servo.toml"] {
+        let dir = temp_dir(&format!("full_disk_{}", scene.len()));
+        let out = dir.join("run");
+        std::fs::create_dir_all(&out).unwrap();
+        std::os::unix::fs::symlink("/dev/full", out.join("trajectory.csv")).unwrap();
+        let child = spawn_run(&repo_root().join(scene), &out, "30s", &[]);
+        let (c, text, took) = finish(child, Duration::from_secs(30));
+        assert_eq!(c, Some(4), "{scene}: {text}");
+        let s = summary(&out);
+        assert_eq!(s["ended"], "io_error", "{scene}");
+        let reason = s["ended_reason"].as_str().unwrap();
+        assert!(
+            reason.contains("trajectory.csv") && reason.contains("No space left on device"),
+            "{scene}: {reason}"
+        );
+        // It stopped at the failure, not after its 30 s of virtual time.
+        let t_end = s["ended_t"]
+            .as_f64()
+            .or_else(|| s["ticks_run"].as_f64().map(|k| k * 0.01))
+            .unwrap();
+        assert!(t_end < 5.0, "{scene}: ran to t = {t_end} ({took:?})");
+    }
+}
