@@ -294,3 +294,134 @@ fn a_full_disk_stops_the_run_with_io_error_and_code_4() {
         assert!(t_end < 5.0, "{scene}: ran to t = {t_end} ({took:?})");
     }
 }
+
+/// Memory does not grow with the run: one hour of tasks/suture_slu_servo.toml (3.6 million
+/// servo cycles, 360,000 solves, lockstep) peaks under 50 MB resident (the process's own
+/// getrusage figure in summary.json). Before, per-cycle lateness and the whole trajectory
+/// were kept: 130-160 MB per hour.
+#[test]
+fn an_hour_of_the_servo_scene_stays_under_50_mb() {
+    let dir = temp_dir("one_hour");
+    let out = dir.join("run");
+    let child = spawn_run(
+        &repo_root().join("tasks/suture_slu_servo.toml"),
+        &out,
+        "3600s",
+        &[],
+    );
+    let (c, text, _) = finish(child, Duration::from_secs(600));
+    assert_eq!(c, Some(0), "{text}");
+    let s = summary(&out);
+    assert_eq!(s["ticks"], 360_000);
+    let rss = s["peak_rss_bytes"].as_u64().expect("peak_rss_bytes");
+    println!(
+        "1 h of suture_slu_servo: peak RSS {:.1} MB",
+        rss as f64 / 1e6
+    );
+    assert!(rss < 50_000_000, "peak RSS {rss} bytes");
+}
+
+/// A duration of 10⁷ s is a run like any other (it used to abort on an 80 GB allocation
+/// after activating the motors): it runs until stopped.
+#[test]
+fn a_ten_million_second_duration_runs_until_stopped() {
+    let dir = temp_dir("long_duration");
+    let out = dir.join("run");
+    let child = spawn_run(
+        &repo_root().join("tasks/suture_slu_servo.toml"),
+        &out,
+        "1e7s",
+        &[],
+    );
+    let t0 = Instant::now();
+    while std::fs::metadata(out.join("trajectory.csv")).map_or(0, |m| m.len()) < 10_000 {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no rows written");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    kill(&child, "-INT");
+    let (c, text, _) = finish(child, Duration::from_secs(10));
+    assert_eq!(c, Some(130), "{text}");
+    assert_eq!(summary(&out)["ended"], "signal");
+}
+
+/// Every line of a CSV is a whole row: as many fields as the header, the last one ended.
+fn assert_whole_rows(path: &Path) {
+    let text = std::fs::read_to_string(path).unwrap();
+    if text.is_empty() {
+        return;
+    }
+    assert!(
+        text.ends_with('\n'),
+        "{}: the last row is cut",
+        path.display()
+    );
+    let mut lines = text.lines();
+    let fields = lines.next().unwrap().split(',').count();
+    for (i, l) in lines.enumerate() {
+        assert_eq!(
+            l.split(',').count(),
+            fields,
+            "{}: row {} is not whole: {l}",
+            path.display(),
+            i + 1
+        );
+        for f in l.split(',') {
+            assert!(
+                !f.is_empty(),
+                "{}: row {} has an empty field",
+                path.display(),
+                i + 1
+            );
+        }
+    }
+}
+
+/// kill -9 at 24 moments (a kinematic and a servo run, from 30 ms to 1.2 s after the
+/// start): every row on disk is whole, and the run is marked incomplete (its summary says
+/// `incomplete`, or there is none yet). A reused --out is then refused, naming the run in it.
+#[test]
+fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
+    let mut seed: u64 = 0x5eed;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        seed >> 33
+    };
+    let dir = temp_dir("kill_9");
+    for trial in 0..24 {
+        let scene = if trial % 2 == 0 {
+            "tasks/suture_slu.toml"
+        } else {
+            "tasks/suture_slu_servo.toml"
+        };
+        let out = dir.join(format!("run{trial}"));
+        let mut child = spawn_run(&repo_root().join(scene), &out, "1000s", &[]);
+        let wait = 30 + next() % 1200;
+        std::thread::sleep(Duration::from_millis(wait));
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        for f in ["trajectory.csv", "timing.csv"] {
+            let p = out.join(f);
+            if p.exists() {
+                assert_whole_rows(&p);
+            }
+        }
+        if let Ok(text) = std::fs::read_to_string(out.join("summary.json")) {
+            let s: Value = serde_json::from_str(&text)
+                .unwrap_or_else(|e| panic!("trial {trial}: summary.json unreadable ({e}): {text}"));
+            assert_eq!(
+                s["ended"], "incomplete",
+                "trial {trial} ({scene}, {wait} ms)"
+            );
+        }
+    }
+    // The last trial's folder holds its (incomplete) run: a new run there is refused.
+    let out = dir.join("run23");
+    if out.join("summary.json").exists() {
+        let child = spawn_run(&repo_root().join("tasks/suture_slu.toml"), &out, "1s", &[]);
+        let (c, text, _) = finish(child, Duration::from_secs(20));
+        assert_eq!(c, Some(2), "{text}");
+        assert!(text.contains("it holds another run"), "{text}");
+    }
+}

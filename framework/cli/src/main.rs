@@ -4,6 +4,7 @@
 mod bench;
 mod new;
 mod qp;
+mod rows;
 mod run;
 mod servo_run;
 mod signals;

@@ -12,7 +12,13 @@ use fulcrum_host::assemble::{build, Built};
 use fulcrum_host::loader::ParamValue;
 use fulcrum_host::{Registry, Scene};
 use fulcrum_plot::{Figure, Panel, Series, Unit};
-use fulcrum_runtime::Ended;
+use fulcrum_runtime::{Decimated, Ended, Histogram};
+
+use crate::rows::{write_atomically, OutDir, RowWriter};
+
+/// Points kept for the plots: between this and twice this, evenly spaced over the run
+/// (a 90 s run at 100 Hz keeps all of its 9001 rows).
+pub(crate) const PLOT_POINTS: usize = 10_000;
 use nalgebra::{DVector, Matrix3, UnitQuaternion, Vector3};
 use serde_json::{json, Map, Value};
 
@@ -171,6 +177,24 @@ pub fn exit_code(ended: &Ended) -> u8 {
     }
 }
 
+/// The process's peak resident set so far, bytes (getrusage), for the summary: the figure
+/// that shows a run's memory does not grow with its length.
+pub fn peak_rss_bytes() -> Option<u64> {
+    // SAFETY: a zeroed rusage is valid; getrusage fills it.
+    unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        (libc::getrusage(libc::RUSAGE_SELF, &mut u) == 0).then(|| {
+            // Linux reports kilobytes, macOS bytes.
+            let v = u.ru_maxrss as u64;
+            if cfg!(target_os = "macos") {
+                v
+            } else {
+                v * 1024
+            }
+        })
+    }
+}
+
 /// `SIGINT`, `SIGTERM`, or the number.
 pub fn signal_name(s: i32) -> String {
     match s {
@@ -192,8 +216,13 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         }
         scene.optimizer.solver.0 = name.clone();
     }
+    let out = match &opts.out {
+        Some(d) => d.clone(),
+        None => PathBuf::from("runs").join(format!("{}-{}", scene.name, utc_stamp())),
+    };
     if scene.backend.is_some() {
         return crate::servo_run::run_servo(
+            &out,
             opts,
             &crate::servo_run::ServoOptions {
                 realtime: opts.realtime,
@@ -222,11 +251,7 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         return Err(format!("--duration {duration}: must be positive"));
     }
     let ticks = (duration / dt).round() as u64;
-    let out = match &opts.out {
-        Some(d) => d.clone(),
-        None => PathBuf::from("runs").join(format!("{}-{}", scene.name, utc_stamp())),
-    };
-    std::fs::create_dir_all(&out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+    let out_dir = OutDir::take(&out)?;
 
     let joints = joint_motions(&controller);
     let output_names: Vec<String> = controller.output_names();
@@ -238,27 +263,23 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     let r0 = *controller.chain().pose(g).rotation.matrix();
     let axis0 = r0.column(2).into_owned();
 
+    out_dir.mark_started()?;
     let csv_path = out.join("trajectory.csv");
-    let mut csv = std::io::BufWriter::new(
-        std::fs::File::create(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?,
-    );
+    let mut csv = RowWriter::create(&csv_path)?;
     let header = trajectory_header(&joints, &[], &output_names);
     let io = |e: std::io::Error| format!("{}: {e}", csv_path.display());
     writeln!(csv, "{}", header.join(",")).map_err(io)?;
     // Wall-clock times go to their own file: trajectory.csv holds only what the run
     // computed, so two runs of a scene give byte-identical trajectories.
     let timing_path = out.join("timing.csv");
-    let mut timing = std::io::BufWriter::new(
-        std::fs::File::create(&timing_path)
-            .map_err(|e| format!("{}: {e}", timing_path.display()))?,
-    );
+    let mut timing = RowWriter::create(&timing_path)?;
     writeln!(timing, "t,kinematics_us,assembly_us,solve_us").map_err(io)?;
 
     let mut sdot = DVector::zeros(n);
-    let mut series_t = Vec::with_capacity(ticks as usize + 1);
-    let mut series_q: Vec<Vec<f64>> = vec![Vec::with_capacity(ticks as usize + 1); n];
-    let mut series_drift: Vec<Vec<f64>> = vec![Vec::new(); 3];
-    let mut solve_times = Vec::with_capacity(ticks as usize);
+    // Fixed memory whatever the duration: plots from a decimated series (the joints, then
+    // the drift), solve-time percentiles from a histogram.
+    let mut series = Decimated::new(n + 3, PLOT_POINTS);
+    let mut solve_times = Histogram::new();
     let mut status_counts: Map<String, Value> = Map::new();
     let (mut max_drift, mut max_violation, mut check_fail) = (0.0f64, f64::NEG_INFINITY, 0u64);
     let mut angle = 0.0f64;
@@ -273,6 +294,7 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     let levels = controller.levels();
     let mut ended = Ended::Completed;
     let mut ticks_run = 0u64;
+    let mut plot_row: Vec<f64> = Vec::with_capacity(n + 3);
     // The first failed write of the loop: the run stops at it (no `?` mid-run, so that the
     // summary still says how it ended).
     let mut io_error: Option<String> = None;
@@ -314,7 +336,7 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         let (active, status) = match &outcome {
             None => (0, "final".to_string()),
             Some(o) => {
-                solve_times.push(o.solve_us);
+                solve_times.add(o.solve_us);
                 if let Err(e) = writeln!(
                     timing,
                     "{t},{:.3},{:.3},{:.3}",
@@ -377,15 +399,14 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
             break;
         }
         ticks_run = k;
-        series_t.push(t);
         for (i, v) in q.iter().enumerate() {
-            series_q[i].push(*v);
             lo[i] = lo[i].min(*v);
             hi[i] = hi[i].max(*v);
         }
-        for (i, s) in series_drift.iter_mut().enumerate() {
-            s.push(drift[i]);
-        }
+        plot_row.clear();
+        plot_row.extend_from_slice(&q);
+        plot_row.extend_from_slice(&[drift.x, drift.y, drift.z]);
+        series.push(t, &plot_row);
         if let Some(o) = &outcome {
             if let Some(dump) = &opts.dump_qp {
                 let _ = dump;
@@ -434,7 +455,6 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
 
-    solve_times.sort_by(f64::total_cmp);
     let excursion: Map<String, Value> = joints
         .iter()
         .enumerate()
@@ -459,9 +479,9 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         "joint_excursion": excursion,
         "joint_units": joints.iter().map(|(j, m)| (j.clone(), json!(m.unit()))).collect::<Map<_, _>>(),
         "solve_time_us": {
-            "median": percentile(&solve_times, 0.5),
-            "p99": percentile(&solve_times, 0.99),
-            "max": solve_times.last().copied().unwrap_or(0.0),
+            "median": solve_times.quantile(0.5),
+            "p99": solve_times.quantile(0.99),
+            "max": solve_times.max(),
         },
         "status_counts": status_counts,
         "first_failure": first_failure,
@@ -473,6 +493,7 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         },
         "final_state": q,
         "wall_time_s": wall_s,
+        "peak_rss_bytes": peak_rss_bytes(),
         "robots": robots.iter().map(|r| json!({
             "name": r.name, "plugin": r.plugin,
             "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), param_json(v))).collect::<Map<_, _>>(),
@@ -484,11 +505,10 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         "units": "SI: m, rad, s; drift is the gripper origin's displacement from its start point, in the world frame",
     });
     let summary_path = out.join("summary.json");
-    if let Err(e) = std::fs::write(
+    if let Err(msg) = write_atomically(
         &summary_path,
-        serde_json::to_string_pretty(&summary).unwrap_or_default(),
+        &serde_json::to_string_pretty(&summary).unwrap_or_default(),
     ) {
-        let msg = format!("{}: {e}", summary_path.display());
         if ended == Ended::Completed {
             return Err(msg);
         }
@@ -512,10 +532,10 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         write_plots(
             &out,
             &scene.name,
-            &series_t,
+            &series.t,
             &joints,
-            &series_q,
-            &series_drift,
+            &series.values[..n],
+            &series.values[n..],
             "",
         )?;
     }
@@ -546,8 +566,8 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     }
     println!(
         "  solve time: median {:.1} us, p99 {:.1} us; statuses: {}",
-        percentile(&solve_times, 0.5),
-        percentile(&solve_times, 0.99),
+        solve_times.quantile(0.5),
+        solve_times.quantile(0.99),
         Value::Object(
             summary["status_counts"]
                 .as_object()

@@ -12,25 +12,30 @@ use fulcrum_runtime::{
     run, Ended, Gains, Mode, PlanBasis, Record, RunConfig, Servo, ServoConfig, Sink, ThreadPolicy,
     MAX_OUTPUTS,
 };
+use fulcrum_runtime::{Decimated, Histogram};
 use serde_json::{json, Map, Value};
 
+use crate::rows::{write_atomically, OutDir, RowWriter};
 use crate::run::{
-    fallback_json, joint_motions, param_json, percentile, print_failures, trajectory_header,
-    utc_stamp, write_plots, RunOptions,
+    fallback_json, joint_motions, param_json, print_failures, trajectory_header, write_plots,
+    RunOptions,
 };
 
 struct CsvSink {
     n: usize,
     outputs: usize,
-    traj: std::io::BufWriter<std::fs::File>,
-    timing: std::io::BufWriter<std::fs::File>,
+    traj: RowWriter,
+    timing: RowWriter,
     p0: Option<[f64; 3]>,
     max_drift_meas: f64,
     max_drift_cmd: f64,
-    t: Vec<f64>,
-    q: Vec<Vec<f64>>,
-    drift: Vec<Vec<f64>>,
-    solve: Vec<f64>,
+    /// Per joint, the lowest and highest setpoint logged (the excursion, exactly).
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    /// For the plots, in fixed memory: the setpoints, then the measured drift.
+    series: Decimated,
+    row: Vec<f64>,
+    solve: Histogram,
     error: Option<String>,
 }
 
@@ -71,14 +76,15 @@ impl Sink for CsvSink {
         if let Err(e) = writeln!(self.timing, "{},{:.3}", r.t, r.solve_us) {
             self.error.get_or_insert(format!("timing.csv: {e}"));
         }
-        self.t.push(r.t);
-        for (j, s) in self.q.iter_mut().enumerate() {
-            s.push(r.setpoint[j]);
+        for j in 0..self.n {
+            self.lo[j] = self.lo[j].min(r.setpoint[j]);
+            self.hi[j] = self.hi[j].max(r.setpoint[j]);
         }
-        for (i, s) in self.drift.iter_mut().enumerate() {
-            s.push(dm[i]);
-        }
-        self.solve.push(r.solve_us);
+        self.row.clear();
+        self.row.extend_from_slice(&r.setpoint[..self.n]);
+        self.row.extend_from_slice(&dm);
+        self.series.push(r.t, &self.row);
+        self.solve.add(r.solve_us);
     }
     fn flush(&mut self) {
         if let Err(e) = self.traj.flush() {
@@ -101,10 +107,14 @@ pub struct ServoOptions {
 
 /// Runs a scene with a backend; returns the output folder and how the run ended.
 pub fn run_servo(
+    out: &std::path::Path,
     opts: &RunOptions,
     sopts: &ServoOptions,
     mut scene: Scene,
 ) -> Result<(PathBuf, Ended), String> {
+    // The output folder first: refused or busy, the hardware is not touched.
+    let out_dir = OutDir::take(out)?;
+    let out = out.to_path_buf();
     if let Some(name) = &opts.solver {
         scene.optimizer.solver.0 = name.clone();
     }
@@ -202,21 +212,13 @@ pub fn run_servo(
     } else {
         Mode::Lockstep
     };
-    let out = match &opts.out {
-        Some(d) => d.clone(),
-        None => PathBuf::from("runs").join(format!("{}-{}", scene.name, utc_stamp())),
-    };
-    std::fs::create_dir_all(&out).map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
     let outputs: Vec<String> = controller
         .output_names()
         .into_iter()
         .take(MAX_OUTPUTS)
         .collect();
-    let open = |name: &str| {
-        std::fs::File::create(out.join(name))
-            .map(std::io::BufWriter::new)
-            .map_err(|e| format!("{}: {e}", out.join(name).display()))
-    };
+    out_dir.mark_started()?;
+    let open = |name: &str| RowWriter::create(&out.join(name));
     let mut traj = open("trajectory.csv")?;
     let mut timing = open("timing.csv")?;
     let mut header = trajectory_header(&joints, &["operating_state"], &outputs);
@@ -240,10 +242,11 @@ pub fn run_servo(
         p0: None,
         max_drift_meas: 0.0,
         max_drift_cmd: 0.0,
-        t: Vec::new(),
-        q: vec![Vec::new(); n],
-        drift: vec![Vec::new(); 3],
-        solve: Vec::new(),
+        lo: vec![f64::INFINITY; n],
+        hi: vec![f64::NEG_INFINITY; n],
+        series: Decimated::new(n + 3, crate::run::PLOT_POINTS),
+        row: Vec::with_capacity(n + 3),
+        solve: Histogram::new(),
         error: None,
     };
     let rows_per_tick = controller.rows_per_tick();
@@ -273,18 +276,12 @@ pub fn run_servo(
     let wall_s = wall.elapsed().as_secs_f64();
     let mut excursion = Map::new();
     for (j, (name, _)) in joints.iter().enumerate() {
-        let (lo, hi) = sink.q[j]
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(*x), b.max(*x))
-            });
+        let (lo, hi) = (sink.lo[j], sink.hi[j]);
         excursion.insert(
             name.clone(),
             json!(if lo.is_finite() { hi - lo } else { 0.0 }),
         );
     }
-    let mut solve = sink.solve.clone();
-    solve.sort_by(f64::total_cmp);
     let loops: Vec<Value> = report
         .stats
         .iter()
@@ -315,7 +312,7 @@ pub fn run_servo(
         "commanded_max_drift_m": sink.max_drift_cmd,
         "joint_excursion": excursion,
         "max_tracking_error": joints.iter().zip(&report.max_tracking_error).map(|((j, _), e)| (j.clone(), json!(e))).collect::<Map<_, _>>(),
-        "solve_time_us": { "median": percentile(&solve, 0.5), "p99": percentile(&solve, 0.99), "max": solve.last().copied().unwrap_or(0.0) },
+        "solve_time_us": { "median": sink.solve.quantile(0.5), "p99": sink.solve.quantile(0.99), "max": sink.solve.max() },
         "status_counts": fulcrum_runtime::runner::STATUS_NAMES.iter().zip(report.status_counts).filter(|(_, c)| *c > 0).map(|(n, c)| (n.to_string(), json!(c))).collect::<Map<_, _>>(),
         "fallback": fallback_json(solver_names.first().copied().unwrap_or(""), report.primary_failures, report.fallback_successes, report.first_primary_failure.as_ref().map(|(k, t, w)| json!({"tick": k, "t": t, "primary": w}))),
         "operating_state": if report.fault.is_some() { "FAULT" } else { "ENABLED" },
@@ -326,6 +323,7 @@ pub fn run_servo(
         "refused_cycles": report.refused_cycles,
         "warnings": report.warnings,
         "wall_time_s": wall_s,
+        "peak_rss_bytes": crate::run::peak_rss_bytes(),
         "robots": robots.iter().map(|r| json!({"name": r.name, "plugin": r.plugin,
             "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), param_json(v))).collect::<Map<_, _>>()})).collect::<Vec<_>>(),
         "tasks": tasks.iter().map(|t| json!({"name": t.name, "plugin": t.plugin, "level": t.level, "weight": t.weight})).collect::<Vec<_>>(),
@@ -333,24 +331,23 @@ pub fn run_servo(
     });
     // Written whatever the ending; after an I/O error it may fail too, which is reported
     // and does not change the exit code (the run already ended in io_error).
-    if let Err(e) = std::fs::write(
-        out.join("summary.json"),
-        serde_json::to_string_pretty(&summary).unwrap_or_default(),
+    if let Err(msg) = write_atomically(
+        &out.join("summary.json"),
+        &serde_json::to_string_pretty(&summary).unwrap_or_default(),
     ) {
-        let msg = format!("{}: {e}", out.join("summary.json").display());
         if report.ended == Ended::Completed {
             return Err(msg);
         }
         eprintln!("error: {msg}");
     }
-    if !opts.no_plots && !sink.t.is_empty() && !matches!(report.ended, Ended::IoError(_)) {
+    if !opts.no_plots && !sink.series.t.is_empty() && !matches!(report.ended, Ended::IoError(_)) {
         write_plots(
             &out,
             &scene.name,
-            &sink.t,
+            &sink.series.t,
             &joints,
-            &sink.q,
-            &sink.drift,
+            &sink.series.values[..n],
+            &sink.series.values[n..],
             ", from encoders and forward kinematics",
         )?;
     }

@@ -106,20 +106,19 @@ pub struct LoopStats {
     pub cycles: u64,
     /// Cycles whose work ended after the next deadline.
     pub overruns: u64,
-    lateness: Vec<f64>,
-    max_lateness: f64,
+    /// Lateness in fixed memory (a 10 h run keeps what a 10 s run keeps).
+    lateness: crate::stats::Histogram,
 }
 
 impl LoopStats {
-    /// Stats for a loop of `period`, keeping up to `capacity` lateness samples.
-    pub fn new(name: &'static str, period: f64, capacity: usize) -> Self {
+    /// Stats for a loop of `period`.
+    pub fn new(name: &'static str, period: f64) -> Self {
         LoopStats {
             name,
             period,
             cycles: 0,
             overruns: 0,
-            lateness: Vec::with_capacity(capacity),
-            max_lateness: 0.0,
+            lateness: crate::stats::Histogram::new(),
         }
     }
     /// Records one cycle.
@@ -128,22 +127,14 @@ impl LoopStats {
         if overran {
             self.overruns += 1;
         }
-        self.max_lateness = self.max_lateness.max(lateness);
-        if self.lateness.len() < self.lateness.capacity() {
-            self.lateness.push(lateness);
-        }
+        self.lateness.add(lateness.max(0.0));
     }
-    /// (p50, p99, max) lateness, s.
+    /// (p50, p99, max) lateness, s (percentiles to 0.5 %, the maximum exact).
     pub fn lateness(&self) -> (f64, f64, f64) {
-        let mut v = self.lateness.clone();
-        v.sort_by(f64::total_cmp);
-        let pick = |p: f64| {
-            if v.is_empty() {
-                0.0
-            } else {
-                v[((v.len() - 1) as f64 * p).round() as usize]
-            }
-        };
-        (pick(0.5), pick(0.99), self.max_lateness)
+        (
+            self.lateness.quantile(0.5),
+            self.lateness.quantile(0.99),
+            self.lateness.max(),
+        )
     }
 }

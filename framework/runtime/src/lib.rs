@@ -1,14 +1,17 @@
 //! Fulcrum's runtime: the optimizer, servo and telemetry loops ([`runner`]), the clock
 //! they share ([`clock`]: virtual for lockstep runs, wall for real time), and the software
-//! servo with its safety supervisor ([`servo`]). It drives a [`fulcrum_core::Controller`]
+//! servo with its safety supervisor ([`servo`]), and statistics in fixed memory
+//! ([`stats`]). It drives a [`fulcrum_core::Controller`]
 //! and a [`fulcrum_core::BackendModel`]; it knows nothing of plugins or files.
 
 pub mod clock;
 pub mod runner;
 pub mod servo;
+pub mod stats;
 
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
 pub use runner::{
     run, Ended, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy, MAX_OUTPUTS,
 };
 pub use servo::{Fault, Gains, OperatingState, Segment, Servo, ServoConfig, MAX_DOF};
+pub use stats::{Decimated, Histogram};

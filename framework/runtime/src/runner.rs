@@ -425,8 +425,8 @@ pub fn run(
         }
     };
     let opt_ticks = servo_ticks / ratio;
-    let mut opt_stats = LoopStats::new("optimizer", config.optimizer_dt, opt_ticks as usize + 1);
-    let mut servo_stats = LoopStats::new("servo", config.servo_dt, servo_ticks as usize + 1);
+    let mut opt_stats = LoopStats::new("optimizer", config.optimizer_dt);
+    let mut servo_stats = LoopStats::new("servo", config.servo_dt);
     let mut fault: Option<Fault> = None;
     let mut ended = Ended::Completed;
     let mut end_t = 0.0;
