@@ -201,7 +201,7 @@ mod tests {
             assert!((w[1] - w[0] - step).abs() < 1e-9);
         }
         assert_eq!(d.t[0], 0.0);
-        assert!(d.t.last().unwrap() > &999.0 - 2.0 * step);
+        assert!(*d.t.last().unwrap() > 999.0 - 2.0 * step);
         assert_eq!(d.values[1][5], -d.t[5]);
     }
 }
