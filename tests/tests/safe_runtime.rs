@@ -344,19 +344,36 @@ fn a_ten_million_second_duration_runs_until_stopped() {
     assert_eq!(summary(&out)["ended"], "signal");
 }
 
-/// Every line of a CSV is a whole row: as many fields as the header, the last one ended.
-fn assert_whole_rows(path: &Path) {
-    let text = std::fs::read_to_string(path).unwrap();
+/// Every complete line of a CSV is a whole row (as many fields as the header, none empty).
+/// The file may end in an unterminated part of a row only where the kernel cut a write
+/// when SIGKILL came (a write is stopped between two pages: at a file offset that is a
+/// multiple of 4096); a reader drops that tail. Run-side buffering never cuts a row: rows
+/// are handed to the OS whole. Returns whether the tail was cut.
+fn assert_whole_rows(path: &Path) -> bool {
+    let text = std::fs::read(path).unwrap();
     if text.is_empty() {
-        return;
+        return false;
     }
-    assert!(
-        text.ends_with('\n'),
-        "{}: the last row is cut",
-        path.display()
-    );
-    let mut lines = text.lines();
-    let fields = lines.next().unwrap().split(',').count();
+    let cut = !text.ends_with(b"\n");
+    if cut {
+        assert_eq!(
+            text.len() % 4096,
+            0,
+            "{}: the file ends in a cut row at offset {} (not a page boundary: the run wrote it so)",
+            path.display(),
+            text.len()
+        );
+    }
+    let text = String::from_utf8_lossy(&text);
+    let complete = match text.rfind('\n') {
+        Some(i) => &text[..=i],
+        None => "",
+    };
+    let mut lines = complete.lines();
+    let Some(header) = lines.next() else {
+        return cut;
+    };
+    let fields = header.split(',').count();
     for (i, l) in lines.enumerate() {
         assert_eq!(
             l.split(',').count(),
@@ -374,10 +391,12 @@ fn assert_whole_rows(path: &Path) {
             );
         }
     }
+    cut
 }
 
 /// kill -9 at 24 moments (a kinematic and a servo run, from 30 ms to 1.2 s after the
-/// start): every row on disk is whole, and the run is marked incomplete (its summary says
+/// start): every complete row on disk is whole (a tail cut by the kernel, at a page
+/// boundary, is allowed and counted), and the run is marked incomplete (its summary says
 /// `incomplete`, or there is none yet). A reused --out is then refused, naming the run in it.
 #[test]
 fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
@@ -389,6 +408,7 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
         seed >> 33
     };
     let dir = temp_dir("kill_9");
+    let mut cut_tails = 0;
     for trial in 0..24 {
         let scene = if trial % 2 == 0 {
             "tasks/suture_slu.toml"
@@ -403,8 +423,8 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
         child.wait().unwrap();
         for f in ["trajectory.csv", "timing.csv"] {
             let p = out.join(f);
-            if p.exists() {
-                assert_whole_rows(&p);
+            if p.exists() && assert_whole_rows(&p) {
+                cut_tails += 1;
             }
         }
         if let Ok(text) = std::fs::read_to_string(out.join("summary.json")) {
@@ -416,6 +436,7 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
             );
         }
     }
+    println!("kill -9: {cut_tails} of 48 files ended in a row the kernel cut at a page boundary");
     // The last trial's folder holds its (incomplete) run: a new run there is refused.
     let out = dir.join("run23");
     if out.join("summary.json").exists() {
