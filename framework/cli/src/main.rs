@@ -4,6 +4,7 @@
 mod bench;
 mod new;
 mod qp;
+mod report;
 mod rows;
 mod run;
 mod servo_run;
@@ -87,6 +88,18 @@ enum Command {
         /// (default: lockstep, virtual time).
         #[arg(long)]
         realtime: bool,
+    },
+    /// Re-make a run's summary (report.json) and plots from its log (run.mcap), a killed
+    /// run's or a real robot's too.
+    Report {
+        /// A run folder (its run.mcap) or an MCAP file.
+        input: PathBuf,
+        /// Where to write report.json and the plots (default: the log's folder).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Do not write the plots.
+        #[arg(long)]
+        no_plots: bool,
     },
     /// Re-solve a QP file (e.g. from `run --dump-qp` or shared/qp-corpus) with a solver.
     Qp {
@@ -190,6 +203,11 @@ fn main() -> ExitCode {
             })
             .map(|(_, ended)| run::exit_code(&ended))
         })(),
+        Command::Report {
+            input,
+            out,
+            no_plots,
+        } => report::report(&input, out.as_deref(), no_plots).map(|_| 0),
         Command::Qp { file, solver, json } => qp::cmd_qp(&file, &solver, json).map(|()| 0),
         Command::Bench { scene, ticks, json } => bench::cmd_bench(&scene, ticks, json).map(|()| 0),
     };

@@ -15,6 +15,7 @@ use fulcrum_plot::{Figure, Panel, Series, Unit};
 use fulcrum_runtime::{Decimated, Ended, Histogram};
 
 use crate::rows::{write_atomically, OutDir, RowWriter};
+use fulcrum_log::{Layout, RunLog, TickLog};
 
 /// Points kept for the plots: between this and twice this, evenly spaced over the run
 /// (a 90 s run at 100 Hz keeps all of its 9001 rows).
@@ -295,6 +296,19 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     let mut ended = Ended::Completed;
     let mut ticks_run = 0u64;
     let mut plot_row: Vec<f64> = Vec::with_capacity(n + 3);
+    let mut out_row: Vec<f64> = Vec::with_capacity(output_names.len());
+    // The primary log; trajectory.csv is an export of the same rows.
+    let mut log = RunLog::create(
+        &out.join(fulcrum_log::FILE_NAME),
+        Layout {
+            joints: joints.iter().map(|(j, _)| j.clone()).collect(),
+            joint_units: joints.iter().map(|(_, m)| m.unit().to_string()).collect(),
+            outputs: output_names.clone(),
+            measured: false,
+            scene: scene.name.clone(),
+        },
+    )?;
+    log.state(0.0, "ENABLED", "")?;
     // The first failed write of the loop: the run stops at it (no `?` mid-run, so that the
     // summary still says how it ended).
     let mut io_error: Option<String> = None;
@@ -386,13 +400,31 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
             drift.z,
             drift.norm()
         ));
+        out_row.clear();
         for rows in controller.task_rows() {
             for v in &rows.outputs {
                 line.push_str(&format!(",{v}"));
+                out_row.push(*v);
             }
         }
         if let Err(e) = writeln!(csv, "{line}") {
             io_error.get_or_insert(io(e));
+        }
+        let solve_us = outcome.as_ref().map_or(0.0, |o| o.solve_us);
+        if let Err(e) = log.tick(&TickLog {
+            t,
+            tick: k,
+            commanded: &q,
+            measured: None,
+            gripper: [p.x, p.y, p.z],
+            drift: [drift.x, drift.y, drift.z],
+            gripper_measured: None,
+            status: &status,
+            active_rows: active,
+            solve_us,
+            outputs: &out_row,
+        }) {
+            io_error.get_or_insert(e);
         }
         if let Some(e) = io_error.take() {
             ended = Ended::IoError(e);
@@ -454,6 +486,16 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         }
     }
     let wall_s = wall.elapsed().as_secs_f64();
+    if let Err(e) = log
+        .state(ticks_run as f64 * dt, "DISABLED", ended.name())
+        .and_then(|_| log.finish())
+    {
+        if ended == Ended::Completed {
+            ended = Ended::IoError(e);
+        } else {
+            eprintln!("error: {e}");
+        }
+    }
 
     let excursion: Map<String, Value> = joints
         .iter()
@@ -494,6 +536,7 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         "final_state": q,
         "wall_time_s": wall_s,
         "peak_rss_bytes": peak_rss_bytes(),
+        "log": fulcrum_log::FILE_NAME,
         "robots": robots.iter().map(|r| json!({
             "name": r.name, "plugin": r.plugin,
             "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), param_json(v))).collect::<Map<_, _>>(),

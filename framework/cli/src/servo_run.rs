@@ -20,6 +20,7 @@ use crate::run::{
     fallback_json, joint_motions, param_json, print_failures, trajectory_header, write_plots,
     RunOptions,
 };
+use fulcrum_log::{Layout, RunLog, TickLog};
 
 struct CsvSink {
     n: usize,
@@ -36,6 +37,8 @@ struct CsvSink {
     series: Decimated,
     row: Vec<f64>,
     solve: Histogram,
+    /// The primary log (run.mcap); the CSVs are exports of the same records.
+    log: RunLog,
     error: Option<String>,
 }
 
@@ -75,6 +78,24 @@ impl Sink for CsvSink {
         }
         if let Err(e) = writeln!(self.timing, "{},{:.3}", r.t, r.solve_us) {
             self.error.get_or_insert(format!("timing.csv: {e}"));
+        }
+        let logged = self.log.state(r.t, r.state.name(), "").and_then(|_| {
+            self.log.tick(&TickLog {
+                t: r.t,
+                tick: r.tick,
+                commanded: &r.setpoint[..self.n],
+                measured: Some(&r.measured[..self.n]),
+                gripper: r.gripper_cmd,
+                drift: [dc[0], dc[1], dc[2]],
+                gripper_measured: Some((r.gripper_meas, [dm[0], dm[1], dm[2]])),
+                status: fulcrum_runtime::runner::STATUS_NAMES[r.status as usize],
+                active_rows: r.active_rows,
+                solve_us: r.solve_us,
+                outputs: &r.outputs[..self.outputs],
+            })
+        });
+        if let Err(e) = logged {
+            self.error.get_or_insert(e);
         }
         for j in 0..self.n {
             self.lo[j] = self.lo[j].min(r.setpoint[j]);
@@ -247,6 +268,16 @@ pub fn run_servo(
         series: Decimated::new(n + 3, crate::run::PLOT_POINTS),
         row: Vec::with_capacity(n + 3),
         solve: Histogram::new(),
+        log: RunLog::create(
+            &out.join(fulcrum_log::FILE_NAME),
+            Layout {
+                joints: joints.iter().map(|(j, _)| j.clone()).collect(),
+                joint_units: joints.iter().map(|(_, m)| m.unit().to_string()).collect(),
+                outputs: outputs.clone(),
+                measured: true,
+                scene: scene.name.clone(),
+            },
+        )?,
         error: None,
     };
     let rows_per_tick = controller.rows_per_tick();
@@ -274,6 +305,17 @@ pub fn run_servo(
         &crate::signals::STOP,
     )?;
     let wall_s = wall.elapsed().as_secs_f64();
+    // The log's last records: the fault, the final state, the footer.
+    let closed = match &report.fault {
+        Some(f) => sink.log.fault(f.t, &f.message),
+        None => sink
+            .log
+            .state(report.end_t, "DISABLED", report.ended.name()),
+    }
+    .and_then(|_| sink.log.finish());
+    if let Err(e) = closed {
+        eprintln!("error: {e}");
+    }
     let mut excursion = Map::new();
     for (j, (name, _)) in joints.iter().enumerate() {
         let (lo, hi) = (sink.lo[j], sink.hi[j]);
@@ -324,6 +366,7 @@ pub fn run_servo(
         "warnings": report.warnings,
         "wall_time_s": wall_s,
         "peak_rss_bytes": crate::run::peak_rss_bytes(),
+        "log": fulcrum_log::FILE_NAME,
         "robots": robots.iter().map(|r| json!({"name": r.name, "plugin": r.plugin,
             "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), param_json(v))).collect::<Map<_, _>>()})).collect::<Vec<_>>(),
         "tasks": tasks.iter().map(|t| json!({"name": t.name, "plugin": t.plugin, "level": t.level, "weight": t.weight})).collect::<Vec<_>>(),
