@@ -116,6 +116,7 @@ fn the_servo_tick_allocates_nothing_over_the_sim_motor_plugin() {
         max_jump: vec![0.1; n],
         silent_hold_cycles: 3,
         silent_timeout: 0.02,
+        frozen_timeout: 0.05,
     };
     let mut servo = Servo::new(b.backend.unwrap(), config).unwrap();
     servo.activate(0.0).unwrap();

@@ -446,3 +446,39 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
         assert!(text.contains("it holds another run"), "{text}");
     }
 }
+
+/// Reliability row 20: the servo overruns N times in a row → FAULT. Here the bus goes
+/// silent with the silence watchdog far away (10 s), so each read blocks for its 5 ms
+/// time-out and every 1 ms cycle overruns: the fifth in a row faults, naming the period and
+/// the count; exit code 3.
+#[test]
+fn five_servo_overruns_in_a_row_fault() {
+    let (bus, scene) = bus_and_scene("overruns", |t| {
+        let t = t.replace(
+            "silent_timeout = \"20 ms\"",
+            "silent_timeout = \"10 s\"\noverruns_to_fault = 5",
+        );
+        assert!(t.contains("overruns_to_fault = 5"));
+        t
+    });
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "30s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+    std::thread::sleep(Duration::from_millis(300));
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    let (c, text, took) = finish(child, Duration::from_secs(10));
+    assert_eq!(c, Some(3), "{text}");
+    assert!(took < Duration::from_secs(3), "{took:?}");
+    let s = summary(&out);
+    let msg = s["fault"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
+        "{msg}"
+    );
+    for id in 1..=8 {
+        bus.set_silent(id, false);
+    }
+    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
+}

@@ -214,6 +214,7 @@ pub fn run_servo(
         max_jump: per(&|s| s.max_jump),
         silent_hold_cycles: spec.silent_hold_cycles,
         silent_timeout: spec.silent_timeout,
+        frozen_timeout: spec.frozen_timeout,
     };
     let servo = Servo::new(backend, config)?;
     let mode_name = servo.mode();
@@ -294,6 +295,7 @@ pub fn run_servo(
         },
         max_qp_failures: spec.qp_failures_to_fault,
         telemetry_capacity: 4096,
+        max_overruns: spec.overruns_to_fault,
     };
     let wall = Instant::now();
     let report = run(

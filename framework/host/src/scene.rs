@@ -492,6 +492,11 @@ pub struct ServoSpec {
     pub silent_hold_cycles: u32,
     /// Silent time after which the backend is faulted, s.
     pub silent_timeout: f64,
+    /// How long the same reading (every channel, bit for bit) may repeat while the
+    /// setpoint moves before it counts as silence, s.
+    pub frozen_timeout: f64,
+    /// Servo overruns in a row (real time) that raise FAULT.
+    pub overruns_to_fault: u32,
     /// Failed solves in a row that raise FAULT.
     pub qp_failures_to_fault: u32,
 }
@@ -520,6 +525,8 @@ impl Default for ServoSpec {
             },
             silent_hold_cycles: 3,
             silent_timeout: 0.02,
+            frozen_timeout: 1.0,
+            overruns_to_fault: 25,
             qp_failures_to_fault: 3,
         }
     }
@@ -1141,6 +1148,8 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
             "linear",
             "silent_hold_cycles",
             "silent_timeout",
+            "frozen_timeout",
+            "overruns_to_fault",
             "qp_failures_to_fault",
         ],
     )?;
@@ -1184,6 +1193,21 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
     }
     if let Some(v) = t.get("silent_timeout") {
         s.silent_timeout = quantity(src, v, "silent_timeout", Dimension::TIME)?;
+    }
+    if let Some(v) = t.get("frozen_timeout") {
+        s.frozen_timeout = quantity(src, v, "frozen_timeout", Dimension::TIME)?;
+        if !(s.frozen_timeout > 0.0 && s.frozen_timeout.is_finite()) {
+            return Err(src
+                .error(
+                    v.span.clone(),
+                    format!("`frozen_timeout` = {} s must be positive", s.frozen_timeout),
+                    Some("e.g. `frozen_timeout = \"1 s\"`".into()),
+                )
+                .into());
+        }
+    }
+    if let Some(v) = t.get("overruns_to_fault") {
+        s.overruns_to_fault = whole(src, v, "overruns_to_fault", 1)? as u32;
     }
     if let Some(v) = t.get("qp_failures_to_fault") {
         s.qp_failures_to_fault = whole(src, v, "qp_failures_to_fault", 1)? as u32;

@@ -76,6 +76,8 @@ pub struct RunConfig {
     pub max_qp_failures: u32,
     /// Telemetry channel capacity (records).
     pub telemetry_capacity: usize,
+    /// Servo overruns in a row (real time) that raise FAULT (reliability row 20).
+    pub max_overruns: u32,
 }
 
 /// One optimizer tick as telemetry: fixed size, `Copy`, no allocation.
@@ -549,13 +551,18 @@ pub fn run(
                 let servo = &mut servo;
                 let servo_stats = &mut servo_stats;
                 let w_servo = &mut w_servo;
+                let dropped = &dropped;
                 s.spawn(move |_| {
                     apply_policy("servo", servo_policy, w_servo);
+                    let mut overruns_in_row = 0u32;
                     for k in 0..servo_ticks {
                         let deadline = k as f64 * config.servo_dt;
                         let late = clock.wait_until(deadline);
                         servo_end.store(clock.now());
-                        if signalled(signal).is_some() || io_failed.load(Ordering::Acquire) {
+                        if signalled(signal).is_some()
+                            || io_failed.load(Ordering::Acquire)
+                            || dropped.load(Ordering::Relaxed) > 0
+                        {
                             break;
                         }
                         if opt_fault.load() && servo.state() != OperatingState::Fault {
@@ -565,8 +572,24 @@ pub fn run(
                         servo.step(clock.now(), &seg);
                         measured.store(Segment::hold(servo.measured(), deadline, 0.0));
                         servo_state.store(servo.state());
-                        let overran = clock.now() > deadline + config.servo_dt;
+                        let now = clock.now();
+                        let overran = now > deadline + config.servo_dt;
                         servo_stats.record(late, overran);
+                        overruns_in_row = if overran { overruns_in_row + 1 } else { 0 };
+                        if overruns_in_row >= config.max_overruns.max(1)
+                            && servo.state() != OperatingState::Fault
+                        {
+                            servo.force_fault(
+                                now,
+                                format!(
+                                    "the servo loop overran its {:.1} ms period {} cycles in a row \
+                                     (the last ended {:.2} ms after its start)",
+                                    config.servo_dt * 1e3,
+                                    overruns_in_row,
+                                    (now - deadline) * 1e3
+                                ),
+                            );
+                        }
                         if servo.state() == OperatingState::Fault {
                             // Zero motion was commanded in this cycle; end the run.
                             break;
@@ -601,10 +624,18 @@ pub fn run(
             warnings.extend(w_servo);
             fault = opt_result.or_else(|| servo.fault().cloned());
             end_t = servo_end.load();
+            let lost = dropped.load(Ordering::Relaxed);
             ended = if fault.is_some() {
                 Ended::Fault
             } else if let Some(e) = sink.error() {
                 Ended::IoError(e)
+            } else if lost > 0 {
+                // Nothing logged may be lost: a sink that cannot keep up ends the run.
+                Ended::IoError(format!(
+                    "the telemetry sink could not keep up: {lost} records dropped (a full \
+                     channel of {} records)",
+                    config.telemetry_capacity
+                ))
             } else if let Some(sig) = signalled(signal) {
                 Ended::Signal(sig)
             } else {

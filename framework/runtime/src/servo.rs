@@ -116,6 +116,9 @@ pub struct ServoConfig {
     pub silent_hold_cycles: u32,
     /// Silent time after which the backend is declared faulty, s.
     pub silent_timeout: f64,
+    /// How long the same reading may repeat, bit for bit on every channel, while the
+    /// setpoint moves, before it counts as silence (frozen data), s.
+    pub frozen_timeout: f64,
 }
 
 /// What the supervisor reports (allocates only when a fault is raised).
@@ -147,6 +150,7 @@ pub struct Servo {
     pos: [f64; MAX_DOF],
     vel: [f64; MAX_DOF],
     prev_pos: [f64; MAX_DOF],
+    prev_vel: [f64; MAX_DOF],
     have_prev: bool,
     integ: [f64; MAX_DOF],
     cmd: [f64; MAX_DOF],
@@ -157,6 +161,10 @@ pub struct Servo {
     /// Run time of the last fresh reading: silence is measured from it, in seconds of the
     /// run's clock (wall time in real time), not in cycles.
     last_fresh_t: f64,
+    /// Since when the reading has been the same, bit for bit, while the setpoint moved.
+    frozen_since: Option<f64>,
+    /// Cycles whose data counted as silence because it was frozen.
+    pub frozen_cycles: u64,
     state: OperatingState,
     fault: Option<Fault>,
     /// Cycles without fresh data.
@@ -201,6 +209,7 @@ impl Servo {
             pos: [0.0; MAX_DOF],
             vel: [0.0; MAX_DOF],
             prev_pos: [0.0; MAX_DOF],
+            prev_vel: [0.0; MAX_DOF],
             have_prev: false,
             integ: [0.0; MAX_DOF],
             cmd: [0.0; MAX_DOF],
@@ -209,6 +218,8 @@ impl Servo {
             setpoint: [0.0; MAX_DOF],
             silent: 0,
             last_fresh_t: 0.0,
+            frozen_since: None,
+            frozen_cycles: 0,
             state: OperatingState::Disabled,
             fault: None,
             stale_cycles: 0,
@@ -390,7 +401,7 @@ impl Servo {
         let read = self
             .backend
             .read(t, dt, &mut self.pos[..n], &mut self.vel[..n]);
-        let fresh = match read {
+        let mut fresh = match read {
             Err(e) => {
                 let msg = format!("backend `{}`: hardware fault: {e}", self.backend.name());
                 self.raise(t, msg);
@@ -398,6 +409,32 @@ impl Servo {
             }
             Ok(f) => f,
         };
+        // Frozen data (reliability row 3): the same reading on every channel, bit for
+        // bit, while the setpoint moves, past `frozen_timeout`, is silence. At rest a
+        // reading legitimately repeats (and a coarse encoder repeats for a while at a slow
+        // rate), hence the moving setpoint and a time-out far above a cycle.
+        let moving = segment.sdot[..n].iter().any(|v| *v != 0.0);
+        let same = self.have_prev
+            && self.pos[..n]
+                .iter()
+                .zip(&self.prev_pos[..n])
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+            && self.vel[..n]
+                .iter()
+                .zip(&self.prev_vel[..n])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        let mut frozen_for = None;
+        if fresh && same && moving {
+            let since = *self.frozen_since.get_or_insert(t);
+            if t - since >= self.config.frozen_timeout - 1e-9 {
+                fresh = false;
+                self.frozen_cycles += 1;
+                frozen_for = Some(t - since);
+            }
+        } else if fresh {
+            self.frozen_since = None;
+        }
+        self.prev_vel = self.vel;
         if self.state == OperatingState::Fault {
             self.zero_motion();
             self.write(t);
@@ -416,15 +453,27 @@ impl Servo {
             if !self.last_fresh_t.is_finite() {
                 self.last_fresh_t = t - dt;
             }
-            let silent_time = t - self.last_fresh_t;
+            // Frozen data is silence since the reading stopped changing.
+            let silent_time = match frozen_for {
+                Some(f) => f,
+                None => t - self.last_fresh_t,
+            };
             if silent_time >= self.config.silent_timeout - 1e-9 {
-                let msg = format!(
-                    "backend `{}` silent for {:.1} ms ({} cycles without fresh data), over its {:.1} ms time-out",
-                    self.backend.name(),
-                    silent_time * 1e3,
-                    self.silent,
-                    self.config.silent_timeout * 1e3
-                );
+                let msg = match frozen_for {
+                    Some(f) => format!(
+                        "backend `{}`: data frozen: the same reading on every channel for {:.1} ms while commanded to move, over its {:.1} ms time-out",
+                        self.backend.name(),
+                        f * 1e3,
+                        self.config.frozen_timeout * 1e3
+                    ),
+                    None => format!(
+                        "backend `{}` silent for {:.1} ms ({} cycles without fresh data), over its {:.1} ms time-out",
+                        self.backend.name(),
+                        silent_time * 1e3,
+                        self.silent,
+                        self.config.silent_timeout * 1e3
+                    ),
+                };
                 self.raise(t, msg);
                 self.zero_motion();
             } else {

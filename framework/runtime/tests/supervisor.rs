@@ -19,6 +19,9 @@ struct Script {
     stuck: Option<usize>,
     /// Read cycle that reports a hardware error.
     error_at: Option<u64>,
+    /// Read cycle from which every reading repeats the one before it (a frozen sensor or
+    /// a driver replaying its last buffer).
+    frozen_from: Option<u64>,
 }
 
 struct Mock {
@@ -26,6 +29,7 @@ struct Mock {
     pos: Vec<f64>,
     offset: Vec<f64>,
     cycle: u64,
+    last: Vec<f64>,
     script: Arc<Mutex<Script>>,
     commands: Arc<Mutex<Vec<Vec<f64>>>>,
 }
@@ -72,10 +76,16 @@ impl BackendModel for Mock {
                 self.offset[j] += off;
             }
         }
+        let frozen = s.frozen_from.is_some_and(|c| self.cycle >= c);
         for j in 0..self.n {
-            position[j] = self.pos[j] + self.offset[j];
+            position[j] = if frozen {
+                self.last[j]
+            } else {
+                self.pos[j] + self.offset[j]
+            };
             velocity[j] = 0.0;
         }
+        self.last = position.to_vec();
         if s.nan_at == Some(self.cycle) {
             position[0] = f64::NAN;
         }
@@ -103,6 +113,7 @@ fn servo(script: Script) -> (Servo, Arc<Mutex<Vec<Vec<f64>>>>) {
         pos: vec![0.1, 0.2],
         offset: vec![0.0; n],
         cycle: 0,
+        last: vec![0.0; n],
         script: Arc::new(Mutex::new(script)),
         commands: commands.clone(),
     };
@@ -126,6 +137,7 @@ fn servo(script: Script) -> (Servo, Arc<Mutex<Vec<Vec<f64>>>>) {
         max_jump: vec![0.05, 0.05],
         silent_hold_cycles: 3,
         silent_timeout: 0.02,
+        frozen_timeout: 0.05,
     };
     let mut s = Servo::new(Box::new(backend), config).unwrap();
     s.activate(0.0).unwrap();
@@ -360,4 +372,47 @@ fn after_a_fault_nothing_moves_until_reset_which_reseeds_from_the_measured_state
             measured[j]
         );
     }
+}
+
+/// Reliability row 3: frozen data (the same reading, bit for bit, while the setpoint moves)
+/// is silence: past `frozen_timeout` (50 ms here) the servo faults, the message naming the
+/// frozen data and the real time. At rest a repeating reading is normal: no fault.
+#[test]
+fn frozen_data_while_moving_is_silence_and_faults_at_its_time_out_but_not_at_rest() {
+    // Frozen from read cycle 10 (servo step 8, t = 8 ms), commanded to move at 0.1 /s.
+    let (mut s, _) = servo(Script {
+        frozen_from: Some(10),
+        ..Script::default()
+    });
+    let seg = moving([0.1, 0.2], 0.1, 0.0);
+    let mut fault_t = None;
+    for k in 0..200u64 {
+        let t = k as f64 * DT;
+        s.step(t, &seg);
+        if s.state() == OperatingState::Fault {
+            fault_t = Some(t);
+            break;
+        }
+    }
+    let t = fault_t.expect("frozen data never faulted");
+    // The reading of step 8 is the first repeat; 50 ms later (step 58) it is silence.
+    assert!((t - 0.058).abs() < 1.5e-3, "FAULT at t = {t}");
+    let m = &s.fault().unwrap().message;
+    assert!(
+        m.contains("data frozen: the same reading on every channel for 50.0 ms while commanded to move, over its 50.0 ms time-out"),
+        "{m}"
+    );
+    assert!(s.frozen_cycles >= 1);
+
+    // At rest the same frozen backend is fine: nothing is commanded to move.
+    let (mut s, _) = servo(Script {
+        frozen_from: Some(10),
+        ..Script::default()
+    });
+    let rest = Segment::hold(&[0.1, 0.2], 0.0, 0.01);
+    for k in 0..300u64 {
+        s.step(k as f64 * DT, &rest);
+    }
+    assert_eq!(s.state(), OperatingState::Enabled);
+    assert_eq!(s.frozen_cycles, 0);
 }
