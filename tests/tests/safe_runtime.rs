@@ -454,11 +454,10 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
 #[test]
 fn five_servo_overruns_in_a_row_fault() {
     let (bus, scene) = bus_and_scene("overruns", |t| {
-        let t = t.replace(
-            "silent_timeout = \"20 ms\"",
-            "silent_timeout = \"10 s\"\noverruns_to_fault = 5",
-        );
-        assert!(t.contains("overruns_to_fault = 5"));
+        let t = t
+            .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"")
+            .replace("overruns_to_fault = 25", "overruns_to_fault = 5");
+        assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
         t
     });
     let out = scene.parent().unwrap().join("run");

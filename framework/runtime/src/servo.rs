@@ -161,8 +161,9 @@ pub struct Servo {
     /// Run time of the last fresh reading: silence is measured from it, in seconds of the
     /// run's clock (wall time in real time), not in cycles.
     last_fresh_t: f64,
-    /// Since when the reading has been the same, bit for bit, while the setpoint moved.
+    /// Since when the reading has been the same, bit for bit, and the setpoint then.
     frozen_since: Option<f64>,
+    frozen_setpoint: [f64; MAX_DOF],
     /// Cycles whose data counted as silence because it was frozen.
     pub frozen_cycles: u64,
     state: OperatingState,
@@ -219,6 +220,7 @@ impl Servo {
             silent: 0,
             last_fresh_t: 0.0,
             frozen_since: None,
+            frozen_setpoint: [0.0; MAX_DOF],
             frozen_cycles: 0,
             state: OperatingState::Disabled,
             fault: None,
@@ -410,9 +412,11 @@ impl Servo {
             Ok(f) => f,
         };
         // Frozen data (reliability row 3): the same reading on every channel, bit for
-        // bit, while the setpoint moves, past `frozen_timeout`, is silence. At rest a
-        // reading legitimately repeats (and a coarse encoder repeats for a while at a slow
-        // rate), hence the moving setpoint and a time-out far above a cycle.
+        // bit, for `frozen_timeout`, while the setpoint moved by more than half a tracking
+        // tolerance on some joint, is silence. At rest a reading legitimately repeats, and
+        // so does a working encoder during a slow motion (until the motion passes one
+        // count); but any encoder fine enough to servo with changes within half the
+        // tracking tolerance. (A segment that moves is needed to start counting.)
         let moving = segment.sdot[..n].iter().any(|v| *v != 0.0);
         let same = self.have_prev
             && self.pos[..n]
@@ -424,9 +428,17 @@ impl Servo {
                 .zip(&self.prev_vel[..n])
                 .all(|(a, b)| a.to_bits() == b.to_bits());
         let mut frozen_for = None;
-        if fresh && same && moving {
-            let since = *self.frozen_since.get_or_insert(t);
-            if t - since >= self.config.frozen_timeout - 1e-9 {
+        if fresh && same && (moving || self.frozen_since.is_some()) {
+            if self.frozen_since.is_none() {
+                self.frozen_since = Some(t);
+                self.frozen_setpoint = self.setpoint;
+            }
+            let since = self.frozen_since.unwrap_or(t);
+            let moved = (0..n).any(|j| {
+                (self.setpoint[j] - self.frozen_setpoint[j]).abs()
+                    > 0.5 * self.config.tracking_tolerance[j]
+            });
+            if moved && t - since >= self.config.frozen_timeout - 1e-9 {
                 fresh = false;
                 self.frozen_cycles += 1;
                 frozen_for = Some(t - since);
@@ -461,7 +473,7 @@ impl Servo {
             if silent_time >= self.config.silent_timeout - 1e-9 {
                 let msg = match frozen_for {
                     Some(f) => format!(
-                        "backend `{}`: data frozen: the same reading on every channel for {:.1} ms while commanded to move, over its {:.1} ms time-out",
+                        "backend `{}`: data frozen: the same reading on every channel for {:.1} ms while the setpoint moved by more than half its tracking tolerance, over its {:.1} ms time-out",
                         self.backend.name(),
                         f * 1e3,
                         self.config.frozen_timeout * 1e3

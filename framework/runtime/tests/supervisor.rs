@@ -379,16 +379,19 @@ fn after_a_fault_nothing_moves_until_reset_which_reseeds_from_the_measured_state
 /// frozen data and the real time. At rest a repeating reading is normal: no fault.
 #[test]
 fn frozen_data_while_moving_is_silence_and_faults_at_its_time_out_but_not_at_rest() {
-    // Frozen from read cycle 10 (servo step 8, t = 8 ms), commanded to move at 0.1 /s.
+    // Frozen from read cycle 10 (servo step 8, t = 8 ms), commanded to move at 0.15 /s:
+    // half the 0.01 tracking tolerance after 33 ms, the 50 ms time-out at t = 58 ms, while
+    // the tracking error (0.15 · 0.05 = 0.0075) is still under its tolerance.
     let (mut s, _) = servo(Script {
         frozen_from: Some(10),
         ..Script::default()
     });
-    let seg = moving([0.1, 0.2], 0.1, 0.0);
+    // A segment lasts one optimizer tick: a fresh one each step keeps the setpoint moving.
+    let at = |t: f64, rate: f64| moving([0.1 + rate * t, 0.2 + rate * t], rate, t);
     let mut fault_t = None;
     for k in 0..200u64 {
         let t = k as f64 * DT;
-        s.step(t, &seg);
+        s.step(t, &at(t, 0.15));
         if s.state() == OperatingState::Fault {
             fault_t = Some(t);
             break;
@@ -399,7 +402,7 @@ fn frozen_data_while_moving_is_silence_and_faults_at_its_time_out_but_not_at_res
     assert!((t - 0.058).abs() < 1.5e-3, "FAULT at t = {t}");
     let m = &s.fault().unwrap().message;
     assert!(
-        m.contains("data frozen: the same reading on every channel for 50.0 ms while commanded to move, over its 50.0 ms time-out"),
+        m.contains("data frozen: the same reading on every channel for 50.0 ms while the setpoint moved by more than half its tracking tolerance, over its 50.0 ms time-out"),
         "{m}"
     );
     assert!(s.frozen_cycles >= 1);
@@ -414,5 +417,18 @@ fn frozen_data_while_moving_is_silence_and_faults_at_its_time_out_but_not_at_res
         s.step(k as f64 * DT, &rest);
     }
     assert_eq!(s.state(), OperatingState::Enabled);
+    assert_eq!(s.frozen_cycles, 0);
+
+    // A slow motion (a coarse encoder repeats while it passes less than half a tolerance):
+    // 0.01 /s for 300 ms is 0.003, under 0.005: no fault however long the reading repeats.
+    let (mut s, _) = servo(Script {
+        frozen_from: Some(10),
+        ..Script::default()
+    });
+    for k in 0..300u64 {
+        let t = k as f64 * DT;
+        s.step(t, &at(t, 0.01));
+    }
+    assert_eq!(s.state(), OperatingState::Enabled, "{:?}", s.fault());
     assert_eq!(s.frozen_cycles, 0);
 }
