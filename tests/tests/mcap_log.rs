@@ -1,7 +1,7 @@
 //! The run's MCAP log (run.mcap), read by someone else's reader: the Python `mcap` package
 //! from PyPI (`python3 -m pip install mcap`; `FULCRUM_PYTHON` names another interpreter).
 //! One message per tick per channel, values equal to the CSV export; `fulcrum report`
-//! re-makes the summary from the log alone; a killed run's log reads up to its last chunk.
+//! re-makes the summary from the log alone; a killed run's log reads up to its last record.
 
 use std::path::Path;
 use std::process::Command;
@@ -144,7 +144,7 @@ fn fulcrum_report_remakes_the_summary_from_the_log_alone() {
 }
 
 #[test]
-fn a_killed_runs_log_reads_up_to_its_last_chunk() {
+fn a_killed_runs_log_reads_up_to_its_last_record() {
     let dir = temp_dir("killed_log");
     let out = dir.join("run");
     let mut child = Command::new(fulcrum_bin())
@@ -153,7 +153,7 @@ fn a_killed_runs_log_reads_up_to_its_last_chunk() {
         .arg(repo_root().join("tasks/suture_slu_servo.toml"))
         .spawn()
         .unwrap();
-    // Until the log has a few closed chunks.
+    // Until the log has a few hundred ticks.
     let t0 = std::time::Instant::now();
     while std::fs::metadata(out.join("run.mcap")).map_or(0, |m| m.len()) < 300_000 {
         assert!(
@@ -178,7 +178,6 @@ fn a_killed_runs_log_reads_up_to_its_last_chunk() {
     assert_eq!(r["complete"], false);
     let ticks = r["ticks"].as_u64().unwrap();
     assert!(ticks >= 100, "{ticks} ticks read");
-    assert_eq!(ticks % 50, 0, "not a whole number of chunks: {ticks}");
     // (The CSV export is written on its own schedule, 64 KiB at a time, so it can be
     // behind or ahead of the log after a kill; each is whole up to where it ends.)
     // The summary still says incomplete.

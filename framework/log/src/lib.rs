@@ -1,9 +1,12 @@
 //! The run's primary log: an MCAP file (`run.mcap`), one channel per stream, JSON
 //! messages described by JSON schemas, so that Foxglove opens and plots it and any MCAP
 //! reader (the Python `mcap` package, the `mcap` CLI) reads it. Written off the control
-//! loops (by the telemetry sink), in chunks closed every [`FLUSH_EVERY`] ticks: after
-//! kill -9 the log is readable up to the last closed chunk by a reader that tolerates a
-//! missing footer (`mcap::read::Options::IgnoreEndMagic`; Python `StreamReader`).
+//! loops (by the telemetry sink), unchunked, and handed to the OS every [`FLUSH_EVERY`]
+//! ticks and at a fault: after kill -9 the log is readable up to its last whole record by
+//! a reader that tolerates a missing footer (`mcap::read::Options::IgnoreEndMagic`; Python
+//! `StreamReader`). Unchunked because the writer keeps an index entry per chunk for the
+//! summary: at one chunk per 50 ticks that grew to 48 MB in 10 h; without chunks its memory
+//! stays fixed (the file has no chunk index, so a viewer scans it once to seek).
 //!
 //! Channels (all times `t` in s of the run's clock; every value SI):
 //! - `/joints/commanded`, `/joints/measured`: `{t, tick, name: [..], position: [..]}`
@@ -24,7 +27,8 @@ use std::path::Path;
 
 use serde_json::{json, Map, Value};
 
-/// Ticks between two closed chunks: what a killed run can lose at most (0.5 s at 100 Hz).
+/// Ticks between two hand-overs of the log to the OS: what a killed run can lose at most
+/// (0.5 s at 100 Hz).
 pub const FLUSH_EVERY: u64 = 50;
 
 /// The file name of the log in a run's folder.
@@ -107,6 +111,10 @@ impl RunLog {
         let file = File::create(path).map_err(err)?;
         let opts = mcap::WriteOptions::new()
             .compression(None)
+            // Unchunked: the writer then keeps no per-chunk index, whose memory grew with
+            // the run (48 MB after 10 h at one chunk per 50 ticks), and a killed run's log
+            // reads up to its last whole record.
+            .use_chunks(false)
             .profile("")
             .library(concat!("fulcrum ", env!("CARGO_PKG_VERSION")));
         let mut w = opts.create(BufWriter::new(file)).map_err(err)?;
@@ -246,7 +254,8 @@ impl RunLog {
             .map_err(err)
     }
 
-    /// Logs one tick on every tick channel; closes a chunk every [`FLUSH_EVERY`] ticks.
+    /// Logs one tick on every tick channel; hands the log to the OS every [`FLUSH_EVERY`]
+    /// ticks.
     pub fn tick(&mut self, k: &TickLog<'_>) -> Result<(), String> {
         let names = self.layout.joints.clone();
         let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -288,7 +297,7 @@ impl RunLog {
         self.put(self.state, t, &v)
     }
 
-    /// Logs a fault (and closes the chunk: the fault is on disk at once).
+    /// Logs a fault (and hands the log to the OS: the fault is on disk at once).
     pub fn fault(&mut self, t: f64, message: &str) -> Result<(), String> {
         self.state(t, "FAULT", message)?;
         let v = json!({"t": t, "message": message});
@@ -296,7 +305,7 @@ impl RunLog {
         self.w.flush().map_err(err)
     }
 
-    /// Closes the last chunk and writes the summary section and footer.
+    /// Writes the summary section (statistics) and the footer.
     pub fn finish(&mut self) -> Result<(), String> {
         self.w.finish().map(|_| ()).map_err(err)
     }
@@ -316,16 +325,16 @@ pub struct Logged {
 /// What [`read`] found.
 #[derive(Clone, Debug, Default)]
 pub struct ReadBack {
-    /// Every message of every complete chunk, in file order.
+    /// Every whole message, in file order.
     pub messages: Vec<Logged>,
     /// Whether the file ended before its footer (a run killed, or still writing): the
-    /// messages are those of its complete chunks.
+    /// messages are those before the cut.
     pub truncated: bool,
     /// The run's metadata (`scene`, `joints`, `units`).
     pub metadata: BTreeMap<String, String>,
 }
 
-/// Reads a run log, a killed run's too (up to its last complete chunk).
+/// Reads a run log, a killed run's too (up to its last whole record).
 pub fn read(path: &Path) -> Result<ReadBack, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut out = ReadBack::default();
