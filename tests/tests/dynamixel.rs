@@ -27,7 +27,10 @@ fn run_on_bus(
     let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
     let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
         .unwrap()
-        .replace("/dev/ttyUSB0", &port.display().to_string());
+        .replace("/dev/ttyUSB0", &port.display().to_string())
+        // The test machine is not real time (parallel tests stall the servo thread for
+        // 20 ms and more): the overrun watchdog would fault the run for the machine's sake.
+        .replace("overruns_to_fault = 25", "overruns_to_fault = 1000000");
     let dir = temp_dir(name);
     let scene = dir.join("suture_slu_dynamixel.toml");
     std::fs::write(&scene, edit(text)).unwrap();

@@ -20,12 +20,19 @@ fn bus_and_scene(name: &str, edit: impl Fn(String) -> String) -> (EmulatorHandle
     let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
     let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
         .unwrap()
-        .replace("/dev/ttyUSB0", &port.display().to_string());
+        .replace("/dev/ttyUSB0", &port.display().to_string())
+        .replace("overruns_to_fault = 25", UNLIMITED_OVERRUNS);
+    assert!(text.contains(UNLIMITED_OVERRUNS), "the scene changed");
     let dir = temp_dir(name);
     let scene = dir.join("dxl.toml");
     std::fs::write(&scene, edit(text)).unwrap();
     (bus, scene)
 }
+
+/// The test machine is not real time (two cores shared by parallel tests: the servo
+/// thread stalls for 20 ms and more), so the overrun watchdog, right on a robot, would
+/// fault these runs for the machine's sake. Only the overrun test sets it back.
+const UNLIMITED_OVERRUNS: &str = "overruns_to_fault = 1000000";
 
 fn spawn_run(scene: &Path, out: &Path, duration: &str, extra: &[&str]) -> Child {
     Command::new(fulcrum_bin())
@@ -456,7 +463,7 @@ fn five_servo_overruns_in_a_row_fault() {
     let (bus, scene) = bus_and_scene("overruns", |t| {
         let t = t
             .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"")
-            .replace("overruns_to_fault = 25", "overruns_to_fault = 5");
+            .replace(UNLIMITED_OVERRUNS, "overruns_to_fault = 5");
         assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
         t
     });
