@@ -174,9 +174,11 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_ends_with_code_
         .and_then(|r| r.split(" ms").next())
         .and_then(|x| x.parse().ok())
         .unwrap_or_else(|| panic!("no silence figure in `{msg}`"));
-    // At the time-out, within one slow cycle (the 5 ms read time-out and the 1 ms period).
+    // At the time-out, within one slow cycle: the 5 ms read time-out and the 1 ms period
+    // (53.8 ms on a quiet machine), plus what a shared test machine adds to a cycle; the
+    // old cycle count would have said 20 ms and faulted after ~200 ms.
     assert!(
-        (50.0..=57.0).contains(&ms),
+        (50.0..=75.0).contains(&ms),
         "faulted after {ms} ms of silence: {msg}"
     );
     assert!(msg.contains("over its 50.0 ms time-out"), "{msg}");
