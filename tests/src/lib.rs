@@ -263,3 +263,30 @@ pub fn build_text(name: &str, text: &str) -> Result<fulcrum_host::assemble::Buil
     let mut reg = Registry::new();
     fulcrum_host::assemble::build(&scene, &mut reg).map_err(|e| e.to_string())
 }
+
+/// Column `name` of a CSV with a header line (trajectory.csv), parsed as numbers.
+pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
+    let header: Vec<&str> = csv.lines().next().expect("a header").split(',').collect();
+    let c = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Waits until `path` holds at least `bytes` bytes (a run under way has written that
+/// much), failing after `limit`.
+pub fn wait_for_bytes(path: &Path, bytes: u64, limit: std::time::Duration) {
+    let t0 = std::time::Instant::now();
+    while std::fs::metadata(path).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            t0.elapsed() < limit,
+            "{} has not reached {bytes} bytes in {limit:?}",
+            path.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}

@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
-use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir};
+use fulcrum_tests::{csv_column as column, fulcrum_bin, repo_root, temp_dir};
 use serde_json::Value;
 
 const SYNC_READ: u8 = 0x82;
@@ -51,19 +51,6 @@ fn run_on_bus(
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     (s, csv, bus)
-}
-
-/// The values of one column of a trajectory CSV.
-fn column(csv: &str, name: &str) -> Vec<f64> {
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let col = header
-        .iter()
-        .position(|h| *h == name)
-        .unwrap_or_else(|| panic!("no {name}"));
-    csv.lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
-        .collect()
 }
 
 #[test]

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir};
+use fulcrum_tests::{csv_column as column, fulcrum_bin, repo_root, temp_dir};
 use serde_json::Value;
 
 fn run_scene(scene: &Path, name: &str, extra: &[&str]) -> (PathBuf, Value) {
@@ -260,19 +260,6 @@ fn conflicting_fixtures_are_reported_infeasible_and_the_joints_hold() {
             .count(),
         10
     );
-}
-
-/// Column `name` of a trajectory file, as numbers.
-fn column(csv: &str, name: &str) -> Vec<f64> {
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let c = header
-        .iter()
-        .position(|h| *h == name)
-        .unwrap_or_else(|| panic!("no column {name}"));
-    csv.lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
-        .collect()
 }
 
 #[test]

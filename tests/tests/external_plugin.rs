@@ -251,13 +251,7 @@ parameters = {{ height = "-135 mm" }}
     ]);
     assert_eq!(code, 0, "{out}{err}");
     let csv = std::fs::read_to_string(run.join("trajectory.csv")).unwrap();
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let gz = header.iter().position(|h| *h == "gz").expect("gz column");
-    let z: Vec<f64> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(gz).unwrap().parse().unwrap())
-        .collect();
+    let z = fulcrum_tests::csv_column(&csv, "gz");
     assert!(z.len() > 50, "{} rows", z.len());
     assert!(z[0] < -0.140, "start z {}", z[0]);
     for (k, zk) in z.iter().enumerate().skip(1) {

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use fulcrum_tests::{fulcrum_bin, repo_root, run_scene, temp_dir};
+use fulcrum_tests::{csv_column as column, fulcrum_bin, repo_root, run_scene, temp_dir};
 use serde_json::Value;
 
 /// The Python reader's view of a log; fails with how to get the package when missing.
@@ -29,19 +29,6 @@ fn python_read(log: &Path) -> Value {
         }
     );
     serde_json::from_slice(&o.stdout).unwrap()
-}
-
-/// Column `name` of a CSV, parsed.
-fn column(csv: &str, name: &str) -> Vec<f64> {
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let c = header
-        .iter()
-        .position(|h| *h == name)
-        .unwrap_or_else(|| panic!("no column {name}"));
-    csv.lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
-        .collect()
 }
 
 const JOINTS: [&str; 8] = [

@@ -8,7 +8,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
-use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir};
+use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir, wait_for_bytes};
 use serde_json::Value;
 
 /// Eight emulated servos at the scene's start (θL at 45°) and the Dynamixel scene pointed
@@ -250,11 +250,11 @@ fn sigint_stops_a_kinematic_run_with_its_summary_and_code_130() {
         &[],
     );
     // Until it has written rows.
-    let t0 = Instant::now();
-    while std::fs::metadata(out.join("trajectory.csv")).map_or(0, |m| m.len()) < 100_000 {
-        assert!(t0.elapsed() < Duration::from_secs(30), "no rows written");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_bytes(
+        &out.join("trajectory.csv"),
+        100_000,
+        Duration::from_secs(30),
+    );
     kill(&child, "-INT");
     let (c, text, _) = finish(child, Duration::from_secs(10));
     assert_eq!(c, Some(130), "{text}");
@@ -342,11 +342,7 @@ fn a_ten_million_second_duration_runs_until_stopped() {
         "1e7s",
         &[],
     );
-    let t0 = Instant::now();
-    while std::fs::metadata(out.join("trajectory.csv")).map_or(0, |m| m.len()) < 10_000 {
-        assert!(t0.elapsed() < Duration::from_secs(30), "no rows written");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_bytes(&out.join("trajectory.csv"), 10_000, Duration::from_secs(30));
     kill(&child, "-INT");
     let (c, text, _) = finish(child, Duration::from_secs(10));
     assert_eq!(c, Some(130), "{text}");

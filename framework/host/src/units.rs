@@ -95,22 +95,6 @@ fn symbol(s: &str) -> Option<(f64, i32, Dimension)> {
     })
 }
 
-fn combine(a: Dimension, b: Dimension, sign: i8) -> Dimension {
-    let (x, y) = (a.exponents(), b.exponents());
-    Dimension::new(
-        x[0] + sign * y[0],
-        x[1] + sign * y[1],
-        x[2] + sign * y[2],
-        x[3] + sign * y[3],
-        x[4] + sign * y[4],
-    )
-}
-
-fn pow_dim(a: Dimension, p: i8) -> Dimension {
-    let x = a.exponents();
-    Dimension::new(x[0] * p, x[1] * p, x[2] * p, x[3] * p, x[4] * p)
-}
-
 /// Reads `0.1*pi/180`-style numbers.
 pub fn parse_number_expr(text: &str) -> Result<f64, UnitError> {
     let bad = || UnitError::BadNumber {
@@ -188,7 +172,11 @@ fn parse_unit_parts(text: &str) -> Result<(f64, i32, Dimension), UnitError> {
         let p = (sign * power) as i32;
         factor *= f.powi(p);
         exp += e * p;
-        dim = combine(dim, pow_dim(d, power), sign);
+        dim = if sign > 0 {
+            dim.mul(d.powi(power))
+        } else {
+            dim.div(d.powi(power))
+        };
         if end == rest.len() {
             break;
         }

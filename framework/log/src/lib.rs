@@ -257,12 +257,12 @@ impl RunLog {
     /// Logs one tick on every tick channel; hands the log to the OS every [`FLUSH_EVERY`]
     /// ticks.
     pub fn tick(&mut self, k: &TickLog<'_>) -> Result<(), String> {
-        let names = self.layout.joints.clone();
         let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let v = json!({"t": k.t, "tick": k.tick, "name": names, "position": k.commanded});
+        let v =
+            json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": k.commanded});
         self.put(self.commanded, k.t, &v)?;
         if let (Some(ch), Some(m)) = (self.measured, k.measured) {
-            let v = json!({"t": k.t, "tick": k.tick, "name": names, "position": m});
+            let v = json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": m});
             self.put(ch, k.t, &v)?;
         }
         let v = json!({"t": k.t, "position": k.gripper, "drift": k.drift, "drift_norm": norm(&k.drift)});
