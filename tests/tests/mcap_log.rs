@@ -39,7 +39,8 @@ const JOINTS: [&str; 8] = [
 fn the_python_mcap_reader_sees_one_message_per_tick_equal_to_the_csv() {
     for (scene, ticks, rows, measured) in [
         ("tasks/suture_slu.toml", 200, 201, false),
-        ("tasks/suture_slu_servo.toml", 200, 200, true),
+        // Every completed run ends with the record of its final state (status `final`).
+        ("tasks/suture_slu_servo.toml", 200, 201, true),
     ] {
         let out = temp_dir(&format!("mcap_{}", scene.len()));
         let s: Value = serde_json::from_str(&run_scene(

@@ -39,12 +39,12 @@ fn two_lockstep_servo_runs_are_byte_identical_and_reproduce_fig_11() {
     }
     assert_eq!(sa["telemetry_dropped"], 0);
     // The joints that should move did (the setpoints logged at the 9000 optimizer ticks
-    // span 8999 of them: 89.99°), tracking within the tolerance.
+    // and the final state after the last one: 90°), tracking within the tolerance.
     let e = sa["joint_excursion"]["theta6"]
         .as_f64()
         .unwrap()
         .to_degrees();
-    assert!((e - 89.99).abs() < 1e-6, "theta6 setpoint moved {e} deg");
+    assert!((e - 90.0).abs() < 1e-6, "theta6 setpoint moved {e} deg");
     let tr = sa["max_tracking_error"]["delta"].as_f64().unwrap();
     assert!(tr < 1f64.to_radians(), "tracking error {tr}");
 }
@@ -79,13 +79,10 @@ fn three_failed_solves_in_a_row_raise_fault_and_the_log_up_to_it_is_on_disk() {
     assert!((f["t"].as_f64().unwrap() - 0.02).abs() < 1e-12, "{f}");
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
-    // Ticks 0 and 1 (infeasible, held) are logged before the fault at tick 2, and nothing
-    // after it: the run stopped there.
-    assert_eq!(rows.len(), 2, "{csv}");
-    assert!(
-        rows[0].contains(",infeasible,") && rows[1].contains(",infeasible,"),
-        "{csv}"
-    );
+    // Ticks 0 and 1 (infeasible, held) and tick 2, whose failure raised the fault, are
+    // logged, and nothing after it: the run stopped there (no final row).
+    assert_eq!(rows.len(), 3, "{csv}");
+    assert!(rows.iter().all(|r| r.contains(",infeasible,")), "{csv}");
     // Nothing moved: every joint's setpoint excursion is zero.
     for (j, e) in s["joint_excursion"].as_object().unwrap() {
         assert_eq!(e.as_f64().unwrap(), 0.0, "{j}");
@@ -124,4 +121,67 @@ plugin = "min_motion"
     // It moved up to the first NaN and held there.
     let x = s["final_state"][0].as_f64().unwrap();
     assert!(x > 0.05 && x < 0.0502, "final x {x}");
+}
+
+/// One run path, and the kinematic simulation kept to the bit: `fulcrum run` of a scene
+/// without `[backend]` goes through the runtime over the `ideal` backend, and its
+/// trajectory equals, bit for bit, the paper's kinematic loop integrated here outside the
+/// runtime (`s ← s + ṡ ΔT` with the same controller), joint by joint, tick by tick,
+/// including the final state.
+#[test]
+fn the_ideal_backend_run_is_the_kinematic_loop_to_the_bit() {
+    let scene = repo_root().join("tasks/suture_slu.toml");
+    let out = temp_dir("ideal_bits");
+    let s = run(&scene, &out, &["--no-plots", "--duration", "3s"]);
+    assert_eq!(s["backend"]["plugin"], "ideal", "{}", s["backend"]);
+    assert_eq!(s["backend"]["from_scene"], false);
+    assert_eq!(s["ended"], "completed");
+    assert_eq!(s["ticks"], 300);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(
+        !header.iter().any(|h| h.starts_with("measured_")),
+        "the ideal backend's outputs show the commanded figures only: {header:?}"
+    );
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let built = fulcrum_tests::build_text("ideal_bits_ref", &text).unwrap();
+    let mut controller = built.controller;
+    let dt = built.optimizer.dt;
+    let mut q = built.start.clone();
+    controller.start(&q).unwrap();
+    let mut sdot = nalgebra::DVector::zeros(q.len());
+    let joints: Vec<String> = controller
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| j.name.clone())
+        .collect();
+    let cols: Vec<Vec<f64>> = joints
+        .iter()
+        .map(|j| fulcrum_tests::csv_column(&csv, j))
+        .collect();
+    assert_eq!(cols[0].len(), 301, "300 ticks and the final state");
+    for k in 0..=300usize {
+        for (j, c) in cols.iter().enumerate() {
+            assert_eq!(
+                c[k].to_bits(),
+                q[j].to_bits(),
+                "tick {k}, joint {}: run {} vs kinematic loop {}",
+                joints[j],
+                c[k],
+                q[j]
+            );
+        }
+        if k < 300 {
+            let o = controller
+                .tick(&q, k as f64 * dt, k as u64, &mut sdot)
+                .unwrap();
+            assert_eq!(o.status, fulcrum_core::SolveStatus::Solved, "tick {k}");
+            for (qi, v) in q.iter_mut().zip(sdot.iter()) {
+                *qi += v * dt;
+            }
+        }
+    }
+    let last = csv.lines().last().unwrap();
+    assert!(last.contains(",final"), "{last}");
 }

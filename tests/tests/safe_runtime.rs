@@ -269,8 +269,8 @@ fn sigint_stops_a_kinematic_run_with_its_summary_and_code_130() {
     assert!(csv.ends_with('\n'), "the last row is cut");
     assert_eq!(
         csv.lines().count() - 1,
-        run as usize + 1,
-        "rows vs ticks_run"
+        run as usize,
+        "rows vs ticks_run (one row per tick run; no final row after a signal)"
     );
 }
 

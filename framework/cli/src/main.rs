@@ -4,10 +4,7 @@
 mod bench;
 mod new;
 mod qp;
-mod report;
-mod rows;
 mod run;
-mod servo_run;
 mod signals;
 
 use std::path::PathBuf;
@@ -207,7 +204,10 @@ fn main() -> ExitCode {
             input,
             out,
             no_plots,
-        } => report::report(&input, out.as_deref(), no_plots).map(|_| 0),
+        } => fulcrum_report::from_log::report(&input, out.as_deref(), no_plots).map(|(path, r)| {
+            print_log_report(&path, &r);
+            0
+        }),
         Command::Qp { file, solver, json } => qp::cmd_qp(&file, &solver, json).map(|()| 0),
         Command::Bench { scene, ticks, json } => bench::cmd_bench(&scene, ticks, json).map(|()| 0),
     };
@@ -493,7 +493,7 @@ fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Resul
             "robots": a.robots.iter().map(|r| json!({
                 "name": r.name,
                 "plugin": r.plugin,
-                "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), run::param_json(v))).collect::<serde_json::Map<_, _>>(),
+                "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), fulcrum_report::param_json(v))).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
             "units": {
                 "state": a.chain.joints().iter().map(|j| j.motion.unit()).collect::<Vec<_>>(),
@@ -541,4 +541,30 @@ fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Resul
         }
     }
     Ok(())
+}
+
+/// What `fulcrum report` found in a log.
+fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
+    println!(
+        "log {}: {} ticks to t = {} s{}",
+        r["log"].as_str().unwrap_or("?"),
+        r["ticks"],
+        r["last_t"],
+        if r["complete"] == false {
+            " (incomplete: the log ends before its footer; every complete record read)"
+        } else {
+            ""
+        }
+    );
+    let measured = r["max_drift_m_source"]
+        .as_str()
+        .is_some_and(|s| s.starts_with("encoder"));
+    println!(
+        "  max drift {:.3e} m ({}); commanded {:.3e} m",
+        r["max_drift_m"].as_f64().unwrap_or(f64::NAN),
+        if measured { "measured" } else { "commanded" },
+        r["commanded_max_drift_m"].as_f64().unwrap_or(f64::NAN)
+    );
+    println!("  statuses: {}", r["status_counts"]);
+    println!("  wrote {}", path.display());
 }

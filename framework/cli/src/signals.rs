@@ -29,11 +29,3 @@ pub fn install() {
         }
     }
 }
-
-/// The signal received so far, if any.
-pub fn received() -> Option<i32> {
-    match STOP.load(Ordering::Acquire) {
-        0 => None,
-        s => Some(s),
-    }
-}

@@ -475,11 +475,16 @@ pub struct JointServoSpec {
     pub max_jump: f64,
 }
 
+/// The servo period over a backend when `[servo] rate` is not given, s (1 kHz).
+pub const DEFAULT_SERVO_DT: f64 = 1e-3;
+
 /// The `[servo]` table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServoSpec {
-    /// Servo period, s.
-    pub dt: f64,
+    /// Servo period, s (`rate`), if the scene gives one. Otherwise 1 ms
+    /// ([`DEFAULT_SERVO_DT`]) over a backend, and the optimizer period over the implicit
+    /// ideal backend of a scene without `[backend]` (the kinematic simulation).
+    pub dt: Option<f64>,
     /// `setpoint` (default) or `measured`: what the optimizer plans from.
     pub plan_from: String,
     /// Effort saturation (V for voltage amplifiers).
@@ -499,12 +504,15 @@ pub struct ServoSpec {
     pub overruns_to_fault: u32,
     /// Failed solves in a row that raise FAULT.
     pub qp_failures_to_fault: u32,
+    /// Whether the scene has a `[servo]` table (over the ideal backend, its absence means
+    /// the kinematic simulation's defaults: see `fulcrum_launch`).
+    pub given: bool,
 }
 
 impl Default for ServoSpec {
     fn default() -> Self {
         ServoSpec {
-            dt: 1e-3,
+            dt: None,
             plan_from: "setpoint".into(),
             effort_limit: 12.0,
             angular: JointServoSpec {
@@ -528,6 +536,7 @@ impl Default for ServoSpec {
             frozen_timeout: 1.0,
             overruns_to_fault: 25,
             qp_failures_to_fault: 3,
+            given: false,
         }
     }
 }
@@ -1153,7 +1162,10 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
             "qp_failures_to_fault",
         ],
     )?;
-    let mut s = ServoSpec::default();
+    let mut s = ServoSpec {
+        given: true,
+        ..ServoSpec::default()
+    };
     if let Some(v) = t.get("rate") {
         let hz = quantity(src, v, "rate", Dimension::FREQUENCY)?;
         if hz <= 0.0 {
@@ -1165,7 +1177,7 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
                 )
                 .into());
         }
-        s.dt = 1.0 / hz;
+        s.dt = Some(1.0 / hz);
     }
     if let Some((p, span)) = t.opt_string("plan_from")? {
         if p != "setpoint" && p != "measured" {

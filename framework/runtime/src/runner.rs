@@ -78,6 +78,9 @@ pub struct RunConfig {
     pub telemetry_capacity: usize,
     /// Servo overruns in a row (real time) that raise FAULT (reliability row 20).
     pub max_overruns: u32,
+    /// Optimizer ticks whose QPs are kept for the report (`fulcrum run --dump-qp`), as a
+    /// half-open range; `None`: none. Memory grows with the range, which the user chose.
+    pub dump_ticks: Option<(u64, u64)>,
 }
 
 /// One optimizer tick as telemetry: fixed size, `Copy`, no allocation.
@@ -95,6 +98,11 @@ pub struct Record {
     pub gripper_cmd: [f64; 3],
     /// Gripper position from the measured state by forward kinematics (world, m).
     pub gripper_meas: [f64; 3],
+    /// Gripper orientation from the setpoint: the rotation matrix from gripper to world,
+    /// row-major.
+    pub rotation_cmd: [f64; 9],
+    /// Gripper orientation from the measured state, row-major (gripper to world).
+    pub rotation_meas: [f64; 9],
     /// Solve status: an index into [`STATUS_NAMES`].
     pub status: u8,
     /// Operating state of the servo.
@@ -103,6 +111,10 @@ pub struct Record {
     pub active_rows: usize,
     /// Solver time, µs (wall clock: not deterministic).
     pub solve_us: f64,
+    /// Chain evaluation and tick buffers, µs (wall clock).
+    pub kinematics_us: f64,
+    /// Task updates and QP assembly, µs (wall clock).
+    pub assembly_us: f64,
     /// Task outputs, in task order.
     pub outputs: [f64; MAX_OUTPUTS],
 }
@@ -163,8 +175,56 @@ pub struct RunReport {
     pub fallback_successes: u64,
     /// The first primary failure: (tick, t, what the primary said).
     pub first_primary_failure: Option<(u64, f64, String)>,
-    /// Ticks run.
+    /// The first tick that did not end solved (after any fallback).
+    pub first_failure: Option<TickFailure>,
+    /// Largest scaled row violation over the solved ticks (≤ 0: every row held);
+    /// `-inf` when no tick solved.
+    pub max_violation: f64,
+    /// Ticks whose answer the controller's row check refused.
+    pub check_refused: u64,
+    /// The QPs of the ticks in [`RunConfig::dump_ticks`], in order.
+    pub dumps: Vec<QpDump>,
+    /// Optimizer ticks the run was to have (duration / period).
     pub optimizer_ticks: u64,
+    /// Optimizer ticks solved (or held) before it ended.
+    pub ticks_run: u64,
+}
+
+/// The first failed tick of a run: where, how, and, when a level was infeasible, the
+/// tasks whose constraints conflict.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TickFailure {
+    /// Optimizer tick.
+    pub tick: u64,
+    /// Its time, s.
+    pub t: f64,
+    /// Status name (as in [`STATUS_NAMES`]).
+    pub status: &'static str,
+    /// The solver's own words.
+    pub detail: String,
+    /// A minimal conflicting set of tasks (empty unless a level was infeasible).
+    pub conflicting_tasks: Vec<String>,
+}
+
+/// One level's QP of one tick, kept for `--dump-qp`.
+#[derive(Clone, Debug)]
+pub struct QpDump {
+    /// Optimizer tick.
+    pub tick: u64,
+    /// Its time, s.
+    pub t: f64,
+    /// Priority level (index).
+    pub level: usize,
+    /// The tick's status.
+    pub status: &'static str,
+    /// The state the tick planned from (SI).
+    pub s: Vec<f64>,
+    /// The problem.
+    pub qp: fulcrum_core::Qp,
+    /// The answer ṡ (last level of a solved tick only).
+    pub x: Option<Vec<f64>>,
+    /// Solver time of the tick, µs.
+    pub solve_us: f64,
 }
 
 /// The optimizer loop's state.
@@ -180,19 +240,44 @@ struct Optimizer {
     primary_failures: u64,
     fallback_successes: u64,
     first_primary_failure: Option<(u64, f64, String)>,
+    first_failure: Option<TickFailure>,
+    max_violation: f64,
+    check_refused: u64,
+    dump_ticks: Option<(u64, u64)>,
+    dumps: Vec<QpDump>,
+    /// Ticks stepped so far.
+    ticks_run: u64,
+    /// The outputs of the last tick (the final record repeats them).
+    last_outputs: [f64; MAX_OUTPUTS],
     dt: f64,
+}
+
+/// Row-major rotation matrix of a pose.
+fn rotation_rows(pose: &nalgebra::IsometryMatrix3<f64>) -> [f64; 9] {
+    let m = pose.rotation.matrix();
+    let mut r = [0.0; 9];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[3 * i + j] = m[(i, j)];
+        }
+    }
+    r
 }
 
 impl Optimizer {
     /// One tick at `t` with the latest measurement; returns the segment to publish and a
-    /// record, or a fault.
+    /// record, or a fault with the record of the tick that raised it (when there is one),
+    /// so the log holds the failing tick too.
+    // The Ok variant carries a segment and a record too: the Err one is no larger than what
+    // every tick moves anyway, and boxing it would allocate on the fault path.
+    #[allow(clippy::result_large_err)]
     fn step(
         &mut self,
         t: f64,
         tick: u64,
         measured: &[f64],
         servo_state: OperatingState,
-    ) -> Result<(Segment, Record), Fault> {
+    ) -> Result<(Segment, Record), (Fault, Option<Record>)> {
         let n = self.plan.len();
         let mut rec = Record {
             t,
@@ -201,22 +286,31 @@ impl Optimizer {
             measured: [0.0; MAX_DOF],
             gripper_cmd: [0.0; 3],
             gripper_meas: [0.0; 3],
+            rotation_cmd: [0.0; 9],
+            rotation_meas: [0.0; 9],
             status: 0,
             state: servo_state,
             active_rows: 0,
             solve_us: 0.0,
+            kinematics_us: 0.0,
+            assembly_us: 0.0,
             outputs: [0.0; MAX_OUTPUTS],
         };
+        self.ticks_run = tick + 1;
         rec.measured[..n].copy_from_slice(measured);
-        // Forward kinematics of the measured state (the paper's Fig. 11 by encoders).
+        // Forward kinematics of the measured state (the paper's Fig. 11 by encoders). A
+        // robot model that cannot evaluate it (NaN) leaves the measured pose NaN: the
+        // tick itself, planned from the setpoint, decides whether anything moves.
         let chain = self.controller.chain_mut();
-        chain.evaluate(measured).map_err(|e| Fault {
-            t,
-            message: format!("forward kinematics of the measured state: {e}"),
-        })?;
-        let g = chain.gripper_index();
-        let pm = chain.pose(g).translation.vector;
-        rec.gripper_meas = [pm.x, pm.y, pm.z];
+        if chain.evaluate(measured).is_ok() {
+            let g = chain.gripper_index();
+            let pm = chain.pose(g).translation.vector;
+            rec.gripper_meas = [pm.x, pm.y, pm.z];
+            rec.rotation_meas = rotation_rows(chain.pose(g));
+        } else {
+            rec.gripper_meas = [f64::NAN; 3];
+            rec.rotation_meas = [f64::NAN; 9];
+        }
         if servo_state == OperatingState::Fault {
             // Zero commanded motion: the plan stays where it is, and so do the commanded
             // figures (the pose of the frozen plan); the row says `fault`, not `solved`.
@@ -224,10 +318,13 @@ impl Optimizer {
             rec.status = STATUS_FAULT;
             let chain = self.controller.chain_mut();
             if chain.evaluate(&self.plan).is_ok() {
-                let pc = chain.pose(chain.gripper_index()).translation.vector;
+                let pose = chain.pose(chain.gripper_index());
+                let pc = pose.translation.vector;
                 rec.gripper_cmd = [pc.x, pc.y, pc.z];
+                rec.rotation_cmd = rotation_rows(pose);
             } else {
                 rec.gripper_cmd = [f64::NAN; 3];
+                rec.rotation_cmd = [f64::NAN; 9];
             }
             self.status_counts[STATUS_FAULT as usize] += 1;
             return Ok((Segment::hold(&self.plan, t, self.dt), rec));
@@ -239,15 +336,24 @@ impl Optimizer {
         let outcome = self
             .controller
             .tick(&self.plan, t, tick, &mut self.sdot)
-            .map_err(|e| Fault {
-                t,
-                message: format!("optimizer: {e}"),
+            .map_err(|e| {
+                (
+                    Fault {
+                        t,
+                        message: format!("optimizer: {e}"),
+                    },
+                    None,
+                )
             })?;
         let chain = self.controller.chain();
-        let pc = chain.pose(chain.gripper_index()).translation.vector;
+        let pose = chain.pose(chain.gripper_index());
+        let pc = pose.translation.vector;
         rec.gripper_cmd = [pc.x, pc.y, pc.z];
+        rec.rotation_cmd = rotation_rows(pose);
         rec.active_rows = outcome.active_rows;
         rec.solve_us = outcome.solve_us;
+        rec.kinematics_us = outcome.kinematics_us;
+        rec.assembly_us = outcome.assembly_us;
         let mut k = 0;
         for rows in self.controller.task_rows() {
             for v in &rows.outputs {
@@ -257,6 +363,7 @@ impl Optimizer {
                 }
             }
         }
+        self.last_outputs = rec.outputs;
         rec.status = match outcome.status {
             SolveStatus::Solved => 0,
             SolveStatus::Infeasible => 1,
@@ -264,6 +371,41 @@ impl Optimizer {
             SolveStatus::OverBudget(_) => 3,
         };
         self.status_counts[rec.status as usize] += 1;
+        if outcome.status == SolveStatus::Solved {
+            self.max_violation = self.max_violation.max(outcome.max_violation);
+        } else {
+            if outcome
+                .detail
+                .starts_with(fulcrum_core::controller::CHECK_FAILED)
+            {
+                self.check_refused += 1;
+            }
+            if self.first_failure.is_none() {
+                self.first_failure = Some(TickFailure {
+                    tick,
+                    t,
+                    status: STATUS_NAMES[rec.status as usize],
+                    detail: outcome.detail.clone(),
+                    conflicting_tasks: outcome.conflicting_tasks.clone(),
+                });
+            }
+        }
+        if self.dump_ticks.is_some_and(|(a, b)| tick >= a && tick < b) {
+            let levels = self.controller.levels();
+            let solved = outcome.status == SolveStatus::Solved;
+            for (level, qp) in self.controller.level_qps().into_iter().enumerate() {
+                self.dumps.push(QpDump {
+                    tick,
+                    t,
+                    level,
+                    status: STATUS_NAMES[rec.status as usize],
+                    s: self.plan.clone(),
+                    qp: qp.clone(),
+                    x: (level + 1 == levels && solved).then(|| self.sdot.iter().copied().collect()),
+                    solve_us: outcome.solve_us,
+                });
+            }
+        }
         if let Some(f) = &outcome.fallback {
             self.primary_failures += 1;
             if f.rescued {
@@ -277,17 +419,20 @@ impl Optimizer {
             self.failures = 0;
         } else {
             // Hold (ṡ = 0 already); the third failure in a row is a FAULT.
-            self.failures += 1;
+            self.failures = self.failures.saturating_add(1);
             if self.failures >= self.max_failures {
-                return Err(Fault {
-                    t,
-                    message: format!(
-                        "the QP failed {} ticks in a row (last: {} {})",
-                        self.failures,
-                        outcome.status.name(),
-                        outcome.detail
-                    ),
-                });
+                return Err((
+                    Fault {
+                        t,
+                        message: format!(
+                            "the QP failed {} ticks in a row (last: {} {})",
+                            self.failures,
+                            outcome.status.name(),
+                            outcome.detail
+                        ),
+                    },
+                    Some(rec),
+                ));
             }
         }
         let mut seg = Segment::hold(&self.plan, t, self.dt);
@@ -301,11 +446,70 @@ impl Optimizer {
 }
 
 /// Names of the solve statuses, indexed by [`Record::status`]; `fault` marks the ticks
-/// after a FAULT, when nothing is solved.
-pub const STATUS_NAMES: [&str; 5] = ["solved", "infeasible", "failed", "over_budget", "fault"];
+/// after a FAULT, when nothing is solved; `final` the record of the state a completed run
+/// ends in (after its last tick, nothing solved).
+pub const STATUS_NAMES: [&str; 6] = [
+    "solved",
+    "infeasible",
+    "failed",
+    "over_budget",
+    "fault",
+    "final",
+];
 
 /// [`Record::status`] of a tick after a FAULT.
 pub const STATUS_FAULT: u8 = 4;
+
+/// [`Record::status`] of the final record of a completed run.
+pub const STATUS_FINAL: u8 = 5;
+
+impl Optimizer {
+    /// The record of the state the run ended in: the plan after the last tick, the last
+    /// measurement, the last tick's task outputs; nothing is solved.
+    fn final_record(
+        &mut self,
+        t: f64,
+        tick: u64,
+        measured: &[f64],
+        state: OperatingState,
+    ) -> Record {
+        let n = self.plan.len();
+        let mut rec = Record {
+            t,
+            tick,
+            setpoint: [0.0; MAX_DOF],
+            measured: [0.0; MAX_DOF],
+            gripper_cmd: [f64::NAN; 3],
+            gripper_meas: [f64::NAN; 3],
+            rotation_cmd: [f64::NAN; 9],
+            rotation_meas: [f64::NAN; 9],
+            status: STATUS_FINAL,
+            state,
+            active_rows: 0,
+            solve_us: 0.0,
+            kinematics_us: 0.0,
+            assembly_us: 0.0,
+            outputs: self.last_outputs,
+        };
+        rec.setpoint[..n].copy_from_slice(&self.plan);
+        rec.measured[..n].copy_from_slice(measured);
+        let chain = self.controller.chain_mut();
+        // A robot that gives NaN at the final state: the record shows NaN.
+        if chain.evaluate(measured).is_ok() {
+            let pose = chain.pose(chain.gripper_index());
+            let p = pose.translation.vector;
+            rec.gripper_meas = [p.x, p.y, p.z];
+            rec.rotation_meas = rotation_rows(pose);
+        }
+        if chain.evaluate(&self.plan).is_ok() {
+            let pose = chain.pose(chain.gripper_index());
+            let p = pose.translation.vector;
+            rec.gripper_cmd = [p.x, p.y, p.z];
+            rec.rotation_cmd = rotation_rows(pose);
+        }
+        rec
+    }
+}
 
 /// Receives telemetry records off the real-time path (CSV writers and the like).
 pub trait Sink: Send {
@@ -417,6 +621,13 @@ pub fn run(
         primary_failures: 0,
         fallback_successes: 0,
         first_primary_failure: None,
+        first_failure: None,
+        max_violation: f64::NEG_INFINITY,
+        check_refused: 0,
+        dump_ticks: config.dump_ticks,
+        dumps: Vec::new(),
+        ticks_run: 0,
+        last_outputs: [0.0; MAX_OUTPUTS],
         dt: config.optimizer_dt,
     };
     let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
@@ -446,12 +657,18 @@ pub fn run(
                     break;
                 }
                 if k % ratio == 0 {
-                    match opt.step(t, k / ratio, servo.measured(), servo.state()) {
+                    // The optimizer's time from its own tick count (k·ΔT_servo drifts
+                    // from tick·ΔT in the last bits).
+                    let t_opt = (k / ratio) as f64 * config.optimizer_dt;
+                    match opt.step(t_opt, k / ratio, servo.measured(), servo.state()) {
                         Ok((seg, rec)) => {
                             segment = seg;
                             send(&tx, rec);
                         }
-                        Err(f) => {
+                        Err((f, rec)) => {
+                            if let Some(rec) = rec {
+                                send(&tx, rec);
+                            }
                             if fault.is_none() {
                                 fault = Some(f);
                             }
@@ -539,7 +756,10 @@ pub fn run(
                                 latest.store(seg);
                                 send(&tx_opt, rec);
                             }
-                            Err(f) => {
+                            Err((f, rec)) => {
+                                if let Some(rec) = rec {
+                                    send(&tx_opt, rec);
+                                }
                                 *opt_result = Some(f);
                                 opt_fault.store(true);
                             }
@@ -651,6 +871,13 @@ pub fn run(
     for r in rx.try_iter() {
         sink.record(&r);
     }
+    if ended == Ended::Completed {
+        // The state the run ends in, after its last tick (the kinematic simulation's last
+        // row): the duration's end, nothing solved.
+        let t = opt_ticks as f64 * config.optimizer_dt;
+        let rec = opt.final_record(t, opt_ticks, servo.measured(), servo.state());
+        sink.record(&rec);
+    }
     sink.flush();
     if ended == Ended::Completed {
         if let Some(e) = sink.error() {
@@ -671,6 +898,11 @@ pub fn run(
         primary_failures: opt.primary_failures,
         fallback_successes: opt.fallback_successes,
         first_primary_failure: opt.first_primary_failure.clone(),
+        first_failure: opt.first_failure.clone(),
+        max_violation: opt.max_violation,
+        check_refused: opt.check_refused,
+        dumps: std::mem::take(&mut opt.dumps),
         optimizer_ticks: opt_ticks,
+        ticks_run: opt.ticks_run,
     })
 }

@@ -1,7 +1,7 @@
-//! `fulcrum report RUN_DIR_OR_MCAP`: the summary and plots of a run re-made from its log
-//! alone (run.mcap), so that a log from a real robot, or a run killed before its stop, is
-//! studied with the same tools. Reads every complete chunk (a killed run's log too) and
-//! writes `report.json` and the plots into `--out` (default: the log's folder).
+//! The report of a run re-made from its log alone (run.mcap; `fulcrum report
+//! RUN_DIR_OR_MCAP`), so that a log from a real robot, or a run killed before its stop, is
+//! studied with the same tools. Reads every complete record (a killed run's log too) and
+//! writes `report.json` and the plots into the output folder (default: the log's folder).
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +9,7 @@ use fulcrum_core::Motion;
 use fulcrum_runtime::Decimated;
 use serde_json::{json, Map, Value};
 
-use crate::run::{write_plots, PLOT_POINTS};
+use crate::{write_plots, PLOT_POINTS};
 
 fn floats(v: &Value) -> Vec<f64> {
     v.as_array()
@@ -17,8 +17,12 @@ fn floats(v: &Value) -> Vec<f64> {
         .unwrap_or_default()
 }
 
-/// Re-makes the report; returns its folder.
-pub fn report(input: &Path, out: Option<&Path>, no_plots: bool) -> Result<PathBuf, String> {
+/// Re-makes the report; returns report.json's path and its content.
+pub fn report(
+    input: &Path,
+    out: Option<&Path>,
+    no_plots: bool,
+) -> Result<(PathBuf, Value), String> {
     let file = if input.is_dir() {
         input.join(fulcrum_log::FILE_NAME)
     } else {
@@ -167,23 +171,5 @@ pub fn report(input: &Path, out: Option<&Path>, no_plots: bool) -> Result<PathBu
             },
         )?;
     }
-    println!(
-        "log {}: {} ticks to t = {last_t} s{}",
-        file.display(),
-        ticks,
-        if log.truncated {
-            " (incomplete: the log ends before its footer; every complete chunk read)"
-        } else {
-            ""
-        }
-    );
-    println!(
-        "  max drift {:.3e} m ({}); commanded {:.3e} m",
-        if measured { max_meas } else { max_cmd },
-        if measured { "measured" } else { "commanded" },
-        max_cmd
-    );
-    println!("  statuses: {}", Value::Object(statuses));
-    println!("  wrote {}", path.display());
-    Ok(dir)
+    Ok((path, report))
 }

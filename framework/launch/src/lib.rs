@@ -1,0 +1,295 @@
+//! A scene made into a run. [`prepare`] turns a parsed [`Scene`] and the command line's
+//! overrides into everything [`fulcrum_runtime::run`] needs: the controller, the servo
+//! over the scene's backend, the loops' rates and scheduling, and what the report needs
+//! to know about them. Every run goes this one way: a scene without a `[backend]` runs
+//! over the `ideal` backend plugin (the kinematic simulation: the joints are where they
+//! were commanded), with the servo period equal to the optimizer period, so the servo
+//! forwards each tick's setpoint and `s ← s + ṡ ΔT` holds to the bit.
+//!
+//! The rules that keep hardware safe live here, below every front end: a backend that
+//! declares `hardware` always runs in real time (lockstep would send a 10 s motion in a
+//! second of wall time).
+
+use std::path::PathBuf;
+
+use fulcrum_core::{CommandMode, Controller, Motion};
+use fulcrum_host::assemble::{build, Built, RobotInstance, TaskInstance};
+use fulcrum_host::scene::{BackendSpec, JointServoSpec, OptimizerSpec, DEFAULT_SERVO_DT};
+use fulcrum_host::{Registry, Scene};
+use fulcrum_runtime::{Gains, Mode, PlanBasis, RunConfig, Servo, ServoConfig, ThreadPolicy};
+
+/// The backend plugin a scene without `[backend]` runs over.
+pub const IDEAL_BACKEND: &str = "ideal";
+
+/// Telemetry channel capacity, records: 40 s of optimizer ticks at 100 Hz.
+pub const TELEMETRY_CAPACITY: usize = 4096;
+
+/// What the command line may change in a scene.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// Run duration, s (the scene's `[optimizer] duration` otherwise).
+    pub duration: Option<f64>,
+    /// Solver name (`auto`, `clarabel`, `dense`).
+    pub solver: Option<String>,
+    /// Real-time scheduling even over a simulated backend.
+    pub realtime: bool,
+    /// Optimizer ticks whose QPs are kept, half-open.
+    pub dump_ticks: Option<(u64, u64)>,
+}
+
+/// The backend a run drives.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BackendInfo {
+    /// Plugin name.
+    pub plugin: String,
+    /// Library file.
+    pub file: PathBuf,
+    /// Position or effort commands.
+    pub command_mode: CommandMode,
+    /// Whether it drives real hardware.
+    pub hardware: bool,
+    /// Whether it is the ideal backend (measured = commanded): the report then shows the
+    /// commanded figures only, as a kinematic simulation's.
+    pub ideal: bool,
+    /// Whether the scene named it (false: the implicit ideal backend).
+    pub from_scene: bool,
+}
+
+/// A run ready to start.
+pub struct Launch {
+    /// The optimizer tick.
+    pub controller: Controller,
+    /// The servo over the backend.
+    pub servo: Servo,
+    /// The scene's start state (SI).
+    pub start: Vec<f64>,
+    /// Rates, duration, scheduling.
+    pub config: RunConfig,
+    /// The `[optimizer]` settings.
+    pub optimizer: OptimizerSpec,
+    /// The robots, base first.
+    pub robots: Vec<RobotInstance>,
+    /// The tasks, in scene order.
+    pub tasks: Vec<TaskInstance>,
+    /// The backend.
+    pub backend: BackendInfo,
+    /// The joints, name and kind, in state order.
+    pub joints: Vec<(String, Motion)>,
+    /// The task outputs the records carry (at most [`fulcrum_runtime::MAX_OUTPUTS`]).
+    pub outputs: Vec<String>,
+    /// Real time (true) or lockstep.
+    pub realtime: bool,
+    /// Things the user should know before the run starts (e.g. real time forced).
+    pub notes: Vec<String>,
+}
+
+/// The scene's own backend, or the ideal one.
+fn with_backend(scene: &Scene) -> (Scene, bool) {
+    match &scene.backend {
+        Some(_) => (scene.clone(), true),
+        None => {
+            let mut s = scene.clone();
+            s.backend = Some(BackendSpec {
+                name: (IDEAL_BACKEND.into(), 0..0),
+                plugin: (IDEAL_BACKEND.into(), 0..0),
+                parameters: Vec::new(),
+            });
+            (s, false)
+        }
+    }
+}
+
+/// Checks the overrides on their own (before anything is built or opened).
+pub fn check_overrides(o: &Overrides) -> Result<(), String> {
+    if let Some(name) = &o.solver {
+        if !fulcrum_host::solvers::SOLVER_NAMES.contains(&name.as_str()) {
+            return Err(format!(
+                "--solver `{name}`: one of {}",
+                fulcrum_host::solvers::SOLVER_NAMES.join(", ")
+            ));
+        }
+    }
+    if let Some(d) = o.duration {
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(format!("--duration {d}: must be positive and finite"));
+        }
+    }
+    Ok(())
+}
+
+/// Validates everything [`prepare`] would build without creating the backend (which
+/// opens its device): a front end calls it before it takes an output folder, so a
+/// refused scene leaves nothing behind and touches no hardware.
+pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<(), String> {
+    check_overrides(o)?;
+    let (mut scene, _) = with_backend(scene);
+    if let Some(name) = &o.solver {
+        scene.optimizer.solver.0 = name.clone();
+    }
+    fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Builds the run of `scene` with the command line's overrides.
+pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Launch, String> {
+    check_overrides(o)?;
+    let (mut scene, from_scene) = with_backend(scene);
+    if let Some(name) = &o.solver {
+        scene.optimizer.solver.0 = name.clone();
+    }
+    let Built {
+        mut controller,
+        robots,
+        tasks,
+        start,
+        optimizer,
+        backend,
+        backend_info,
+    } = build(&scene, registry).map_err(|e| e.to_string())?;
+    let backend = backend.ok_or("the scene has no backend")?;
+    let (plugin, file) = backend_info.unwrap_or_default();
+    let shape = backend.shape();
+    let ideal = plugin == IDEAL_BACKEND;
+    let mut notes = Vec::new();
+    // Real hardware is never driven by the virtual clock.
+    let realtime = o.realtime || shape.hardware;
+    if shape.hardware && !o.realtime {
+        notes.push(format!(
+            "backend `{plugin}` drives hardware: running in real time (lockstep is for \
+             simulated backends; pass --realtime to say so yourself)"
+        ));
+    }
+    if realtime {
+        controller.set_solve_budget(optimizer.solve_budget(true));
+    }
+    // The kinematic simulation's supervisor: over the ideal backend without a `[servo]`
+    // table, an ideal drive cannot lose track or jump (what the servo would call tracking
+    // error is the setpoint's own motion in one cycle), and failed ticks hold and are
+    // counted without ending the run, so that a study of where a solver fails sees every
+    // one of them. A `[servo]` table gives the servo's own limits, as over any backend.
+    let mut spec = scene.servo.clone();
+    if ideal && !spec.given {
+        for s in [&mut spec.angular, &mut spec.linear] {
+            s.tracking_tolerance = f64::INFINITY;
+            s.max_jump = f64::INFINITY;
+        }
+        spec.qp_failures_to_fault = u32::MAX;
+    }
+    let spec = &spec;
+    // Over the ideal backend the servo only forwards the optimizer's setpoints: one servo
+    // cycle per tick keeps the simulation exact (and cheap), unless the scene asks.
+    let servo_dt = spec.dt.unwrap_or(if ideal {
+        optimizer.dt
+    } else {
+        DEFAULT_SERVO_DT
+    });
+    let joints: Vec<(String, Motion)> = controller
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| (j.name.clone(), j.motion))
+        .collect();
+    let n = joints.len();
+    let of = |m: Motion| -> &JointServoSpec {
+        match m {
+            Motion::Angular => &spec.angular,
+            Motion::Linear => &spec.linear,
+        }
+    };
+    let config = ServoConfig {
+        dt: servo_dt,
+        names: joints.iter().map(|(j, _)| j.clone()).collect(),
+        motions: joints.iter().map(|(_, m)| *m).collect(),
+        gains: joints
+            .iter()
+            .map(|(_, m)| {
+                let s = of(*m);
+                Gains {
+                    kp: s.kp,
+                    ki: s.ki,
+                    kd: s.kd,
+                    kff: s.kff,
+                }
+            })
+            .collect(),
+        effort_limit: vec![spec.effort_limit; n],
+        lower: controller
+            .chain()
+            .joints()
+            .iter()
+            .map(|j| j.lower)
+            .collect(),
+        upper: controller
+            .chain()
+            .joints()
+            .iter()
+            .map(|j| j.upper)
+            .collect(),
+        tracking_tolerance: joints
+            .iter()
+            .map(|(_, m)| of(*m).tracking_tolerance)
+            .collect(),
+        max_jump: joints.iter().map(|(_, m)| of(*m).max_jump).collect(),
+        silent_hold_cycles: spec.silent_hold_cycles,
+        silent_timeout: spec.silent_timeout,
+        frozen_timeout: spec.frozen_timeout,
+    };
+    let servo = Servo::new(backend, config)?;
+    let rt = &scene.runtime;
+    let mode = if realtime {
+        Mode::Realtime {
+            optimizer: ThreadPolicy {
+                fifo_priority: rt.optimizer_priority,
+                cpu: rt.optimizer_cpu,
+            },
+            servo: ThreadPolicy {
+                fifo_priority: rt.servo_priority,
+                cpu: rt.servo_cpu,
+            },
+        }
+    } else {
+        Mode::Lockstep
+    };
+    let outputs: Vec<String> = controller
+        .output_names()
+        .into_iter()
+        .take(fulcrum_runtime::MAX_OUTPUTS)
+        .collect();
+    let duration = o.duration.unwrap_or(optimizer.duration);
+    let config = RunConfig {
+        optimizer_dt: optimizer.dt,
+        servo_dt,
+        duration,
+        mode,
+        basis: if spec.plan_from == "measured" {
+            PlanBasis::Measured
+        } else {
+            PlanBasis::Setpoint
+        },
+        max_qp_failures: spec.qp_failures_to_fault,
+        telemetry_capacity: TELEMETRY_CAPACITY,
+        max_overruns: spec.overruns_to_fault,
+        dump_ticks: o.dump_ticks,
+    };
+    Ok(Launch {
+        controller,
+        servo,
+        start,
+        config,
+        optimizer,
+        robots,
+        tasks,
+        backend: BackendInfo {
+            plugin,
+            file,
+            command_mode: shape.command_mode,
+            hardware: shape.hardware,
+            ideal,
+            from_scene,
+        },
+        joints,
+        outputs,
+        realtime,
+        notes,
+    })
+}
