@@ -334,6 +334,9 @@ fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), Str
 fn cmd_check(path: PathBuf) -> Result<(), String> {
     let scene = Scene::load(&path).map_err(|e| e.to_string())?;
     let mut reg = Registry::new();
+    // The run's own check first (the implicit ideal backend, the input source), so that
+    // check and run refuse the same scenes.
+    fulcrum_launch::check(&scene, &mut reg, &fulcrum_launch::Overrides::default())?;
     let b = fulcrum_host::assemble::build_checked(&scene, &mut reg).map_err(|e| e.to_string())?;
     let print_params = |params: &[(
         fulcrum_host::loader::ParamSpec,

@@ -144,12 +144,14 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         servo,
         start,
         config,
+        input,
         ..
     } = launch;
     let wall = Instant::now();
     let mut report = fulcrum_runtime::run(
         controller,
         servo,
+        input,
         &start,
         config,
         &mut reporter,
@@ -312,6 +314,18 @@ fn print_report(
                 s.overruns
             );
         }
+    }
+    if let Some((name, c)) = &report.input {
+        println!(
+            "  input {name}: {} commands, {} refused; ticks active {}, clutched {}, released {}, silent {}, refused {}",
+            c.commands,
+            c.refused,
+            c.active_ticks,
+            c.clutched_ticks,
+            c.released_ticks,
+            c.silent_ticks,
+            c.refused_ticks
+        );
     }
     print_failures(summary);
     if let Some(x) = &report.fault {

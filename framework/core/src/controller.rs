@@ -341,6 +341,12 @@ impl Controller {
         Ok(())
     }
 
+    /// The operator's input for the next ticks (what a `teleop` task turns into rows),
+    /// until set again. The runtime sets it before every tick of a scene with `[input]`.
+    pub fn set_operator(&mut self, input: crate::OperatorInput) {
+        self.tick.operator = input;
+    }
+
     /// One optimizer tick at state `q`, time `t`: writes ṡ (zero when the solve failed).
     pub fn tick(
         &mut self,

@@ -13,6 +13,7 @@ pub mod backend;
 pub mod chain;
 pub mod controller;
 pub mod dense;
+pub mod input;
 pub mod model;
 pub mod qp;
 pub mod qpfile;
@@ -23,7 +24,11 @@ pub use chain::{Chain, ChainError, FrameInfo, Link};
 pub use controller::{
     Controller, ControllerConfig, ControllerError, FallbackUse, TaskSlot, TickOutcome,
 };
-pub use fulcrum_types::{BackendShape, CommandMode, Coord, Motion, Space, TaskShape};
+pub use fulcrum_types::{
+    BackendShape, CommandFrame, CommandMode, Coord, InputState, Motion, OperatorCommand,
+    OperatorInput, Space, TaskShape,
+};
+pub use input::InputSource;
 pub use model::{ModelError, RobotEval, RobotModel};
 pub use qp::{Qp, SolveInfo, SolveStatus, Solver};
 pub use task::{TaskModel, TaskRows, TickData};

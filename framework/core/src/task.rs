@@ -31,6 +31,8 @@ pub struct TickData {
     pub actuators: Vec<f64>,
     /// n_actuators × dof.
     pub actuator_jacobian: DMatrix<f64>,
+    /// The operator's input at this tick (silent in a scene without `[input]`).
+    pub operator: fulcrum_types::OperatorInput,
 }
 
 impl TickData {
@@ -47,6 +49,7 @@ impl TickData {
             jacobians: vec![0.0; 6 * n * nf],
             actuators: vec![0.0; na],
             actuator_jacobian: DMatrix::zeros(na, n),
+            operator: fulcrum_types::OperatorInput::silent(),
         }
     }
 

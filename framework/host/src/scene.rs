@@ -541,6 +541,25 @@ impl Default for ServoSpec {
     }
 }
 
+/// Input sources `[input] source` may name.
+pub const INPUT_SOURCES: &[&str] = &["recorded"];
+
+/// The default silence time-out of an input source, s.
+pub const DEFAULT_INPUT_TIMEOUT: f64 = 0.1;
+
+/// The `[input]` table: where the operator's commands come from (docs/teleop.md).
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputSpec {
+    /// The source's kind (one of [`INPUT_SOURCES`]) and its span.
+    pub source: (String, Range<usize>),
+    /// A recorded source's file (resolved against the scene's folder) and its span.
+    pub file: Option<(PathBuf, Range<usize>)>,
+    /// The frame of the commands when the source does not say.
+    pub frame: fulcrum_core::CommandFrame,
+    /// Nothing fresh for this long is silence (the teleop task holds), s.
+    pub timeout: f64,
+}
+
 /// The `[runtime]` table: real-time scheduling requests.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RuntimeSpec {
@@ -592,6 +611,8 @@ pub struct Scene {
     pub servo: ServoSpec,
     /// Real-time scheduling requests.
     pub runtime: RuntimeSpec,
+    /// The operator's input, if the scene has one.
+    pub input: Option<InputSpec>,
     /// The document (for sections other modules read, e.g. tasks).
     pub root: Value,
 }
@@ -606,6 +627,7 @@ pub const TOP_LEVEL_KEYS: &[&str] = &[
     "backend",
     "servo",
     "runtime",
+    "input",
 ];
 
 fn table_entries(v: &Value) -> &[(String, Range<usize>, Value)] {
@@ -713,6 +735,10 @@ impl Scene {
             None => RuntimeSpec::default(),
             Some(v) => parse_runtime(&src, v)?,
         };
+        let input = top
+            .get("input")
+            .map(|v| parse_input(&src, v, path.parent().unwrap_or(Path::new("."))))
+            .transpose()?;
         Ok(Scene {
             source: src,
             name,
@@ -724,6 +750,7 @@ impl Scene {
             backend,
             servo,
             runtime,
+            input,
             root,
         })
     }
@@ -1070,6 +1097,62 @@ fn parse_task(src: &Source, item: &Value) -> Result<TaskSpec, SceneError> {
         level,
         weight,
         parameters,
+    })
+}
+
+fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneError> {
+    let t = TableReader::new(src, "[input]", v, &["source", "file", "frame", "timeout"])?;
+    let (source, span) = t.string("source")?;
+    if !INPUT_SOURCES.contains(&source.as_str()) {
+        return Err(src
+            .error(
+                span,
+                format!("no input source `{source}`"),
+                Some(format!("one of: {}", INPUT_SOURCES.join(", "))),
+            )
+            .into());
+    }
+    let file = t.opt_string("file")?.map(|(f, s)| (base.join(f), s));
+    if source == "recorded" && file.is_none() {
+        return Err(src
+            .error(
+                t.anchor(),
+                "[input] source = \"recorded\" needs a `file`".to_string(),
+                Some("`file = \"recordings/x.csv\"` (t,vx,vy,vz,wx,wy,wz[,clutch]; relative to the scene)".into()),
+            )
+            .into());
+    }
+    let mut frame = fulcrum_core::CommandFrame::World;
+    if let Some((f, s)) = t.opt_string("frame")? {
+        frame = *fulcrum_core::CommandFrame::ALL
+            .iter()
+            .find(|c| c.name() == f)
+            .ok_or_else(|| {
+                src.error(
+                    s,
+                    format!("`frame` = \"{f}\""),
+                    Some("\"world\", \"tool\" or \"camera\"".into()),
+                )
+            })?;
+    }
+    let mut timeout = DEFAULT_INPUT_TIMEOUT;
+    if let Some(v) = t.get("timeout") {
+        timeout = quantity(src, v, "timeout", Dimension::TIME)?;
+        if !(timeout > 0.0 && timeout.is_finite()) {
+            return Err(src
+                .error(
+                    v.span.clone(),
+                    format!("`timeout` = {timeout} s must be positive"),
+                    Some("e.g. `timeout = \"100 ms\"`".into()),
+                )
+                .into());
+        }
+    }
+    Ok(InputSpec {
+        source: (source, span),
+        file,
+        frame,
+        timeout,
     })
 }
 

@@ -166,6 +166,7 @@ fn tick_raw(t: &TickData) -> TickInputRaw {
             cols: t.actuator_jacobian.ncols(),
             col_stride: t.actuator_jacobian.nrows(),
         },
+        operator: fulcrum_plugin_api::abi::OperatorRaw::from_input(&t.operator),
     }
 }
 

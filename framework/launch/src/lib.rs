@@ -81,6 +81,32 @@ pub struct Launch {
     pub realtime: bool,
     /// Things the user should know before the run starts (e.g. real time forced).
     pub notes: Vec<String>,
+    /// The operator's input, in a scene with `[input]`.
+    pub input: Option<fulcrum_runtime::Operator>,
+}
+
+/// The scene's input source, checked by the runtime with the scene's time-out.
+fn make_input(scene: &Scene) -> Result<Option<fulcrum_runtime::Operator>, String> {
+    let Some(spec) = &scene.input else {
+        return Ok(None);
+    };
+    let source: Box<dyn fulcrum_core::InputSource> = match spec.source.0.as_str() {
+        "recorded" => {
+            let (file, span) = spec
+                .file
+                .as_ref()
+                .ok_or("[input] source = \"recorded\" needs a `file`")?;
+            let rec = fulcrum_input::Recorded::open(file, spec.frame).map_err(|e| {
+                scene
+                    .source
+                    .error(span.clone(), format!("[input] file: {e}"), None)
+                    .to_string()
+            })?;
+            Box::new(rec)
+        }
+        other => return Err(format!("no input source `{other}`")),
+    };
+    Ok(Some(fulcrum_runtime::Operator::new(source, spec.timeout)))
 }
 
 /// The scene's own backend, or the ideal one.
@@ -127,6 +153,7 @@ pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<()
         scene.optimizer.solver.0 = name.clone();
     }
     fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
+    make_input(&scene)?;
     Ok(())
 }
 
@@ -291,5 +318,6 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         outputs,
         realtime,
         notes,
+        input: make_input(&scene)?,
     })
 }

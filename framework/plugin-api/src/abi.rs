@@ -25,7 +25,7 @@ pub const MAGIC: [u8; 8] = *b"FULCRUM\0";
 
 /// The ABI version this crate speaks. The host refuses a plugin whose header says
 /// otherwise. Bump on any change to a `#[repr(C)]` type or vtable in this module.
-pub const ABI_VERSION: u32 = 2;
+pub const ABI_VERSION: u32 = 3;
 
 /// Name of the one symbol a plugin library exports (NUL-terminated for `dlsym`).
 pub const DESCRIPTOR_SYMBOL: &[u8] = b"fulcrum_plugin_descriptor\0";
@@ -597,6 +597,62 @@ pub struct TickInputRaw {
     pub n_actuators: usize,
     /// n_actuators × dof actuator Jacobian.
     pub actuator_jacobian: MatRefRaw,
+    /// The operator's input at this tick (ABI 3).
+    pub operator: OperatorRaw,
+}
+
+/// The operator's input as it crosses the ABI ([`fulcrum_types::OperatorInput`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperatorRaw {
+    /// [`fulcrum_types::InputState`] code.
+    pub state: u32,
+    /// [`fulcrum_types::CommandFrame`] code.
+    pub frame: u32,
+    /// `[vx, vy, vz, wx, wy, wz]` (m/s, rad/s) in `frame`; zero unless active.
+    pub twist: [f64; 6],
+    /// Clutch open (1) or closed (0).
+    pub clutch: u8,
+    /// Deadman held (1) or not (0).
+    pub deadman: u8,
+    /// Reserved, zero.
+    pub _reserved: [u8; 6],
+    /// Seconds since the last fresh command (infinite before the first).
+    pub age: f64,
+}
+
+impl OperatorRaw {
+    /// The raw form of `input`.
+    pub fn from_input(input: &fulcrum_types::OperatorInput) -> Self {
+        OperatorRaw {
+            state: input.state.code(),
+            frame: input.command.frame.code(),
+            twist: input.command.twist,
+            clutch: u8::from(input.command.clutch),
+            deadman: u8::from(input.command.deadman),
+            _reserved: [0; 6],
+            age: input.age,
+        }
+    }
+    /// Back to the value; an unknown code reads as a silent input (zero motion).
+    pub fn to_input(&self) -> fulcrum_types::OperatorInput {
+        match (
+            fulcrum_types::InputState::try_from(self.state),
+            fulcrum_types::CommandFrame::try_from(self.frame),
+        ) {
+            (Ok(state), Ok(frame)) => fulcrum_types::OperatorInput {
+                state,
+                command: fulcrum_types::OperatorCommand {
+                    twist: self.twist,
+                    frame,
+                    clutch: self.clutch != 0,
+                    deadman: self.deadman != 0,
+                },
+                age: self.age,
+            },
+            _ => fulcrum_types::OperatorInput::silent(),
+        }
+    }
 }
 
 /// Where a task writes its rows for one tick (all host-owned, sized from its shape).

@@ -46,8 +46,8 @@ mod view;
 pub use abi::{ParamDecl, ABI_VERSION};
 pub use fulcrum_macros::{plugin, Choice, ParamSet};
 pub use fulcrum_types::{
-    BackendShape, CodeError, CommandMode, Coord, Dimension, Motion, ParamType, PluginKind, Space,
-    TaskShape,
+    BackendShape, CodeError, CommandFrame, CommandMode, Coord, Dimension, InputState, Motion,
+    OperatorCommand, OperatorInput, ParamType, PluginKind, Space, TaskShape,
 };
 pub use params::{Direction, Frame, ParamField, ParamSet, Params};
 pub use view::{MatMut, MatRef, Pose};
@@ -62,9 +62,10 @@ pub mod prelude {
     pub use crate::export_plugin;
     pub use crate::geom::{add, cross, dot, norm, scale, sub};
     pub use crate::{
-        plugin, Backend, BackendShape, ChainView, Choice, CommandMode, Coord, Dimension, Direction,
-        Frame, MatMut, MatRef, Measurement, Motion, ParamDecl, ParamSet, Params, Plugin,
-        PluginError, Pose, Robot, RobotOutput, Space, Task, TaskRows, TaskShape, TickView,
+        plugin, Backend, BackendShape, ChainView, Choice, CommandFrame, CommandMode, Coord,
+        Dimension, Direction, Frame, InputState, MatMut, MatRef, Measurement, Motion,
+        OperatorInput, ParamDecl, ParamSet, Params, Plugin, PluginError, Pose, Robot, RobotOutput,
+        Space, Task, TaskRows, TaskShape, TickView,
     };
 }
 
@@ -336,6 +337,11 @@ impl<'a> TickView<'a> {
         // SAFETY: `from_raw` contract.
         let s = unsafe { slice_or_empty(self.raw.jacobians.add(6 * dof * i), 6 * dof) };
         MatRef::from_slice(s, 6, dof)
+    }
+    /// The operator's input at this tick: its state after the runtime's checks (silent
+    /// in a scene without `[input]`) and the command in force (zero unless active).
+    pub fn operator(&self) -> OperatorInput {
+        self.raw.operator.to_input()
     }
     /// Actuator values.
     pub fn actuators(&self) -> &'a [f64] {

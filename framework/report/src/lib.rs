@@ -638,6 +638,18 @@ pub fn summary(
         "fault": report.fault.as_ref().map(|x| json!({"t": x.t, "message": x.message})),
         "loops": loops,
         "telemetry_dropped": report.dropped,
+        "input": report.input.as_ref().map(|(name, c)| json!({
+            "source": name,
+            "commands": c.commands,
+            "refused": c.refused,
+            "ticks": {
+                "active": c.active_ticks,
+                "clutched": c.clutched_ticks,
+                "released": c.released_ticks,
+                "silent": c.silent_ticks,
+                "refused": c.refused_ticks,
+            },
+        })),
         "stale_cycles": report.stale_cycles,
         "refused_cycles": report.refused_cycles,
         "warnings": report.warnings,

@@ -1,15 +1,18 @@
 //! Fulcrum's runtime: the optimizer, servo and telemetry loops ([`runner`]), the clock
-//! they share ([`clock`]: virtual for lockstep runs, wall for real time), and the software
-//! servo with its safety supervisor ([`servo`]), and statistics in fixed memory
-//! ([`stats`]). It drives a [`fulcrum_core::Controller`]
-//! and a [`fulcrum_core::BackendModel`]; it knows nothing of plugins or files.
+//! they share ([`clock`]: virtual for lockstep runs, wall for real time), the software
+//! servo with its safety supervisor ([`servo`]), the operator's input with its checks
+//! ([`operator`]), and statistics in fixed memory ([`stats`]). It drives a
+//! [`fulcrum_core::Controller`], a [`fulcrum_core::BackendModel`] and optionally a
+//! [`fulcrum_core::InputSource`]; it knows nothing of plugins or files.
 
 pub mod clock;
+pub mod operator;
 pub mod runner;
 pub mod servo;
 pub mod stats;
 
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
+pub use operator::{InputCounts, Operator};
 pub use runner::{
     run, Ended, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy, MAX_OUTPUTS,
 };

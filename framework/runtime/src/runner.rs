@@ -22,6 +22,7 @@ use fulcrum_core::{Controller, SolveStatus};
 use nalgebra::DVector;
 
 use crate::clock::{Clock, LoopStats, VirtualClock, WallClock};
+use crate::operator::{InputCounts, Operator};
 use crate::servo::{Fault, OperatingState, Segment, Servo, MAX_DOF};
 
 /// Most task outputs a telemetry record carries.
@@ -117,6 +118,9 @@ pub struct Record {
     pub assembly_us: f64,
     /// Task outputs, in task order.
     pub outputs: [f64; MAX_OUTPUTS],
+    /// The operator's input state at the tick ([`fulcrum_core::InputState`] code; 0 in a
+    /// run without an input source).
+    pub input_state: u32,
 }
 
 /// How a run ended. Every ending goes through the same stop sequence: zero motion
@@ -188,6 +192,8 @@ pub struct RunReport {
     pub optimizer_ticks: u64,
     /// Optimizer ticks solved (or held) before it ended.
     pub ticks_run: u64,
+    /// The input source's name and counts, in a run with one.
+    pub input: Option<(String, InputCounts)>,
 }
 
 /// The first failed tick of a run: where, how, and, when a level was infeasible, the
@@ -249,6 +255,8 @@ struct Optimizer {
     ticks_run: u64,
     /// The outputs of the last tick (the final record repeats them).
     last_outputs: [f64; MAX_OUTPUTS],
+    /// The operator's input, checked before each tick.
+    input: Option<Operator>,
     dt: f64,
 }
 
@@ -295,6 +303,7 @@ impl Optimizer {
             kinematics_us: 0.0,
             assembly_us: 0.0,
             outputs: [0.0; MAX_OUTPUTS],
+            input_state: 0,
         };
         self.ticks_run = tick + 1;
         rec.measured[..n].copy_from_slice(measured);
@@ -333,6 +342,11 @@ impl Optimizer {
             self.plan.copy_from_slice(measured);
         }
         rec.setpoint[..n].copy_from_slice(&self.plan);
+        if let Some(op) = &mut self.input {
+            let input = op.at(t).map_err(|f| (f, None))?;
+            rec.input_state = input.state.code();
+            self.controller.set_operator(input);
+        }
         let outcome = self
             .controller
             .tick(&self.plan, t, tick, &mut self.sdot)
@@ -490,6 +504,7 @@ impl Optimizer {
             kinematics_us: 0.0,
             assembly_us: 0.0,
             outputs: self.last_outputs,
+            input_state: 0,
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
         rec.measured[..n].copy_from_slice(measured);
@@ -569,9 +584,12 @@ fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) {
 /// setpoint). `stop` is set (to a signal number) by whoever wants the run to end early:
 /// the loops see it within one servo cycle. A FAULT, a signal and a failed telemetry write
 /// each end the run at once, through the same stop sequence as the end of the duration.
+/// `input`, when given, is polled and checked before every optimizer tick and handed to
+/// the tasks (a `teleop` task turns it into rows).
 pub fn run(
     controller: Controller,
     mut servo: Servo,
+    input: Option<Operator>,
     start: &[f64],
     config: RunConfig,
     sink: &mut dyn Sink,
@@ -628,6 +646,7 @@ pub fn run(
         dumps: Vec::new(),
         ticks_run: 0,
         last_outputs: [0.0; MAX_OUTPUTS],
+        input,
         dt: config.optimizer_dt,
     };
     let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
@@ -904,5 +923,9 @@ pub fn run(
         dumps: std::mem::take(&mut opt.dumps),
         optimizer_ticks: opt_ticks,
         ticks_run: opt.ticks_run,
+        input: opt
+            .input
+            .as_ref()
+            .map(|op| (op.name().to_string(), op.counts)),
     })
 }

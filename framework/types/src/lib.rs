@@ -1,8 +1,8 @@
 //! The vocabulary the Fulcrum engine and its plugins share: how a coordinate moves
 //! ([`Motion`]), a joint or actuator with its limits ([`Coord`]), what a task declares
 //! ([`TaskShape`]) and a backend ([`BackendShape`], [`Space`], [`CommandMode`]), the plugin
-//! kinds ([`PluginKind`]), parameter types ([`ParamType`]) and physical dimensions
-//! ([`Dimension`]).
+//! kinds ([`PluginKind`]), parameter types ([`ParamType`]), physical dimensions
+//! ([`Dimension`]), and the operator's commands ([`OperatorCommand`], [`OperatorInput`]).
 //!
 //! Each type is defined once, here. `fulcrum-core` (the engine) and `fulcrum-plugin-api`
 //! (what a plugin builds against) both re-export it, so a value a plugin returns is the
@@ -284,6 +284,87 @@ pub struct BackendShape {
     /// virtual clock (which would command the motors faster than the scene says). False
     /// for simulations (simulated motors, the ideal backend), which may run in lockstep.
     pub hardware: bool,
+}
+
+abi_enum! {
+    /// The frame an operator's twist is expressed in (its linear and angular parts both;
+    /// v is the velocity of the driven frame's origin).
+    CommandFrame, "command frame" {
+        /// The world frame.
+        World = 1, "world";
+        /// The driven frame itself (the tool, or gripper): "forward" is along its own z.
+        Tool = 2, "tool";
+        /// The teleop task's `camera` frame: the operator's view.
+        Camera = 3, "camera";
+    }
+}
+
+abi_enum! {
+    /// What the operator's input is at a tick, after the runtime's checks. Anything but
+    /// `Active` commands zero motion: the teleop task holds, the other tasks go on.
+    InputState, "input state" {
+        /// A fresh, finite command with the clutch closed and the deadman held.
+        Active = 1, "active";
+        /// The clutch is open (pressed): the operator repositions the master, the robot
+        /// holds.
+        Clutched = 2, "clutched";
+        /// The deadman is released: no one holds the master.
+        Released = 3, "released";
+        /// Nothing fresh for longer than the input's time-out (or nothing yet).
+        Silent = 4, "silent";
+        /// The last command had a NaN or infinite value: refused.
+        Refused = 5, "refused";
+    }
+}
+
+/// One command of the operator (a master, a keyboard, a console over the network): a
+/// twist `[v; ω]` in SI (m/s, rad/s) in a named frame, with the clutch and deadman
+/// buttons. Plain data, `Copy`: it crosses the loops in a latest-value cell.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperatorCommand {
+    /// `[vx, vy, vz, wx, wy, wz]`, m/s and rad/s, in `frame`.
+    pub twist: [f64; 6],
+    /// The frame of `twist`.
+    pub frame: CommandFrame,
+    /// Clutch open (pressed): zero motion.
+    pub clutch: bool,
+    /// Deadman held (the operator is there). A source without one sets it true.
+    pub deadman: bool,
+}
+
+impl OperatorCommand {
+    /// A command of `twist` in the world frame, clutch closed, deadman held.
+    pub const fn world(twist: [f64; 6]) -> Self {
+        OperatorCommand {
+            twist,
+            frame: CommandFrame::World,
+            clutch: false,
+            deadman: true,
+        }
+    }
+}
+
+/// What a task sees of the operator at a tick: the state, and the command that is in
+/// force (zero unless the state is `Active`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OperatorInput {
+    /// After the runtime's checks.
+    pub state: InputState,
+    /// The command; its twist is zero unless `state` is `Active`.
+    pub command: OperatorCommand,
+    /// Seconds since the last fresh command (infinite before the first).
+    pub age: f64,
+}
+
+impl OperatorInput {
+    /// No operator: silent, zero twist.
+    pub const fn silent() -> Self {
+        OperatorInput {
+            state: InputState::Silent,
+            command: OperatorCommand::world([0.0; 6]),
+            age: f64::INFINITY,
+        }
+    }
 }
 
 #[cfg(test)]

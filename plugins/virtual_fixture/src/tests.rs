@@ -172,6 +172,9 @@ impl Tick {
                 cols: DOF,
                 col_stride: 0,
             },
+            operator: fulcrum_plugin_api::abi::OperatorRaw::from_input(
+                &fulcrum_plugin_api::OperatorInput::silent(),
+            ),
         }
     }
 }

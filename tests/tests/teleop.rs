@@ -1,0 +1,177 @@
+//! The operator in the loop, from the CLI, on tasks/teleop_slu_recorded.toml: a recorded
+//! operator drives the SLU through a throat channel past a forbidden sphere (docs/teleop.md).
+//! Each assertion says what it holds; the tolerances are stated where they are set.
+
+use std::path::{Path, PathBuf};
+
+use fulcrum_tests::{csv_column, repo_root, temp_dir, write_scene};
+use serde_json::Value;
+
+const DT: f64 = 0.01;
+
+fn scene() -> PathBuf {
+    repo_root().join("tasks/teleop_slu_recorded.toml")
+}
+
+fn run(scene: &Path, out: &Path) -> (Value, String) {
+    let s = fulcrum_tests::run_scene(scene, out, &["--no-plots"]);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    (serde_json::from_str(&s).unwrap(), csv)
+}
+
+/// Gripper velocity between rows k and k+1 (world, m/s).
+fn velocity(g: &[Vec<f64>; 3], k: usize) -> [f64; 3] {
+    [0, 1, 2].map(|i| (g[i][k + 1] - g[i][k]) / DT)
+}
+
+#[test]
+fn the_gripper_follows_the_recording_holds_when_it_must_and_the_fixtures_hold() {
+    let (a, b) = (temp_dir("teleop_a"), temp_dir("teleop_b"));
+    let (s, csv) = run(&scene(), &a);
+    let (_, csv_b) = run(&scene(), &b);
+    // Replayed on the run's clock: two lockstep runs are byte-identical.
+    assert!(csv == csv_b, "two lockstep runs differ");
+    assert_eq!(s["ended"], "completed");
+    assert_eq!(s["status_counts"]["solved"], 1200, "{}", s["status_counts"]);
+    // The recording: 575 commands, 5 of them NaN (refused); the clutch open for 1 s (100
+    // ticks); 0.5 s without commands, silent from 100 ms after the last one (41 ticks);
+    // the NaN burst holds until the next valid command (10 ticks).
+    let input = &s["input"];
+    assert_eq!(input["commands"], 575, "{input}");
+    assert_eq!(input["refused"], 5, "{input}");
+    assert_eq!(input["ticks"]["clutched"], 100, "{input}");
+    assert_eq!(input["ticks"]["silent"], 41, "{input}");
+    assert_eq!(input["ticks"]["refused"], 10, "{input}");
+
+    let g = [
+        csv_column(&csv, "gx"),
+        csv_column(&csv, "gy"),
+        csv_column(&csv, "gz"),
+    ];
+    let state = csv_column(&csv, "teleop.state");
+    // Free space (0.01-1 s, before any fixture binds): the gripper moves at the recorded
+    // 2 mm/s along +x. Tolerance 1e-6 m/s (0.05 %): the teleop rows are weighted against
+    // the minimum-motion rows, not a constraint (measured 1.6e-7 m/s).
+    for k in 1..100 {
+        let v = velocity(&g, k);
+        let err = (v[0] - 0.002).abs() + v[1].abs() + v[2].abs();
+        assert!(err < 1e-6, "t = {} s: velocity {v:?}", k as f64 * DT);
+    }
+    // Clutch open (3-4 s), silence (6.09-6.5 s), NaN (9-9.1 s): the state says so, and the
+    // gripper does not move (tolerance 1e-12 m/s; measured ≤ 7e-16).
+    for (from, to, code, what) in [
+        (300, 400, 2.0, "clutched"),
+        (609, 650, 4.0, "silent"),
+        (900, 910, 5.0, "refused"),
+    ] {
+        for k in from..to {
+            assert_eq!(state[k], code, "t = {} s: not {what}", k as f64 * DT);
+            let v = velocity(&g, k);
+            assert!(
+                v.iter().all(|x| x.abs() < 1e-12),
+                "t = {} s ({what}): the gripper moved at {v:?}",
+                k as f64 * DT
+            );
+        }
+    }
+    // The burst at 20 mm/s into the sphere (6.5-9 s) and the channel: both fixtures bind
+    // and hold (≥ −1e-9 m, the scene's distances are mm-scale), whatever the operator asks.
+    let lump = csv_column(&csv, "lump.min_distance");
+    let throat = csv_column(&csv, "throat.min_distance");
+    for (k, (l, t)) in lump.iter().zip(&throat).enumerate() {
+        assert!(
+            *l >= -1e-9 && *t >= -1e-9,
+            "t = {} s: lump {l}, throat {t}",
+            k as f64 * DT
+        );
+    }
+    assert!(
+        lump[650..900].iter().any(|l| *l < 1e-6),
+        "the burst never reached the sphere: the test would not see a push"
+    );
+    assert!(
+        throat.iter().any(|t| t.abs() < 1e-9),
+        "the throat never bound"
+    );
+}
+
+#[test]
+fn an_operator_pushing_into_a_joint_limit_stops_the_joint_there_and_the_rest_goes_on() {
+    // The SLU's bending θL limited to ≥ 35° (it starts at 45°; unlimited, the recording
+    // takes it down to 28.3°): the limit binds. The joint reaches it and never passes it
+    // (1e-9 rad); the operator's motion goes on through the other joints.
+    let text = std::fs::read_to_string(scene()).unwrap();
+    let recording = repo_root().join("tasks/recordings/channel_push.csv");
+    let text = text
+        .replace(
+            "file = \"recordings/channel_push.csv\"",
+            &format!("file = \"{}\"", recording.display()),
+        )
+        .replace(
+            "start = { theta_l = \"45 deg\", delta = \"0 deg\" }",
+            "start = { theta_l = \"45 deg\", delta = \"0 deg\" }\nlimits = { theta_l = { lower = \"35 deg\", upper = \"90 deg\" } }",
+        );
+    let dir = temp_dir("teleop_limit");
+    let path = write_scene(&dir, "limit.toml", &text);
+    let (s, csv) = run(&path, &dir.join("out"));
+    assert_eq!(s["ended"], "completed", "{}", s["first_failure"]);
+    let lower = 35f64.to_radians();
+    let theta_l = csv_column(&csv, "theta_l");
+    let low = theta_l.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(low >= lower - 1e-9, "θL {low} rad past its limit {lower}");
+    assert!(
+        low < lower + 1e-9,
+        "θL went down to {} deg only: the push never reached the limit",
+        low.to_degrees()
+    );
+    let gz = csv_column(&csv, "gz");
+    assert!(
+        gz.last().unwrap() - gz[910] > 0.004,
+        "the last phase (+z at 2 mm/s for 2.9 s) did not go on"
+    );
+}
+
+#[test]
+fn a_bad_input_table_or_recording_is_refused_with_where() {
+    let dir = temp_dir("teleop_bad");
+    let text = std::fs::read_to_string(scene()).unwrap();
+    let bad = text.replace("source = \"recorded\"", "source = \"joystick\"");
+    let path = write_scene(&dir, "bad_source.toml", &bad);
+    let (code, _, err) = fulcrum_tests::run_fulcrum(["check".as_ref(), path.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bad_source.toml:") && err.contains("no input source `joystick`"),
+        "{err}"
+    );
+    assert!(
+        err.contains("recorded"),
+        "the known sources are named: {err}"
+    );
+
+    std::fs::write(
+        dir.join("broken.csv"),
+        "t,vx,vy,vz,wx,wy,wz\n0,0,0,0,0,0,0\n0.1,0,zero,0,0,0,0\n",
+    )
+    .unwrap();
+    let bad = text.replace("recordings/channel_push.csv", "broken.csv");
+    let path = write_scene(&dir, "bad_csv.toml", &bad);
+    // `check` refuses what `run` refuses, and `run` refuses it before it takes a folder.
+    let (code, _, err) = fulcrum_tests::run_fulcrum(["check".as_ref(), path.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("broken.csv:3:"), "{err}");
+    let (code, _, err) = fulcrum_tests::run_fulcrum([
+        "run".as_ref(),
+        path.as_os_str(),
+        "--out".as_ref(),
+        dir.join("out").as_os_str(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("broken.csv:3: `zero` in column `vy` is not a number"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("out").exists(),
+        "a refused scene leaves no output folder"
+    );
+}
