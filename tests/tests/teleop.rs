@@ -9,6 +9,13 @@ use serde_json::Value;
 
 const DT: f64 = 0.01;
 
+/// How far a fixture may be crossed: its rows are linear in the constrained point and
+/// exact for the convex shapes, but the chain's own curvature (the lever arm rotating) is
+/// neglected, an error of ½·r·ω²·ΔT² per tick (plugins/virtual_fixture): with shaft
+/// samples up to r = 0.1 m from `lars.tool` and the LARS turning at up to ω = 10 deg/s,
+/// 1.5e-7 m. (Measured: 2e-14 m on the recorded scene, 4.7e-9 m over the adversarial hour.)
+const FIXTURE_TOL: f64 = 1.5e-7;
+
 fn scene() -> PathBuf {
     repo_root().join("tasks/teleop_slu_recorded.toml")
 }
@@ -75,12 +82,12 @@ fn the_gripper_follows_the_recording_holds_when_it_must_and_the_fixtures_hold() 
         }
     }
     // The burst at 20 mm/s into the sphere (6.5-9 s) and the channel: both fixtures bind
-    // and hold (≥ −1e-9 m, the scene's distances are mm-scale), whatever the operator asks.
+    // and hold (within FIXTURE_TOL), whatever the operator asks.
     let lump = csv_column(&csv, "lump.min_distance");
     let throat = csv_column(&csv, "throat.min_distance");
     for (k, (l, t)) in lump.iter().zip(&throat).enumerate() {
         assert!(
-            *l >= -1e-9 && *t >= -1e-9,
+            *l >= -FIXTURE_TOL && *t >= -FIXTURE_TOL,
             "t = {} s: lump {l}, throat {t}",
             k as f64 * DT
         );
@@ -174,4 +181,141 @@ fn a_bad_input_table_or_recording_is_refused_with_where() {
         !dir.join("out").exists(),
         "a refused scene leaves no output folder"
     );
+}
+
+/// The adversarial soak, shortened for CI (docs/teleop.md has the hour): 100 s of
+/// tasks/soak_slu_servo.toml, 10,000 optimizer ticks over the 1 kHz servo and simulated
+/// motors, a seeded adversarial operator (bursts at 10x, reversals, long pushes, silences,
+/// NaN and Inf bursts, clutch). Limit breaches 0, NaN anywhere 0, fixture and row
+/// violations beyond tolerance 0, lost log records 0, every tick solved.
+#[test]
+fn the_adversarial_soak_breaches_nothing_and_loses_nothing() {
+    soak("soak", None, 10_000);
+}
+
+/// The hour of docs/teleop.md (360,000 ticks, 3.6 million servo cycles; about 25 s in a
+/// debug build): `cargo test -p fulcrum-tests --test teleop -- --ignored`.
+#[test]
+#[ignore]
+fn the_adversarial_hour_breaches_nothing_and_loses_nothing() {
+    soak("soak_hour", Some("3600s"), 360_000);
+}
+
+fn soak(name: &str, duration: Option<&str>, expected_ticks: u64) {
+    let scene = repo_root().join("tasks/soak_slu_servo.toml");
+    let out = temp_dir(name);
+    let mut extra = vec!["--no-plots"];
+    if let Some(d) = duration {
+        extra.extend(["--duration", d]);
+    }
+    let s: Value = serde_json::from_str(&fulcrum_tests::run_scene(&scene, &out, &extra)).unwrap();
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    println!(
+        "soak {name}: {} ticks, statuses {}, input {}, row check {}, wall {} s, peak RSS {} B",
+        s["ticks"],
+        s["status_counts"],
+        s["input"],
+        s["row_check"],
+        s["wall_time_s"],
+        s["peak_rss_bytes"]
+    );
+    assert_eq!(s["ended"], "completed", "{}", s["ended_reason"]);
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert_eq!(ticks, expected_ticks);
+    assert_eq!(
+        s["status_counts"]["solved"].as_u64(),
+        Some(ticks),
+        "{}",
+        s["status_counts"]
+    );
+    // The adversary did what it is for.
+    let input = &s["input"];
+    for k in ["refused", "silent", "clutched"] {
+        assert!(input["ticks"][k].as_u64().unwrap() > 50, "{k}: {input}");
+    }
+    // No row of any answer violates its constraint beyond the check's tolerance.
+    let rc = &s["row_check"];
+    assert!(
+        rc["max_scaled_violation"].as_f64().unwrap() <= rc["tolerance"].as_f64().unwrap(),
+        "{rc}"
+    );
+    // Lost records: none dropped, and the log has one /solver message per tick and the
+    // final state.
+    assert_eq!(s["telemetry_dropped"], 0);
+    let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
+    assert!(!log.truncated);
+    let solver = log.messages.iter().filter(|m| m.topic == "/solver").count() as u64;
+    assert_eq!(solver, ticks + 1, "records in the log");
+    assert_eq!(
+        csv.lines().count() as u64,
+        ticks + 2,
+        "rows in trajectory.csv"
+    );
+    // NaN nowhere: not in a setpoint, a measurement, a pose or an output.
+    for (i, line) in csv.lines().enumerate().skip(1) {
+        assert!(
+            !line.contains("NaN") && !line.contains("inf"),
+            "row {i}: {line}"
+        );
+    }
+    // Joint limits and speed limits: the setpoints stay within [lower, upper] (1e-9 in SI)
+    // and move no faster than max_speed (relative 1e-6); the measured joints within the
+    // servo's tracking tolerance of them (1 mm, 1 deg).
+    let built = fulcrum_tests::build_text("soak_limits", &std::fs::read_to_string(&scene).unwrap())
+        .unwrap();
+    let mut at_limit = 0;
+    for j in built.controller.chain().joints() {
+        let q = csv_column(&csv, &j.name);
+        let reached = q
+            .iter()
+            .filter(|x| (*x - j.lower).abs() < 1e-6 || (*x - j.upper).abs() < 1e-6)
+            .count();
+        println!("soak: {} at a position limit on {reached} rows", j.name);
+        at_limit += usize::from(reached > 0);
+        let m = csv_column(&csv, &format!("measured_{}", j.name));
+        let tol = match j.motion {
+            fulcrum_core::Motion::Linear => 1e-3,
+            fulcrum_core::Motion::Angular => 1f64.to_radians(),
+        };
+        for (k, (x, y)) in q.iter().zip(&m).enumerate() {
+            assert!(
+                *x >= j.lower - 1e-9 && *x <= j.upper + 1e-9,
+                "{} = {x} at row {k}, limits [{}, {}]",
+                j.name,
+                j.lower,
+                j.upper
+            );
+            assert!(
+                (x - y).abs() <= tol,
+                "{}: measured {y}, setpoint {x} at row {k}",
+                j.name
+            );
+        }
+        if j.max_speed.is_finite() {
+            for k in 0..q.len() - 1 {
+                let v = (q[k + 1] - q[k]).abs() / DT;
+                assert!(
+                    v <= j.max_speed * (1.0 + 1e-6),
+                    "{} at {v} > {} at row {k}",
+                    j.name,
+                    j.max_speed
+                );
+            }
+        }
+    }
+    assert!(
+        at_limit > 0,
+        "the operator never pushed a joint into a limit"
+    );
+    // The fixtures hold (commanded), whatever the operator pushes; the throat binds.
+    for name in ["lump.min_distance", "throat.min_distance"] {
+        let d = csv_column(&csv, name);
+        let low = d.iter().cloned().fold(f64::INFINITY, f64::min);
+        let bound = d.iter().filter(|x| x.abs() < 1e-6).count();
+        println!("soak: {name} down to {low:e} m, bound (|d| < 1 µm) on {bound} rows");
+        assert!(low >= -FIXTURE_TOL, "{name} down to {low} m");
+        if name.starts_with("throat") {
+            assert!(bound > 100, "the throat bound on {bound} rows only");
+        }
+    }
 }

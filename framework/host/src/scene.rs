@@ -542,7 +542,7 @@ impl Default for ServoSpec {
 }
 
 /// Input sources `[input] source` may name.
-pub const INPUT_SOURCES: &[&str] = &["recorded"];
+pub const INPUT_SOURCES: &[&str] = &["recorded", "adversarial"];
 
 /// The default silence time-out of an input source, s.
 pub const DEFAULT_INPUT_TIMEOUT: f64 = 0.1;
@@ -558,6 +558,16 @@ pub struct InputSpec {
     pub frame: fulcrum_core::CommandFrame,
     /// Nothing fresh for this long is silence (the teleop task holds), s.
     pub timeout: f64,
+    /// The adversarial source's seed.
+    pub seed: u64,
+    /// The adversarial source's command rate, Hz.
+    pub rate: f64,
+    /// The adversarial source's nominal linear speed, m/s.
+    pub speed: f64,
+    /// The adversarial source's nominal angular speed, rad/s.
+    pub angular_speed: f64,
+    /// The adversarial source's burst factor on the nominal speeds.
+    pub burst: f64,
 }
 
 /// The `[runtime]` table: real-time scheduling requests.
@@ -1101,7 +1111,18 @@ fn parse_task(src: &Source, item: &Value) -> Result<TaskSpec, SceneError> {
 }
 
 fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneError> {
-    let t = TableReader::new(src, "[input]", v, &["source", "file", "frame", "timeout"])?;
+    let keys: &[&str] = &[
+        "source",
+        "file",
+        "frame",
+        "timeout",
+        "seed",
+        "rate",
+        "speed",
+        "angular_speed",
+        "burst",
+    ];
+    let t = TableReader::new(src, "[input]", v, keys)?;
     let (source, span) = t.string("source")?;
     if !INPUT_SOURCES.contains(&source.as_str()) {
         return Err(src
@@ -1148,11 +1169,41 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
                 .into());
         }
     }
+    let positive = |key: &str, dim: Dimension, default: f64| -> Result<f64, Diagnostic> {
+        match t.get(key) {
+            None => Ok(default),
+            Some(v) => {
+                let x = quantity(src, v, key, dim)?;
+                if x > 0.0 && x.is_finite() {
+                    Ok(x)
+                } else {
+                    Err(src.error(
+                        v.span.clone(),
+                        format!("`{key}` = {x} must be positive"),
+                        None,
+                    ))
+                }
+            }
+        }
+    };
+    let rate = positive("rate", Dimension::FREQUENCY, 100.0)?;
+    let speed = positive("speed", Dimension::LINEAR_SPEED, 2e-3)?;
+    let angular_speed = positive("angular_speed", Dimension::ANGULAR_SPEED, 5f64.to_radians())?;
+    let burst = positive("burst", Dimension::NONE, 10.0)?;
+    let seed = match t.get("seed") {
+        None => 1,
+        Some(v) => whole(src, v, "seed", 0)? as u64,
+    };
     Ok(InputSpec {
         source: (source, span),
         file,
         frame,
         timeout,
+        seed,
+        rate,
+        speed,
+        angular_speed,
+        burst,
     })
 }
 

@@ -215,3 +215,205 @@ mod tests {
         assert!(e.to_string().contains("`fast` in column `vx`"), "{e}");
     }
 }
+
+/// A seeded adversarial operator (the soak's, docs/teleop.md): phases of random length,
+/// each one of
+///
+/// - a **burst**: a random direction at up to `burst` times the nominal speeds;
+/// - **reversals**: the same, its sign flipped every 50 ms;
+/// - a long **push** (2-10 s) in one direction at the nominal speeds, into whatever
+///   limit or fixture lies that way;
+/// - a **silence** (50 ms - 1 s without a command);
+/// - a **NaN burst** (20-200 ms of NaN or infinite values);
+/// - the **clutch** open for 0.1-1 s;
+///
+/// commands at `rate` Hz on the run's clock. The same seed gives the same session.
+#[derive(Clone, Debug)]
+pub struct Adversarial {
+    name: String,
+    rng: u64,
+    rate: f64,
+    linear: f64,
+    angular: f64,
+    burst: f64,
+    frame: CommandFrame,
+    /// The current phase: its kind, end time, and twist.
+    phase: (Phase, f64, [f64; 6]),
+    next_t: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    Burst,
+    Reversals,
+    Push,
+    Silence,
+    NanBurst,
+    Clutch,
+}
+
+/// The settings of an [`Adversarial`] source.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdversarialSpec {
+    /// Seed of the session.
+    pub seed: u64,
+    /// Commands per second.
+    pub rate: f64,
+    /// Nominal linear speed, m/s.
+    pub linear: f64,
+    /// Nominal angular speed, rad/s.
+    pub angular: f64,
+    /// A burst's factor on the nominal speeds.
+    pub burst: f64,
+    /// Frame of the commands.
+    pub frame: CommandFrame,
+}
+
+impl Adversarial {
+    /// A session.
+    pub fn new(spec: AdversarialSpec) -> Self {
+        let mut a = Adversarial {
+            name: format!("adversarial seed {}", spec.seed),
+            // xorshift64* must not start at 0.
+            rng: spec.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1,
+            rate: spec.rate,
+            linear: spec.linear,
+            angular: spec.angular,
+            burst: spec.burst,
+            frame: spec.frame,
+            phase: (Phase::Silence, 0.0, [0.0; 6]),
+            next_t: 0.0,
+        };
+        a.new_phase(0.0);
+        a
+    }
+
+    fn unit(&mut self) -> f64 {
+        self.rng ^= self.rng >> 12;
+        self.rng ^= self.rng << 25;
+        self.rng ^= self.rng >> 27;
+        (self.rng.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+
+    /// A random direction in 3D, scaled.
+    fn direction(&mut self, scale: f64) -> [f64; 3] {
+        loop {
+            let v = [
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+            ];
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if n > 0.1 && n <= 1.0 {
+                return [v[0] / n * scale, v[1] / n * scale, v[2] / n * scale];
+            }
+        }
+    }
+
+    fn new_phase(&mut self, t: f64) {
+        let kind = match (self.unit() * 6.0) as u32 {
+            0 => Phase::Burst,
+            1 => Phase::Reversals,
+            2 => Phase::Push,
+            3 => Phase::Silence,
+            4 => Phase::NanBurst,
+            _ => Phase::Clutch,
+        };
+        let (length, speed) = match kind {
+            Phase::Burst => (self.range(0.1, 1.0), self.range(1.0, self.burst)),
+            Phase::Reversals => (self.range(0.3, 2.0), self.range(1.0, self.burst)),
+            Phase::Push => (self.range(2.0, 10.0), 1.0),
+            Phase::Silence => (self.range(0.05, 1.0), 0.0),
+            Phase::NanBurst => (self.range(0.02, 0.2), 0.0),
+            Phase::Clutch => (self.range(0.1, 1.0), 1.0),
+        };
+        let v = self.direction(self.linear * speed);
+        let w = self.direction(self.angular * speed);
+        self.phase = (kind, t + length, [v[0], v[1], v[2], w[0], w[1], w[2]]);
+    }
+}
+
+impl InputSource for Adversarial {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, ModelError> {
+        if t >= self.phase.1 {
+            self.new_phase(t);
+        }
+        if t + 1e-9 < self.next_t {
+            return Ok(None);
+        }
+        self.next_t = t + 1.0 / self.rate;
+        let (kind, _, mut twist) = self.phase;
+        let mut clutch = false;
+        match kind {
+            Phase::Silence => return Ok(None),
+            Phase::NanBurst => {
+                let bad = if self.unit() < 0.5 {
+                    f64::NAN
+                } else {
+                    f64::INFINITY
+                };
+                let i = (self.unit() * 6.0) as usize;
+                twist[i.min(5)] = bad;
+            }
+            Phase::Reversals => {
+                if ((t * 20.0).floor() as i64) % 2 == 1 {
+                    twist = twist.map(|x| -x);
+                }
+            }
+            Phase::Clutch => clutch = true,
+            Phase::Burst | Phase::Push => {}
+        }
+        Ok(Some(OperatorCommand {
+            twist,
+            frame: self.frame,
+            clutch,
+            deadman: true,
+        }))
+    }
+}
+
+#[cfg(test)]
+mod adversarial_tests {
+    use super::*;
+
+    #[test]
+    fn the_same_seed_gives_the_same_session_and_every_phase_occurs() {
+        let spec = AdversarialSpec {
+            seed: 7,
+            rate: 100.0,
+            linear: 0.002,
+            angular: 0.1,
+            burst: 10.0,
+            frame: CommandFrame::World,
+        };
+        let (mut a, mut b) = (Adversarial::new(spec), Adversarial::new(spec));
+        let (mut nan, mut silent, mut clutch, mut fast) = (0, 0, 0, 0);
+        for k in 0..100_000 {
+            let t = k as f64 * 0.01;
+            let (x, y) = (a.poll(t).unwrap(), b.poll(t).unwrap());
+            assert_eq!(format!("{x:?}"), format!("{y:?}"), "tick {k}");
+            match x {
+                None => silent += 1,
+                Some(c) if c.twist.iter().any(|v| !v.is_finite()) => nan += 1,
+                Some(c) if c.clutch => clutch += 1,
+                Some(c) => {
+                    let v = (c.twist[0].powi(2) + c.twist[1].powi(2) + c.twist[2].powi(2)).sqrt();
+                    if v > 5.0 * 0.002 {
+                        fast += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            nan > 100 && silent > 1000 && clutch > 1000 && fast > 1000,
+            "nan {nan}, silent {silent}, clutch {clutch}, fast {fast}"
+        );
+    }
+}

@@ -104,6 +104,16 @@ fn make_input(scene: &Scene) -> Result<Option<fulcrum_runtime::Operator>, String
             })?;
             Box::new(rec)
         }
+        "adversarial" => Box::new(fulcrum_input::Adversarial::new(
+            fulcrum_input::AdversarialSpec {
+                seed: spec.seed,
+                rate: spec.rate,
+                linear: spec.speed,
+                angular: spec.angular_speed,
+                burst: spec.burst,
+                frame: spec.frame,
+            },
+        )),
         other => return Err(format!("no input source `{other}`")),
     };
     Ok(Some(fulcrum_runtime::Operator::new(source, spec.timeout)))
