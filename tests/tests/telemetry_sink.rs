@@ -50,7 +50,7 @@ fn a_sink_that_cannot_keep_up_ends_the_run_as_an_io_error_and_the_stop_runs() {
     let report = fulcrum_runtime::run(
         launch.controller,
         launch.servo,
-        None,
+        fulcrum_runtime::Inputs::default(),
         &launch.start,
         launch.config,
         &mut sink,

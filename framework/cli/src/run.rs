@@ -145,13 +145,17 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         start,
         config,
         input,
+        changes,
         ..
     } = launch;
     let wall = Instant::now();
     let mut report = fulcrum_runtime::run(
         controller,
         servo,
-        input,
+        fulcrum_runtime::Inputs {
+            operator: input,
+            changes,
+        },
         &start,
         config,
         &mut reporter,
@@ -326,6 +330,33 @@ fn print_report(
             c.silent_ticks,
             c.refused_ticks
         );
+    }
+    if report.changes_applied + report.changes_refused > 0 {
+        println!(
+            "  parameter changes: {} applied, {} refused",
+            report.changes_applied, report.changes_refused
+        );
+        for c in summary["changes"]["first"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .take(10)
+        {
+            println!(
+                "    tick {} (t = {} s): {}.{} = {}: {} {}",
+                c["tick"],
+                c["t"],
+                c["task"].as_str().unwrap_or("?"),
+                c["parameter"].as_str().unwrap_or("?"),
+                c["value"].as_str().unwrap_or("?"),
+                if c["applied"] == true {
+                    "applied,"
+                } else {
+                    "REFUSED:"
+                },
+                c["result"].as_str().unwrap_or("")
+            );
+        }
     }
     print_failures(summary);
     if let Some(x) = &report.fault {

@@ -341,6 +341,27 @@ impl Controller {
         Ok(())
     }
 
+    /// A live parameter change of task `task` (by instance name), between two ticks:
+    /// validated and applied whole, or refused with the reason and nothing changed (see
+    /// [`TaskModel::set_parameter`]). Returns the value as applied.
+    pub fn set_parameter(
+        &mut self,
+        task: &str,
+        parameter: &str,
+        value: &str,
+    ) -> Result<String, String> {
+        match self.tasks.iter_mut().find(|t| t.name == task) {
+            Some(slot) => slot
+                .model
+                .set_parameter(parameter, value)
+                .map_err(|e| format!("task `{task}`: {e}")),
+            None => {
+                let names: Vec<&str> = self.tasks.iter().map(|t| t.name.as_str()).collect();
+                Err(format!("no task `{task}`; tasks: {}", names.join(", ")))
+            }
+        }
+    }
+
     /// The operator's input for the next ticks (what a `teleop` task turns into rows),
     /// until set again. The runtime sets it before every tick of a scene with `[input]`.
     pub fn set_operator(&mut self, input: crate::OperatorInput) {

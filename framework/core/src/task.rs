@@ -138,4 +138,14 @@ pub trait TaskModel: Send {
     fn start(&mut self, tick: &TickData) -> Result<(), ModelError>;
     /// Writes this tick's rows into `rows` (cleared by the caller).
     fn update(&mut self, tick: &TickData, rows: &mut TaskRows) -> Result<(), ModelError>;
+    /// A live parameter change, `value` in the scene's syntax (a TOML value: `"2e-4 mm"`,
+    /// `3`, `["1 mm/s", "0 mm/s", "0 mm/s"]`), validated by the scene's rules and applied
+    /// whole or not at all. Returns the value as applied (SI); a refusal says why and
+    /// changes nothing. By default a task takes no live changes.
+    fn set_parameter(&mut self, parameter: &str, value: &str) -> Result<String, String> {
+        let _ = value;
+        Err(format!(
+            "`{parameter}`: this task takes no live parameter changes"
+        ))
+    }
 }

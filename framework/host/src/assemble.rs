@@ -560,7 +560,7 @@ fn build_impl(
     let src = &scene.source;
     let a = assemble(scene, registry)?;
     let opt = scene.optimizer.clone();
-    let description = ChainDescription::new(&a.chain, opt.dt, &a.start);
+    let description = std::sync::Arc::new(ChainDescription::new(&a.chain, opt.dt, &a.start));
     let frames: Vec<String> = a.chain.frames().iter().map(|f| f.name.clone()).collect();
     let mut slots = Vec::new();
     let mut infos = Vec::new();

@@ -399,27 +399,7 @@ impl Library {
 
     /// Creates an instance from values in declaration order (already validated).
     pub fn create(self: &Arc<Self>, values: &[ParamValue]) -> Result<Instance, CallError> {
-        let raw: Vec<abi::ParamValue> = values
-            .iter()
-            .map(|v| match v {
-                ParamValue::Number(x) => raw_number(*x),
-                ParamValue::Integer(x) => raw_number(*x as f64),
-                ParamValue::Bool(b) => raw_number(if *b { 1.0 } else { 0.0 }),
-                ParamValue::Text(s) => abi::ParamValue {
-                    text: abi::AbiStr::borrow(s),
-                    ..raw_number(0.0)
-                },
-                ParamValue::Frame(i, s) => abi::ParamValue {
-                    text: abi::AbiStr::borrow(s),
-                    ..raw_number(*i as f64)
-                },
-                ParamValue::Vector(v) => abi::ParamValue {
-                    vector: v.as_ptr(),
-                    vector_len: v.len(),
-                    ..raw_number(0.0)
-                },
-            })
-            .collect();
+        let raw = raw_values(values);
         let mut err = ErrorSlot::default();
         let mut out: abi::RawInstance = std::ptr::null_mut();
         // SAFETY: `raw` borrows `values`, alive for the call; the descriptor is checked.
@@ -442,6 +422,31 @@ impl Library {
             err,
         })
     }
+}
+
+/// Values in their ABI form (borrowing `values`' strings and vectors).
+fn raw_values(values: &[ParamValue]) -> Vec<abi::ParamValue> {
+    values
+        .iter()
+        .map(|v| match v {
+            ParamValue::Number(x) => raw_number(*x),
+            ParamValue::Integer(x) => raw_number(*x as f64),
+            ParamValue::Bool(b) => raw_number(if *b { 1.0 } else { 0.0 }),
+            ParamValue::Text(s) => abi::ParamValue {
+                text: abi::AbiStr::borrow(s),
+                ..raw_number(0.0)
+            },
+            ParamValue::Frame(i, s) => abi::ParamValue {
+                text: abi::AbiStr::borrow(s),
+                ..raw_number(*i as f64)
+            },
+            ParamValue::Vector(v) => abi::ParamValue {
+                vector: v.as_ptr(),
+                vector_len: v.len(),
+                ..raw_number(0.0)
+            },
+        })
+        .collect()
 }
 
 fn raw_number(x: f64) -> abi::ParamValue {
@@ -479,6 +484,16 @@ impl Instance {
     /// The kind vtable pointer.
     pub fn vtable(&self) -> *const c_void {
         self.library.descriptor().vtable
+    }
+    /// Hands the instance a live parameter change: the whole validated set in declaration
+    /// order, one value changed. On error the plugin has changed nothing.
+    pub fn reconfigure(&mut self, values: &[ParamValue]) -> Result<(), CallError> {
+        let raw = raw_values(values);
+        let f = self.library.descriptor().reconfigure;
+        // SAFETY: `raw` borrows `values`, alive for the call; the instance is live.
+        self.call("reconfigure", |i, e| unsafe {
+            f(i, raw.as_ptr(), raw.len(), e)
+        })
     }
     /// Runs one ABI call: refuses if poisoned, hands the error buffer, checks the status,
     /// and poisons the instance on a panic. Allocates nothing on success.

@@ -129,6 +129,12 @@ fn convert(v: &Spanned<DeValue<'_>>) -> Value {
     Value { span, kind }
 }
 
+/// The top-level entries of a small TOML text (a live parameter change, `name = value`).
+pub fn parse_entries(src: &Source) -> Result<Vec<(String, Range<usize>, Value)>, String> {
+    let doc = DeTable::parse(&src.text).map_err(|e| e.to_string())?;
+    Ok(convert_table(doc.get_ref()))
+}
+
 fn convert_table(t: &DeTable<'_>) -> Vec<(String, Range<usize>, Value)> {
     let mut out: Vec<(String, Range<usize>, Value)> = t
         .iter()
@@ -570,6 +576,21 @@ pub struct InputSpec {
     pub burst: f64,
 }
 
+/// One `[[change]]`: a live parameter change at a time of the run (a scripted operator;
+/// docs/teleop.md). It is applied by the same path as a console's, so a bad one is
+/// refused at run time, not at load.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChangeSpec {
+    /// When, s.
+    pub at: f64,
+    /// The task's instance name.
+    pub task: String,
+    /// The parameter.
+    pub parameter: String,
+    /// The value as written in the scene (TOML text).
+    pub value: String,
+}
+
 /// The `[runtime]` table: real-time scheduling requests.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RuntimeSpec {
@@ -623,6 +644,8 @@ pub struct Scene {
     pub runtime: RuntimeSpec,
     /// The operator's input, if the scene has one.
     pub input: Option<InputSpec>,
+    /// Scheduled live parameter changes.
+    pub changes: Vec<ChangeSpec>,
     /// The document (for sections other modules read, e.g. tasks).
     pub root: Value,
 }
@@ -638,6 +661,7 @@ pub const TOP_LEVEL_KEYS: &[&str] = &[
     "servo",
     "runtime",
     "input",
+    "change",
 ];
 
 fn table_entries(v: &Value) -> &[(String, Range<usize>, Value)] {
@@ -749,6 +773,13 @@ impl Scene {
             .get("input")
             .map(|v| parse_input(&src, v, path.parent().unwrap_or(Path::new("."))))
             .transpose()?;
+        let changes = match top.get("change") {
+            None => Vec::new(),
+            Some(v) => array_of_tables(&src, v, "change")?
+                .iter()
+                .map(|item| parse_change(&src, item))
+                .collect::<Result<Vec<_>, _>>()?,
+        };
         Ok(Scene {
             source: src,
             name,
@@ -761,6 +792,7 @@ impl Scene {
             servo,
             runtime,
             input,
+            changes,
             root,
         })
     }
@@ -1204,6 +1236,42 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         speed,
         angular_speed,
         burst,
+    })
+}
+
+fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
+    let t = TableReader::new(src, "[[change]]", v, &["at", "task", "parameter", "value"])?;
+    let at = match t.get("at") {
+        Some(v) => quantity(src, v, "at", Dimension::TIME)?,
+        None => {
+            return Err(src
+                .error(
+                    t.anchor(),
+                    "[[change]] has no `at`".to_string(),
+                    Some("`at = \"5 s\"`: when, from the start of the run".into()),
+                )
+                .into())
+        }
+    };
+    let (task, _) = t.string("task")?;
+    let (parameter, _) = t.string("parameter")?;
+    let value = match t.get("value") {
+        Some(v) => src.text[v.span.clone()].to_string(),
+        None => {
+            return Err(src
+                .error(
+                    t.anchor(),
+                    "[[change]] has no `value`".to_string(),
+                    Some("`value = \"2e-4 mm\"`, written as in the task's `parameters`".into()),
+                )
+                .into())
+        }
+    };
+    Ok(ChangeSpec {
+        at,
+        task,
+        parameter,
+        value,
     })
 }
 

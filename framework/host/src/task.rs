@@ -33,6 +33,11 @@ fn desc(c: &Coord, name: &str) -> CoordDesc {
     }
 }
 
+// SAFETY: the raw views point into the description's own vectors, which it never
+// changes after construction; sharing it between threads reads immutable data only.
+unsafe impl Send for ChainDescription {}
+unsafe impl Sync for ChainDescription {}
+
 impl ChainDescription {
     /// Describes `chain` (with its effective limits) and the start state for tasks and
     /// backends.
@@ -87,6 +92,15 @@ impl ChainDescription {
         }
     }
 
+    /// The frames' names, in index order.
+    pub fn frame_names(&self) -> Vec<String> {
+        self.frames
+            .iter()
+            // SAFETY: the names point into `_names`, alive while `self` is.
+            .map(|f| unsafe { f.name.as_str() }.unwrap_or("?").to_string())
+            .collect()
+    }
+
     /// The raw view (valid while `self` lives).
     pub fn raw(&self) -> ChainInfoRaw {
         ChainInfoRaw {
@@ -129,6 +143,10 @@ pub struct PluginTask {
     instance: Instance,
     vtable: &'static TaskVTable,
     shape: TaskShape,
+    /// The validated parameters in force, in declaration order.
+    values: Vec<ParamValue>,
+    /// The chain as the task saw it, for a live change's checks.
+    chain: Arc<ChainDescription>,
 }
 
 fn model_error(e: CallError) -> ModelError {
@@ -175,7 +193,7 @@ impl PluginTask {
     pub fn new(
         library: &Arc<Library>,
         values: &[ParamValue],
-        chain: &ChainDescription,
+        chain: &Arc<ChainDescription>,
     ) -> Result<Self, TaskError> {
         if library.info.kind != PluginKind::Task {
             return Err(TaskError::Load(LoadError::WrongKind {
@@ -211,6 +229,8 @@ impl PluginTask {
         }
         let cones = shape.cones.min(abi::MAX_CONES_PER_TASK);
         Ok(PluginTask {
+            values: values.to_vec(),
+            chain: Arc::clone(chain),
             instance,
             vtable,
             shape: TaskShape {
@@ -227,6 +247,71 @@ impl PluginTask {
 impl TaskModel for PluginTask {
     fn shape(&self) -> &TaskShape {
         &self.shape
+    }
+
+    fn set_parameter(&mut self, parameter: &str, value: &str) -> Result<String, String> {
+        let library = Arc::clone(self.instance.library());
+        let info = &library.info;
+        let Some(index) = info.params.iter().position(|p| p.name == parameter) else {
+            let names: Vec<&str> = info.params.iter().map(|p| p.name.as_str()).collect();
+            return Err(format!(
+                "plugin `{}` has no parameter `{parameter}`; one of: {}",
+                info.name,
+                names.join(", ")
+            ));
+        };
+        // The scene's own rules (unit, dimension, bounds, choices, frames), on a one-line
+        // document `parameter = value`.
+        let src = crate::scene::Source {
+            path: std::path::PathBuf::from("live change"),
+            text: format!("{parameter} = {value}"),
+        };
+        let entries = crate::scene::parse_entries(&src)
+            .map_err(|e| format!("`{parameter} = {value}` is not a TOML value: {e}"))?;
+        let frames = self.chain.frame_names();
+        let validated = crate::assemble::validate_params(
+            &src,
+            &info.name,
+            &info.params,
+            &entries,
+            0..0,
+            Some(&frames),
+        )
+        .map_err(|d| match &d.help {
+            Some(h) => format!("{} ({h})", d.message),
+            None => d.message.clone(),
+        })?;
+        let mut values = self.values.clone();
+        values[index] = validated[index].clone();
+        // A change may not change the QP's shape under a running controller: a scratch
+        // instance with the new values says what the shape would be.
+        let scratch = PluginTask::new(&library, &values, &self.chain).map_err(|e| match e {
+            TaskError::Load(l) => l.to_string(),
+            TaskError::Call(c) => c.to_string(),
+        })?;
+        let (a, b) = (&scratch.shape, &self.shape);
+        if a.objective_rows != b.objective_rows
+            || a.inequality_rows != b.inequality_rows
+            || a.cone_dims != b.cone_dims
+            || a.bounds != b.bounds
+            || a.outputs != b.outputs
+        {
+            return Err(format!(
+                "`{parameter}` = {value} changes the task's shape ({} objective, {} inequality rows → {}, {}): not while running",
+                b.objective_rows, b.inequality_rows, a.objective_rows, a.inequality_rows
+            ));
+        }
+        self.instance
+            .reconfigure(&values)
+            .map_err(|e| e.to_string())?;
+        let unit = info.params[index].unit();
+        let shown = if unit.is_empty() {
+            format!("{}", values[index])
+        } else {
+            format!("{} {unit}", values[index])
+        };
+        self.values = values;
+        Ok(shown)
     }
 
     fn start(&mut self, tick: &TickData) -> Result<(), ModelError> {

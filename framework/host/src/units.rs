@@ -296,26 +296,38 @@ pub fn describe_a(d: Dimension) -> String {
     format!("{article} {t}")
 }
 
-/// The SI unit string of a dimension, e.g. `m/s`, `kg*m^2*s^-3*A^-1`.
+/// The SI unit string of a dimension, e.g. `m/s`, `rad/s`, `s/rad`, `kg*m^2/(s^3*A)`.
 pub fn si_unit(d: Dimension) -> String {
     let e = d.exponents();
     let names = ["m", "kg", "s", "A", "rad"];
-    let parts: Vec<String> = names
+    let term = |n: &str, p: i8| {
+        if p == 1 {
+            n.to_string()
+        } else {
+            format!("{n}^{p}")
+        }
+    };
+    let up: Vec<String> = names
         .iter()
         .zip(e)
-        .filter(|(_, p)| *p != 0)
-        .map(|(n, p)| {
-            if p == 1 {
-                n.to_string()
-            } else {
-                format!("{n}^{p}")
-            }
-        })
+        .filter(|(_, p)| *p > 0)
+        .map(|(n, p)| term(n, p))
         .collect();
-    if parts.is_empty() {
-        "1".into()
+    let down: Vec<String> = names
+        .iter()
+        .zip(e)
+        .filter(|(_, p)| *p < 0)
+        .map(|(n, p)| term(n, -p))
+        .collect();
+    let num = if up.is_empty() {
+        "1".to_string()
     } else {
-        parts.join("*")
+        up.join("*")
+    };
+    match down.len() {
+        0 => num,
+        1 => format!("{num}/{}", down[0]),
+        _ => format!("{num}/({})", down.join("*")),
     }
 }
 

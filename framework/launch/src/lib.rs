@@ -83,6 +83,8 @@ pub struct Launch {
     pub notes: Vec<String>,
     /// The operator's input, in a scene with `[input]`.
     pub input: Option<fulcrum_runtime::Operator>,
+    /// Live parameter changes: the scene's `[[change]]` schedule, if it has one.
+    pub changes: Option<Box<dyn fulcrum_runtime::ChangeSource>>,
 }
 
 /// The scene's input source, checked by the runtime with the scene's time-out.
@@ -329,5 +331,23 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         realtime,
         notes,
         input: make_input(&scene)?,
+        changes: (!scene.changes.is_empty()).then(|| {
+            Box::new(fulcrum_runtime::Schedule::new(
+                scene
+                    .changes
+                    .iter()
+                    .map(|c| {
+                        (
+                            c.at,
+                            fulcrum_runtime::ChangeRequest {
+                                task: c.task.clone(),
+                                parameter: c.parameter.clone(),
+                                value: c.value.clone(),
+                            },
+                        )
+                    })
+                    .collect(),
+            )) as Box<dyn fulcrum_runtime::ChangeSource>
+        }),
     })
 }

@@ -88,6 +88,7 @@ pub struct RunLog {
     solver: u16,
     state: u16,
     faults: u16,
+    events: u16,
     seq: u32,
     ticks: u64,
     last_state: Option<String>,
@@ -210,6 +211,16 @@ impl RunLog {
             json!({"type": "object", "title": "fulcrum.Fault", "properties": {
                 "t": {"type": "number"}, "message": {"type": "string"}}}),
         )?;
+        let events = channel(
+            &mut w,
+            "/events",
+            "fulcrum.ParameterChange",
+            json!({"type": "object", "title": "fulcrum.ParameterChange", "properties": {
+                "t": {"type": "number"}, "tick": {"type": "integer"},
+                "task": {"type": "string"}, "parameter": {"type": "string"},
+                "value": {"type": "string"}, "applied": {"type": "boolean"},
+                "result": {"type": "string"}}}),
+        )?;
         let mut meta = BTreeMap::new();
         meta.insert("scene".to_string(), layout.scene.clone());
         meta.insert("joints".to_string(), layout.joints.join(","));
@@ -232,6 +243,7 @@ impl RunLog {
             solver,
             state,
             faults,
+            events,
             seq: 0,
             ticks: 0,
             last_state: None,
@@ -302,6 +314,25 @@ impl RunLog {
         self.state(t, "FAULT", message)?;
         let v = json!({"t": t, "message": message});
         self.put(self.faults, t, &v)?;
+        self.w.flush().map_err(err)
+    }
+
+    /// Logs a live parameter change, applied (`result` = the value in force) or refused
+    /// (`result` = why), and hands the log to the OS at once.
+    #[allow(clippy::too_many_arguments)]
+    pub fn event(
+        &mut self,
+        t: f64,
+        tick: u64,
+        task: &str,
+        parameter: &str,
+        value: &str,
+        applied: bool,
+        result: &str,
+    ) -> Result<(), String> {
+        let v = json!({"t": t, "tick": tick, "task": task, "parameter": parameter,
+            "value": value, "applied": applied, "result": result});
+        self.put(self.events, t, &v)?;
         self.w.flush().map_err(err)
     }
 

@@ -76,13 +76,28 @@ fn param_fields(
     fields: &mut Fields,
     strip: bool,
 ) -> syn::Result<(Vec<Tokens>, Tokens)> {
+    let (decls, construct, _) = param_fields_with_reads(ident, fields, strip)?;
+    Ok((decls, construct))
+}
+
+/// A parameter field: its name, type and index in the declarations.
+type ParamRead = (Ident, syn::Type, usize);
+
+/// As [`param_fields`], and each parameter field with its type and index (for the
+/// generated `reconfigure`).
+fn param_fields_with_reads(
+    ident: &Ident,
+    fields: &mut Fields,
+    strip: bool,
+) -> syn::Result<(Vec<Tokens>, Tokens, Vec<ParamRead>)> {
     let api = api();
     let mut decls = Vec::new();
     let mut inits = Vec::new();
+    let mut reads = Vec::new();
     let mut index = 0usize;
     let named = match fields {
         Fields::Named(f) => &mut f.named,
-        Fields::Unit => return Ok((decls, quote!(#ident))),
+        Fields::Unit => return Ok((decls, quote!(#ident), reads)),
         Fields::Unnamed(f) => {
             return Err(syn::Error::new(
                 f.span(),
@@ -117,9 +132,10 @@ fn param_fields(
         decls.push(field_decl(&fname, &field.ty, &field.attrs, &param_attrs)?);
         let ty = &field.ty;
         inits.push(quote!(#fname: <#ty as #api::ParamField>::read(params, #index)?));
+        reads.push((fname.clone(), ty.clone(), index));
         index += 1;
     }
-    Ok((decls, quote!(#ident { #(#inits),* })))
+    Ok((decls, quote!(#ident { #(#inits),* }), reads))
 }
 
 /// Makes a fieldless enum a text parameter whose choices are its variants in snake case
@@ -250,7 +266,37 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
             "#[plugin] goes on a struct whose fields are the parameters",
         ));
     };
-    let (decls, construct) = param_fields(&ident, &mut data.fields, true)?;
+    let (decls, construct, reads) = param_fields_with_reads(&ident, &mut data.fields, true)?;
+    // A live change: every parameter read first (one that does not read changes nothing),
+    // swapped in, `init` re-run; if `init` refuses, the old values go back and `init` runs
+    // again on them, so the instance is as it was.
+    let names: Vec<&Ident> = reads.iter().map(|(n, _, _)| n).collect();
+    let read_exprs: Vec<Tokens> = reads
+        .iter()
+        .map(|(_, ty, i)| quote!(<#ty as #api::ParamField>::read(params, #i)?))
+        .collect();
+    let tmp: Vec<Ident> = reads
+        .iter()
+        .map(|(n, _, _)| Ident::new(&format!("__new_{n}"), n.span()))
+        .collect();
+    let old: Vec<Ident> = reads
+        .iter()
+        .map(|(n, _, _)| Ident::new(&format!("__old_{n}"), n.span()))
+        .collect();
+    let reinit = init.as_ref().map(|m| {
+        quote! {
+            if let ::core::result::Result::Err(e) = self.#m() {
+                #(self.#names = #old;)*
+                let _ = self.#m();
+                return ::core::result::Result::Err(e);
+            }
+        }
+    });
+    let keep_old = if init.is_some() {
+        quote!(#(let #old = ::core::mem::replace(&mut self.#names, #tmp);)*)
+    } else {
+        quote!(#(self.#names = #tmp;)*)
+    };
     let run_init = init.map(|m| quote!(me.#m()?;));
     let export_kind = match kind {
         Kind::Robot => quote!(robot),
@@ -269,6 +315,13 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
                 let mut me = #construct;
                 #run_init
                 ::core::result::Result::Ok(me)
+            }
+            #[allow(unused_variables)]
+            fn reconfigure(&mut self, params: &#api::Params<'_>) -> ::core::result::Result<(), #api::PluginError> {
+                #(let #tmp = #read_exprs;)*
+                #keep_old
+                #reinit
+                ::core::result::Result::Ok(())
             }
         }
 

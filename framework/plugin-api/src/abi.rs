@@ -402,6 +402,14 @@ pub struct PluginDescriptor {
     ) -> Status,
     /// Destroys an instance.
     pub destroy: unsafe extern "C" fn(instance: RawInstance, err: *mut ErrorBuffer) -> Status,
+    /// Takes a live parameter change: the whole validated set (`n` = `n_params`) with one
+    /// value changed; on error the instance is unchanged (ABI 3).
+    pub reconfigure: unsafe extern "C" fn(
+        instance: RawInstance,
+        params: *const ParamValue,
+        n: usize,
+        err: *mut ErrorBuffer,
+    ) -> Status,
     /// Kind-specific vtable: `*const RobotVTable`, `*const TaskVTable` or
     /// `*const BackendVTable` according to `kind`.
     pub vtable: *const c_void,

@@ -104,6 +104,17 @@ pub trait Plugin: Sized + Send + 'static {
     const PARAMS: &'static [ParamDecl];
     /// Creates an instance from validated parameters (SI units, defaults applied).
     fn create(params: &Params<'_>) -> Result<Self, PluginError>;
+    /// Takes a live parameter change between two ticks (docs/teleop.md): `params` is the
+    /// whole validated set with one value changed. On error nothing may have changed.
+    /// `#[plugin]` writes it (every parameter re-read, `init` re-run, `#[state]` kept);
+    /// by default a plugin takes no live changes.
+    fn reconfigure(&mut self, params: &Params<'_>) -> Result<(), PluginError> {
+        let _ = params;
+        Err(PluginError::new(format!(
+            "plugin `{}` takes no live parameter changes",
+            Self::NAME
+        )))
+    }
 }
 
 /// A coordinate as the ABI carries it (the strings stay borrowed from `c`).

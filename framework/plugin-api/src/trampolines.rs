@@ -119,6 +119,7 @@ pub const fn descriptor<T: Plugin>(
         n_params: T::PARAMS.len(),
         create: create::<T>,
         destroy: destroy::<T>,
+        reconfigure: reconfigure::<T>,
         vtable,
     }
 }
@@ -145,6 +146,25 @@ unsafe extern "C" fn create<T: Plugin>(
         };
         *out = Box::into_raw(Box::new(slot)) as RawInstance;
         Ok(())
+    })
+}
+
+unsafe extern "C" fn reconfigure<T: Plugin>(
+    instance: RawInstance,
+    params: *const ParamValue,
+    n: usize,
+    err: *mut ErrorBuffer,
+) -> Status {
+    guard(err, || {
+        check(n == T::PARAMS.len(), || {
+            format!(
+                "host passed {n} parameter values, plugin declares {}",
+                T::PARAMS.len()
+            )
+        })?;
+        let values = slice(params, n);
+        let p = Params::new(T::PARAMS, values);
+        inst::<T>(instance).reconfigure(&p)
     })
 }
 

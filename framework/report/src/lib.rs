@@ -161,6 +161,8 @@ pub struct Figures {
     pub last_setpoint: Vec<f64>,
     /// Records seen.
     pub records: u64,
+    /// The first live parameter changes (at most [`MAX_SUMMARY_CHANGES`]).
+    pub changes: Vec<Value>,
 }
 
 impl Figures {
@@ -246,6 +248,7 @@ impl Reporter {
                 solve: Histogram::new(),
                 last_setpoint: Vec::with_capacity(n),
                 records: 0,
+                changes: Vec::new(),
             },
             layout,
             out: out.to_path_buf(),
@@ -424,7 +427,34 @@ impl Sink for Reporter {
     fn error(&self) -> Option<String> {
         self.error.clone()
     }
+    fn event(&mut self, e: &fulcrum_runtime::ChangeEvent) {
+        let (applied, result) = match &e.outcome {
+            Ok(v) => (true, v.as_str()),
+            Err(why) => (false, why.as_str()),
+        };
+        if let Err(err) = self.log.event(
+            e.t,
+            e.tick,
+            &e.request.task,
+            &e.request.parameter,
+            &e.request.value,
+            applied,
+            result,
+        ) {
+            self.error.get_or_insert(err);
+        }
+        // The first ones for the summary; all of them are in the log.
+        if self.figures.changes.len() < MAX_SUMMARY_CHANGES {
+            self.figures.changes.push(json!({
+                "tick": e.tick, "t": e.t, "task": e.request.task, "parameter": e.request.parameter,
+                "value": e.request.value, "applied": applied, "result": result,
+            }));
+        }
+    }
 }
+
+/// Changes listed in summary.json (all are in run.mcap's `/events`).
+pub const MAX_SUMMARY_CHANGES: usize = 100;
 
 /// A validated parameter as JSON.
 pub fn param_json(v: &ParamValue) -> Value {
@@ -638,6 +668,11 @@ pub fn summary(
         "fault": report.fault.as_ref().map(|x| json!({"t": x.t, "message": x.message})),
         "loops": loops,
         "telemetry_dropped": report.dropped,
+        "changes": {
+            "applied": report.changes_applied,
+            "refused": report.changes_refused,
+            "first": f.changes,
+        },
         "input": report.input.as_ref().map(|(name, c)| json!({
             "source": name,
             "commands": c.commands,

@@ -5,16 +5,19 @@
 //! [`fulcrum_core::Controller`], a [`fulcrum_core::BackendModel`] and optionally a
 //! [`fulcrum_core::InputSource`]; it knows nothing of plugins or files.
 
+pub mod changes;
 pub mod clock;
 pub mod operator;
 pub mod runner;
 pub mod servo;
 pub mod stats;
 
+pub use changes::{ChangeEvent, ChangeRequest, ChangeSource, Schedule};
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
 pub use operator::{InputCounts, Operator};
 pub use runner::{
-    run, Ended, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy, MAX_OUTPUTS,
+    run, Ended, Inputs, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy,
+    MAX_OUTPUTS,
 };
 pub use servo::{Fault, Gains, OperatingState, Segment, Servo, ServoConfig, MAX_DOF};
 pub use stats::{Decimated, Histogram};

@@ -21,6 +21,7 @@ use crossbeam_utils::atomic::AtomicCell;
 use fulcrum_core::{Controller, SolveStatus};
 use nalgebra::DVector;
 
+use crate::changes::{ChangeEvent, ChangeSource};
 use crate::clock::{Clock, LoopStats, VirtualClock, WallClock};
 use crate::operator::{InputCounts, Operator};
 use crate::servo::{Fault, OperatingState, Segment, Servo, MAX_DOF};
@@ -194,6 +195,10 @@ pub struct RunReport {
     pub ticks_run: u64,
     /// The input source's name and counts, in a run with one.
     pub input: Option<(String, InputCounts)>,
+    /// Live parameter changes applied.
+    pub changes_applied: u64,
+    /// Live parameter changes refused (nothing changed).
+    pub changes_refused: u64,
 }
 
 /// The first failed tick of a run: where, how, and, when a level was infeasible, the
@@ -257,6 +262,13 @@ struct Optimizer {
     last_outputs: [f64; MAX_OUTPUTS],
     /// The operator's input, checked before each tick.
     input: Option<Operator>,
+    /// Live parameter changes, applied before each tick.
+    changes: Option<Box<dyn ChangeSource>>,
+    /// Change events not yet handed to the telemetry.
+    events: Vec<ChangeEvent>,
+    events_tx: Option<Sender<ChangeEvent>>,
+    changes_applied: u64,
+    changes_refused: u64,
     dt: f64,
 }
 
@@ -342,6 +354,21 @@ impl Optimizer {
             self.plan.copy_from_slice(measured);
         }
         rec.setpoint[..n].copy_from_slice(&self.plan);
+        if let Some(src) = self.changes.as_deref_mut() {
+            crate::changes::apply_due(src, &mut self.controller, tick, t, &mut self.events);
+            for e in self.events.drain(..) {
+                if e.outcome.is_ok() {
+                    self.changes_applied += 1;
+                } else {
+                    self.changes_refused += 1;
+                }
+                if let Some(tx) = &self.events_tx {
+                    // Rare and small; a full channel (256 unread events) loses the
+                    // record of one, never the change itself: counted above.
+                    let _ = tx.try_send(e);
+                }
+            }
+        }
         if let Some(op) = &mut self.input {
             let input = op.at(t).map_err(|f| (f, None))?;
             rec.input_state = input.state.code();
@@ -459,6 +486,16 @@ impl Optimizer {
     }
 }
 
+/// What the person (or program) in the loop sends a run: operator commands and live
+/// parameter changes. `Inputs::default()`: neither.
+#[derive(Default)]
+pub struct Inputs {
+    /// The operator's commands, checked before every tick.
+    pub operator: Option<Operator>,
+    /// Live parameter changes, applied between two ticks.
+    pub changes: Option<Box<dyn ChangeSource>>,
+}
+
 /// Names of the solve statuses, indexed by [`Record::status`]; `fault` marks the ticks
 /// after a FAULT, when nothing is solved; `final` the record of the state a completed run
 /// ends in (after its last tick, nothing solved).
@@ -536,6 +573,10 @@ pub trait Sink: Send {
     fn error(&self) -> Option<String> {
         None
     }
+    /// A live parameter change, applied or refused, with its tick.
+    fn event(&mut self, e: &ChangeEvent) {
+        let _ = e;
+    }
 }
 
 /// The signal asking the run to stop, if any (0: none).
@@ -584,12 +625,13 @@ fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) {
 /// setpoint). `stop` is set (to a signal number) by whoever wants the run to end early:
 /// the loops see it within one servo cycle. A FAULT, a signal and a failed telemetry write
 /// each end the run at once, through the same stop sequence as the end of the duration.
-/// `input`, when given, is polled and checked before every optimizer tick and handed to
-/// the tasks (a `teleop` task turns it into rows).
+/// `inputs.operator`, when given, is polled and checked before every optimizer tick and
+/// handed to the tasks (a `teleop` task turns it into rows); `inputs.changes` are applied
+/// between two ticks.
 pub fn run(
     controller: Controller,
     mut servo: Servo,
-    input: Option<Operator>,
+    inputs: Inputs,
     start: &[f64],
     config: RunConfig,
     sink: &mut dyn Sink,
@@ -646,9 +688,16 @@ pub fn run(
         dumps: Vec::new(),
         ticks_run: 0,
         last_outputs: [0.0; MAX_OUTPUTS],
-        input,
+        input: inputs.operator,
+        changes: inputs.changes,
+        events: Vec::new(),
+        events_tx: None,
+        changes_applied: 0,
+        changes_refused: 0,
         dt: config.optimizer_dt,
     };
+    let (etx, erx) = bounded::<ChangeEvent>(256);
+    opt.events_tx = Some(etx);
     let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
     let dropped = AtomicU64::new(0);
     let send = |tx: &Sender<Record>, r: Record| {
@@ -713,6 +762,9 @@ pub fn run(
                 }
                 for r in rx.try_iter() {
                     sink.record(&r);
+                }
+                for e in erx.try_iter() {
+                    sink.event(&e);
                 }
                 if let Some(e) = sink.error() {
                     ended = Ended::IoError(e);
@@ -839,6 +891,9 @@ pub fn run(
                 // Telemetry on this thread: drain until both loops are done.
                 drop(tx);
                 loop {
+                    for e in erx.try_iter() {
+                        sink.event(&e);
+                    }
                     match rx2.recv_timeout(std::time::Duration::from_millis(20)) {
                         Ok(r) => {
                             sink.record(&r);
@@ -890,6 +945,9 @@ pub fn run(
     for r in rx.try_iter() {
         sink.record(&r);
     }
+    for e in erx.try_iter() {
+        sink.event(&e);
+    }
     if ended == Ended::Completed {
         // The state the run ends in, after its last tick (the kinematic simulation's last
         // row): the duration's end, nothing solved.
@@ -927,5 +985,7 @@ pub fn run(
             .input
             .as_ref()
             .map(|op| (op.name().to_string(), op.counts)),
+        changes_applied: opt.changes_applied,
+        changes_refused: opt.changes_refused,
     })
 }

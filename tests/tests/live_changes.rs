@@ -1,0 +1,123 @@
+//! Live parameter changes (reliability row 19), driven by a scene's `[[change]]`
+//! schedule through the same path a console's `set` takes: validated by the scene's rules,
+//! applied atomically between two ticks, logged with the tick, refused with the reason and
+//! nothing changed.
+
+use std::path::Path;
+
+use fulcrum_tests::{repo_root, temp_dir, write_scene};
+use serde_json::Value;
+
+fn change(at: &str, task: &str, parameter: &str, value: &str) -> String {
+    format!(
+        "\n[[change]]\nat = \"{at}\"\ntask = \"{task}\"\nparameter = \"{parameter}\"\nvalue = {value}\n"
+    )
+}
+
+/// Five changes that must each be refused: a wrong dimension, out of range, one that would
+/// change the QP's shape, an unknown task, an unknown parameter.
+fn refused() -> String {
+    [
+        change("40 s", "suture", "epsilon", "\"2e-4 kg\""),
+        change("41 s", "suture", "epsilon", "\"-1 mm\""),
+        change("42 s", "suture", "facets_n", "16"),
+        change("43 s", "sutre", "omega", "\"1 deg/s\""),
+        change("44 s", "suture", "omgea", "\"1 deg/s\""),
+    ]
+    .concat()
+}
+
+fn run(dir: &Path, name: &str, extra: &str) -> (Value, String) {
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml")).unwrap();
+    let scene = write_scene(dir, &format!("{name}.toml"), &format!("{text}{extra}"));
+    let out = dir.join(name);
+    let s = fulcrum_tests::run_scene(&scene, &out, &["--no-plots"]);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    (serde_json::from_str(&s).unwrap(), csv)
+}
+
+#[test]
+fn a_refused_change_changes_nothing_and_says_why() {
+    let dir = temp_dir("live_refused");
+    let (_, base) = run(&dir, "base", "");
+    let (s, csv) = run(&dir, "refused", &refused());
+    assert!(csv == base, "a refused change changed the trajectory");
+    let c = &s["changes"];
+    assert_eq!(c["applied"], 0, "{c}");
+    assert_eq!(c["refused"], 5, "{c}");
+    let why: Vec<&str> = c["first"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["result"].as_str().unwrap())
+        .collect();
+    for (w, expected) in why.iter().zip([
+        "is a mass (kg), but `epsilon` is a length (m)",
+        "`epsilon` = -0.001 m is out of range",
+        "changes the task's shape",
+        "no task `sutre`; tasks: suture,",
+        "plugin `suture` has no parameter `omgea`; one of: frame, omega",
+    ]) {
+        assert!(w.contains(expected), "{w:?} does not say {expected:?}");
+    }
+    // Each logged with its tick, in run.mcap's /events.
+    let dir_out = dir.join("refused");
+    let log = fulcrum_log::read(&dir_out.join("run.mcap")).unwrap();
+    let events: Vec<&Value> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/events")
+        .map(|m| &m.value)
+        .collect();
+    assert_eq!(events.len(), 5);
+    assert_eq!(events[0]["tick"], 4000);
+    assert_eq!(events[0]["applied"], false);
+    assert_eq!(events[4]["tick"], 4400);
+}
+
+#[test]
+fn an_applied_change_takes_effect_between_two_ticks_and_is_logged() {
+    let dir = temp_dir("live_applied");
+    let (_, base) = run(&dir, "base", "");
+    // At 30 s the suture turns twice as fast: 30 s at 1 deg/s, then 60 s at 2 deg/s.
+    let (s, csv) = run(
+        &dir,
+        "applied",
+        &format!(
+            "{}{}",
+            change("30 s", "suture", "omega", "\"2 deg/s\""),
+            refused()
+        ),
+    );
+    let c = &s["changes"];
+    assert_eq!(
+        (c["applied"].as_u64(), c["refused"].as_u64()),
+        (Some(1), Some(5)),
+        "{c}"
+    );
+    let first = &c["first"][0];
+    assert_eq!(first["tick"], 3000, "{first}");
+    assert_eq!(first["applied"], true);
+    assert!(
+        first["result"].as_str().unwrap().ends_with("rad/s"),
+        "{first}"
+    );
+    let rot = s["rotation_deg"].as_f64().unwrap();
+    assert!(
+        (rot - 150.0).abs() < 1e-6,
+        "rotation {rot} deg, expected 150"
+    );
+    // Atomic between two ticks: every row up to tick 3000's state (planned before the
+    // change) is the unchanged run's, byte for byte; the next one is not.
+    let (a, b): (Vec<&str>, Vec<&str>) = (base.lines().collect(), csv.lines().collect());
+    for k in 0..=3001 {
+        assert_eq!(a[k], b[k], "row {k} (tick {})", k as i64 - 1);
+    }
+    assert_ne!(a[3002], b[3002], "tick 3001 runs with the new ω");
+    // The suture centre stays within its sphere across the change.
+    assert!(
+        s["max_drift_m"].as_f64().unwrap() < 1e-7,
+        "{}",
+        s["max_drift_m"]
+    );
+}
