@@ -31,58 +31,87 @@ fn velocity(g: &[Vec<f64>; 3], k: usize) -> [f64; 3] {
     [0, 1, 2].map(|i| (g[i][k + 1] - g[i][k]) / DT)
 }
 
+/// The recorded scene's run: its summary and trajectory, once per test.
+fn recorded(name: &str) -> (Value, String) {
+    run(&scene(), &temp_dir(name))
+}
+
+/// gx, gy, gz of a trajectory.
+fn gripper(csv: &str) -> [Vec<f64>; 3] {
+    [
+        csv_column(csv, "gx"),
+        csv_column(csv, "gy"),
+        csv_column(csv, "gz"),
+    ]
+}
+
+/// Over rows `from..to`, the input state is `code` and the gripper does not move
+/// (tolerance 1e-12 m/s; measured ≤ 7e-16).
+fn holds(csv: &str, from: usize, to: usize, code: f64, what: &str) {
+    let g = gripper(csv);
+    let state = csv_column(csv, "teleop.state");
+    for k in from..to {
+        assert_eq!(state[k], code, "t = {} s: not {what}", k as f64 * DT);
+        let v = velocity(&g, k);
+        assert!(
+            v.iter().all(|x| x.abs() < 1e-12),
+            "t = {} s ({what}): the gripper moved at {v:?}",
+            k as f64 * DT
+        );
+    }
+}
+
 #[test]
-fn the_gripper_follows_the_recording_holds_when_it_must_and_the_fixtures_hold() {
-    let (a, b) = (temp_dir("teleop_a"), temp_dir("teleop_b"));
-    let (s, csv) = run(&scene(), &a);
-    let (_, csv_b) = run(&scene(), &b);
+fn the_gripper_follows_the_recorded_twist_and_two_lockstep_runs_are_byte_identical() {
+    let (s, csv) = recorded("teleop_a");
+    let (_, csv_b) = recorded("teleop_b");
     // Replayed on the run's clock: two lockstep runs are byte-identical.
     assert!(csv == csv_b, "two lockstep runs differ");
     assert_eq!(s["ended"], "completed");
     assert_eq!(s["status_counts"]["solved"], 1200, "{}", s["status_counts"]);
-    // The recording: 575 commands, 5 of them NaN (refused); the clutch open for 1 s (100
-    // ticks); 0.5 s without commands, silent from 100 ms after the last one (41 ticks);
-    // the NaN burst holds until the next valid command (10 ticks).
-    let input = &s["input"];
-    assert_eq!(input["commands"], 575, "{input}");
-    assert_eq!(input["refused"], 5, "{input}");
-    assert_eq!(input["ticks"]["clutched"], 100, "{input}");
-    assert_eq!(input["ticks"]["silent"], 41, "{input}");
-    assert_eq!(input["ticks"]["refused"], 10, "{input}");
-
-    let g = [
-        csv_column(&csv, "gx"),
-        csv_column(&csv, "gy"),
-        csv_column(&csv, "gz"),
-    ];
-    let state = csv_column(&csv, "teleop.state");
+    assert_eq!(s["input"]["commands"], 575, "{}", s["input"]);
     // Free space (0.01-1 s, before any fixture binds): the gripper moves at the recorded
     // 2 mm/s along +x. Tolerance 1e-6 m/s (0.05 %): the teleop rows are weighted against
     // the minimum-motion rows, not a constraint (measured 1.6e-7 m/s).
+    let g = gripper(&csv);
     for k in 1..100 {
         let v = velocity(&g, k);
         let err = (v[0] - 0.002).abs() + v[1].abs() + v[2].abs();
         assert!(err < 1e-6, "t = {} s: velocity {v:?}", k as f64 * DT);
     }
-    // Clutch open (3-4 s), silence (6.09-6.5 s), NaN (9-9.1 s): the state says so, and the
-    // gripper does not move (tolerance 1e-12 m/s; measured ≤ 7e-16).
-    for (from, to, code, what) in [
-        (300, 400, 2.0, "clutched"),
-        (609, 650, 4.0, "silent"),
-        (900, 910, 5.0, "refused"),
-    ] {
-        for k in from..to {
-            assert_eq!(state[k], code, "t = {} s: not {what}", k as f64 * DT);
-            let v = velocity(&g, k);
-            assert!(
-                v.iter().all(|x| x.abs() < 1e-12),
-                "t = {} s ({what}): the gripper moved at {v:?}",
-                k as f64 * DT
-            );
-        }
-    }
-    // The burst at 20 mm/s into the sphere (6.5-9 s) and the channel: both fixtures bind
-    // and hold (within FIXTURE_TOL), whatever the operator asks.
+}
+
+#[test]
+fn input_silence_holds_the_gripper() {
+    // 0.5 s without commands (6.0-6.5 s): silent from 100 ms after the last one, 41 ticks.
+    let (s, csv) = recorded("teleop_silence");
+    assert_eq!(s["input"]["ticks"]["silent"], 41, "{}", s["input"]);
+    holds(&csv, 609, 650, 4.0, "silent");
+}
+
+#[test]
+fn nan_input_is_refused_counted_and_holds_the_gripper() {
+    // 5 NaN commands (9.0-9.1 s): refused, and the gripper holds until the next valid one.
+    let (s, csv) = recorded("teleop_nan");
+    assert_eq!(s["input"]["refused"], 5, "{}", s["input"]);
+    assert_eq!(s["input"]["ticks"]["refused"], 10, "{}", s["input"]);
+    holds(&csv, 900, 910, 5.0, "refused");
+    assert!(!csv.contains("NaN"), "a NaN reached the trajectory");
+}
+
+#[test]
+fn an_open_clutch_holds_the_gripper() {
+    // The clutch open for 1 s (3-4 s): 100 ticks held.
+    let (s, csv) = recorded("teleop_clutch");
+    assert_eq!(s["input"]["ticks"]["clutched"], 100, "{}", s["input"]);
+    holds(&csv, 300, 400, 2.0, "clutched");
+}
+
+#[test]
+fn pushing_past_the_sphere_and_the_throat_the_fixtures_hold() {
+    // The burst at 20 mm/s (ten times the reach) into the sphere (6.5-9 s), and the
+    // channel: both fixtures bind and hold (within FIXTURE_TOL), whatever the operator asks.
+    let (_, csv) = recorded("teleop_fixtures");
     let lump = csv_column(&csv, "lump.min_distance");
     let throat = csv_column(&csv, "throat.min_distance");
     for (k, (l, t)) in lump.iter().zip(&throat).enumerate() {
