@@ -348,3 +348,53 @@ fn soak(name: &str, duration: Option<&str>, expected_ticks: u64) {
         }
     }
 }
+
+/// `fulcrum teleop` through a pseudo-terminal (tests/python/teleop_pty.py): the screen
+/// comes up with the joints against their limits, holding `d` for 1 s moves the gripper
+/// along +x at the keyboard's 2 mm/s, and `q` stops the run in a controlled way (exit 0,
+/// `ended` = `stopped`, drives deactivated, the log complete).
+#[test]
+fn the_terminal_ui_takes_keys_moves_the_gripper_and_q_stops() {
+    let dir = temp_dir("teleop_pty");
+    let out = dir.join("out");
+    let script = repo_root().join("tests/python/teleop_pty.py");
+    let o = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(fulcrum_tests::fulcrum_bin())
+        .arg(scene())
+        .arg(&out)
+        .output()
+        .expect("python3 (the pty driver needs it)");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let r: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert_eq!(r["started"], true, "the screen never came up: {r}");
+    assert_eq!(r["exit"], 0, "{r}");
+    for k in ["saw_active", "saw_bars", "saw_keys_line"] {
+        assert_eq!(r[k], true, "{k}: {}", r["last_frame"]);
+    }
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ended"], "stopped", "{}", s["ended_reason"]);
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["input"]["source"], "keyboard");
+    assert!(
+        s["input"]["ticks"]["active"].as_u64().unwrap() > 50,
+        "{}",
+        s["input"]
+    );
+    // About 1.15 s of +x at 2 mm/s (the held second and the key's hold time); a loaded
+    // machine may stretch or shorten the key repeats: 1-4 mm.
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let (gx, gy) = (csv_column(&csv, "gx"), csv_column(&csv, "gy"));
+    let dx = gx.last().unwrap() - gx[0];
+    let dy = (gy.last().unwrap() - gy[0]).abs();
+    assert!(dx > 1e-3 && dx < 4e-3, "the gripper moved {dx} m along x");
+    assert!(dy < 1e-4, "and {dy} m along y");
+    let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
+    assert!(!log.truncated, "the log was not closed");
+}

@@ -6,6 +6,7 @@ mod new;
 mod qp;
 mod run;
 mod signals;
+mod teleop;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -86,6 +87,21 @@ enum Command {
         #[arg(long)]
         realtime: bool,
     },
+    /// Drive a scene's `teleop` task from the keyboard, in real time, with a terminal
+    /// screen of the joints, the constraints and the input; `q` stops (docs/teleop.md).
+    Teleop {
+        /// The scene file (TOML), with a `teleop` task.
+        scene: PathBuf,
+        /// Output folder (default: runs/SCENE-UTCSTAMP).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Duration in s, or with a unit; default: the scene's.
+        #[arg(long, value_name = "S")]
+        duration: Option<String>,
+        /// Do not write the plots.
+        #[arg(long)]
+        no_plots: bool,
+    },
     /// Re-make a run's summary (report.json) and plots from its log (run.mcap), a killed
     /// run's or a real robot's too.
     Report {
@@ -163,6 +179,27 @@ fn main() -> ExitCode {
         Command::Kinematics { scene, state, json } => {
             cmd_kinematics(scene, state, json).map(|()| 0)
         }
+        Command::Teleop {
+            scene,
+            out,
+            duration,
+            no_plots,
+        } => (|| {
+            let duration = duration.map(|d| parse_duration(&d)).transpose()?;
+            signals::install();
+            run::run(&run::RunOptions {
+                scene,
+                out,
+                duration,
+                dump_qp: None,
+                ticks: None,
+                no_plots,
+                solver: None,
+                realtime: true,
+                keyboard: true,
+            })
+            .map(|(_, ended)| run::exit_code(&ended))
+        })(),
         Command::Run {
             scene,
             out,
@@ -173,18 +210,7 @@ fn main() -> ExitCode {
             solver,
             realtime,
         } => (|| {
-            let duration = duration
-                .map(|d| {
-                    let q = fulcrum_host::units::parse_quantity(&d)
-                        .map_err(|e| format!("--duration: {e}"))?;
-                    if q.dimension != fulcrum_plugin_api::Dimension::TIME
-                        && q.dimension != fulcrum_plugin_api::Dimension::NONE
-                    {
-                        return Err(format!("--duration `{d}` is not a time"));
-                    }
-                    Ok(q.value)
-                })
-                .transpose()?;
+            let duration = duration.map(|d| parse_duration(&d)).transpose()?;
             let ticks = ticks.map(|t| run::parse_tick_range(&t)).transpose()?;
             // From here a signal is a request to stop in a controlled way.
             signals::install();
@@ -197,6 +223,7 @@ fn main() -> ExitCode {
                 no_plots,
                 solver,
                 realtime,
+                keyboard: false,
             })
             .map(|(_, ended)| run::exit_code(&ended))
         })(),
@@ -570,4 +597,15 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
     );
     println!("  statuses: {}", r["status_counts"]);
     println!("  wrote {}", path.display());
+}
+
+/// `--duration`: seconds, or a time with a unit (`5s`, `500ms`).
+fn parse_duration(d: &str) -> Result<f64, String> {
+    let q = fulcrum_host::units::parse_quantity(d).map_err(|e| format!("--duration: {e}"))?;
+    if q.dimension != fulcrum_plugin_api::Dimension::TIME
+        && q.dimension != fulcrum_plugin_api::Dimension::NONE
+    {
+        return Err(format!("--duration `{d}` is not a time"));
+    }
+    Ok(q.value)
 }

@@ -33,6 +33,9 @@ pub struct RunOptions {
     pub solver: Option<String>,
     /// Real-time scheduling.
     pub realtime: bool,
+    /// The keyboard and a terminal screen as the operator (`fulcrum teleop`): real time,
+    /// the keyboard instead of the scene's `[input]`.
+    pub keyboard: bool,
 }
 
 /// Parses `A..B`.
@@ -108,6 +111,8 @@ pub fn exit_code(ended: &Ended) -> u8 {
         Ended::Fault => exit::FAULT,
         Ended::IoError(_) => exit::IO_ERROR,
         Ended::Signal(s) => exit::SIGNAL_BASE.saturating_add((*s).clamp(0, 127) as u8),
+        // A stop the operator asked for is a normal end of a teleoperated run.
+        Ended::Stopped => exit::COMPLETED,
     }
 }
 
@@ -117,7 +122,7 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     let overrides = Overrides {
         duration: opts.duration,
         solver: opts.solver.clone(),
-        realtime: opts.realtime,
+        realtime: opts.realtime || opts.keyboard,
         dump_ticks: opts
             .dump_qp
             .as_ref()
@@ -132,7 +137,36 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         None => PathBuf::from("runs").join(format!("{}-{}", scene.name, utc_stamp())),
     };
     let out_dir = OutDir::take(&out)?;
-    let launch = fulcrum_launch::prepare(&scene, &mut registry, &overrides)?;
+    let mut launch = fulcrum_launch::prepare(&scene, &mut registry, &overrides)?;
+    let console = if opts.keyboard {
+        if !launch.tasks.iter().any(|t| t.plugin == "teleop") {
+            return Err(format!(
+                "fulcrum teleop: scene `{}` has no `teleop` task to turn the keyboard into motion \
+                 (add `[[task]] plugin = \"teleop\"`; docs/teleop.md)",
+                scene.name
+            ));
+        }
+        let info = crate::teleop::ScreenInfo {
+            scene: scene.name.clone(),
+            joints: launch
+                .controller
+                .chain()
+                .joints()
+                .iter()
+                .map(|j| (j.name.clone(), j.motion, j.lower, j.upper))
+                .collect(),
+            outputs: launch.outputs.clone(),
+        };
+        let spec = scene.input.as_ref();
+        let (linear, angular) =
+            spec.map_or((2e-3, 5f64.to_radians()), |s| (s.speed, s.angular_speed));
+        let timeout = spec.map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |s| s.timeout);
+        let (console, source) = crate::teleop::start(info, linear, angular, &crate::signals::STOP)?;
+        launch.input = Some(fulcrum_runtime::Operator::new(Box::new(source), timeout));
+        Some(console)
+    } else {
+        None
+    };
     for n in &launch.notes {
         eprintln!("note: {n}");
     }
@@ -149,18 +183,40 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         ..
     } = launch;
     let wall = Instant::now();
-    let mut report = fulcrum_runtime::run(
-        controller,
-        servo,
-        fulcrum_runtime::Inputs {
-            operator: input,
-            changes,
-        },
-        &start,
-        config,
-        &mut reporter,
-        &crate::signals::STOP,
-    )?;
+    let inputs = fulcrum_runtime::Inputs {
+        operator: input,
+        changes,
+    };
+    let report = match &console {
+        Some(c) => {
+            let mut tee = crate::teleop::Tee {
+                inner: &mut reporter,
+                screen: std::sync::Arc::clone(&c.latest),
+            };
+            fulcrum_runtime::run(
+                controller,
+                servo,
+                inputs,
+                &start,
+                config,
+                &mut tee,
+                &crate::signals::STOP,
+            )
+        }
+        None => fulcrum_runtime::run(
+            controller,
+            servo,
+            inputs,
+            &start,
+            config,
+            &mut reporter,
+            &crate::signals::STOP,
+        ),
+    };
+    if let Some(c) = console {
+        c.finish();
+    }
+    let mut report = report?;
     let wall_s = wall.elapsed().as_secs_f64();
     let mut ended = report.ended.clone();
     if let Some(e) = reporter.finish(&report) {

@@ -486,6 +486,7 @@ pub fn ended_reason(ended: &Ended, fault: Option<&str>, out: &Path) -> Value {
             signal_name(*s)
         )),
         Ended::IoError(e) => json!(format!("writing the logs in {}: {e}", out.display())),
+        Ended::Stopped => json!("the operator asked to stop; stopped, drives deactivated"),
     }
 }
 

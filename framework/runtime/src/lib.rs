@@ -17,7 +17,7 @@ pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
 pub use operator::{InputCounts, Operator};
 pub use runner::{
     run, Ended, Inputs, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy,
-    MAX_OUTPUTS,
+    MAX_OUTPUTS, STOP_BY_OPERATOR,
 };
 pub use servo::{Fault, Gains, OperatingState, Segment, Servo, ServoConfig, MAX_DOF};
 pub use stats::{Decimated, Histogram};

@@ -137,16 +137,32 @@ pub enum Ended {
     /// The telemetry sink could not write (disk full, unwritable log): the run stopped at
     /// the first failed write.
     IoError(String),
+    /// The operator asked to stop (`q` in the terminal UI): [`STOP_BY_OPERATOR`] in the
+    /// stop flag.
+    Stopped,
 }
 
+/// The value of the stop flag that means "the operator asked to stop" (a signal number
+/// is positive).
+pub const STOP_BY_OPERATOR: i32 = -1;
+
 impl Ended {
-    /// `completed`, `fault`, `signal` or `io_error` (the summary's `ended`).
+    /// `completed`, `fault`, `signal`, `io_error` or `stopped` (the summary's `ended`).
     pub fn name(&self) -> &'static str {
         match self {
             Ended::Completed => "completed",
             Ended::Fault => "fault",
             Ended::Signal(_) => "signal",
             Ended::IoError(_) => "io_error",
+            Ended::Stopped => "stopped",
+        }
+    }
+    /// The ending the stop flag asks for.
+    fn asked(flag: i32) -> Ended {
+        if flag == STOP_BY_OPERATOR {
+            Ended::Stopped
+        } else {
+            Ended::Signal(flag)
         }
     }
 }
@@ -721,7 +737,7 @@ pub fn run(
                 clock.set(t);
                 end_t = t;
                 if let Some(sig) = signalled(stop) {
-                    ended = Ended::Signal(sig);
+                    ended = Ended::asked(sig);
                     break;
                 }
                 if k % ratio == 0 {
@@ -931,7 +947,7 @@ pub fn run(
                     config.telemetry_capacity
                 ))
             } else if let Some(sig) = signalled(signal) {
-                Ended::Signal(sig)
+                Ended::asked(sig)
             } else {
                 Ended::Completed
             };

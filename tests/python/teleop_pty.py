@@ -1,0 +1,62 @@
+"""Drives `fulcrum teleop` through a pseudo-terminal, as a person at a keyboard would.
+
+Usage: teleop_pty.py FULCRUM SCENE OUT
+
+Waits for the screen, holds `d` (+x) for one second (a held key repeats every 30 ms),
+waits half a second, presses `q`, and reads the screen until the program exits. Prints
+one JSON object: the exit code, whether each expected piece of screen text was seen, and
+the last frame.
+"""
+
+import json
+import os
+import pty
+import select
+import sys
+import time
+
+fulcrum, scene, out = sys.argv[1:4]
+pid, fd = pty.fork()
+if pid == 0:
+    os.execv(fulcrum, [fulcrum, "teleop", scene, "--out", out, "--no-plots", "--duration", "30s"])
+
+screen = b""
+
+
+def read_for(seconds, until=None):
+    global screen
+    end = time.time() + seconds
+    while time.time() < end:
+        r, _, _ = select.select([fd], [], [], 0.05)
+        if r:
+            try:
+                chunk = os.read(fd, 65536)
+            except OSError:
+                return False
+            if not chunk:
+                return False
+            screen += chunk
+            if until is not None and until in screen:
+                return True
+    return until is None
+
+
+started = read_for(15, b"state ENABLED")
+t0 = time.time()
+while time.time() - t0 < 1.0:
+    os.write(fd, b"d")
+    read_for(0.03)
+read_for(0.5)
+os.write(fd, b"q")
+read_for(15)
+_, status = os.waitpid(pid, 0)
+text = screen.decode("utf-8", "replace")
+frames = text.split("\x1b[H\x1b[2J")
+print(json.dumps({
+    "exit": os.WEXITSTATUS(status) if os.WIFEXITED(status) else -os.WTERMSIG(status),
+    "started": started,
+    "saw_active": "input active" in text,
+    "saw_bars": "#" in text and "theta_l" in text,
+    "saw_keys_line": "q stop" in text,
+    "last_frame": frames[-1][-3000:] if frames else "",
+}))
