@@ -219,17 +219,32 @@ fn slu_run_reproduces_the_reference_corpus() {
 }
 
 #[test]
-fn conflicting_fixtures_are_reported_infeasible_and_the_joints_hold() {
-    let (out, s) = run_scene(
+fn conflicting_fixtures_are_reported_infeasible_the_joints_hold_and_the_run_faults() {
+    // Infeasible on every tick: the joints hold, and the third failure in a row
+    // (`[servo] qp_failures_to_fault`, default 3) is a FAULT (reliability row 8), over the
+    // ideal backend as over any other: exit code 3.
+    let out = temp_dir("conflict");
+    let (text, stdout) = fulcrum_tests::run_scene_exiting(
         &repo_root().join("tests/scenes/conflicting_fixtures.toml"),
-        "conflict",
+        &out,
         &["--no-plots"],
+        3,
     );
+    let s: Value = serde_json::from_str(&text).unwrap();
     assert_eq!(s["ticks"], 10);
+    assert_eq!(s["ended"], "fault", "{stdout}");
+    assert_eq!(s["ticks_run"], 3, "{stdout}");
     assert_eq!(
-        s["status_counts"]["infeasible"], 10,
+        s["status_counts"]["infeasible"], 3,
         "{}",
         s["status_counts"]
+    );
+    assert!(
+        s["ended_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("the QP failed 3 ticks in a row")),
+        "{}",
+        s["ended_reason"]
     );
     let first = &s["first_failure"];
     assert_eq!(first["tick"], 0, "{first}");
@@ -253,12 +268,13 @@ fn conflicting_fixtures_are_reported_infeasible_and_the_joints_hold() {
             "{j} moved although every solve failed"
         );
     }
+    // The three ticks, the one that raised the FAULT too, are in the trajectory.
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert_eq!(
         csv.lines()
             .filter(|l| l.ends_with(",infeasible") || l.contains(",infeasible,"))
             .count(),
-        10
+        3
     );
 }
 

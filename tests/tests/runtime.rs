@@ -113,9 +113,13 @@ plugin = "min_motion"
         ),
     )
     .unwrap();
-    let s = run(&scene, &dir.join("out"), &["--no-plots"]);
+    // Every tick after the first NaN is refused and holds; the third in a row is a FAULT
+    // (reliability row 8; exit code 3).
+    let (s, _) = fulcrum_tests::run_scene_exiting(&scene, &dir.join("out"), &["--no-plots"], 3);
+    let s: Value = serde_json::from_str(&s).unwrap();
+    assert_eq!(s["ended"], "fault", "{}", s["ended_reason"]);
     let failed = s["status_counts"]["failed"].as_u64().unwrap();
-    assert!(failed > 0, "{}", s["status_counts"]);
+    assert_eq!(failed, 3, "{}", s["status_counts"]);
     let first = s["first_failure"]["detail"].as_str().unwrap();
     assert!(first.contains("non-finite jacobian"), "{first}");
     // It moved up to the first NaN and held there.

@@ -27,6 +27,18 @@ fn run(name: &str, text: &str, extra: &[&str]) -> (Value, String) {
     (serde_json::from_str(&summary).unwrap(), stdout)
 }
 
+/// As [`run`], for a run that must end with exit code `code`.
+fn run_exiting(name: &str, text: &str, extra: &[&str], code: i32) -> Value {
+    let dir = temp_dir(name);
+    let scene = write_scene(&dir, &format!("{name}.toml"), text);
+    let args: Vec<&str> = ["--no-plots"]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .collect();
+    let (summary, _) = fulcrum_tests::run_scene_exiting(&scene, &dir.join("out"), &args, code);
+    serde_json::from_str(&summary).unwrap()
+}
+
 /// The reference rigid-tool scene with theta4 limited to ±20° and `extra` lines added to
 /// its `[optimizer]` table in place of `solver = "auto"` (the dense solver is set): theta4 binds at t ≈ 30 s, and the working set changes there.
 fn rigid_limited(extra: &str) -> String {
@@ -85,15 +97,25 @@ fn a_failing_primary_is_rescued_by_the_fallback_and_counted_apart() {
 }
 
 /// The same scene without a fallback: the primary's failures are failed ticks (held), not
-/// hidden, and the summary's first failure names the iteration limit.
+/// hidden, the summary's first failure names the iteration limit, and the third in a row
+/// is a FAULT (reliability row 8; exit code 3): at t = 30.6 s, where theta4 binds.
 #[test]
 fn without_a_fallback_the_same_failures_hold_and_are_counted() {
-    let (s, _) = run(
+    let s = run_exiting(
         "fallback_none",
         &rigid_limited("max_iterations = 1\nfallback = \"none\""),
         &["--duration", "40s"],
+        3,
     );
-    assert!(count(&s, "failed") > 0, "{}", s["status_counts"]);
+    assert_eq!(count(&s, "failed"), 3, "{}", s["status_counts"]);
+    assert_eq!(s["ended"], "fault");
+    assert!(
+        s["ended_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("the QP failed 3 ticks in a row")),
+        "{}",
+        s["ended_reason"]
+    );
     assert_eq!(s["fallback"]["primary_failures"], 0);
     assert!(
         s["first_failure"]["detail"]
@@ -105,11 +127,17 @@ fn without_a_fallback_the_same_failures_hold_and_are_counted() {
 }
 
 /// Reliability row 9: a solve over its time budget holds and is counted. A budget of 1 ns
-/// cannot be met by any solve, so every tick is over budget and nothing moves.
+/// cannot be met by any solve, so every tick is over budget and nothing moves; with
+/// `qp_failures_to_fault` raised the run goes on and counts all 50 (with the default, 3,
+/// the third is a FAULT: row 8).
 #[test]
 fn a_solve_over_its_budget_holds_and_is_counted() {
     let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml")).unwrap();
     let text = with_optimizer_lines(&text, "max_solve_time = \"1 ns\"\nfallback = \"none\"");
+    let s = run_exiting("over_budget_default", &text, &["--duration", "0.5s"], 3);
+    assert_eq!(count(&s, "over_budget"), 3, "{}", s["status_counts"]);
+    assert_eq!(s["ended"], "fault");
+    let text = format!("{text}\n[servo]\nqp_failures_to_fault = 1000000\n");
     let (s, _) = run("over_budget", &text, &["--duration", "0.5s"]);
     assert_eq!(count(&s, "over_budget"), 50, "{}", s["status_counts"]);
     assert_eq!(count(&s, "solved"), 0, "{}", s["status_counts"]);

@@ -203,16 +203,16 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
     }
     // The kinematic simulation's supervisor: over the ideal backend without a `[servo]`
     // table, an ideal drive cannot lose track or jump (what the servo would call tracking
-    // error is the setpoint's own motion in one cycle), and failed ticks hold and are
-    // counted without ending the run, so that a study of where a solver fails sees every
-    // one of them. A `[servo]` table gives the servo's own limits, as over any backend.
+    // error is the setpoint's own motion in one cycle), so those two limits are off.
+    // Everything else holds as over any backend, the FAULT after `qp_failures_to_fault`
+    // failed ticks in a row too (reliability row 8); a study of where a solver fails
+    // raises that count in `[servo]`.
     let mut spec = scene.servo.clone();
     if ideal && !spec.given {
         for s in [&mut spec.angular, &mut spec.linear] {
             s.tracking_tolerance = f64::INFINITY;
             s.max_jump = f64::INFINITY;
         }
-        spec.qp_failures_to_fault = u32::MAX;
     }
     let spec = &spec;
     // Over the ideal backend the servo only forwards the optimizer's setpoints: one servo
