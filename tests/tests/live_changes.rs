@@ -121,3 +121,19 @@ fn an_applied_change_takes_effect_between_two_ticks_and_is_logged() {
         s["max_drift_m"]
     );
 }
+
+/// A fixture's parameters change live too: its `shape` has no default, and a change of
+/// another parameter validates against the values in force, not the declared defaults.
+#[test]
+fn a_fixture_takes_a_live_change_of_its_radius() {
+    let dir = temp_dir("live_fixture");
+    let text = std::fs::read_to_string(repo_root().join("tasks/channel_slu.toml")).unwrap();
+    let extra = change("5 s", "lump", "radius", "\"6 mm\"");
+    let scene = write_scene(&dir, "fixture.toml", &format!("{text}{extra}"));
+    let out = dir.join("out");
+    let s: Value =
+        serde_json::from_str(&fulcrum_tests::run_scene(&scene, &out, &["--no-plots"])).unwrap();
+    let c = &s["changes"];
+    assert_eq!(c["applied"], 1, "{c}");
+    assert_eq!(c["first"][0]["result"], "0.006 m", "{c}");
+}

@@ -128,6 +128,13 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
             .as_ref()
             .map(|_| opts.ticks.unwrap_or((0, u64::MAX))),
     };
+    if opts.keyboard && !scene.tasks.iter().any(|t| t.plugin.0 == "teleop") {
+        return Err(format!(
+            "fulcrum teleop: scene `{}` has no `teleop` task to turn the keyboard into motion \
+             (add a `[[task]]` with `plugin = \"teleop\"`; docs/teleop.md)",
+            scene.name
+        ));
+    }
     let mut registry = Registry::new();
     // Everything checked before the output folder is taken and before the backend is
     // created (which opens its device): a refused scene leaves nothing and moves nothing.
@@ -139,13 +146,6 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     let out_dir = OutDir::take(&out)?;
     let mut launch = fulcrum_launch::prepare(&scene, &mut registry, &overrides)?;
     let console = if opts.keyboard {
-        if !launch.tasks.iter().any(|t| t.plugin == "teleop") {
-            return Err(format!(
-                "fulcrum teleop: scene `{}` has no `teleop` task to turn the keyboard into motion \
-                 (add `[[task]] plugin = \"teleop\"`; docs/teleop.md)",
-                scene.name
-            ));
-        }
         let info = crate::teleop::ScreenInfo {
             scene: scene.name.clone(),
             joints: launch

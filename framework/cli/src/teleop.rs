@@ -5,7 +5,7 @@
 //! in a controlled way (the same stop sequence as every ending: `ended` = `stopped`).
 //!
 //! Keys (world frame): `d`/`a` ±x, `w`/`s` ±y, `r`/`f` ±z, `z`/`x` ± rotation about z,
-//! space toggles the clutch, `q` stops. A terminal reports key presses, not releases: a
+//! space toggles the clutch, `q` (or Ctrl-C) stops. A terminal reports key presses, not releases: a
 //! key moves the gripper while it repeats (held keys repeat every ~30 ms) and for
 //! [`HOLD`] after its last repeat; the keyboard sends its state at 50 Hz, so it is never
 //! silent while the program runs.
@@ -81,7 +81,9 @@ impl RawTerminal {
                 ));
             }
             let saved = t;
-            t.c_lflag &= !(libc::ICANON | libc::ECHO);
+            // ISIG off too: Ctrl-C and Ctrl-\ arrive as keys (a controlled stop, like `q`)
+            // instead of killing the process with the terminal still raw.
+            t.c_lflag &= !(libc::ICANON | libc::ECHO | libc::ISIG);
             t.c_cc[libc::VMIN] = 0;
             t.c_cc[libc::VTIME] = 0;
             if libc::tcsetattr(fd, libc::TCSANOW, &t) != 0 {
@@ -203,7 +205,8 @@ fn key_loop(done: &AtomicBool, cell: &Latest, linear: f64, angular: f64, stop: &
         let n = unsafe { libc::read(0, buf.as_mut_ptr().cast(), buf.len()) };
         for &k in buf.iter().take(n.max(0) as usize) {
             match k {
-                b'q' | b'Q' => {
+                // q, or Ctrl-C / Ctrl-\ (raw mode delivers them as bytes).
+                b'q' | b'Q' | 0x03 | 0x1c => {
                     stop.store(fulcrum_runtime::STOP_BY_OPERATOR, Ordering::Release);
                     return;
                 }

@@ -269,10 +269,22 @@ impl TaskModel for PluginTask {
         let entries = crate::scene::parse_entries(&src)
             .map_err(|e| format!("`{parameter} = {value}` is not a TOML value: {e}"))?;
         let frames = self.chain.frame_names();
+        // The other parameters keep the values in force: as defaults here, so that a
+        // parameter without a declared default (a fixture's `shape`) does not refuse a
+        // change of another one.
+        let specs: Vec<crate::loader::ParamSpec> = info
+            .params
+            .iter()
+            .zip(&self.values)
+            .map(|(s, v)| crate::loader::ParamSpec {
+                default: Some(v.clone()),
+                ..s.clone()
+            })
+            .collect();
         let validated = crate::assemble::validate_params(
             &src,
             &info.name,
-            &info.params,
+            &specs,
             &entries,
             0..0,
             Some(&frames),

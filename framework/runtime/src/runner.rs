@@ -379,9 +379,9 @@ impl Optimizer {
                     self.changes_refused += 1;
                 }
                 if let Some(tx) = &self.events_tx {
-                    // Rare and small; a full channel (256 unread events) loses the
-                    // record of one, never the change itself: counted above.
-                    let _ = tx.try_send(e);
+                    // Unbounded: never full; it fails only once the run's end has dropped
+                    // the receiver, and the counts above hold the change anyway.
+                    let _ = tx.send(e);
                 }
             }
         }
@@ -664,7 +664,10 @@ pub fn run(
             config.optimizer_dt, config.servo_dt
         ));
     }
-    let servo_ticks = (config.duration / config.servo_dt).round() as u64;
+    // A whole number of optimizer ticks, and the servo cycles of exactly those: a duration
+    // between two ticks rounds to the nearer, in both modes alike.
+    let servo_ticks =
+        ((config.duration / config.optimizer_dt).round() as u64).saturating_mul(ratio);
     let mut controller = controller;
     let n_outputs = controller
         .tasks()
@@ -712,7 +715,8 @@ pub fn run(
         changes_refused: 0,
         dt: config.optimizer_dt,
     };
-    let (etx, erx) = bounded::<ChangeEvent>(256);
+    // Unbounded: changes are rare, each already allocates, and none may go unlogged.
+    let (etx, erx) = crossbeam_channel::unbounded::<ChangeEvent>();
     opt.events_tx = Some(etx);
     let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
     let dropped = AtomicU64::new(0);
@@ -847,7 +851,10 @@ pub fn run(
                                 if let Some(rec) = rec {
                                     send(&tx_opt, rec);
                                 }
-                                *opt_result = Some(f);
+                                // The first fault is the one reported (as in lockstep).
+                                if opt_result.is_none() {
+                                    *opt_result = Some(f);
+                                }
                                 opt_fault.store(true);
                             }
                         }
