@@ -7,9 +7,7 @@
 use std::ffi::OsStr;
 use std::path::Path;
 
-use fulcrum_tests::{
-    repo_root, run_fulcrum, run_scene_printing, temp_dir, with_optimizer_lines, write_scene,
-};
+use fulcrum_tests::{repo_root, run_fulcrum, temp_dir, with_optimizer_lines, write_scene};
 use serde_json::Value;
 
 fn run_cli(args: &[&str], scene: &Path) -> (i32, String, String) {
@@ -17,26 +15,24 @@ fn run_cli(args: &[&str], scene: &Path) -> (i32, String, String) {
 }
 
 fn run(name: &str, text: &str, extra: &[&str]) -> (Value, String) {
-    let dir = temp_dir(name);
-    let scene = write_scene(&dir, &format!("{name}.toml"), text);
-    let args: Vec<&str> = ["--no-plots"]
-        .into_iter()
-        .chain(extra.iter().copied())
-        .collect();
-    let (summary, stdout) = run_scene_printing(&scene, &dir.join("out"), &args);
-    (serde_json::from_str(&summary).unwrap(), stdout)
+    run_ending(name, text, extra, 0)
 }
 
 /// As [`run`], for a run that must end with exit code `code`.
 fn run_exiting(name: &str, text: &str, extra: &[&str], code: i32) -> Value {
+    run_ending(name, text, extra, code).0
+}
+
+/// The scene `text` run with `--no-plots` and `extra`; it must exit with `code`.
+fn run_ending(name: &str, text: &str, extra: &[&str], code: i32) -> (Value, String) {
     let dir = temp_dir(name);
     let scene = write_scene(&dir, &format!("{name}.toml"), text);
     let args: Vec<&str> = ["--no-plots"]
         .into_iter()
         .chain(extra.iter().copied())
         .collect();
-    let (summary, _) = fulcrum_tests::run_scene_exiting(&scene, &dir.join("out"), &args, code);
-    serde_json::from_str(&summary).unwrap()
+    let (summary, stdout) = fulcrum_tests::run_scene_exiting(&scene, &dir.join("out"), &args, code);
+    (serde_json::from_str(&summary).unwrap(), stdout)
 }
 
 /// The reference rigid-tool scene with theta4 limited to ±20° and `extra` lines added to

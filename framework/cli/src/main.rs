@@ -361,10 +361,9 @@ fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), Str
 fn cmd_check(path: PathBuf) -> Result<(), String> {
     let scene = Scene::load(&path).map_err(|e| e.to_string())?;
     let mut reg = Registry::new();
-    // The run's own check first (the implicit ideal backend, the input source), so that
-    // check and run refuse the same scenes.
-    fulcrum_launch::check(&scene, &mut reg, &fulcrum_launch::Overrides::default())?;
-    let b = fulcrum_host::assemble::build_checked(&scene, &mut reg).map_err(|e| e.to_string())?;
+    // The run's own check (the implicit ideal backend, the input source), so that check and
+    // run refuse the same scenes; what it built is what is printed.
+    let b = fulcrum_launch::check(&scene, &mut reg, &fulcrum_launch::Overrides::default())?;
     let print_params = |params: &[(
         fulcrum_host::loader::ParamSpec,
         fulcrum_host::loader::ParamValue,
@@ -468,7 +467,8 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             ),
         }
     );
-    if let Some((name, file)) = &b.backend_info {
+    // The scene's own backend only: the ideal one of a scene without `[backend]` is implied.
+    if let Some((name, file)) = b.backend_info.as_ref().filter(|_| scene.backend.is_some()) {
         println!(
             "backend: plugin `{name}` ({}), parameters validated (the device is opened by `run` only)",
             file.display()

@@ -157,16 +157,18 @@ pub fn check_overrides(o: &Overrides) -> Result<(), String> {
 
 /// Validates everything [`prepare`] would build without creating the backend (which
 /// opens its device): a front end calls it before it takes an output folder, so a
-/// refused scene leaves nothing behind and touches no hardware.
-pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<(), String> {
+/// refused scene leaves nothing behind and touches no hardware. Returns what it built
+/// (`backend` is `None`; `backend_info` names the ideal backend for a scene without one).
+pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Built, String> {
     check_overrides(o)?;
     let (mut scene, _) = with_backend(scene);
     if let Some(name) = &o.solver {
         scene.optimizer.solver.0 = name.clone();
     }
-    fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
+    let built =
+        fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
     make_input(&scene)?;
-    Ok(())
+    Ok(built)
 }
 
 /// Builds the run of `scene` with the command line's overrides.

@@ -124,6 +124,24 @@ pub const fn descriptor<T: Plugin>(
     }
 }
 
+/// The host's `n` parameter values as `T`'s declared parameters (refused unless `n` is
+/// the number `T` declares).
+///
+/// # Safety
+/// `params` points to `n` values valid for the call.
+unsafe fn declared_params<'a, T: Plugin>(
+    params: *const ParamValue,
+    n: usize,
+) -> Result<Params<'a>, PluginError> {
+    check(n == T::PARAMS.len(), || {
+        format!(
+            "host passed {n} parameter values, plugin declares {}",
+            T::PARAMS.len()
+        )
+    })?;
+    Ok(Params::new(T::PARAMS, slice(params, n)))
+}
+
 unsafe extern "C" fn create<T: Plugin>(
     params: *const ParamValue,
     n: usize,
@@ -131,14 +149,7 @@ unsafe extern "C" fn create<T: Plugin>(
     err: *mut ErrorBuffer,
 ) -> Status {
     guard(err, || {
-        check(n == T::PARAMS.len(), || {
-            format!(
-                "host passed {n} parameter values, plugin declares {}",
-                T::PARAMS.len()
-            )
-        })?;
-        let values = slice(params, n);
-        let p = Params::new(T::PARAMS, values);
+        let p = declared_params::<T>(params, n)?;
         let inst = T::create(&p)?;
         let slot = Slot {
             plugin: inst,
@@ -156,14 +167,7 @@ unsafe extern "C" fn reconfigure<T: Plugin>(
     err: *mut ErrorBuffer,
 ) -> Status {
     guard(err, || {
-        check(n == T::PARAMS.len(), || {
-            format!(
-                "host passed {n} parameter values, plugin declares {}",
-                T::PARAMS.len()
-            )
-        })?;
-        let values = slice(params, n);
-        let p = Params::new(T::PARAMS, values);
+        let p = declared_params::<T>(params, n)?;
         inst::<T>(instance).reconfigure(&p)
     })
 }
