@@ -13,7 +13,7 @@ use fulcrum_host::{Registry, Scene};
 use nalgebra::DVector;
 use serde_json::{json, Map, Value};
 
-use crate::run::percentile;
+use fulcrum_cli::run::percentile;
 
 fn stats(v: &mut [f64]) -> Value {
     v.sort_by(f64::total_cmp);

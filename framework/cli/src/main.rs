@@ -4,9 +4,8 @@
 mod bench;
 mod new;
 mod qp;
-mod run;
-mod signals;
-mod teleop;
+
+use fulcrum_cli::{run, signals};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -185,7 +184,7 @@ fn main() -> ExitCode {
             duration,
             no_plots,
         } => (|| {
-            let duration = duration.map(|d| parse_duration(&d)).transpose()?;
+            let duration = duration.map(|d| run::parse_duration(&d)).transpose()?;
             signals::install();
             run::run(&run::RunOptions {
                 scene,
@@ -210,7 +209,7 @@ fn main() -> ExitCode {
             solver,
             realtime,
         } => (|| {
-            let duration = duration.map(|d| parse_duration(&d)).transpose()?;
+            let duration = duration.map(|d| run::parse_duration(&d)).transpose()?;
             let ticks = ticks.map(|t| run::parse_tick_range(&t)).transpose()?;
             // From here a signal is a request to stop in a controlled way.
             signals::install();
@@ -597,15 +596,4 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
     );
     println!("  statuses: {}", r["status_counts"]);
     println!("  wrote {}", path.display());
-}
-
-/// `--duration`: seconds, or a time with a unit (`5s`, `500ms`).
-fn parse_duration(d: &str) -> Result<f64, String> {
-    let q = fulcrum_host::units::parse_quantity(d).map_err(|e| format!("--duration: {e}"))?;
-    if q.dimension != fulcrum_plugin_api::Dimension::TIME
-        && q.dimension != fulcrum_plugin_api::Dimension::NONE
-    {
-        return Err(format!("--duration `{d}` is not a time"));
-    }
-    Ok(q.value)
 }

@@ -12,7 +12,7 @@ use fulcrum_core::Motion;
 use fulcrum_host::{Registry, Scene};
 use fulcrum_launch::{Launch, Overrides};
 use fulcrum_report::{Layout, OutDir, Reporter, RunInfo};
-use fulcrum_runtime::{Ended, RunReport};
+use fulcrum_runtime::{Ended, RunReport, Sink};
 use serde_json::{json, Map, Value};
 
 /// Options of `fulcrum run`.
@@ -38,6 +38,17 @@ pub struct RunOptions {
     pub keyboard: bool,
 }
 
+/// Parses `--duration`: seconds, or a time with its unit (`5s`, `500 ms`).
+pub fn parse_duration(d: &str) -> Result<f64, String> {
+    let q = fulcrum_host::units::parse_quantity(d).map_err(|e| format!("--duration: {e}"))?;
+    if q.dimension != fulcrum_plugin_api::Dimension::TIME
+        && q.dimension != fulcrum_plugin_api::Dimension::NONE
+    {
+        return Err(format!("--duration `{d}` is not a time"));
+    }
+    Ok(q.value)
+}
+
 /// Parses `A..B`.
 pub fn parse_tick_range(s: &str) -> Result<(u64, u64), String> {
     let (a, b) = s
@@ -57,7 +68,7 @@ pub fn parse_tick_range(s: &str) -> Result<(u64, u64), String> {
     Ok((a, b))
 }
 
-pub(crate) fn percentile(sorted: &[f64], p: f64) -> f64 {
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
     }
@@ -65,7 +76,7 @@ pub(crate) fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
-pub(crate) fn utc_stamp() -> String {
+pub fn utc_stamp() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs() as i64)
@@ -116,13 +127,65 @@ pub fn exit_code(ended: &Ended) -> u8 {
     }
 }
 
+/// A front end that joins a run from outside the process: the Zenoh console bridge
+/// (`fulcrum-zenoh`). It may take the operator's input and the live parameter changes, and
+/// it sees every record and change event. A run with one is always in real time: a
+/// person or program at the other end lives on the wall clock.
+pub trait Remote {
+    /// Its name in messages (`zenoh`).
+    fn name(&self) -> &str;
+    /// Checks the scene is one it can serve and opens its connections: before the scene
+    /// is built, the output folder taken or the backend opened, so a refusal (a busy
+    /// port) leaves nothing behind.
+    fn open(&mut self, scene: &Scene) -> Result<(), String>;
+    /// The run is built and about to start: supply the operator's input when the scene's
+    /// `[input]` names this remote, and take over (or add to) the change source.
+    fn attach(&mut self, scene: &Scene, launch: &mut Launch) -> Result<(), String>;
+    /// The telemetry sink of the run: the reporter, seen through the remote.
+    fn sink<'a>(&'a mut self, reporter: &'a mut dyn Sink) -> Box<dyn Sink + 'a>;
+    /// The run ended so (after the logs were closed).
+    fn finish(&mut self, report: &RunReport, ended: &Ended);
+    /// Lines for the report on the terminal.
+    fn report(&self) -> Vec<String>;
+}
+
+/// Whether a scene needs the Zenoh bridge: a `[zenoh]` table or `[input] source = "zenoh"`.
+pub fn needs_zenoh(scene: &Scene) -> bool {
+    scene.zenoh.is_some() || scene.input.as_ref().is_some_and(|i| i.source.0 == "zenoh")
+}
+
 /// Runs the scene; returns the output folder and how the run ended.
 pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
+    run_with(opts, None)
+}
+
+/// Runs the scene with a remote front end joined to it.
+pub fn run_with(
+    opts: &RunOptions,
+    mut remote: Option<&mut dyn Remote>,
+) -> Result<(PathBuf, Ended), String> {
     let scene = Scene::load(&opts.scene).map_err(|e| e.to_string())?;
+    match remote.as_deref_mut() {
+        Some(r) => r.open(&scene)?,
+        None if needs_zenoh(&scene) => {
+            return Err(format!(
+                "scene `{}` talks to a console over Zenoh ({}): run it with `fulcrum-zenoh run {}` \
+                 (built with the workspace; docs/teleop.md \"A console over Zenoh\")",
+                scene.name,
+                if scene.zenoh.is_some() {
+                    "a [zenoh] table"
+                } else {
+                    "[input] source = \"zenoh\""
+                },
+                opts.scene.display()
+            ))
+        }
+        None => {}
+    }
     let overrides = Overrides {
         duration: opts.duration,
         solver: opts.solver.clone(),
-        realtime: opts.realtime || opts.keyboard,
+        realtime: opts.realtime || opts.keyboard || remote.is_some(),
         dump_ticks: opts
             .dump_qp
             .as_ref()
@@ -167,6 +230,9 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
     } else {
         None
     };
+    if let Some(r) = remote.as_deref_mut() {
+        r.attach(&scene, &mut launch)?;
+    }
     for n in &launch.notes {
         eprintln!("note: {n}");
     }
@@ -187,31 +253,41 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         operator: input,
         changes,
     };
-    let report = match &console {
-        Some(c) => {
-            let mut tee = crate::teleop::Tee {
-                inner: &mut reporter,
-                screen: std::sync::Arc::clone(&c.latest),
-            };
-            fulcrum_runtime::run(
+    let report = {
+        let mut remote_sink;
+        let sink: &mut dyn Sink = match remote.as_deref_mut() {
+            Some(r) => {
+                remote_sink = r.sink(&mut reporter);
+                &mut *remote_sink
+            }
+            None => &mut reporter,
+        };
+        match &console {
+            Some(c) => {
+                let mut tee = crate::teleop::Tee {
+                    inner: sink,
+                    screen: std::sync::Arc::clone(&c.latest),
+                };
+                fulcrum_runtime::run(
+                    controller,
+                    servo,
+                    inputs,
+                    &start,
+                    config,
+                    &mut tee,
+                    &crate::signals::STOP,
+                )
+            }
+            None => fulcrum_runtime::run(
                 controller,
                 servo,
                 inputs,
                 &start,
                 config,
-                &mut tee,
+                sink,
                 &crate::signals::STOP,
-            )
+            ),
         }
-        None => fulcrum_runtime::run(
-            controller,
-            servo,
-            inputs,
-            &start,
-            config,
-            &mut reporter,
-            &crate::signals::STOP,
-        ),
     };
     if let Some(c) = console {
         c.finish();
@@ -225,6 +301,10 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         } else if !matches!(ended, Ended::IoError(_)) {
             eprintln!("error: {e}");
         }
+    }
+    // The console learns how the run ended before the plots are drawn.
+    if let Some(r) = remote.as_deref_mut() {
+        r.finish(&report, &ended);
     }
     let summary = fulcrum_report::summary(&info, &report, &ended, &reporter.figures, &out, wall_s);
     // Written whatever the ending; after an I/O error it may fail too, which is reported
@@ -262,6 +342,11 @@ pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
         eprintln!("warning: {w}");
     }
     print_report(&info, &report, &summary, &out, opts.no_plots);
+    if let Some(r) = remote {
+        for line in r.report() {
+            println!("  {line}");
+        }
+    }
     Ok((out, ended))
 }
 
@@ -447,7 +532,7 @@ fn print_report(
 
 /// Prints what went wrong in a run, from its summary: fallbacks (a finding even when
 /// every tick ended solved) and the first failed tick.
-pub(crate) fn print_failures(summary: &Value) {
+pub fn print_failures(summary: &Value) {
     let fb = &summary["fallback"];
     let pf = fb["primary_failures"].as_u64().unwrap_or(0);
     if pf > 0 {

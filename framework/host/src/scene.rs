@@ -548,7 +548,9 @@ impl Default for ServoSpec {
 }
 
 /// Input sources `[input] source` may name.
-pub const INPUT_SOURCES: &[&str] = &["recorded", "adversarial"];
+/// `zenoh` is the console's `servo_cv` topic: it needs the Zenoh bridge (`fulcrum-zenoh`) and
+/// its endpoints (`[zenoh]` or the command line).
+pub const INPUT_SOURCES: &[&str] = &["recorded", "adversarial", "zenoh"];
 
 /// The default silence time-out of an input source, s.
 pub const DEFAULT_INPUT_TIMEOUT: f64 = 0.1;
@@ -589,6 +591,39 @@ pub struct ChangeSpec {
     pub parameter: String,
     /// The value as written in the scene (TOML text).
     pub value: String,
+}
+
+/// The `[zenoh]` table: the console bridge's endpoints (docs/teleop.md "A console over
+/// Zenoh"). A scene with it runs under `fulcrum-zenoh`, in real time; its telemetry is
+/// published under `fulcrum/<scene name>/`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ZenohSpec {
+    /// Endpoints to listen on (`tcp/HOST:PORT`).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to.
+    pub connect: Vec<String>,
+}
+
+/// Checks a Zenoh endpoint's form: `tcp/HOST:PORT` (the bridge is built with Zenoh's TCP
+/// transport only).
+pub fn check_endpoint(e: &str) -> Result<(), String> {
+    let addr = e.strip_prefix("tcp/").ok_or_else(|| {
+        format!(
+            "endpoint `{e}`: only `tcp/HOST:PORT` (the bridge has Zenoh's TCP transport only), \
+             e.g. \"tcp/127.0.0.1:7447\""
+        )
+    })?;
+    let (host, port) = addr
+        .rsplit_once(':')
+        .ok_or_else(|| format!("endpoint `{e}`: no port, e.g. \"tcp/127.0.0.1:7447\""))?;
+    if host.is_empty() {
+        return Err(format!(
+            "endpoint `{e}`: no host, e.g. \"tcp/127.0.0.1:7447\""
+        ));
+    }
+    port.parse::<u16>()
+        .map_err(|_| format!("endpoint `{e}`: port `{port}` is not a number in 0-65535"))?;
+    Ok(())
 }
 
 /// The `[runtime]` table: real-time scheduling requests.
@@ -646,6 +681,8 @@ pub struct Scene {
     pub input: Option<InputSpec>,
     /// Scheduled live parameter changes.
     pub changes: Vec<ChangeSpec>,
+    /// The Zenoh console bridge, if the scene has one.
+    pub zenoh: Option<ZenohSpec>,
     /// The document (for sections other modules read, e.g. tasks).
     pub root: Value,
 }
@@ -662,6 +699,7 @@ pub const TOP_LEVEL_KEYS: &[&str] = &[
     "runtime",
     "input",
     "change",
+    "zenoh",
 ];
 
 fn table_entries(v: &Value) -> &[(String, Range<usize>, Value)] {
@@ -780,6 +818,7 @@ impl Scene {
                 .map(|item| parse_change(&src, item))
                 .collect::<Result<Vec<_>, _>>()?,
         };
+        let zenoh = top.get("zenoh").map(|v| parse_zenoh(&src, v)).transpose()?;
         Ok(Scene {
             source: src,
             name,
@@ -793,6 +832,7 @@ impl Scene {
             runtime,
             input,
             changes,
+            zenoh,
             root,
         })
     }
@@ -1237,6 +1277,44 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         angular_speed,
         burst,
     })
+}
+
+fn parse_zenoh(src: &Source, v: &Value) -> Result<ZenohSpec, SceneError> {
+    let t = TableReader::new(src, "[zenoh]", v, &["listen", "connect"])?;
+    let endpoints = |key: &str| -> Result<Vec<String>, Diagnostic> {
+        let Some(v) = t.get(key) else {
+            return Ok(Vec::new());
+        };
+        let ValueKind::Array(items) = &v.kind else {
+            return Err(src.error(
+                v.span.clone(),
+                format!("`{key}` must be an array, found {}", v.kind.type_name()),
+                Some(format!("`{key} = [\"tcp/127.0.0.1:7447\"]`")),
+            ));
+        };
+        items
+            .iter()
+            .map(|i| {
+                let e = expect_string(src, i, key)?;
+                check_endpoint(&e).map_err(|m| src.error(i.span.clone(), m, None))?;
+                Ok(e)
+            })
+            .collect()
+    };
+    let spec = ZenohSpec {
+        listen: endpoints("listen")?,
+        connect: endpoints("connect")?,
+    };
+    if spec.listen.is_empty() && spec.connect.is_empty() {
+        return Err(src
+            .error(
+                v.span.clone(),
+                "[zenoh] has no endpoint",
+                Some("`listen = [\"tcp/127.0.0.1:7447\"]` (a console connects to it) or `connect = [...]`".into()),
+            )
+            .into());
+    }
+    Ok(spec)
 }
 
 fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {

@@ -116,6 +116,9 @@ fn make_input(scene: &Scene) -> Result<Option<fulcrum_runtime::Operator>, String
                 frame: spec.frame,
             },
         )),
+        // The console's commands come from the Zenoh bridge, which the front end that owns
+        // the network (`fulcrum-zenoh`) attaches to the launch.
+        "zenoh" => return Ok(None),
         other => return Err(format!("no input source `{other}`")),
     };
     Ok(Some(fulcrum_runtime::Operator::new(source, spec.timeout)))

@@ -1,0 +1,560 @@
+//! The Zenoh console bridge: a console on another machine (or another process) drives a
+//! run and watches it over Zenoh, with topics named after the CRTK conventions of the
+//! dVRK so that existing consoles map onto them. Under `fulcrum/<scene name>/`:
+//!
+//! | topic             | way | payload (JSON, SI)                                                       |
+//! |-------------------|-----|--------------------------------------------------------------------------|
+//! | `servo_cv`        | in  | `{"linear": [vx,vy,vz], "angular": [wx,wy,wz], "frame"?, "clutch"?, "deadman"?}` |
+//! | `set`             | in  | `{"task": "...", "parameter": "...", "value": "2e-4 mm"}`                |
+//! | `measured_cp`     | out | `{"t", "tick", "position": [x,y,z], "rotation": [[..],[..],[..]]}` each optimizer tick |
+//! | `measured_js`     | out | `{"t", "tick", "name": [...], "position": [...]}` each optimizer tick     |
+//! | `operating_state` | out | `{"state": "ENABLED"/"DISABLED"/"FAULT", "reason"}` on change, each 100 ticks, at the end |
+//! | `events`          | out | each `set`: applied (with its tick and the value in SI) or refused (why)  |
+//!
+//! What crosses into the control loops does so without blocking them: `servo_cv` is a
+//! latest-value cell the optimizer reads once per tick (through the runtime's operator
+//! checks: NaN refused, silence past the time-out holds, clutch holds), `set` a bounded
+//! channel the optimizer drains between two ticks. A message that cannot be read is
+//! refused: an unreadable `servo_cv` holds the operator (as a NaN would: the operator's
+//! intent is unknown), an unreadable `set` is answered on `events` and changes nothing.
+//! What goes out is published by the telemetry loop after the run's own log has the
+//! record: the log is the record of the run, the network a best-effort view of it (a slow
+//! console loses messages, never stalls the run).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use crossbeam_channel::{Receiver, Sender, TrySendError};
+use crossbeam_utils::atomic::AtomicCell;
+use fulcrum_core::{CommandFrame, InputSource, ModelError, OperatorCommand};
+use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, OperatingState, Record, Sink};
+use serde_json::{json, Value};
+use zenoh::bytes::Encoding;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::Wait;
+
+/// Most `set` requests waiting for the next tick; more are refused on `events`.
+pub const SET_QUEUE: usize = 64;
+
+/// `operating_state` is published on change and every this many optimizer ticks.
+pub const STATE_EVERY: u64 = 100;
+
+/// Where the bridge listens and connects (`tcp/HOST:PORT`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Endpoints {
+    /// Endpoints to listen on (a console connects to one).
+    pub listen: Vec<String>,
+    /// Endpoints to connect to (a console or router that listens).
+    pub connect: Vec<String>,
+}
+
+/// The Zenoh configuration of the bridge: a peer with exactly these endpoints, multicast
+/// and gossip scouting off (nothing is discovered, nothing leaves the endpoints named).
+pub fn config(e: &Endpoints) -> Result<zenoh::Config, String> {
+    let mut c = zenoh::Config::default();
+    let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+    for (key, value) in [
+        ("mode", "\"peer\"".to_string()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
+        // A peer listens on every interface by default: only what was asked.
+        ("listen/endpoints", list(&e.listen)),
+        ("connect/endpoints", list(&e.connect)),
+    ] {
+        c.insert_json5(key, &value)
+            .map_err(|err| format!("zenoh configuration {key} = {value}: {err}"))?;
+    }
+    Ok(c)
+}
+
+/// Counts of what the bridge received and sent.
+#[derive(Debug, Default)]
+pub struct Counts {
+    /// `servo_cv` messages received.
+    pub commands: AtomicU64,
+    /// Of those, unreadable (held as refused).
+    pub bad_commands: AtomicU64,
+    /// `set` messages received.
+    pub sets: AtomicU64,
+    /// Of those, unreadable or over the queue (refused at once).
+    pub bad_sets: AtomicU64,
+    /// Messages published.
+    pub published: AtomicU64,
+    /// Publications that failed.
+    pub publish_errors: AtomicU64,
+}
+
+/// Reads a `servo_cv` message; `frame` when it names none.
+pub fn parse_servo_cv(bytes: &[u8], frame: CommandFrame) -> Result<OperatorCommand, String> {
+    let v: Value =
+        serde_json::from_slice(bytes).map_err(|e| format!("servo_cv is not JSON: {e}"))?;
+    let obj = v
+        .as_object()
+        .ok_or("servo_cv must be an object {\"linear\": [..], \"angular\": [..]}")?;
+    for k in obj.keys() {
+        if !["linear", "angular", "frame", "clutch", "deadman"].contains(&k.as_str()) {
+            return Err(format!(
+                "servo_cv: unknown key `{k}` (linear, angular, frame, clutch, deadman)"
+            ));
+        }
+    }
+    let triple = |key: &str| -> Result<[f64; 3], String> {
+        let a = obj
+            .get(key)
+            .and_then(Value::as_array)
+            .filter(|a| a.len() == 3)
+            .ok_or_else(|| format!("servo_cv: `{key}` must be an array of 3 numbers"))?;
+        let mut out = [0.0; 3];
+        for (o, x) in out.iter_mut().zip(a) {
+            *o = x
+                .as_f64()
+                .ok_or_else(|| format!("servo_cv: `{key}` must be an array of 3 numbers"))?;
+        }
+        Ok(out)
+    };
+    let (l, w) = (triple("linear")?, triple("angular")?);
+    let frame = match obj.get("frame") {
+        None => frame,
+        Some(f) => {
+            let name = f.as_str().unwrap_or("");
+            *CommandFrame::ALL
+                .iter()
+                .find(|c| c.name() == name)
+                .ok_or_else(|| {
+                    format!("servo_cv: `frame` {f}: \"world\", \"tool\" or \"camera\"")
+                })?
+        }
+    };
+    let flag = |key: &str, default: bool| -> Result<bool, String> {
+        match obj.get(key) {
+            None => Ok(default),
+            Some(b) => b
+                .as_bool()
+                .ok_or_else(|| format!("servo_cv: `{key}` must be true or false")),
+        }
+    };
+    Ok(OperatorCommand {
+        twist: [l[0], l[1], l[2], w[0], w[1], w[2]],
+        frame,
+        clutch: flag("clutch", false)?,
+        deadman: flag("deadman", true)?,
+    })
+}
+
+/// Reads a `set` message into a change request: `value` as the scene would write it
+/// (a string with its unit, a number, a boolean or an array of those).
+pub fn parse_set(bytes: &[u8]) -> Result<ChangeRequest, String> {
+    let v: Value = serde_json::from_slice(bytes).map_err(|e| format!("set is not JSON: {e}"))?;
+    let obj = v
+        .as_object()
+        .ok_or("set must be an object {\"task\", \"parameter\", \"value\"}")?;
+    for k in obj.keys() {
+        if !["task", "parameter", "value"].contains(&k.as_str()) {
+            return Err(format!("set: unknown key `{k}` (task, parameter, value)"));
+        }
+    }
+    let text = |key: &str| -> Result<String, String> {
+        obj.get(key)
+            .and_then(Value::as_str)
+            .map(str::to_string)
+            .ok_or_else(|| format!("set: `{key}` must be a string"))
+    };
+    let value = obj.get("value").ok_or("set: no `value`")?;
+    fn scalar(v: &Value) -> bool {
+        match v {
+            Value::String(_) | Value::Number(_) | Value::Bool(_) => true,
+            Value::Array(a) => a.iter().all(scalar),
+            _ => false,
+        }
+    }
+    if !scalar(value) {
+        return Err(format!(
+            "set: `value` {value} must be a string (\"2e-4 mm\"), a number, a boolean or an array of those"
+        ));
+    }
+    // JSON strings, numbers, booleans and arrays of them are TOML values as written
+    // (serde_json escapes strings the way TOML basic strings read them).
+    Ok(ChangeRequest {
+        task: text("task")?,
+        parameter: text("parameter")?,
+        value: value.to_string(),
+    })
+}
+
+/// The JSON of a change event on `events`.
+pub fn event_json(e: &ChangeEvent) -> Value {
+    let mut v = json!({
+        "tick": e.tick,
+        "t": e.t,
+        "task": e.request.task,
+        "parameter": e.request.parameter,
+        "value": e.request.value,
+        "applied": e.outcome.is_ok(),
+    });
+    match &e.outcome {
+        Ok(applied) => v["result"] = json!(applied),
+        Err(why) => v["reason"] = json!(why),
+    }
+    v
+}
+
+/// The latest `servo_cv` command and its sequence number.
+type Latest = Arc<AtomicCell<(u64, OperatorCommand)>>;
+
+/// An open bridge for one scene.
+pub struct Bridge {
+    session: zenoh::Session,
+    prefix: String,
+    latest: Latest,
+    sets: Option<Receiver<ChangeRequest>>,
+    counts: Arc<Counts>,
+    _subscribers: Vec<Subscriber<()>>,
+    out: Arc<Outlets>,
+}
+
+/// The publishers.
+struct Outlets {
+    measured_cp: Publisher<'static>,
+    measured_js: Publisher<'static>,
+    operating_state: Publisher<'static>,
+    events: Publisher<'static>,
+    counts: Arc<Counts>,
+}
+
+impl Outlets {
+    fn put(&self, p: &Publisher<'static>, v: &Value) {
+        match p.put(v.to_string()).wait() {
+            Ok(()) => self.counts.published.fetch_add(1, Ordering::Relaxed),
+            Err(_) => self.counts.publish_errors.fetch_add(1, Ordering::Relaxed),
+        };
+    }
+}
+
+impl Bridge {
+    /// Opens a Zenoh session on `endpoints` and declares the scene's topics; `frame` is
+    /// the frame of a `servo_cv` that names none.
+    pub fn open(scene: &str, endpoints: &Endpoints, frame: CommandFrame) -> Result<Self, String> {
+        for e in endpoints.listen.iter().chain(&endpoints.connect) {
+            fulcrum_host::scene::check_endpoint(e)?;
+        }
+        if scene.is_empty() || scene.contains(['/', '*', '$', '?', '#']) {
+            return Err(format!(
+                "scene name `{scene}` cannot be a Zenoh key (no `/`, `*`, `$`, `?`, `#`)"
+            ));
+        }
+        let session = zenoh::open(config(endpoints)?).wait().map_err(|e| {
+            format!(
+                "zenoh: cannot open a session on listen {:?} connect {:?}: {e}",
+                endpoints.listen, endpoints.connect
+            )
+        })?;
+        let prefix = format!("fulcrum/{scene}");
+        let counts = Arc::new(Counts::default());
+        let publisher = |topic: &str| -> Result<Publisher<'static>, String> {
+            session
+                .declare_publisher(format!("{prefix}/{topic}"))
+                .encoding(Encoding::APPLICATION_JSON)
+                .wait()
+                .map_err(|e| format!("zenoh: cannot declare {prefix}/{topic}: {e}"))
+        };
+        let out = Arc::new(Outlets {
+            measured_cp: publisher("measured_cp")?,
+            measured_js: publisher("measured_js")?,
+            operating_state: publisher("operating_state")?,
+            events: publisher("events")?,
+            counts: Arc::clone(&counts),
+        });
+        let latest: Latest = Arc::new(AtomicCell::new((0, OperatorCommand::world([0.0; 6]))));
+        let servo_cv = {
+            let (latest, counts) = (Arc::clone(&latest), Arc::clone(&counts));
+            let seq = AtomicU64::new(0);
+            session
+                .declare_subscriber(format!("{prefix}/servo_cv"))
+                .callback(move |sample| {
+                    counts.commands.fetch_add(1, Ordering::Relaxed);
+                    let cmd =
+                        parse_servo_cv(&sample.payload().to_bytes(), frame).unwrap_or_else(|_| {
+                            counts.bad_commands.fetch_add(1, Ordering::Relaxed);
+                            // Unreadable: the runtime refuses a non-finite command and
+                            // holds, as it does for NaN.
+                            OperatorCommand::world([f64::NAN; 6])
+                        });
+                    let n = seq.fetch_add(1, Ordering::Relaxed) + 1;
+                    latest.store((n, cmd));
+                })
+                .wait()
+                .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/servo_cv: {e}"))?
+        };
+        let (tx, rx): (Sender<ChangeRequest>, Receiver<ChangeRequest>) =
+            crossbeam_channel::bounded(SET_QUEUE);
+        let set = {
+            let (counts, out) = (Arc::clone(&counts), Arc::clone(&out));
+            session
+                .declare_subscriber(format!("{prefix}/set"))
+                .callback(move |sample| {
+                    counts.sets.fetch_add(1, Ordering::Relaxed);
+                    let bytes = sample.payload().to_bytes();
+                    let refused = match parse_set(&bytes) {
+                        Ok(req) => match tx.try_send(req) {
+                            Ok(()) => None,
+                            Err(TrySendError::Full(_)) => Some(format!(
+                                "{SET_QUEUE} changes already wait for the next tick"
+                            )),
+                            Err(TrySendError::Disconnected(_)) => {
+                                Some("the run has ended".to_string())
+                            }
+                        },
+                        Err(why) => Some(why),
+                    };
+                    if let Some(why) = refused {
+                        counts.bad_sets.fetch_add(1, Ordering::Relaxed);
+                        let request = String::from_utf8_lossy(&bytes).into_owned();
+                        out.put(
+                            &out.events,
+                            &json!({"applied": false, "reason": why, "request": request}),
+                        );
+                    }
+                })
+                .wait()
+                .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/set: {e}"))?
+        };
+        Ok(Bridge {
+            session,
+            prefix,
+            latest,
+            sets: Some(rx),
+            counts,
+            _subscribers: vec![servo_cv, set],
+            out,
+        })
+    }
+
+    /// The key prefix, `fulcrum/<scene>`.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The counts so far.
+    pub fn counts(&self) -> &Counts {
+        &self.counts
+    }
+
+    /// `servo_cv` as the run's input source.
+    pub fn input(&self) -> ZenohInput {
+        ZenohInput {
+            latest: Arc::clone(&self.latest),
+            last: 0,
+        }
+    }
+
+    /// `set` as the run's change source, after the scene's own schedule (`then`), if any.
+    /// Once only: the requests have one consumer.
+    pub fn changes(&mut self, then: Option<Box<dyn ChangeSource>>) -> Option<ZenohChanges> {
+        Some(ZenohChanges {
+            rx: self.sets.take()?,
+            schedule: then,
+        })
+    }
+
+    /// The run's sink seen through the bridge: `inner` first, then the topics. `joints`:
+    /// the joint names, in state order.
+    pub fn sink<'a>(&self, inner: &'a mut dyn Sink, joints: Vec<String>) -> ZenohSink<'a> {
+        ZenohSink {
+            inner,
+            out: Arc::clone(&self.out),
+            joints,
+            state: None,
+        }
+    }
+
+    /// Publishes an operating state now (the end of a run).
+    pub fn publish_state(&self, state: &str, reason: &str) {
+        self.out.put(
+            &self.out.operating_state,
+            &json!({"state": state, "reason": reason}),
+        );
+    }
+
+    /// Closes the session, after a moment for what is queued to leave.
+    pub fn close(self) {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        let Bridge {
+            session,
+            _subscribers,
+            out,
+            ..
+        } = self;
+        drop(_subscribers);
+        drop(out);
+        let _ = session.close().wait();
+    }
+}
+
+/// `servo_cv` as an input source: `poll` reads the latest-value cell.
+pub struct ZenohInput {
+    latest: Latest,
+    last: u64,
+}
+
+impl InputSource for ZenohInput {
+    fn name(&self) -> &str {
+        "zenoh"
+    }
+    fn poll(&mut self, _t: f64) -> Result<Option<OperatorCommand>, ModelError> {
+        let (seq, cmd) = self.latest.load();
+        if seq == self.last {
+            return Ok(None);
+        }
+        self.last = seq;
+        Ok(Some(cmd))
+    }
+}
+
+/// `set` as a change source (after the scene's schedule). The answers go out on
+/// `events` from the telemetry loop (the sink), not from the optimizer loop.
+pub struct ZenohChanges {
+    rx: Receiver<ChangeRequest>,
+    schedule: Option<Box<dyn ChangeSource>>,
+}
+
+impl ChangeSource for ZenohChanges {
+    fn poll(&mut self, t: f64) -> Option<ChangeRequest> {
+        if let Some(s) = self.schedule.as_mut() {
+            if let Some(r) = s.poll(t) {
+                return Some(r);
+            }
+        }
+        self.rx.try_recv().ok()
+    }
+    fn answer(&mut self, event: &ChangeEvent) {
+        if let Some(s) = self.schedule.as_mut() {
+            s.answer(event);
+        }
+    }
+}
+
+/// Row-major 3×3 as rows.
+fn rows3(r: &[f64; 9]) -> [[f64; 3]; 3] {
+    [[r[0], r[1], r[2]], [r[3], r[4], r[5]], [r[6], r[7], r[8]]]
+}
+
+/// The run's sink, then the topics.
+pub struct ZenohSink<'a> {
+    inner: &'a mut dyn Sink,
+    out: Arc<Outlets>,
+    joints: Vec<String>,
+    state: Option<OperatingState>,
+}
+
+impl Sink for ZenohSink<'_> {
+    fn record(&mut self, r: &Record) {
+        self.inner.record(r);
+        let n = self.joints.len();
+        // JSON has no NaN: a measured pose that forward kinematics could not give is
+        // published as null.
+        let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+        self.out.put(
+            &self.out.measured_cp,
+            &json!({
+                "t": r.t,
+                "tick": r.tick,
+                "position": r.gripper_meas.map(num),
+                "rotation": rows3(&r.rotation_meas).map(|row| row.map(num)),
+            }),
+        );
+        self.out.put(
+            &self.out.measured_js,
+            &json!({
+                "t": r.t,
+                "tick": r.tick,
+                "name": self.joints,
+                "position": r.measured[..n].iter().map(|&x| num(x)).collect::<Vec<_>>(),
+            }),
+        );
+        // On change, and once a second for a console that joins a run already going.
+        if self.state != Some(r.state) || r.tick.is_multiple_of(STATE_EVERY) {
+            self.state = Some(r.state);
+            let reason = match r.state {
+                OperatingState::Enabled => "running".to_string(),
+                OperatingState::Disabled => "drives off".to_string(),
+                OperatingState::Fault => format!("FAULT at t = {} s (tick {})", r.t, r.tick),
+            };
+            self.out.put(
+                &self.out.operating_state,
+                &json!({"state": r.state.name(), "reason": reason, "t": r.t}),
+            );
+        }
+    }
+    fn flush(&mut self) {
+        self.inner.flush();
+    }
+    fn error(&self) -> Option<String> {
+        self.inner.error()
+    }
+    fn event(&mut self, e: &ChangeEvent) {
+        self.inner.event(e);
+        self.out.put(&self.out.events, &event_json(e));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn servo_cv_reads_the_crtk_form_and_refuses_what_it_cannot_read() {
+        let c = parse_servo_cv(
+            br#"{"linear": [0.001, 0, 0], "angular": [0, 0, 0.5], "frame": "tool", "clutch": true}"#,
+            CommandFrame::World,
+        )
+        .unwrap();
+        assert_eq!(c.twist, [0.001, 0.0, 0.0, 0.0, 0.0, 0.5]);
+        assert_eq!(c.frame, CommandFrame::Tool);
+        assert!(c.clutch && c.deadman);
+        let d = parse_servo_cv(
+            br#"{"linear": [0,0,0], "angular": [0,0,0]}"#,
+            CommandFrame::Camera,
+        )
+        .unwrap();
+        assert_eq!(d.frame, CommandFrame::Camera);
+        for bad in [
+            &b"not json"[..],
+            br#"[1,2,3]"#,
+            br#"{"linear": [0,0], "angular": [0,0,0]}"#,
+            br#"{"linear": [0,0,"x"], "angular": [0,0,0]}"#,
+            br#"{"linear": [0,0,0], "angular": [0,0,0], "frame": "base"}"#,
+            br#"{"linear": [0,0,0], "angular": [0,0,0], "speed": 3}"#,
+            br#"{"linear": [0,0,0], "angular": [0,0,0], "clutch": 1}"#,
+        ] {
+            assert!(parse_servo_cv(bad, CommandFrame::World).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn set_values_become_the_scene_syntax() {
+        let r = parse_set(br#"{"task": "suture", "parameter": "epsilon", "value": "2e-4 mm"}"#)
+            .unwrap();
+        assert_eq!(r.task, "suture");
+        assert_eq!(r.parameter, "epsilon");
+        assert_eq!(r.value, "\"2e-4 mm\"");
+        let n = parse_set(br#"{"task": "a", "parameter": "b", "value": 2.5}"#).unwrap();
+        assert_eq!(n.value, "2.5");
+        let a =
+            parse_set(br#"{"task": "a", "parameter": "b", "value": ["1 mm", "2 mm", 0]}"#).unwrap();
+        assert_eq!(a.value, r#"["1 mm","2 mm",0]"#);
+        for bad in [
+            &br#"{"task": "a", "parameter": "b"}"#[..],
+            br#"{"task": "a", "parameter": "b", "value": {"x": 1}}"#,
+            br#"{"task": "a", "parameter": "b", "value": null}"#,
+            br#"{"task": 1, "parameter": "b", "value": 1}"#,
+            br#"{"task": "a", "parameter": "b", "value": 1, "when": 3}"#,
+            b"{",
+        ] {
+            assert!(
+                parse_set(bad).is_err(),
+                "{:?}",
+                String::from_utf8_lossy(bad)
+            );
+        }
+    }
+}

@@ -1,0 +1,413 @@
+//! A console on another process drives a run over Zenoh (docs/teleop.md "A console over
+//! Zenoh"): the Python console of framework/zenoh/examples/console.py, with the
+//! `eclipse-zenoh` package from PyPI (not this repository's code), talks to
+//! `fulcrum-zenoh run` on loopback (`tcp/127.0.0.1:PORT`, multicast and gossip scouting
+//! off on both sides). The console measures; these tests hold the tolerances.
+//!
+//! Needs `python3 -m pip install eclipse-zenoh==1.10.2` (.ci/run installs it): without it
+//! the tests fail and say so.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use fulcrum_tests::{build_dir, repo_root, run_fulcrum, temp_dir, write_scene};
+use serde_json::Value;
+
+fn zenoh_bin() -> PathBuf {
+    build_dir().join(format!("fulcrum-zenoh{}", std::env::consts::EXE_SUFFIX))
+}
+
+fn console_script() -> PathBuf {
+    repo_root().join("framework/zenoh/examples/console.py")
+}
+
+fn require_python_zenoh() {
+    let ok = Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ok,
+        "the console tests need Python's eclipse-zenoh: python3 -m pip install eclipse-zenoh==1.10.2"
+    );
+    assert!(
+        zenoh_bin().exists(),
+        "{} is missing: cargo build --workspace builds it",
+        zenoh_bin().display()
+    );
+}
+
+/// A loopback port nothing listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A `fulcrum-zenoh run`, up once its bridge said where it listens.
+struct BridgedRun {
+    child: Child,
+    stderr: mpsc::Receiver<String>,
+}
+
+impl BridgedRun {
+    fn start(scene: &Path, port: u16, out: &Path, duration: &str) -> Self {
+        let mut child = Command::new(zenoh_bin())
+            .arg("run")
+            .arg(scene)
+            .arg("--listen")
+            .arg(format!("tcp/127.0.0.1:{port}"))
+            .arg("--out")
+            .arg(out)
+            .args(["--no-plots", "--duration", duration])
+            .current_dir(repo_root())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("fulcrum-zenoh");
+        let (tx, rx) = mpsc::channel();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let mut seen = Vec::new();
+        loop {
+            match rx.recv_timeout(Duration::from_secs(60)) {
+                Ok(l) if l.starts_with("zenoh: fulcrum/") => break,
+                Ok(l) => seen.push(l),
+                Err(_) => panic!("the bridge never came up: {seen:?}"),
+            }
+        }
+        BridgedRun { child, stderr: rx }
+    }
+
+    fn interrupt(&self) {
+        let ok = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "kill -INT");
+    }
+
+    /// Exit code, stdout, stderr.
+    fn wait(mut self) -> (i32, String, String) {
+        let mut stdout = String::new();
+        use std::io::Read;
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut stdout)
+            .unwrap();
+        let code = self.child.wait().unwrap().code().unwrap_or(-1);
+        let stderr: Vec<String> = self.stderr.try_iter().collect();
+        (code, stdout, stderr.join("\n"))
+    }
+}
+
+/// Runs the console's checks against `run`; stops the run (SIGINT) when the checks are
+/// done if `interrupt`, and returns the console's measurements.
+fn console(run: &BridgedRun, port: u16, scene: &str, check: &str, interrupt: bool) -> Value {
+    let mut c = Command::new("python3")
+        .arg(console_script())
+        .args(["--connect", &format!("tcp/127.0.0.1:{port}")])
+        .args(["--scene", scene, "--check", check, "--timeout", "0.25"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3");
+    let mut last = String::new();
+    let mut lines = BufReader::new(c.stdout.take().unwrap()).lines();
+    for line in lines.by_ref().map_while(Result::ok) {
+        if line == "checks done" {
+            if interrupt {
+                run.interrupt();
+            }
+        } else if !line.trim().is_empty() {
+            last = line;
+        }
+    }
+    let status = c.wait().unwrap();
+    let mut err = String::new();
+    use std::io::Read;
+    c.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(status.success(), "the console failed: {err}\n{last}");
+    serde_json::from_str(&last).unwrap_or_else(|e| panic!("{e}: {last}\n{err}"))
+}
+
+fn norm(v: &Value) -> f64 {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap().powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// tasks/teleop_slu_zenoh.toml driven by the console: telemetry at the optimizer rate,
+/// a 2 s twist moves the gripper the commanded 2 mm, a change applied and three refused,
+/// silence holds, and the run's end reaches the console.
+#[test]
+fn a_console_over_zenoh_drives_the_gripper_changes_a_parameter_and_silence_holds() {
+    require_python_zenoh();
+    let port = free_port();
+    let out = temp_dir("zenoh_teleop").join("out");
+    let run = BridgedRun::start(
+        &repo_root().join("tasks/teleop_slu_zenoh.toml"),
+        port,
+        &out,
+        "120s",
+    );
+    let r = console(&run, port, "teleop_slu_zenoh", "teleop", true);
+    let (code, stdout, stderr) = run.wait();
+    assert_eq!(
+        code, 130,
+        "SIGINT ends the run with 130\n{stdout}\n{stderr}"
+    );
+
+    // measured_cp at the optimizer rate: every tick of a wall-clock second, none missing
+    // (ticks are 10 ms: about 100; the loop keeps absolute deadlines).
+    let rate = &r["rate"];
+    assert_eq!(rate["missing_ticks"], 0, "{rate}");
+    let n = rate["messages"].as_u64().unwrap();
+    assert!((90..=110).contains(&n), "{n} measured_cp in 1 s: {rate}");
+    assert_eq!(r["measured_js"]["n"], 8, "{}", r["measured_js"]);
+
+    // 1 mm/s along -y for 2 s: 2 mm. The command is in force from its first arrival to
+    // the first zero's, each sampled at a 10 ms tick, on a Python timer: 5 % (0.1 mm,
+    // 50 ms of jitter) is the tolerance; off-axis motion below 2 % of it.
+    let moved: Vec<f64> = r["twist"]["moved"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        (moved[1] + 2e-3).abs() < 1e-4,
+        "the gripper moved {moved:?} m for [0, -2e-3, 0]"
+    );
+    assert!(
+        moved[0].abs() < 4e-5 && moved[2].abs() < 4e-5,
+        "off axis: {moved:?}"
+    );
+
+    // Live changes: applied with its tick; refused ones say why and change nothing.
+    let good = &r["set_good"];
+    assert_eq!(good["applied"], true, "{good}");
+    assert!(good["tick"].as_u64().unwrap() > 0, "{good}");
+    for (k, why) in [
+        ("set_bad_unit", "kg"),
+        ("set_bad_task", "no task `no_such_task`"),
+        ("set_unreadable", "not JSON"),
+    ] {
+        let e = &r[k];
+        assert_eq!(e["applied"], false, "{k}: {e}");
+        let reason = e["reason"].as_str().unwrap_or("");
+        assert!(
+            reason.contains(why),
+            "{k}: the reason `{reason}` does not say `{why}`"
+        );
+    }
+
+    // Silence: moving at 1 mm/s when the console goes quiet, the gripper goes on for at
+    // most the 250 ms time-out (plus 100 ms of latency), then holds exactly.
+    let s = &r["silence"];
+    assert!(norm(&s["during_timeout"]) < 3.5e-4, "{s}");
+    assert!(
+        norm(&s["after"]) < 1e-9,
+        "the gripper moved in silence: {s}"
+    );
+
+    // The run's end reaches the console: ENABLED at the start, DISABLED last.
+    let states = r["states"].as_array().unwrap();
+    assert_eq!(states[0]["state"], "ENABLED", "{states:?}");
+    assert_eq!(
+        r["final_state"]["state"], "DISABLED",
+        "{}",
+        r["final_state"]
+    );
+    assert_eq!(r["final_state"]["reason"], "run ended: signal");
+
+    // The run's own record agrees.
+    let sm = summary(&out);
+    assert_eq!(sm["ended"], "signal");
+    assert_eq!(sm["mode"], "realtime");
+    assert_eq!(sm["input"]["source"], "zenoh", "{}", sm["input"]);
+    assert!(
+        sm["input"]["ticks"]["silent"].as_u64().unwrap() > 50,
+        "{}",
+        sm["input"]
+    );
+    assert_eq!(sm["changes"]["applied"], 1, "{}", sm["changes"]);
+    // The unreadable one never reached the run: the bridge answered it.
+    assert_eq!(sm["changes"]["refused"], 2, "{}", sm["changes"]);
+    assert!(
+        stdout.contains("zenoh fulcrum/teleop_slu_zenoh: servo_cv"),
+        "{stdout}"
+    );
+    let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
+    assert!(!log.truncated, "the log was not closed");
+}
+
+/// The paper's suturing scene, watched and retuned from a console: no `[zenoh]` table, the
+/// endpoint on the command line; the suture's epsilon changed live, two bad values refused;
+/// the run completes its 10 s and the console is told.
+#[test]
+fn a_console_changes_the_suture_epsilon_of_a_watched_run() {
+    require_python_zenoh();
+    let port = free_port();
+    let out = temp_dir("zenoh_suture").join("out");
+    let run = BridgedRun::start(
+        &repo_root().join("tasks/suture_slu.toml"),
+        port,
+        &out,
+        "10s",
+    );
+    let r = console(&run, port, "suture_slu", "set-epsilon", false);
+    let (code, stdout, stderr) = run.wait();
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert_eq!(r["final_state"]["reason"], "run ended: completed", "{r}");
+    assert_eq!(r["set_good"]["applied"], true, "{}", r["set_good"]);
+    let applied = r["set_good"]["result"].as_str().unwrap_or("");
+    let si: f64 = applied
+        .strip_suffix(" m")
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("epsilon as applied, in m: `{applied}`"));
+    assert!((si - 2e-7).abs() < 1e-18, "2e-4 mm is 2e-7 m, applied {si}");
+    for k in ["set_bad_unit", "set_bad_range"] {
+        assert_eq!(r[k]["applied"], false, "{k}: {}", r[k]);
+    }
+    let sm = summary(&out);
+    assert_eq!(sm["changes"]["applied"], 1, "{}", sm["changes"]);
+    assert_eq!(sm["changes"]["refused"], 2, "{}", sm["changes"]);
+    assert!(sm["input"].is_null(), "no operator input: {}", sm["input"]);
+    assert_eq!(sm["ended"], "completed");
+}
+
+/// A run that FAULTs with a console watching: a scheduled change moves one plane fixture
+/// past another (a legal value, an infeasible scene), three ticks fail, the run stops;
+/// the console sees FAULT with its reason (the conflicting tasks named), then
+/// `run ended: fault`; exit 3.
+#[test]
+fn a_fault_reaches_the_console_with_its_reason() {
+    require_python_zenoh();
+    let port = free_port();
+    let dir = temp_dir("zenoh_fault");
+    let text = std::fs::read_to_string(repo_root().join("tasks/teleop_slu_zenoh.toml")).unwrap()
+        + r#"
+[[task]]
+name = "beyond"
+plugin = "virtual_fixture"
+parameters = { shape = "plane", origin = ["-1000 mm", "0 mm", "0 mm"], normal = [1, 0, 0] }
+
+[[task]]
+name = "below"
+plugin = "virtual_fixture"
+parameters = { shape = "plane", origin = ["1000 mm", "0 mm", "0 mm"], normal = [-1, 0, 0] }
+
+[[change]]
+at = "4 s"
+task = "below"
+parameter = "origin"
+value = ["-2000 mm", "0 mm", "0 mm"]
+"#;
+    let scene = write_scene(&dir, "fault.toml", &text);
+    let out = dir.join("out");
+    let run = BridgedRun::start(&scene, port, &out, "60s");
+    let r = console(&run, port, "teleop_slu_zenoh", "watch", false);
+    let (code, stdout, stderr) = run.wait();
+    assert_eq!(code, 3, "a FAULT exits 3\n{stdout}\n{stderr}");
+    let states: Vec<&Value> = r["states"].as_array().unwrap().iter().collect();
+    let fault = states
+        .iter()
+        .find(|s| s["state"] == "FAULT" && s["reason"].as_str().unwrap_or("").contains("t = "))
+        .unwrap_or_else(|| panic!("no FAULT with its reason reached the console: {states:?}"));
+    assert!(
+        fault["reason"]
+            .as_str()
+            .unwrap()
+            .contains("conflicting tasks: beyond, below"),
+        "{fault}"
+    );
+    assert_eq!(r["final_state"]["reason"], "run ended: fault", "{r}");
+    assert_eq!(summary(&out)["ended"], "fault");
+}
+
+/// What cannot run is refused before anything is taken: `fulcrum run` of a Zenoh scene
+/// points at `fulcrum-zenoh`; a bad endpoint, in the scene (file:line:col) or on the
+/// command line, is named; a port already taken leaves no output folder.
+#[test]
+fn zenoh_scenes_and_endpoints_that_cannot_run_are_refused_with_where() {
+    let scene = repo_root().join("tasks/teleop_slu_zenoh.toml");
+    let (code, _, err) = run_fulcrum(["run".as_ref(), scene.as_os_str(), "--no-plots".as_ref()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("fulcrum-zenoh run"), "{err}");
+
+    let dir = temp_dir("zenoh_refused");
+    let text = std::fs::read_to_string(&scene).unwrap().replace(
+        "listen = [\"tcp/127.0.0.1:7447\"]",
+        "listen = [\"udp/127.0.0.1:7447\"]",
+    );
+    let bad = write_scene(&dir, "bad_endpoint.toml", &text);
+    let (code, _, err) = run_fulcrum(["check".as_ref(), bad.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    let line = text
+        .lines()
+        .position(|l| l.contains("udp/"))
+        .map(|i| i + 1)
+        .unwrap();
+    assert!(
+        err.contains(&format!("bad_endpoint.toml:{line}:")) && err.contains("only `tcp/HOST:PORT`"),
+        "{err}"
+    );
+
+    assert!(
+        zenoh_bin().exists(),
+        "cargo build --workspace builds fulcrum-zenoh"
+    );
+    let o = Command::new(zenoh_bin())
+        .args([
+            "run",
+            "tasks/teleop_slu_zenoh.toml",
+            "--listen",
+            "tcp/127.0.0.1:http",
+        ])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("port `http`"), "{err}");
+
+    // A port another program holds: refused, and nothing written.
+    let held = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = held.local_addr().unwrap().port();
+    let out = dir.join("busy_out");
+    let o = Command::new(zenoh_bin())
+        .arg("run")
+        .arg(&scene)
+        .arg("--listen")
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .arg("--out")
+        .arg(&out)
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("zenoh: cannot open a session"), "{err}");
+    assert!(!out.exists(), "a refused run took its output folder");
+    drop(held);
+}
