@@ -240,10 +240,12 @@ fn soak(name: &str, duration: Option<&str>, expected_ticks: u64) {
     let s: Value = serde_json::from_str(&fulcrum_tests::run_scene(&scene, &out, &extra)).unwrap();
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     println!(
-        "soak {name}: {} ticks, statuses {}, input {}, row check {}, wall {} s, peak RSS {} B",
+        "soak {name}: {} ticks, statuses {}, input {}, changes {} applied {} refused, row check {}, wall {} s, peak RSS {} B",
         s["ticks"],
         s["status_counts"],
         s["input"],
+        s["changes"]["applied"],
+        s["changes"]["refused"],
         s["row_check"],
         s["wall_time_s"],
         s["peak_rss_bytes"]
@@ -256,6 +258,36 @@ fn soak(name: &str, duration: Option<&str>, expected_ticks: u64) {
         Some(ticks),
         "{}",
         s["status_counts"]
+    );
+    // The scheduled changes, each repeated with its period, all came due while the
+    // operator pushed: the good ones applied, the two bad kinds refused (nothing changed:
+    // every later tick still solves and holds, below).
+    let sc = fulcrum_host::Scene::load(&scene).unwrap();
+    let last_t = (ticks - 1) as f64 * DT;
+    let (mut applied, mut refused) = (0u64, 0u64);
+    for c in &sc.changes {
+        let n = match c.every {
+            Some(p) if c.at <= last_t + 1e-9 => ((last_t + 1e-9 - c.at) / p).floor() as u64 + 1,
+            _ => u64::from(c.at <= last_t + 1e-9),
+        };
+        if c.value.contains("kg") || c.parameter == "no_such_parameter" {
+            refused += n;
+        } else {
+            applied += n;
+        }
+    }
+    assert!(applied > 0 && refused > 0, "the soak scene has no changes");
+    assert_eq!(
+        s["changes"]["applied"].as_u64(),
+        Some(applied),
+        "{}",
+        s["changes"]
+    );
+    assert_eq!(
+        s["changes"]["refused"].as_u64(),
+        Some(refused),
+        "{}",
+        s["changes"]
     );
     // The adversary did what it is for.
     let input = &s["input"];

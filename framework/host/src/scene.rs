@@ -585,6 +585,8 @@ pub struct InputSpec {
 pub struct ChangeSpec {
     /// When, s.
     pub at: f64,
+    /// Repeated every this long after `at`, s (`None`: once).
+    pub every: Option<f64>,
     /// The task's instance name.
     pub task: String,
     /// The parameter.
@@ -1318,7 +1320,12 @@ fn parse_zenoh(src: &Source, v: &Value) -> Result<ZenohSpec, SceneError> {
 }
 
 fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
-    let t = TableReader::new(src, "[[change]]", v, &["at", "task", "parameter", "value"])?;
+    let t = TableReader::new(
+        src,
+        "[[change]]",
+        v,
+        &["at", "every", "task", "parameter", "value"],
+    )?;
     let at = match t.get("at") {
         Some(v) => quantity(src, v, "at", Dimension::TIME)?,
         None => {
@@ -1329,6 +1336,24 @@ fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
                     Some("`at = \"5 s\"`: when, from the start of the run".into()),
                 )
                 .into())
+        }
+    };
+    let every = match t.get("every") {
+        None => None,
+        Some(v) => {
+            let e = quantity(src, v, "every", Dimension::TIME)?;
+            // A tick is the finest a change can be applied; less than a millisecond is a
+            // slip of the unit, not a schedule.
+            if !(e >= 1e-3 && e.is_finite()) {
+                return Err(src
+                    .error(
+                        v.span.clone(),
+                        format!("`every` = {e} s: at least 1 ms"),
+                        Some("e.g. `every = \"20 s\"`: the change repeats at at + k·every".into()),
+                    )
+                    .into());
+            }
+            Some(e)
         }
     };
     let (task, _) = t.string("task")?;
@@ -1347,6 +1372,7 @@ fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
     };
     Ok(ChangeSpec {
         at,
+        every,
         task,
         parameter,
         value,

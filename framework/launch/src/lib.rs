@@ -337,13 +337,14 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         notes,
         input: make_input(&scene)?,
         changes: (!scene.changes.is_empty()).then(|| {
-            Box::new(fulcrum_runtime::Schedule::new(
+            Box::new(fulcrum_runtime::Schedule::repeating(
                 scene
                     .changes
                     .iter()
                     .map(|c| {
                         (
                             c.at,
+                            c.every,
                             fulcrum_runtime::ChangeRequest {
                                 task: c.task.clone(),
                                 parameter: c.parameter.clone(),

@@ -40,30 +40,48 @@ pub trait ChangeSource: Send {
     }
 }
 
-/// A scene's schedule of changes (`[[change]]`), on the run's clock.
+/// A scene's schedule of changes (`[[change]]`), on the run's clock; a change with a
+/// period repeats at `at + k·every`.
 #[derive(Clone, Debug, Default)]
 pub struct Schedule {
-    items: Vec<(f64, ChangeRequest)>,
-    next: usize,
+    /// (next time due, period, request), in no order.
+    items: Vec<(f64, Option<f64>, ChangeRequest)>,
 }
 
 impl Schedule {
-    /// Changes at their times (s), in any order.
-    pub fn new(mut items: Vec<(f64, ChangeRequest)>) -> Self {
-        items.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Schedule { items, next: 0 }
+    /// Changes at their times (s), once each.
+    pub fn new(items: Vec<(f64, ChangeRequest)>) -> Self {
+        Schedule::repeating(items.into_iter().map(|(at, r)| (at, None, r)).collect())
+    }
+
+    /// Changes at their times (s), each repeated with its period (s) when it has one.
+    pub fn repeating(items: Vec<(f64, Option<f64>, ChangeRequest)>) -> Self {
+        Schedule { items }
     }
 }
 
 impl ChangeSource for Schedule {
     fn poll(&mut self, t: f64) -> Option<ChangeRequest> {
         // A tick's time is k·ΔT in floating point: a change at that instant is due at
-        // that tick even when the product lands a few ulps below it.
-        let (at, req) = self.items.get(self.next)?;
-        (*at <= t + 1e-9).then(|| {
-            self.next += 1;
-            req.clone()
-        })
+        // that tick even when the product lands a few ulps below it. Due changes come
+        // earliest first (ties in scene order).
+        let mut first: Option<usize> = None;
+        for (i, (at, _, _)) in self.items.iter().enumerate() {
+            if *at <= t + 1e-9 && first.is_none_or(|f| *at < self.items[f].0) {
+                first = Some(i);
+            }
+        }
+        let i = first?;
+        let (at, every, req) = &mut self.items[i];
+        let req = req.clone();
+        match every {
+            // From the nominal time, not from t: no drift over an hour of repeats.
+            Some(p) => *at += *p,
+            None => {
+                self.items.remove(i);
+            }
+        }
+        Some(req)
     }
 }
 
