@@ -167,6 +167,45 @@ fn an_operator_pushing_into_a_joint_limit_stops_the_joint_there_and_the_rest_goe
     );
 }
 
+/// A run's log replays its operator: the recorded scene's run.mcap (`/input`: each command
+/// as it arrived, NaN as null) as the `[input] file` of the same scene gives the same
+/// trajectory byte for byte, and the same input counts; a log without `/input` is refused.
+#[test]
+fn a_run_log_replays_its_operator_tick_for_tick() {
+    let dir = temp_dir("teleop_replay");
+    let (first, csv) = run(&scene(), &dir.join("first"));
+    let text = std::fs::read_to_string(scene())
+        .unwrap()
+        .replace("recordings/channel_push.csv", "first/run.mcap");
+    assert!(text.contains("first/run.mcap"));
+    let replay = write_scene(&dir, "replay.toml", &text);
+    let (second, csv2) = run(&replay, &dir.join("second"));
+    assert!(
+        csv == csv2,
+        "the replay's trajectory differs from the run it replays"
+    );
+    assert_eq!(first["input"]["ticks"], second["input"]["ticks"]);
+    assert_eq!(first["input"]["commands"], second["input"]["commands"]);
+    assert_eq!(first["input"]["refused"], second["input"]["refused"]);
+    assert_eq!(second["input"]["source"], "recorded run.mcap (log)");
+
+    // The paper's run has no operator: its log cannot stand in for one.
+    let plain = dir.join("plain");
+    fulcrum_tests::run_scene(
+        &repo_root().join("tasks/suture_slu.toml"),
+        &plain,
+        &["--no-plots", "--duration", "1s"],
+    );
+    let text = text.replace("first/run.mcap", "plain/run.mcap");
+    let bad = write_scene(&dir, "bad_replay.toml", &text);
+    let (code, _, err) = fulcrum_tests::run_fulcrum(["check".as_ref(), bad.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bad_replay.toml:") && err.contains("has no operator commands (`/input`)"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_bad_input_table_or_recording_is_refused_with_where() {
     let dir = temp_dir("teleop_bad");

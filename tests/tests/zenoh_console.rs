@@ -259,6 +259,43 @@ fn a_console_over_zenoh_drives_the_gripper_changes_a_parameter_and_silence_holds
     );
     let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
     assert!(!log.truncated, "the log was not closed");
+
+    // The console's session replays from the log, in lockstep, without the network: the
+    // commands at the ticks they arrived. The silence time-out is judged again on the
+    // virtual clock (the session's ticks were late by microseconds), which may move the
+    // hold by a tick: 1 mm/s × 10 ms = 10 µm; the end points agree within 20 µm.
+    let dir = out.parent().unwrap();
+    let text = std::fs::read_to_string(repo_root().join("tasks/teleop_slu_zenoh.toml"))
+        .unwrap()
+        .replace(
+            "source = \"zenoh\"",
+            "source = \"recorded\"\nfile = \"out/run.mcap\"",
+        )
+        .replace("[zenoh]\nlisten = [\"tcp/127.0.0.1:7447\"]", "");
+    let replay = write_scene(dir, "replay.toml", &text);
+    let ticks = sm["ticks"].as_u64().unwrap();
+    let duration = format!("{}s", ticks as f64 * 0.01);
+    let again: Value = serde_json::from_str(&fulcrum_tests::run_scene(
+        &replay,
+        &dir.join("replayed"),
+        &["--no-plots", "--duration", &duration],
+    ))
+    .unwrap();
+    assert_eq!(
+        again["input"]["commands"], sm["input"]["commands"],
+        "{}",
+        again["input"]
+    );
+    let end =
+        |csv: &str| ["gx", "gy", "gz"].map(|c| *fulcrum_tests::csv_column(csv, c).last().unwrap());
+    let a = end(&std::fs::read_to_string(out.join("trajectory.csv")).unwrap());
+    let b = end(&std::fs::read_to_string(dir.join("replayed/trajectory.csv")).unwrap());
+    let gap = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    println!("replay: the lockstep replay ends {gap:e} m from the console's session");
+    assert!(
+        gap < 2e-5,
+        "the replay ends {gap} m from the session: {a:?} vs {b:?}"
+    );
 }
 
 /// The paper's suturing scene, watched and retuned from a console: no `[zenoh]` table, the

@@ -1,6 +1,8 @@
 //! Operator input sources ([`fulcrum_core::InputSource`]): where the commands of the
 //! person (or program) in the loop come from. [`Recorded`] replays a CSV of twists on the
-//! run's clock: deterministic in lockstep, the source the tests and the soak use.
+//! run's clock, or the commands a previous run received (its run.mcap `/input`, a
+//! keyboard or a console session among them): deterministic in lockstep, the source the
+//! tests and the soak use.
 //!
 //! The CSV: a header line, then one command per line, `t,vx,vy,vz,wx,wy,wz[,clutch]`,
 //! t in s from the start of the run (increasing), the twist in m/s and rad/s in the
@@ -139,6 +141,84 @@ impl Recorded {
         Ok(Recorded {
             name: format!(
                 "recorded {}",
+                path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |f| f.to_string_lossy().into_owned()
+                )
+            ),
+            rows,
+            next: 0,
+        })
+    }
+
+    /// Reads the commands a previous run received from its log (run.mcap, channel
+    /// `/input`): each command is fresh at the tick at which it arrived there, on this
+    /// run's clock (tick × `dt`), with its own frame, clutch and deadman; a value the log
+    /// holds as null (a NaN or Inf that arrived) is NaN again, refused again by the checks.
+    /// Replaying a lockstep run's log in lockstep gives its input tick for tick; a real-time
+    /// session's log gives the commands at the ticks they arrived (the silence time-out is
+    /// judged again on the replay's clock).
+    pub fn open_log(path: &Path, dt: f64) -> Result<Self, RecordingError> {
+        let err = |message: String| RecordingError {
+            path: path.to_path_buf(),
+            line: 0,
+            message,
+        };
+        let log = fulcrum_log::read(path).map_err(|e| err(format!("cannot read the log: {e}")))?;
+        let mut rows: Vec<(f64, OperatorCommand)> = Vec::new();
+        let mut last_tick: Option<u64> = None;
+        for (i, m) in log
+            .messages
+            .iter()
+            .filter(|m| m.topic == "/input")
+            .enumerate()
+        {
+            let v = &m.value;
+            let bad = |what: &str| err(format!("/input message {}: {what}: {v}", i + 1));
+            let tick = v["tick"].as_u64().ok_or_else(|| bad("no `tick`"))?;
+            if last_tick.is_some_and(|l| tick <= l) {
+                return Err(bad("ticks must increase"));
+            }
+            last_tick = Some(tick);
+            let mut twist = [0.0; 6];
+            for (k, key) in ["linear", "angular"].iter().enumerate() {
+                let a = v[key]
+                    .as_array()
+                    .filter(|a| a.len() == 3)
+                    .ok_or_else(|| bad(&format!("`{key}` is not 3 values")))?;
+                for (j, x) in a.iter().enumerate() {
+                    twist[3 * k + j] = match x {
+                        serde_json::Value::Null => f64::NAN,
+                        x => x
+                            .as_f64()
+                            .ok_or_else(|| bad(&format!("`{key}` is not numbers")))?,
+                    };
+                }
+            }
+            let name = v["frame"].as_str().unwrap_or("");
+            let frame = *CommandFrame::ALL
+                .iter()
+                .find(|c| c.name() == name)
+                .ok_or_else(|| bad("`frame` is not world, tool or camera"))?;
+            let flag = |key: &str| v[key].as_bool().ok_or_else(|| bad(&format!("no `{key}`")));
+            rows.push((
+                tick as f64 * dt,
+                OperatorCommand {
+                    twist,
+                    frame,
+                    clutch: flag("clutch")?,
+                    deadman: flag("deadman")?,
+                },
+            ));
+        }
+        if rows.is_empty() {
+            return Err(err(
+                "the log has no operator commands (`/input`): it is not the log of a run with an [input]".into(),
+            ));
+        }
+        Ok(Recorded {
+            name: format!(
+                "recorded {} (log)",
                 path.file_name().map_or_else(
                     || path.display().to_string(),
                     |f| f.to_string_lossy().into_owned()

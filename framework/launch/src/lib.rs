@@ -98,7 +98,14 @@ fn make_input(scene: &Scene) -> Result<Option<fulcrum_runtime::Operator>, String
                 .file
                 .as_ref()
                 .ok_or("[input] source = \"recorded\" needs a `file`")?;
-            let rec = fulcrum_input::Recorded::open(file, spec.frame).map_err(|e| {
+            // A run's log (run.mcap) replays the commands that run received, tick for tick.
+            let is_log = file.extension().is_some_and(|x| x == "mcap");
+            let rec = if is_log {
+                fulcrum_input::Recorded::open_log(file, scene.optimizer.dt)
+            } else {
+                fulcrum_input::Recorded::open(file, spec.frame)
+            }
+            .map_err(|e| {
                 scene
                     .source
                     .error(span.clone(), format!("[input] file: {e}"), None)

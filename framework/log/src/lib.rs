@@ -89,6 +89,7 @@ pub struct RunLog {
     state: u16,
     faults: u16,
     events: u16,
+    input: u16,
     seq: u32,
     ticks: u64,
     last_state: Option<String>,
@@ -221,6 +222,18 @@ impl RunLog {
                 "value": {"type": "string"}, "applied": {"type": "boolean"},
                 "result": {"type": "string"}}}),
         )?;
+        let input = channel(
+            &mut w,
+            "/input",
+            "fulcrum.OperatorCommand",
+            json!({"type": "object", "title": "fulcrum.OperatorCommand",
+                "description": "an operator command as it arrived (before the runtime's checks): twist [v; w] in m/s and rad/s in `frame`; null for a non-finite value (refused by the checks); replayed by [input] source = \"recorded\" with this log as its file",
+                "properties": {
+                "t": {"type": "number"}, "tick": {"type": "integer"},
+                "linear": {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 3, "maxItems": 3},
+                "angular": {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 3, "maxItems": 3},
+                "frame": {"type": "string"}, "clutch": {"type": "boolean"}, "deadman": {"type": "boolean"}}}),
+        )?;
         let mut meta = BTreeMap::new();
         meta.insert("scene".to_string(), layout.scene.clone());
         meta.insert("joints".to_string(), layout.joints.join(","));
@@ -244,6 +257,7 @@ impl RunLog {
             state,
             faults,
             events,
+            input,
             seq: 0,
             ticks: 0,
             last_state: None,
@@ -334,6 +348,24 @@ impl RunLog {
             "value": value, "applied": applied, "result": result});
         self.put(self.events, t, &v)?;
         self.w.flush().map_err(err)
+    }
+
+    /// Logs an operator command as it arrived at tick `tick` (non-finite values as null).
+    pub fn input(
+        &mut self,
+        t: f64,
+        tick: u64,
+        twist: &[f64; 6],
+        frame: &str,
+        clutch: bool,
+        deadman: bool,
+    ) -> Result<(), String> {
+        let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+        let v = json!({"t": t, "tick": tick,
+            "linear": [num(twist[0]), num(twist[1]), num(twist[2])],
+            "angular": [num(twist[3]), num(twist[4]), num(twist[5])],
+            "frame": frame, "clutch": clutch, "deadman": deadman});
+        self.put(self.input, t, &v)
     }
 
     /// Writes the summary section (statistics) and the footer.

@@ -384,6 +384,12 @@ impl Sink for Reporter {
                 outputs: &r.outputs[..k],
             })
         });
+        let logged = logged.and_then(|_| match &r.command {
+            Some(c) => self
+                .log
+                .input(r.t, r.tick, &c.twist, c.frame.name(), c.clutch, c.deadman),
+            None => Ok(()),
+        });
         if let Err(e) = logged {
             self.error.get_or_insert(e);
         }

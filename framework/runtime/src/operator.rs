@@ -41,6 +41,9 @@ pub struct Operator {
     last_fresh_t: f64,
     /// The latest arrival was refused, at this time.
     refused_at: Option<f64>,
+    /// The command that arrived at the last `at`, as it arrived (for the log: a replay
+    /// of the log is this sequence).
+    arrived: Option<OperatorCommand>,
     /// Counts so far.
     pub counts: InputCounts,
 }
@@ -58,8 +61,14 @@ impl Operator {
             last: None,
             last_fresh_t: f64::NEG_INFINITY,
             refused_at: None,
+            arrived: None,
             counts: InputCounts::default(),
         }
+    }
+
+    /// The command that arrived at the last [`Operator::at`], before the checks.
+    pub fn arrived(&self) -> Option<OperatorCommand> {
+        self.arrived
     }
 
     /// The source's name.
@@ -74,6 +83,7 @@ impl Operator {
             t,
             message: format!("input source `{}` failed: {e}", self.source.name()),
         })?;
+        self.arrived = polled;
         if let Some(c) = polled {
             self.counts.commands += 1;
             if finite(&c) {

@@ -122,6 +122,9 @@ pub struct Record {
     /// The operator's input state at the tick ([`fulcrum_core::InputState`] code; 0 in a
     /// run without an input source).
     pub input_state: u32,
+    /// The operator's command that arrived for this tick, as it arrived (before the
+    /// checks; run.mcap `/input`, which a recorded source replays).
+    pub command: Option<fulcrum_core::OperatorCommand>,
 }
 
 /// How a run ended. Every ending goes through the same stop sequence: zero motion
@@ -332,6 +335,7 @@ impl Optimizer {
             assembly_us: 0.0,
             outputs: [0.0; MAX_OUTPUTS],
             input_state: 0,
+            command: None,
         };
         self.ticks_run = tick + 1;
         rec.measured[..n].copy_from_slice(measured);
@@ -388,6 +392,7 @@ impl Optimizer {
         if let Some(op) = &mut self.input {
             let input = op.at(t).map_err(|f| (f, None))?;
             rec.input_state = input.state.code();
+            rec.command = op.arrived();
             self.controller.set_operator(input);
         }
         let outcome = self
@@ -558,6 +563,7 @@ impl Optimizer {
             assembly_us: 0.0,
             outputs: self.last_outputs,
             input_state: 0,
+            command: None,
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
         rec.measured[..n].copy_from_slice(measured);
