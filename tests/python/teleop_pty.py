@@ -3,9 +3,10 @@
 Usage: teleop_pty.py FULCRUM SCENE OUT
 
 Waits for the screen, holds `d` (+x) for one second (a held key repeats every 30 ms),
-waits half a second, presses `q`, and reads the screen until the program exits. Prints
-one JSON object: the exit code, whether each expected piece of screen text was seen, and
-the last frame.
+waits half a second, types two live changes at the `:` prompt (the lump's radius to 6 mm,
+then to 6 kg, which must be refused), presses `q`, and reads the screen until the program
+exits. Prints one JSON object: the exit code, whether each expected piece of screen text
+was seen, and the last frame.
 """
 
 import json
@@ -47,6 +48,21 @@ while time.time() - t0 < 1.0:
     os.write(fd, b"d")
     read_for(0.03)
 read_for(0.5)
+
+
+def type_line(text):
+    # A person types: one key at a time.
+    for ch in text:
+        os.write(fd, ch.encode())
+        read_for(0.01)
+
+
+type_line(":lump.radius = 6 m")
+saw_prompt = read_for(2, b"change> lump.radius = 6 m_")
+type_line("m\r")
+applied = read_for(3, b"applied, 0.006 m")
+type_line(":lump.radius = 6 kg\r")
+refused = read_for(3, b"REFUSED: task `lump`")
 os.write(fd, b"q")
 read_for(15)
 _, status = os.waitpid(pid, 0)
@@ -58,5 +74,8 @@ print(json.dumps({
     "saw_active": "input active" in text,
     "saw_bars": "#" in text and "theta_l" in text,
     "saw_keys_line": "q stop" in text,
+    "saw_prompt": saw_prompt,
+    "saw_applied": applied,
+    "saw_refused": refused,
     "last_frame": frames[-1][-3000:] if frames else "",
 }))

@@ -445,7 +445,14 @@ fn the_terminal_ui_takes_keys_moves_the_gripper_and_q_stops() {
     let r: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"));
     assert_eq!(r["started"], true, "the screen never came up: {r}");
     assert_eq!(r["exit"], 0, "{r}");
-    for k in ["saw_active", "saw_bars", "saw_keys_line"] {
+    for k in [
+        "saw_active",
+        "saw_bars",
+        "saw_keys_line",
+        "saw_prompt",
+        "saw_applied",
+        "saw_refused",
+    ] {
         assert_eq!(r[k], true, "{k}: {}", r["last_frame"]);
     }
     let s: Value =
@@ -453,6 +460,9 @@ fn the_terminal_ui_takes_keys_moves_the_gripper_and_q_stops() {
     assert_eq!(s["ended"], "stopped", "{}", s["ended_reason"]);
     assert_eq!(s["mode"], "realtime");
     assert_eq!(s["input"]["source"], "keyboard");
+    // The prompt's two changes went the one path: one applied, one refused.
+    assert_eq!(s["changes"]["applied"], 1, "{}", s["changes"]);
+    assert_eq!(s["changes"]["refused"], 1, "{}", s["changes"]);
     assert!(
         s["input"]["ticks"]["active"].as_u64().unwrap() > 50,
         "{}",

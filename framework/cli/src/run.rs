@@ -224,8 +224,11 @@ pub fn run_with(
         let (linear, angular) =
             spec.map_or((2e-3, 5f64.to_radians()), |s| (s.speed, s.angular_speed));
         let timeout = spec.map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |s| s.timeout);
-        let (console, source) = crate::teleop::start(info, linear, angular, &crate::signals::STOP)?;
+        let (console, source, mut changes) =
+            crate::teleop::start(info, linear, angular, &crate::signals::STOP)?;
         launch.input = Some(fulcrum_runtime::Operator::new(Box::new(source), timeout));
+        changes.schedule = launch.changes.take();
+        launch.changes = Some(Box::new(changes));
         Some(console)
     } else {
         None
@@ -267,6 +270,7 @@ pub fn run_with(
                 let mut tee = crate::teleop::Tee {
                     inner: sink,
                     screen: std::sync::Arc::clone(&c.latest),
+                    last_change: std::sync::Arc::clone(&c.last_change),
                 };
                 fulcrum_runtime::run(
                     controller,

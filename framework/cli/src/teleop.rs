@@ -5,7 +5,11 @@
 //! in a controlled way (the same stop sequence as every ending: `ended` = `stopped`).
 //!
 //! Keys (world frame): `d`/`a` ±x, `w`/`s` ±y, `r`/`f` ±z, `z`/`x` ± rotation about z,
-//! space toggles the clutch, `q` (or Ctrl-C) stops. A terminal reports key presses, not releases: a
+//! space toggles the clutch, `q` (or Ctrl-C) stops. `:` opens a prompt for a live
+//! parameter change, `task.parameter = value` (the value as the scene writes it; a bare
+//! `6 mm` is read as the string `"6 mm"`), Enter sends it, Esc drops it; while the prompt
+//! is open the keys type and the gripper holds (the keyboard sends zero). The screen shows
+//! the last change's outcome, applied with its tick or refused with the reason. A terminal reports key presses, not releases: a
 //! key moves the gripper while it repeats (held keys repeat every ~30 ms) and for
 //! [`HOLD`] after its last repeat; the keyboard sends its state at 50 Hz, so it is never
 //! silent while the program runs.
@@ -20,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_utils::atomic::AtomicCell;
 use fulcrum_core::{CommandFrame, InputSource, ModelError, Motion, OperatorCommand};
-use fulcrum_runtime::{ChangeEvent, Record, Sink};
+use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, Record, Sink};
 
 /// How long a key press keeps moving the gripper after its last repeat.
 pub const HOLD: Duration = Duration::from_millis(150);
@@ -124,6 +128,8 @@ pub struct Tee<'a> {
     pub inner: &'a mut dyn Sink,
     /// The latest record.
     pub screen: Arc<AtomicCell<Option<Record>>>,
+    /// The last change's outcome, for the screen.
+    pub last_change: Arc<std::sync::Mutex<String>>,
 }
 
 impl Sink for Tee<'_> {
@@ -139,6 +145,70 @@ impl Sink for Tee<'_> {
     }
     fn event(&mut self, e: &ChangeEvent) {
         self.inner.event(e);
+        let r = &e.request;
+        let text = match &e.outcome {
+            Ok(v) => format!(
+                "change at tick {}: {}.{} = {}: applied, {v}",
+                e.tick, r.task, r.parameter, r.value
+            ),
+            Err(why) => format!(
+                "change at tick {}: {}.{} = {}: REFUSED: {why}",
+                e.tick, r.task, r.parameter, r.value
+            ),
+        };
+        if let Ok(mut last) = self.last_change.lock() {
+            *last = text;
+        }
+    }
+}
+
+/// Reads a prompt line `task.parameter = value` into a change request. A value that is
+/// not already a TOML number, boolean, string or array is taken as a string (`6 mm` →
+/// `"6 mm"`).
+pub fn parse_prompt(line: &str) -> Result<ChangeRequest, String> {
+    let (lhs, value) = line
+        .split_once('=')
+        .ok_or("a change is `task.parameter = value`, e.g. `lump.radius = 6 mm`")?;
+    let (task, parameter) = lhs
+        .trim()
+        .split_once('.')
+        .ok_or("a change is `task.parameter = value`, e.g. `lump.radius = 6 mm`")?;
+    let value = value.trim();
+    if task.trim().is_empty() || parameter.trim().is_empty() || value.is_empty() {
+        return Err("a change is `task.parameter = value`, e.g. `lump.radius = 6 mm`".into());
+    }
+    let literal = value.parse::<f64>().is_ok()
+        || value == "true"
+        || value == "false"
+        || value.starts_with('"')
+        || value.starts_with('[');
+    let value = if literal {
+        value.to_string()
+    } else {
+        format!("\"{}\"", value.replace('\\', "\\\\").replace('"', "\\\""))
+    };
+    Ok(ChangeRequest {
+        task: task.trim().to_string(),
+        parameter: parameter.trim().to_string(),
+        value,
+    })
+}
+
+/// The prompt's changes as a change source, after the scene's own schedule.
+pub struct PromptChanges {
+    rx: crossbeam_channel::Receiver<ChangeRequest>,
+    /// The scene's `[[change]]` schedule, if any.
+    pub schedule: Option<Box<dyn ChangeSource>>,
+}
+
+impl ChangeSource for PromptChanges {
+    fn poll(&mut self, t: f64) -> Option<ChangeRequest> {
+        if let Some(s) = self.schedule.as_mut() {
+            if let Some(r) = s.poll(t) {
+                return Some(r);
+            }
+        }
+        self.rx.try_recv().ok()
     }
 }
 
@@ -149,27 +219,54 @@ pub struct Console {
     screen: Option<std::thread::JoinHandle<()>>,
     /// The latest record, for the run's sink.
     pub latest: Arc<AtomicCell<Option<Record>>>,
+    /// The last change's outcome, for the run's sink.
+    pub last_change: Arc<std::sync::Mutex<String>>,
     _raw: RawTerminal,
 }
 
-/// Starts the keyboard and screen threads; returns the console and the input source.
+/// What the key thread shares with the screen: the prompt being typed (None: closed).
+type Prompt = Arc<std::sync::Mutex<Option<String>>>;
+
+/// Starts the keyboard and screen threads; returns the console, the input source and the
+/// prompt's change source.
 pub fn start(
     info: ScreenInfo,
     linear: f64,
     angular: f64,
     stop: &'static AtomicI32,
-) -> Result<(Console, KeyboardSource), String> {
+) -> Result<(Console, KeyboardSource, PromptChanges), String> {
     let raw = RawTerminal::enter(0)?;
     let done = Arc::new(AtomicBool::new(false));
     let cell: Latest = Arc::new(AtomicCell::new((0, OperatorCommand::world([0.0; 6]))));
     let latest: Arc<AtomicCell<Option<Record>>> = Arc::new(AtomicCell::new(None));
+    let last_change = Arc::new(std::sync::Mutex::new(String::new()));
+    let prompt: Prompt = Arc::new(std::sync::Mutex::new(None));
+    let (tx, rx) = crossbeam_channel::bounded(16);
     let keys = {
-        let (done, cell) = (Arc::clone(&done), Arc::clone(&cell));
-        std::thread::spawn(move || key_loop(&done, &cell, linear, angular, stop))
+        let (done, cell, prompt, last) = (
+            Arc::clone(&done),
+            Arc::clone(&cell),
+            Arc::clone(&prompt),
+            Arc::clone(&last_change),
+        );
+        std::thread::spawn(move || {
+            let keys = Keys {
+                cell: &cell,
+                prompt: &prompt,
+                changes: &tx,
+                last_change: &last,
+            };
+            key_loop(&done, &keys, linear, angular, stop)
+        })
     };
     let screen = {
-        let (done, latest) = (Arc::clone(&done), Arc::clone(&latest));
-        std::thread::spawn(move || screen_loop(&done, &latest, &info))
+        let (done, latest, prompt, last) = (
+            Arc::clone(&done),
+            Arc::clone(&latest),
+            Arc::clone(&prompt),
+            Arc::clone(&last_change),
+        );
+        std::thread::spawn(move || screen_loop(&done, &latest, &info, &prompt, &last))
     };
     Ok((
         Console {
@@ -177,10 +274,20 @@ pub fn start(
             keys: Some(keys),
             screen: Some(screen),
             latest,
+            last_change,
             _raw: raw,
         },
         KeyboardSource { cell, last: 0 },
+        PromptChanges { rx, schedule: None },
     ))
+}
+
+/// What the key thread writes to.
+struct Keys<'a> {
+    cell: &'a Latest,
+    prompt: &'a Prompt,
+    changes: &'a crossbeam_channel::Sender<ChangeRequest>,
+    last_change: &'a std::sync::Mutex<String>,
 }
 
 impl Console {
@@ -195,20 +302,61 @@ impl Console {
     }
 }
 
-fn key_loop(done: &AtomicBool, cell: &Latest, linear: f64, angular: f64, stop: &AtomicI32) {
+fn key_loop(done: &AtomicBool, keys: &Keys<'_>, linear: f64, angular: f64, stop: &AtomicI32) {
     let mut seq = 0u64;
     let mut clutch = false;
     let mut last: Option<(Instant, [f64; 6])> = None;
     let mut buf = [0u8; 64];
+    let say = |text: String| {
+        if let Ok(mut l) = keys.last_change.lock() {
+            *l = text;
+        }
+    };
     while !done.load(Ordering::Acquire) {
         // SAFETY: reads into a local buffer from standard input (non-blocking: VMIN = 0).
         let n = unsafe { libc::read(0, buf.as_mut_ptr().cast(), buf.len()) };
+        let Ok(mut prompt) = keys.prompt.lock() else {
+            return;
+        };
         for &k in buf.iter().take(n.max(0) as usize) {
+            // Ctrl-C / Ctrl-\ (raw mode delivers them as bytes) stop, prompt or not.
+            if k == 0x03 || k == 0x1c {
+                stop.store(fulcrum_runtime::STOP_BY_OPERATOR, Ordering::Release);
+                return;
+            }
+            if let Some(line) = prompt.as_mut() {
+                match k {
+                    b'\r' | b'\n' => {
+                        let text = std::mem::take(line);
+                        *prompt = None;
+                        match parse_prompt(&text) {
+                            Ok(req) => {
+                                if keys.changes.try_send(req).is_err() {
+                                    say("change REFUSED: too many changes waiting".into());
+                                } else {
+                                    say(format!("change sent: {text}"));
+                                }
+                            }
+                            Err(why) => say(format!("change REFUSED: {why}")),
+                        }
+                    }
+                    0x1b => *prompt = None,
+                    0x7f | 0x08 => {
+                        line.pop();
+                    }
+                    k if (0x20..0x7f).contains(&k) && line.len() < 200 => line.push(k as char),
+                    _ => {}
+                }
+                continue;
+            }
             match k {
-                // q, or Ctrl-C / Ctrl-\ (raw mode delivers them as bytes).
-                b'q' | b'Q' | 0x03 | 0x1c => {
+                b'q' | b'Q' => {
                     stop.store(fulcrum_runtime::STOP_BY_OPERATOR, Ordering::Release);
                     return;
+                }
+                b':' => {
+                    *prompt = Some(String::new());
+                    last = None;
                 }
                 b' ' => clutch = !clutch,
                 k => {
@@ -218,8 +366,10 @@ fn key_loop(done: &AtomicBool, cell: &Latest, linear: f64, angular: f64, stop: &
                 }
             }
         }
+        let typing = prompt.is_some();
+        drop(prompt);
         let twist = match last {
-            Some((at, d)) if at.elapsed() <= HOLD => [
+            Some((at, d)) if at.elapsed() <= HOLD && !typing => [
                 d[0] * linear,
                 d[1] * linear,
                 d[2] * linear,
@@ -230,7 +380,7 @@ fn key_loop(done: &AtomicBool, cell: &Latest, linear: f64, angular: f64, stop: &
             _ => [0.0; 6],
         };
         seq += 1;
-        cell.store((
+        keys.cell.store((
             seq,
             OperatorCommand {
                 twist,
@@ -255,11 +405,28 @@ fn bar(x: f64, lo: f64, hi: f64, width: usize) -> String {
     format!("[{}]", s.into_iter().collect::<String>())
 }
 
-fn screen_loop(done: &AtomicBool, latest: &AtomicCell<Option<Record>>, info: &ScreenInfo) {
+fn screen_loop(
+    done: &AtomicBool,
+    latest: &AtomicCell<Option<Record>>,
+    info: &ScreenInfo,
+    prompt: &std::sync::Mutex<Option<String>>,
+    last_change: &std::sync::Mutex<String>,
+) {
     let mut out = std::io::stdout();
     while !done.load(Ordering::Acquire) {
         if let Some(r) = latest.load() {
-            let _ = out.write_all(render(&r, info).as_bytes());
+            let mut frame = render(&r, info);
+            if let Ok(l) = last_change.lock() {
+                if !l.is_empty() {
+                    frame.push_str(&format!("\r\n{l}\r\n"));
+                }
+            }
+            if let Ok(p) = prompt.lock() {
+                if let Some(line) = p.as_ref() {
+                    frame.push_str(&format!("\r\nchange> {line}_\r\n"));
+                }
+            }
+            let _ = out.write_all(frame.as_bytes());
             let _ = out.flush();
         }
         std::thread::sleep(Duration::from_millis(100));
@@ -279,7 +446,9 @@ pub fn render(r: &Record, info: &ScreenInfo) -> String {
         r.state.name(),
         input
     ));
-    s.push_str("keys: d/a ±x  w/s ±y  r/f ±z  z/x ±rot z  space clutch  q stop\r\n\r\n");
+    s.push_str(
+        "keys: d/a ±x  w/s ±y  r/f ±z  z/x ±rot z  space clutch  : change a parameter  q stop\r\n\r\n",
+    );
     for (j, (name, motion, lo, hi)) in info.joints.iter().enumerate() {
         let (v, unit, k) = match motion {
             Motion::Linear => (r.setpoint[j], "mm", 1e3),
@@ -307,4 +476,34 @@ pub fn render(r: &Record, info: &ScreenInfo) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_prompt_line_becomes_a_change_in_the_scene_syntax() {
+        let r = parse_prompt(" lump.radius = 6 mm ").unwrap();
+        assert_eq!((r.task.as_str(), r.parameter.as_str()), ("lump", "radius"));
+        assert_eq!(r.value, "\"6 mm\"");
+        assert_eq!(parse_prompt("t.scale_linear = 0.5").unwrap().value, "0.5");
+        assert_eq!(parse_prompt("t.on = true").unwrap().value, "true");
+        assert_eq!(
+            parse_prompt(r#"s.origin = ["1 mm", "0 mm", "0 mm"]"#)
+                .unwrap()
+                .value,
+            r#"["1 mm", "0 mm", "0 mm"]"#
+        );
+        assert_eq!(parse_prompt(r#"s.x = a"b"#).unwrap().value, r#""a\"b""#);
+        for bad in [
+            "lump.radius",
+            "radius = 6 mm",
+            ".radius = 1",
+            "lump. = 1",
+            "lump.radius =",
+        ] {
+            assert!(parse_prompt(bad).is_err(), "{bad}");
+        }
+    }
 }
