@@ -14,7 +14,7 @@
 //! constraint holds the linearized prediction; the CSV's `suture.linearization_error`).
 //!
 //! The second test replays the long runs the issue reported failing: `suture_slu` and
-//! `channel_slu` for 400 s with the dense solver and no fallback (θ6 reaches its 360° limit
+//! `channel_slu` (400 s; suture_slu 450 s) with the dense solver and no fallback (θ6 reaches its 360° limit
 //! at t = 360 s; the channel's joints reach theirs), every tick solved, no joint past its
 //! limit.
 //!
@@ -221,9 +221,13 @@ fn every_scene_driven_into_each_joint_limit_with_both_solvers() {
 
 #[test]
 fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
-    for (scene, joint, limit) in [
-        ("suture_slu", "theta6", 2.0 * std::f64::consts::TAU),
-        ("channel_slu", "", 0.0),
+    // suture_slu runs past t = 441.94 s, where θ5, θ6, θL and δ are all pinned at limits
+    // and the answer is of rounding size against rows whose right-hand sides are too: the
+    // row check refused the dense answer there until its scale had a rounding floor
+    // (docs/dense-qp.md, "Open findings").
+    for (scene, joint, limit, duration) in [
+        ("suture_slu", "theta6", 2.0 * std::f64::consts::TAU, "450s"),
+        ("channel_slu", "", 0.0, "400s"),
     ] {
         let path = repo_root().join(format!("tasks/{scene}.toml"));
         let text = std::fs::read_to_string(&path).expect("scene");
@@ -234,7 +238,7 @@ fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
         let s: Value = serde_json::from_str(&run_scene(
             &file,
             &out,
-            &["--duration", "400s", "--solver", "dense"],
+            &["--duration", duration, "--solver", "dense"],
         ))
         .unwrap();
         let ticks = num(&s["ticks"], "ticks");

@@ -784,10 +784,23 @@ impl Controller {
     }
 
     /// Independent check of the last level's answer against every row of its QP:
-    /// (active rows, largest scaled violation).
+    /// (active rows, largest scaled violation). Each row is judged against its own scale
+    /// (`|h| + ‖g‖₁‖x‖∞`); only when that refuses is the rounding floor added (see
+    /// [`ROUNDING_FLOOR`]), so the common path costs one pass.
     fn check(&self, x: &DVector<f64>) -> (usize, f64) {
+        let first = self.check_with(x, 0.0);
+        if first.1 <= self.config.check_tolerance {
+            return first;
+        }
         let qp = &self.levels.last().expect("at least one level").qp;
-        let xmax = x.amax();
+        self.check_with(x, ROUNDING_FLOOR * requested_rate(qp))
+    }
+
+    /// [`Controller::check`] with `floor` added to the answer's size in every row's and
+    /// bound's scale.
+    fn check_with(&self, x: &DVector<f64>, floor: f64) -> (usize, f64) {
+        let qp = &self.levels.last().expect("at least one level").qp;
+        let xmax = x.amax() + floor;
         let mut worst = f64::NEG_INFINITY;
         let mut active = 0;
         let act_tol = 1e-9;
@@ -825,7 +838,7 @@ impl Controller {
         for j in 0..x.len() {
             for (bound, sign) in [(qp.lb[j], 1.0), (qp.ub[j], -1.0)] {
                 if bound.is_finite() {
-                    let v = sign * (bound - x[j]) / nonzero(bound.abs().max(x[j].abs()));
+                    let v = sign * (bound - x[j]) / nonzero(bound.abs().max(x[j].abs()) + floor);
                     worst = worst.max(v);
                     if v.abs() <= act_tol {
                         active += 1;
@@ -861,6 +874,55 @@ impl Controller {
         }
         (active, if worst.is_finite() { worst } else { 0.0 })
     }
+}
+
+/// The row check's floor, relative to the rates the objective asks for
+/// ([`requested_rate`]): a row `g·x ≥ h` is judged against `|h| + ‖g‖₁(‖x‖∞ + floor)`.
+/// Any solver computes its answer with an absolute rounding error of order ε times the
+/// rates it worked with (the objective's), even where the answer comes out at rounding
+/// size: a robot pinned by its limits, whose answer is 10⁻¹⁶ m/s against rows whose
+/// right-hand sides are 10⁻¹⁵ (tick 44194 of suture_slu, docs/dense-qp.md), reads a
+/// "violation" of 6·10⁻⁴ of that rounding-sized scale for an error of 1.5·10⁻¹⁸ m/s. With
+/// the check tolerance 10⁻⁶ the floor is 10⁻¹⁴ of `‖g‖₁ × requested rate` (≈ 45ε): the
+/// rounding of the answer, not a looser tolerance; the dense solver's scan has the same
+/// floor.
+pub const ROUNDING_FLOOR: f64 = 1e-8;
+
+/// The largest rate the objective asks for: `max |bᵢ| / ‖aᵢ‖₂` over the least-squares rows
+/// and the held priority rows (`|h| / ‖g‖₂`), or `max |qⱼ| / Pⱼⱼ` without a
+/// least-squares form. Cheap (one pass over the objective), solver-independent, and
+/// defined for a rank-deficient objective.
+fn requested_rate(qp: &Qp) -> f64 {
+    // |b| / ‖a‖₂ of one row of `m`.
+    fn implied(m: &DMatrix<f64>, i: usize, b: f64) -> f64 {
+        let norm = m.row(i).norm();
+        if norm > 0.0 && b.is_finite() {
+            b.abs() / norm
+        } else {
+            0.0
+        }
+    }
+    let mut rate = 0.0f64;
+    match &qp.ls {
+        Some((a, b)) => {
+            for i in 0..a.nrows() {
+                rate = rate.max(implied(a, i, b[i]));
+            }
+        }
+        None => {
+            for j in 0..qp.q.len() {
+                let pjj = qp.p[(j, j)];
+                if pjj > 0.0 && qp.q[j].is_finite() {
+                    rate = rate.max(qp.q[j].abs() / pjj);
+                }
+            }
+        }
+    }
+    let m = qp.g.nrows();
+    for i in m.saturating_sub(2 * qp.held_pairs)..m {
+        rate = rate.max(implied(&qp.g, i, qp.h[i]));
+    }
+    rate
 }
 
 /// Why the row check refused an answer (after the solver's name).
