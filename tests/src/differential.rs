@@ -385,10 +385,14 @@ impl QpResult {
     }
 
     /// Clarabel's answer passes the certificate and holds every constraint to the dense
-    /// solver's own primal tolerance ([`DENSE_PRIMAL_TOL`]): the QP is feasible by the
-    /// measure the dense solver is held to. (A QP infeasible by 10⁻⁹ and feasible by
-    /// 10⁻⁷, which the dense solver refuses and clarabel's tolerance admits, is counted
-    /// apart: `Summary::dense_refused_marginal`.)
+    /// solver's own primal tolerance ([`DENSE_PRIMAL_TOL`]) by the dense solver's own
+    /// measure ([`dense_measure_violation`]): the QP is feasible by the measure the dense
+    /// solver is held to. (A QP infeasible by 10⁻⁹ and feasible by 10⁻⁷, which the dense
+    /// solver refuses and clarabel's tolerance admits, is counted apart:
+    /// `Summary::dense_refused_marginal`.) The certificate's primal figure alone is not
+    /// that measure: its ‖x‖ is floored by the box, so a violation of 6·10⁻⁷ m/s on a QP
+    /// whose box reaches 728 rad/s read 8·10⁻¹⁰ (`suture_slu_dynamixel` i41123, proven
+    /// infeasible, docs/dense-qp.md).
     pub fn clarabel_proves_feasible(&self) -> bool {
         self.clarabel.passes()
             && self
@@ -396,6 +400,11 @@ impl QpResult {
                 .cert
                 .as_ref()
                 .is_some_and(|c| c.primal <= DENSE_PRIMAL_TOL)
+            && self
+                .clarabel
+                .x
+                .as_ref()
+                .is_some_and(|x| dense_measure_violation(&self.qp, x) <= DENSE_PRIMAL_TOL)
     }
 
     /// `(f_dense − f_clarabel) / (|½xᵀPx| + |qᵀx|)`, both answers certified.
@@ -408,6 +417,52 @@ impl QpResult {
             .max(f64::MIN_POSITIVE);
         Some((cd.objective - cc.objective) / scale)
     }
+}
+
+/// The largest violation of `x` by the dense solver's own measure (docs/dense-qp.md,
+/// "Binding bounds"): a row `g·x ≥ h` against `|h| + Σ|g_j x_j| + 10⁻⁵·‖g‖₂(‖x‖₂ + r)`, a
+/// bound against `|b| + |x_j| + 10⁻⁵(‖x‖₂ + r)`, where `r` stands for the dense solver's
+/// ‖x0‖ (the rates the objective asks for: `max |bᵢ|/‖aᵢ‖₂` over the least-squares rows,
+/// or `max |qⱼ|/Pⱼⱼ`); computed here from the QP alone.
+pub fn dense_measure_violation(qp: &Qp, x: &DVector<f64>) -> f64 {
+    let r = match &qp.ls {
+        Some((a, b)) => (0..a.nrows())
+            .map(|i| {
+                let norm = a.row(i).norm();
+                if norm > 0.0 {
+                    b[i].abs() / norm
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0f64, f64::max),
+        None => (0..qp.n())
+            .filter(|&j| qp.p[(j, j)] > 0.0)
+            .map(|j| qp.q[j].abs() / qp.p[(j, j)])
+            .fold(0.0f64, f64::max),
+    };
+    let floor = 1e-5 * (x.norm() + r);
+    let mut worst = f64::NEG_INFINITY;
+    for i in 0..qp.m() {
+        let g = qp.g.row(i);
+        let gx: f64 = g.iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+        let gabs: f64 = g.iter().zip(x.iter()).map(|(a, b)| (a * b).abs()).sum();
+        let scale = qp.h[i].abs() + gabs + g.norm() * floor;
+        if scale > 0.0 {
+            worst = worst.max((qp.h[i] - gx) / scale);
+        }
+    }
+    for j in 0..qp.n() {
+        for (b, sign) in [(qp.lb[j], 1.0), (qp.ub[j], -1.0)] {
+            if b.is_finite() {
+                let scale = b.abs() + x[j].abs() + floor;
+                if scale > 0.0 {
+                    worst = worst.max(sign * (b - x[j]) / scale);
+                }
+            }
+        }
+    }
+    worst
 }
 
 /// `max|x_d − x_c| / max(max|x_d|, max|x_c|, tiny)`, or the same on `A·x` when x is not
