@@ -28,7 +28,7 @@ use fulcrum_tests::{repo_root, run_scene, temp_dir, with_optimizer_lines};
 use serde_json::Value;
 
 /// The scenes whose joint limits are written in the file (`channel_slu` takes its robots'
-/// default limits, so it is driven into them by a long run instead: the second test).
+/// default limits: its own test below writes them out, then moves them one by one).
 const SCENES: [&str; 2] = ["suture_slu", "suture_rigid"];
 /// Run length, s: long enough that the halfway limit binds for half the run.
 const SECONDS: f64 = 6.0;
@@ -269,4 +269,167 @@ fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
             println!("{scene}: {ticks} ticks solved");
         }
     }
+}
+
+/// A scene's text with every joint's limits written out as the robot plugins give them
+/// (a `[robot.limits]` table closing each `[[robot]]` block), so that one of them can be
+/// moved by [`with_limit`]. For scenes that take their robots' defaults.
+fn with_explicit_limits(name: &str, text: &str) -> String {
+    let built = fulcrum_tests::build_text(name, text).expect("the scene builds");
+    let chain = built.controller.chain();
+    let tables: Vec<String> = (0..chain.links().len())
+        .map(|i| {
+            let mut t = String::from("[robot.limits]\n");
+            for j in &chain.joints()[chain.link_joint_range(i)] {
+                let unit = match j.motion {
+                    fulcrum_core::Motion::Linear => "m",
+                    fulcrum_core::Motion::Angular => "rad",
+                };
+                t.push_str(&format!(
+                    "{} = {{ lower = \"{:e} {unit}\", upper = \"{:e} {unit}\" }}\n",
+                    j.name, j.lower, j.upper
+                ));
+            }
+            t
+        })
+        .collect();
+    let mut out = String::new();
+    let (mut robot, mut inside) = (0usize, false);
+    for line in text.lines() {
+        let header = line.starts_with('[');
+        if header && inside {
+            out.push_str(&tables[robot]);
+            out.push('\n');
+            robot += 1;
+            inside = false;
+        }
+        if line.starts_with("[[robot]]") {
+            assert!(
+                !text.contains("[robot.limits]"),
+                "{name} writes limits already"
+            );
+            inside = true;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    assert_eq!(
+        robot,
+        tables.len(),
+        "{name}: a [[robot]] block without a table after it"
+    );
+    out
+}
+
+/// `channel_slu` (which takes its robots' default limits) driven into each joint limit it
+/// moves towards, as the suture scenes are above: the limit put halfway along the joint's
+/// free motion, both solvers, no fallback. Every tick solves; the joint reaches its limit
+/// (within [`REACH`]) and never passes it (by [`EXCEED`]); the reach goes on with the
+/// remaining freedom (the gripper's displacement at least [`GOES_ON`] of the free run's);
+/// the throat and the forbidden sphere hold (their distances ≥ −1.5e-7 m: one tick's
+/// curvature error, tests/tests/teleop.rs).
+#[test]
+fn channel_slu_driven_into_each_joint_limit_with_both_solvers() {
+    const FIXTURE_TOL: f64 = 1.5e-7;
+    let duration = format!("{SECONDS}s");
+    let path = repo_root().join("tasks/channel_slu.toml");
+    let text = with_explicit_limits(
+        "channel_slu",
+        &std::fs::read_to_string(&path).expect("scene"),
+    );
+    let dir = temp_dir("binding-channel_slu");
+    let free_file = dir.join("free.toml");
+    std::fs::write(&free_file, &text).unwrap();
+    let free: Value = serde_json::from_str(&run_scene(
+        &free_file,
+        &dir.join("free"),
+        &["--duration", &duration, "--solver", "dense"],
+    ))
+    .unwrap();
+    let units = free["joint_units"].as_object().expect("joint_units");
+    let names: Vec<String> = units.keys().cloned().collect();
+    let traj = joints(&dir.join("free"), &names);
+    let free_reach = num(&free["max_drift_m"], "max_drift_m");
+    let (mut report, mut failures, mut driven) = (Vec::new(), Vec::new(), 0);
+    for (k, name) in names.iter().enumerate() {
+        let (first, last) = (traj[k][0], *traj[k].last().unwrap());
+        if (last - first).abs() < MOVES {
+            continue;
+        }
+        driven += 1;
+        let upper = last > first;
+        let limit = first + 0.5 * (last - first);
+        let unit = if units[name] == "m" { "m" } else { "rad" };
+        let limited = with_limit(&text, name, upper, limit, unit);
+        for solver in ["dense", "clarabel"] {
+            let here = format!(
+                "channel_slu: {name} {} limit {limit:.6e} {unit}, {solver}",
+                if upper { "upper" } else { "lower" }
+            );
+            let scene_file = dir.join(format!("{name}-{solver}.toml"));
+            std::fs::write(
+                &scene_file,
+                with_optimizer_lines(&limited, "fallback = \"none\""),
+            )
+            .unwrap();
+            let out = dir.join(format!("{name}-{solver}"));
+            let s: Value = serde_json::from_str(&run_scene(
+                &scene_file,
+                &out,
+                &["--duration", &duration, "--solver", solver],
+            ))
+            .unwrap();
+            let ticks = num(&s["ticks"], "ticks");
+            let solved = s["status_counts"]["solved"].as_f64().unwrap_or(0.0);
+            let q = &joints(&out, std::slice::from_ref(name))[0];
+            let past = q
+                .iter()
+                .map(|v| if upper { v - limit } else { limit - v })
+                .fold(f64::NEG_INFINITY, f64::max);
+            let gap = q
+                .iter()
+                .map(|v| (v - limit).abs())
+                .fold(f64::INFINITY, f64::min);
+            let reach = num(&s["max_drift_m"], "max_drift_m");
+            let fixtures = joints(
+                &out,
+                &[
+                    "throat.min_distance".to_string(),
+                    "lump.min_distance".to_string(),
+                ],
+            );
+            let low = fixtures
+                .iter()
+                .flatten()
+                .fold(f64::INFINITY, |a, &v| a.min(v));
+            report.push(format!(
+                "{here}: solved {solved}/{ticks}, closest {gap:.1e}, past {past:.1e}, reach {reach:.4e} m (free {free_reach:.4e}), fixtures down to {low:.2e} m"
+            ));
+            if solved != ticks {
+                failures.push(format!(
+                    "{here}: {solved} of {ticks} ticks solved: {}",
+                    s["first_failure"]
+                ));
+            }
+            if gap > REACH {
+                failures.push(format!(
+                    "{here}: never reached its limit (closest {gap:.3e})"
+                ));
+            }
+            if past > EXCEED {
+                failures.push(format!("{here}: passed its limit by {past:.3e}"));
+            }
+            if reach < GOES_ON * free_reach {
+                failures.push(format!(
+                    "{here}: the reach stopped: {reach:.4e} m against {free_reach:.4e} m free"
+                ));
+            }
+            if low < -FIXTURE_TOL {
+                failures.push(format!("{here}: a fixture crossed by {:.3e} m", -low));
+            }
+        }
+    }
+    println!("{}", report.join("\n"));
+    assert!(driven > 0, "channel_slu: no joint moves in {SECONDS} s");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
