@@ -137,3 +137,72 @@ fn a_fixture_takes_a_live_change_of_its_radius() {
     assert_eq!(c["applied"], 1, "{c}");
     assert_eq!(c["first"][0]["result"], "0.006 m", "{c}");
 }
+
+/// A change on which the plugin's `init` panics (or refuses) is refused and changes
+/// nothing: the `#[plugin]`-generated `reconfigure` runs `init` under `catch_unwind` and
+/// puts the old values back (and re-runs `init` on them), so the instance is as it was.
+/// The fixture task `fragile_task` (tests/fixtures) shows its level and what `init`
+/// derived from it as outputs: after the panic both still show the last applied change,
+/// and the run is byte-identical to one with only that change.
+#[test]
+fn a_change_that_makes_init_panic_is_refused_and_changes_nothing() {
+    let dir = temp_dir("live_panic");
+    let fixtures = fulcrum_tests::fixture_dir();
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml"))
+        .unwrap()
+        .replacen(
+            "[scene]\n",
+            &format!("[scene]\nplugin_path = [{:?}]\n", fixtures.display().to_string()),
+            1,
+        )
+        + "\n[[task]]\nname = \"fragile\"\nplugin = \"fragile_task\"\nparameters = { level = 1.0 }\n";
+    let applied = change("1 s", "fragile", "level", "3.0");
+    let run = |name: &str, extra: &str| -> (Value, String) {
+        let scene = write_scene(
+            &dir,
+            &format!("{name}.toml"),
+            &format!("{text}{applied}{extra}"),
+        );
+        let out = dir.join(name);
+        let s = fulcrum_tests::run_scene(&scene, &out, &["--no-plots", "--duration", "4s"]);
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        (serde_json::from_str(&s).unwrap(), csv)
+    };
+    let (base, base_csv) = run("only_applied", "");
+    assert_eq!(base["changes"]["applied"], 1, "{}", base["changes"]);
+    let (s, csv) = run(
+        "with_refusals",
+        &[
+            change("2 s", "fragile", "level", "20.0"),
+            change("3 s", "fragile", "level", "7.0"),
+        ]
+        .concat(),
+    );
+    let c = &s["changes"];
+    assert_eq!(
+        (c["applied"].as_u64(), c["refused"].as_u64()),
+        (Some(1), Some(2)),
+        "{c}"
+    );
+    let why: Vec<&str> = c["first"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["applied"] == false)
+        .map(|e| e["result"].as_str().unwrap())
+        .collect();
+    assert!(
+        why[0].contains("panicked") && why[0].contains("old ones are back"),
+        "{why:?}"
+    );
+    assert!(why[1].contains("above 5"), "{why:?}");
+    let level = fulcrum_tests::csv_column(&csv, "fragile.level");
+    let derived = fulcrum_tests::csv_column(&csv, "fragile.derived");
+    let last = level.len() - 2; // the last tick (the final row repeats its outputs)
+    assert_eq!(
+        (level[last], derived[last]),
+        (3.0, 6.0),
+        "the instance after the refusals"
+    );
+    assert!(csv == base_csv, "the refused changes changed the run");
+}

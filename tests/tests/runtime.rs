@@ -189,3 +189,28 @@ fn the_ideal_backend_run_is_the_kinematic_loop_to_the_bit() {
     let last = csv.lines().last().unwrap();
     assert!(last.contains(",final"), "{last}");
 }
+
+/// A real-time run whose servo and optimizer share a period (the ideal backend: one servo
+/// cycle per tick) runs every optimizer tick: both loops wake at the last deadline, and the
+/// servo's normal end no longer stops the optimizer before its last tick. That was a race
+/// (found by reading the runner; the old code passed these ten runs on an idle machine,
+/// the optimizer usually checking first), so the test holds the contract rather than
+/// reproducing the loss: ten short runs, each with every tick and the final state logged.
+#[test]
+fn a_real_time_run_with_equal_periods_runs_its_last_tick() {
+    let scene = repo_root().join("tasks/suture_slu.toml");
+    for i in 0..10 {
+        let out = temp_dir(&format!("rt_last_tick_{i}"));
+        let s = run(&scene, &out, &["--realtime", "--duration", "0.3s"]);
+        assert_eq!(s["ended"], "completed", "run {i}: {}", s["ended_reason"]);
+        assert_eq!(s["ticks"], 30, "run {i}: {}", s["status_counts"]);
+        assert_eq!(
+            s["status_counts"]["solved"], 30,
+            "run {i}: {}",
+            s["status_counts"]
+        );
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        // Header, 30 ticks, the final state.
+        assert_eq!(csv.lines().count(), 32, "run {i}: rows of trajectory.csv");
+    }
+}

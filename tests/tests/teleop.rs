@@ -479,3 +479,85 @@ fn the_terminal_ui_takes_keys_moves_the_gripper_and_q_stops() {
     let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
     assert!(!log.truncated, "the log was not closed");
 }
+
+/// Sources are plugins too (kind `source`): tasks/teleop_slu_sine.toml's operator is the
+/// `sine_input` plugin (plugins/sine_input), 2 mm/s·sin(π t) along world y at 50 Hz until
+/// 8 s. The gripper follows the command in force (the latest sent at or before each tick)
+/// within 1e-6 m/s, as with the recorded source, and holds once the plugin falls silent
+/// (the runtime's time-out, not the plugin, decides: ≤ 1e-12 m/s).
+#[test]
+fn a_source_plugin_drives_the_gripper_and_its_silence_holds() {
+    let out = temp_dir("teleop_sine");
+    let (s, csv) = run(&repo_root().join("tasks/teleop_slu_sine.toml"), &out);
+    assert_eq!(s["input"]["source"], "sine_input", "{}", s["input"]);
+    let (g, t) = (gripper(&csv), csv_column(&csv, "t"));
+    let mut worst = 0.0f64;
+    for k in 0..790 {
+        let sent = (t[k] * 50.0 + 1e-9).floor() / 50.0;
+        let want = 2e-3 * (std::f64::consts::PI * sent).sin();
+        let v = velocity(&g, k);
+        worst = worst
+            .max((v[1] - want).abs())
+            .max(v[0].abs())
+            .max(v[2].abs());
+    }
+    println!("sine source: worst velocity error {worst:e} m/s over 7.9 s");
+    assert!(
+        worst < 1e-6,
+        "the gripper's velocity is {worst} m/s off the command"
+    );
+    // The last command is sent at 7.98 s; silence from 8.08 s (100 ms time-out).
+    holds(
+        &csv,
+        812,
+        t.len() - 2,
+        4.0,
+        "silent after the plugin stopped",
+    );
+    // `fulcrum plugins` lists it with its kind.
+    let (code, list, err) = fulcrum_tests::run_fulcrum(["plugins"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        list.lines()
+            .any(|l| l.contains("sine_input") && l.contains("source")),
+        "{list}"
+    );
+}
+
+/// A source plugin that panics in `poll` (tests/fixtures/panicky_source) is caught at the
+/// ABI: the run ends in FAULT (exit 3) naming the plugin and the call, the drives are off,
+/// the log is whole; the host never goes down.
+#[test]
+fn a_source_plugin_that_panics_faults_the_run_and_names_itself() {
+    let dir = temp_dir("teleop_panicky_source");
+    let text = std::fs::read_to_string(scene())
+        .unwrap()
+        .replacen(
+            "[scene]\n",
+            &format!(
+                "[scene]\nplugin_path = [{:?}]\n",
+                fulcrum_tests::fixture_dir().display().to_string()
+            ),
+            1,
+        )
+        .replace(
+            "source = \"recorded\"\nfile = \"recordings/channel_push.csv\"",
+            "source = \"panicky_source\"\nparameters = { panic_at = \"0.5 s\" }",
+        );
+    assert!(text.contains("panicky_source"));
+    let path = write_scene(&dir, "panicky.toml", &text);
+    let (summary, stdout) =
+        fulcrum_tests::run_scene_exiting(&path, &dir.join("out"), &["--no-plots"], 3);
+    let s: Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(s["ended"], "fault");
+    let why = s["ended_reason"].as_str().unwrap_or("");
+    assert!(
+        why.contains("panicky_source") && why.contains("poll") && why.contains("panicked"),
+        "{why}\n{stdout}"
+    );
+    assert!(
+        !fulcrum_log::read(&dir.join("out/run.mcap"))
+            .unwrap()
+            .truncated
+    );
+}

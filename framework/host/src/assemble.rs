@@ -537,6 +537,11 @@ pub struct Built {
     pub backend: Option<Box<dyn fulcrum_core::BackendModel>>,
     /// The backend plugin's name and file, when there is one.
     pub backend_info: Option<(String, PathBuf)>,
+    /// The operator's input source, when `[input] source` names a source plugin (created
+    /// by [`build`] only: a source may open a device, as a backend does).
+    pub input: Option<Box<dyn fulcrum_core::InputSource>>,
+    /// That source plugin's name and file.
+    pub input_info: Option<(String, PathBuf)>,
 }
 
 /// Loads robots and tasks of `scene` and builds the controller.
@@ -639,6 +644,49 @@ fn build_impl(
             backend = Some(Box::new(be));
         }
     }
+    let mut input = None;
+    let mut input_info = None;
+    if let Some(spec) = scene
+        .input
+        .as_ref()
+        .filter(|i| !crate::scene::INPUT_SOURCES.contains(&i.source.0.as_str()))
+    {
+        let (name, span) = &spec.source;
+        let lib = resolve_plugin(
+            scene,
+            registry,
+            &a.search_path,
+            name,
+            span.clone(),
+            PluginKind::Source,
+        )
+        .map_err(|d| {
+            src.error(
+                span.clone(),
+                format!(
+                    "no input source `{name}`: not one built in ({}) and no source plugin: {}",
+                    crate::scene::INPUT_SOURCES.join(", "),
+                    d.message
+                ),
+                Some("`fulcrum plugins` lists the source plugins found".into()),
+            )
+        })?;
+        let values = validate_params(
+            src,
+            &lib.info.name,
+            &lib.info.params,
+            &spec.parameters,
+            span.clone(),
+            None,
+        )?;
+        input_info = Some((lib.info.name.clone(), lib.info.path.clone()));
+        if create_backend {
+            let s = crate::source::PluginSource::new(&lib, &values).map_err(|e| {
+                src.error(span.clone(), format!("input source `{name}`: {e}"), None)
+            })?;
+            input = Some(Box::new(s) as Box<dyn fulcrum_core::InputSource>);
+        }
+    }
     let config = ControllerConfig {
         dt: opt.dt,
         priority_tolerance: opt.priority_tolerance,
@@ -697,5 +745,7 @@ fn build_impl(
         optimizer: opt,
         backend,
         backend_info,
+        input,
+        input_info,
     })
 }

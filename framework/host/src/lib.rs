@@ -13,6 +13,7 @@ pub mod loader;
 pub mod robot;
 pub mod scene;
 pub mod solvers;
+pub mod source;
 pub mod task;
 pub mod units;
 

@@ -723,15 +723,16 @@ pub fn is_library_name(p: &Path) -> bool {
 /// `libfulcrum_task_my_fixture.so` is the crate `fulcrum-task-my-fixture`. Discovery opens
 /// only such files; any other library in a search folder is never loaded (loading runs
 /// its constructors).
-pub const PLUGIN_FILE_STEMS: [&str; 4] = [
+pub const PLUGIN_FILE_STEMS: [&str; 5] = [
     "fulcrum_plugin_",
     "fulcrum_robot_",
     "fulcrum_task_",
     "fulcrum_backend_",
+    "fulcrum_source_",
 ];
 
 /// Does this file name follow the plugin naming scheme: the platform's library prefix and
-/// suffix around `fulcrum_{plugin,robot,task,backend}_NAME`?
+/// suffix around `fulcrum_{plugin,robot,task,backend,source}_NAME`?
 pub fn is_plugin_file_name(p: &Path) -> bool {
     let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
         return false;

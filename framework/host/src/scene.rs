@@ -547,7 +547,8 @@ impl Default for ServoSpec {
     }
 }
 
-/// Input sources `[input] source` may name.
+/// The input sources built into Fulcrum that `[input] source` may name; any other name is
+/// a source plugin (kind `source`), found like every plugin and given `parameters`.
 /// `zenoh` is the console's `servo_cv` topic: it needs the Zenoh bridge (`fulcrum-zenoh`) and
 /// its endpoints (`[zenoh]` or the command line).
 pub const INPUT_SOURCES: &[&str] = &["recorded", "adversarial", "zenoh"];
@@ -558,8 +559,11 @@ pub const DEFAULT_INPUT_TIMEOUT: f64 = 0.1;
 /// The `[input]` table: where the operator's commands come from (docs/teleop.md).
 #[derive(Clone, Debug, PartialEq)]
 pub struct InputSpec {
-    /// The source's kind (one of [`INPUT_SOURCES`]) and its span.
+    /// The source: one of [`INPUT_SOURCES`], or a source plugin's name or path; and its
+    /// span.
     pub source: (String, Range<usize>),
+    /// A source plugin's raw `parameters` entries (empty for a built-in source).
+    pub parameters: Vec<(String, Range<usize>, Value)>,
     /// A recorded source's file (resolved against the scene's folder) and its span.
     pub file: Option<(PathBuf, Range<usize>)>,
     /// The frame of the commands when the source does not say.
@@ -1187,6 +1191,7 @@ fn parse_task(src: &Source, item: &Value) -> Result<TaskSpec, SceneError> {
 fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneError> {
     let keys: &[&str] = &[
         "source",
+        "parameters",
         "file",
         "frame",
         "timeout",
@@ -1198,15 +1203,31 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
     ];
     let t = TableReader::new(src, "[input]", v, keys)?;
     let (source, span) = t.string("source")?;
-    if !INPUT_SOURCES.contains(&source.as_str()) {
-        return Err(src
-            .error(
-                span,
-                format!("no input source `{source}`"),
-                Some(format!("one of: {}", INPUT_SOURCES.join(", "))),
-            )
-            .into());
-    }
+    let builtin = INPUT_SOURCES.contains(&source.as_str());
+    let parameters = match t.get("parameters") {
+        None => Vec::new(),
+        Some(p) if builtin => {
+            return Err(src
+                .error(
+                    p.span.clone(),
+                    format!("[input] source = \"{source}\" is built in and takes no `parameters`"),
+                    Some("`parameters` are for a source plugin (`source = \"my_source\"`)".into()),
+                )
+                .into())
+        }
+        Some(p) => match &p.kind {
+            ValueKind::Table(e) => e.clone(),
+            k => {
+                return Err(src
+                    .error(
+                        p.span.clone(),
+                        format!("`parameters` must be a table, found {}", k.type_name()),
+                        Some("`parameters = { ... }`".into()),
+                    )
+                    .into())
+            }
+        },
+    };
     let file = t.opt_string("file")?.map(|(f, s)| (base.join(f), s));
     if source == "recorded" && file.is_none() {
         return Err(src
@@ -1270,6 +1291,7 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
     };
     Ok(InputSpec {
         source: (source, span),
+        parameters,
         file,
         frame,
         timeout,

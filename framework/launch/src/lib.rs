@@ -87,8 +87,14 @@ pub struct Launch {
     pub changes: Option<Box<dyn fulcrum_runtime::ChangeSource>>,
 }
 
-/// The scene's input source, checked by the runtime with the scene's time-out.
-fn make_input(scene: &Scene) -> Result<Option<fulcrum_runtime::Operator>, String> {
+/// The scene's input source, checked by the runtime with the scene's time-out. `plugin`:
+/// the source plugin the build created, when `[input] source` names one (none when
+/// `checking`: nothing is created then).
+fn make_input(
+    scene: &Scene,
+    plugin: Option<Box<dyn fulcrum_core::InputSource>>,
+    checking: bool,
+) -> Result<Option<fulcrum_runtime::Operator>, String> {
     let Some(spec) = &scene.input else {
         return Ok(None);
     };
@@ -126,7 +132,13 @@ fn make_input(scene: &Scene) -> Result<Option<fulcrum_runtime::Operator>, String
         // The console's commands come from the Zenoh bridge, which the front end that owns
         // the network (`fulcrum-zenoh`) attaches to the launch.
         "zenoh" => return Ok(None),
-        other => return Err(format!("no input source `{other}`")),
+        // A source plugin (the build resolved and validated it).
+        other => match plugin {
+            Some(p) => p,
+            // `check`: the build validated its parameters without creating it.
+            None if checking => return Ok(None),
+            None => return Err(format!("input source `{other}` was not created")),
+        },
     };
     Ok(Some(fulcrum_runtime::Operator::new(source, spec.timeout)))
 }
@@ -177,7 +189,7 @@ pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Bu
     }
     let built =
         fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
-    make_input(&scene)?;
+    make_input(&scene, None, true)?;
     Ok(built)
 }
 
@@ -196,6 +208,8 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         optimizer,
         backend,
         backend_info,
+        input,
+        ..
     } = build(&scene, registry).map_err(|e| e.to_string())?;
     let backend = backend.ok_or("the scene has no backend")?;
     let (plugin, file) = backend_info.unwrap_or_default();
@@ -342,7 +356,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         outputs,
         realtime,
         notes,
-        input: make_input(&scene)?,
+        input: make_input(&scene, input, false)?,
         changes: (!scene.changes.is_empty()).then(|| {
             Box::new(fulcrum_runtime::Schedule::repeating(
                 scene

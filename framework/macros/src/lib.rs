@@ -14,7 +14,7 @@ use quote::{quote, ToTokens};
 use syn::spanned::Spanned;
 use syn::{parse_macro_input, Attribute, Data, DeriveInput, Expr, Fields, Ident, Lit, LitStr};
 
-/// Makes a struct a plugin of one kind: `#[plugin(task)]`, `#[plugin(robot)]` or
+/// Makes a struct a plugin of one kind: `#[plugin(task)]`, `#[plugin(robot)]`, `#[plugin(source)]` or
 /// `#[plugin(backend)]`, with optional `name = "..."` (default: the struct's name in
 /// snake case) and `init = method` (a `fn(&mut self) -> Result<(), PluginError>` run after
 /// the fields are filled, for checks and derived state).
@@ -203,6 +203,7 @@ enum Kind {
     Robot,
     Task,
     Backend,
+    Source,
 }
 
 fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
@@ -213,7 +214,7 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
     let parser = syn::meta::parser(|meta| {
         let set_kind = |k: Kind, kind: &mut Option<Kind>| {
             if kind.is_some() {
-                return Err(meta.error("one kind per plugin: robot, task or backend"));
+                return Err(meta.error("one kind per plugin: robot, task, backend or source"));
             }
             *kind = Some(k);
             Ok(())
@@ -224,6 +225,8 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
             set_kind(Kind::Task, &mut kind)
         } else if meta.path.is_ident("backend") {
             set_kind(Kind::Backend, &mut kind)
+        } else if meta.path.is_ident("source") {
+            set_kind(Kind::Source, &mut kind)
         } else if meta.path.is_ident("name") {
             name = Some(meta.value()?.parse()?);
             Ok(())
@@ -232,14 +235,14 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
             Ok(())
         } else {
             Err(meta
-                .error("expected `robot`, `task`, `backend`, `name = \"...\"` or `init = method`"))
+                .error("expected `robot`, `task`, `backend`, `source`, `name = \"...\"` or `init = method`"))
         }
     });
     syn::parse::Parser::parse2(parser, attr)?;
     let Some(kind) = kind else {
         return Err(syn::Error::new(
             Span::call_site(),
-            "say which kind of plugin: #[plugin(robot)], #[plugin(task)] or #[plugin(backend)]",
+            "say which kind of plugin: #[plugin(robot)], #[plugin(task)], #[plugin(backend)] or #[plugin(source)]",
         ));
     };
     if !input.generics.params.is_empty() {
@@ -268,8 +271,8 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
     };
     let (decls, construct, reads) = param_fields_with_reads(&ident, &mut data.fields, true)?;
     // A live change: every parameter read first (one that does not read changes nothing),
-    // swapped in, `init` re-run; if `init` refuses, the old values go back and `init` runs
-    // again on them, so the instance is as it was.
+    // swapped in, `init` re-run; if `init` refuses or panics, the old values go back and
+    // `init` runs again on them, so the instance is as it was.
     let names: Vec<&Ident> = reads.iter().map(|(n, _, _)| n).collect();
     let read_exprs: Vec<Tokens> = reads
         .iter()
@@ -283,11 +286,30 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
         .iter()
         .map(|(n, _, _)| Ident::new(&format!("__old_{n}"), n.span()))
         .collect();
+    // `init` runs under `catch_unwind` here (not only in the trampoline): a panic in it
+    // must also put the old values back, or the instance would keep new parameters that
+    // never set it up (reliability row 19: a refused change changes nothing).
     let reinit = init.as_ref().map(|m| {
         quote! {
-            if let ::core::result::Result::Err(e) = self.#m() {
+            let __outcome = ::std::panic::catch_unwind(::std::panic::AssertUnwindSafe(|| self.#m()));
+            let __refusal = match __outcome {
+                ::core::result::Result::Ok(::core::result::Result::Ok(())) => None,
+                ::core::result::Result::Ok(::core::result::Result::Err(e)) => Some(e),
+                ::core::result::Result::Err(payload) => {
+                    let what = payload
+                        .downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| payload.downcast_ref::<::std::string::String>().cloned())
+                        .unwrap_or_else(|| "a panic".to_string());
+                    Some(#api::PluginError::new(::std::format!(
+                        "`{}` panicked on the new values ({what}); the old ones are back",
+                        ::core::stringify!(#m)
+                    )))
+                }
+            };
+            if let Some(e) = __refusal {
                 #(self.#names = #old;)*
-                let _ = self.#m();
+                let _ = ::std::panic::catch_unwind(::std::panic::AssertUnwindSafe(|| self.#m()));
                 return ::core::result::Result::Err(e);
             }
         }
@@ -302,6 +324,7 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
         Kind::Robot => quote!(robot),
         Kind::Task => quote!(task),
         Kind::Backend => quote!(backend),
+        Kind::Source => quote!(source),
     };
     Ok(quote! {
         #input

@@ -53,6 +53,9 @@ pub const KIND_ROBOT: u32 = PluginKind::Robot.code();
 pub const KIND_TASK: u32 = PluginKind::Task.code();
 /// A hardware backend (simulated or real motors).
 pub const KIND_BACKEND: u32 = PluginKind::Backend.code();
+/// An operator input source (a scene's `[input] source`). Added in ABI 3 without a version
+/// change: it adds a kind, and changes nothing a robot, task or backend sees.
+pub const KIND_SOURCE: u32 = PluginKind::Source.code();
 
 /// Fixed-layout start of every descriptor: never changes between ABI versions.
 #[repr(C)]
@@ -766,6 +769,21 @@ pub struct MeasurementRaw {
     pub stale: u8,
     /// Set to 1 when the hardware reports a fault (details in the error buffer).
     pub fault: u8,
+}
+
+/// Calls of an input source plugin. `poll` runs in the optimizer loop once per tick and
+/// must not block.
+#[repr(C)]
+pub struct SourceVTable {
+    /// The command that arrived since the last poll, at run time `t` (s): written to `out`
+    /// (`state`, `age` unused) with `fresh` set to 1, or `fresh` left 0 for none.
+    pub poll: unsafe extern "C" fn(
+        instance: RawInstance,
+        t: f64,
+        out: *mut OperatorRaw,
+        fresh: *mut u8,
+        err: *mut ErrorBuffer,
+    ) -> Status,
 }
 
 /// Calls of a backend plugin. `read` and `write` are the only calls in the real-time loop

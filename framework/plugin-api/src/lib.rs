@@ -64,8 +64,8 @@ pub mod prelude {
     pub use crate::{
         plugin, Backend, BackendShape, ChainView, Choice, CommandFrame, CommandMode, Coord,
         Dimension, Direction, Frame, InputState, MatMut, MatRef, Measurement, Motion,
-        OperatorInput, ParamDecl, ParamSet, Params, Plugin, PluginError, Pose, Robot, RobotOutput,
-        Space, Task, TaskRows, TaskShape, TickView,
+        OperatorCommand, OperatorInput, ParamDecl, ParamSet, Params, Plugin, PluginError, Pose,
+        Robot, RobotOutput, Source, Space, Task, TaskRows, TaskShape, TickView,
     };
 }
 
@@ -441,8 +441,20 @@ pub trait Backend: Plugin {
     fn write(&mut self, t: f64, dt: f64, command: &[f64]) -> Result<(), PluginError>;
 }
 
+/// An operator input source: where the commands of the person (or program) in the loop
+/// come from, for a scene's `[input] source = "<name>"`. `poll` runs in the optimizer
+/// loop once per tick and must not block: a source fed by its own thread hands its latest
+/// command over through a latest-value cell and `poll` only reads it. The runtime checks
+/// every command before a task sees it (NaN refused, silence past the time-out holds,
+/// clutch and deadman hold); an `Err` is a failure of the source: a FAULT of the run.
+pub trait Source: Plugin {
+    /// The command that arrived since the last poll, at run time `t` (s), if any.
+    fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, PluginError>;
+}
+
 /// Exports a plugin type as this library's plugin: `export_plugin!(robot MyRobot)`,
-/// `export_plugin!(task MyTask)` or `export_plugin!(backend MyBackend)`. `#[plugin]` calls
+/// `export_plugin!(task MyTask)`, `export_plugin!(backend MyBackend)` or
+/// `export_plugin!(source MySource)`. `#[plugin]` calls
 /// it for you; call it once, yourself, only for a hand-written `impl Plugin`.
 #[macro_export]
 macro_rules! export_plugin {
@@ -454,6 +466,9 @@ macro_rules! export_plugin {
     };
     (backend $t:ty) => {
         $crate::export_plugin!(@ $t, KIND_BACKEND, BackendVTable, backend_vtable);
+    };
+    (source $t:ty) => {
+        $crate::export_plugin!(@ $t, KIND_SOURCE, SourceVTable, source_vtable);
     };
     (@ $t:ty, $kind:ident, $vt:ident, $make:ident) => {
         #[doc(hidden)]

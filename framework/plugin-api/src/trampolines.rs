@@ -9,7 +9,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::abi::*;
 use crate::MatMut;
 use crate::{
-    Backend, ChainView, Measurement, Params, Plugin, PluginError, Robot, RobotOutput, Task,
+    Backend, ChainView, Measurement, Params, Plugin, PluginError, Robot, RobotOutput, Source, Task,
     TaskRows, TickView,
 };
 
@@ -391,6 +391,43 @@ unsafe extern "C" fn task_update<T: Task>(
             upper: slice_mut(o.upper, (*tick).dof),
         };
         t.update(&TickView::from_raw(&*tick), &mut rows)
+    })
+}
+
+// --- sources ---------------------------------------------------------------------------
+
+/// The vtable of input source type `T`.
+pub const fn source_vtable<T: Source>() -> SourceVTable {
+    SourceVTable {
+        poll: source_poll::<T>,
+    }
+}
+
+unsafe extern "C" fn source_poll<T: Source>(
+    instance: RawInstance,
+    t: f64,
+    out: *mut OperatorRaw,
+    fresh: *mut u8,
+    err: *mut ErrorBuffer,
+) -> Status {
+    guard(err, || {
+        check(!out.is_null() && !fresh.is_null(), || {
+            "poll: null output buffer from the host".into()
+        })?;
+        *fresh = 0;
+        if let Some(c) = inst::<T>(instance).poll(t)? {
+            *out = OperatorRaw {
+                state: 0,
+                frame: c.frame.code(),
+                twist: c.twist,
+                clutch: u8::from(c.clutch),
+                deadman: u8::from(c.deadman),
+                _reserved: [0; 6],
+                age: 0.0,
+            };
+            *fresh = 1;
+        }
+        Ok(())
     })
 }
 

@@ -812,9 +812,16 @@ pub fn run(
             let latest = AtomicCell::new(Segment::hold(&measured0, 0.0, config.optimizer_dt));
             let measured = AtomicCell::new(Segment::hold(servo.measured(), 0.0, 0.0));
             let servo_state = AtomicCell::new(OperatingState::Enabled);
-            // `stop` below is the loops' own "servo done" flag; the caller's is `signal`.
+            // `stop` below is the loops' own "abort" flag (the servo ended early: a fault,
+            // a signal, a failed write), on which the optimizer stops at once; a servo
+            // that ran its whole duration does not set it, so the optimizer still runs its
+            // last tick (with equal periods both loops wake at the same last deadline, and
+            // the optimizer used to lose that race). `loops_done` counts the loops that
+            // have returned; the telemetry drains until both have. The caller's flag is
+            // `signal`.
             let signal: &AtomicI32 = stop;
             let stop = AtomicBool::new(false);
+            let loops_done = std::sync::atomic::AtomicUsize::new(0);
             let opt_fault: AtomicCell<bool> = AtomicCell::new(false);
             // Set by the telemetry thread at the first failed write.
             let io_failed = AtomicBool::new(false);
@@ -829,6 +836,7 @@ pub fn run(
                 let measured = &measured;
                 let servo_state = &servo_state;
                 let stop = &stop;
+                let loops_done = &loops_done;
                 let opt_fault = &opt_fault;
                 let io_failed = &io_failed;
                 let servo_end = &servo_end;
@@ -867,6 +875,7 @@ pub fn run(
                         let overran = clock.now() > deadline + config.optimizer_dt;
                         opt_stats.record(late, overran);
                     }
+                    loops_done.fetch_add(1, Ordering::AcqRel);
                 });
                 let servo = &mut servo;
                 let servo_stats = &mut servo_stats;
@@ -875,6 +884,7 @@ pub fn run(
                 s.spawn(move |_| {
                     apply_policy("servo", servo_policy, w_servo);
                     let mut overruns_in_row = 0u32;
+                    let mut early = false;
                     for k in 0..servo_ticks {
                         let deadline = k as f64 * config.servo_dt;
                         let late = clock.wait_until(deadline);
@@ -883,6 +893,7 @@ pub fn run(
                             || io_failed.load(Ordering::Acquire)
                             || dropped.load(Ordering::Relaxed) > 0
                         {
+                            early = true;
                             break;
                         }
                         if opt_fault.load() && servo.state() != OperatingState::Fault {
@@ -912,10 +923,14 @@ pub fn run(
                         }
                         if servo.state() == OperatingState::Fault {
                             // Zero motion was commanded in this cycle; end the run.
+                            early = true;
                             break;
                         }
                     }
-                    stop.store(true, Ordering::Release);
+                    if early {
+                        stop.store(true, Ordering::Release);
+                    }
+                    loops_done.fetch_add(1, Ordering::AcqRel);
                 });
                 // Telemetry on this thread: drain until both loops are done.
                 drop(tx);
@@ -931,7 +946,7 @@ pub fn run(
                             }
                         }
                         Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
-                            if stop.load(Ordering::Acquire) && rx2.is_empty() {
+                            if loops_done.load(Ordering::Acquire) == 2 && rx2.is_empty() {
                                 break;
                             }
                         }

@@ -123,7 +123,7 @@ impl Motion {
 }
 
 abi_enum! {
-    /// The three things a plugin library can be.
+    /// The four things a plugin library can be.
     PluginKind, "plugin kind" {
         /// A robot: joints, forward kinematics, Jacobian, actuator map.
         Robot = 1, "robot";
@@ -131,6 +131,8 @@ abi_enum! {
         Task = 2, "task";
         /// A hardware backend (simulated or real motors).
         Backend = 3, "backend";
+        /// An operator input source: commands polled once per optimizer tick.
+        Source = 4, "source";
     }
 }
 
