@@ -157,6 +157,7 @@ fn fulcrum_new_writes_crates_that_build_test_and_are_listed() {
         ("task", "my_fixture"),
         ("robot", "my_stage"),
         ("backend", "my_motors"),
+        ("source", "my_master"),
     ] {
         let (code, out, err) = fulcrum_tests::run_fulcrum([
             "new".as_ref(),
@@ -199,6 +200,7 @@ fn fulcrum_new_writes_crates_that_build_test_and_are_listed() {
         ("task", "my_fixture"),
         ("robot", "my_stage"),
         ("backend", "my_motors"),
+        ("source", "my_master"),
     ] {
         let line = out
             .lines()

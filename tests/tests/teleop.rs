@@ -561,3 +561,98 @@ fn a_source_plugin_that_panics_faults_the_run_and_names_itself() {
             .truncated
     );
 }
+
+/// The gamepad source plugin (plugins/gamepad, the Linux joystick interface) driven through
+/// a FIFO that speaks the kernel's protocol (8-byte `js_event`s), as a person with a pad
+/// would, in real time: deadman held and the left stick full down for 1 s moves the
+/// gripper 2 mm along −y (the default 2 mm/s at full deflection; 15 % for the test's
+/// sleeps), not along x; the stick pushed with the deadman released moves nothing
+/// (`released`); the pad unplugged (the FIFO closed) is silence, which holds.
+#[test]
+fn a_gamepad_drives_the_gripper_through_the_joystick_interface() {
+    use std::io::Write;
+    let dir = temp_dir("teleop_gamepad");
+    let fifo = dir.join("js0");
+    let ok = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .expect("mkfifo");
+    assert!(ok.success(), "mkfifo {}", fifo.display());
+    let text = std::fs::read_to_string(scene()).unwrap().replace(
+        "source = \"recorded\"\nfile = \"recordings/channel_push.csv\"",
+        &format!(
+            "source = \"gamepad\"\nparameters = {{ device = {:?} }}",
+            fifo.display().to_string()
+        ),
+    );
+    assert!(text.contains("gamepad"));
+    let path = write_scene(&dir, "gamepad.toml", &text);
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            let ev = |value: i16, kind: u8, number: u8| {
+                let v = value.to_le_bytes();
+                [0u8, 0, 0, 0, v[0], v[1], kind, number]
+            };
+            // Blocks until the plugin opens the device.
+            let mut pad = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
+            let mut send = |events: &[[u8; 8]]| {
+                for e in events {
+                    pad.write_all(e).unwrap();
+                }
+                pad.flush().unwrap();
+            };
+            send(&[ev(1, 0x81, 4), ev(0, 0x82, 0), ev(0, 0x82, 1)]);
+            std::thread::sleep(std::time::Duration::from_millis(500));
+            // The left stick full down: −y.
+            send(&[ev(32767, 2, 1)]);
+            std::thread::sleep(std::time::Duration::from_millis(1000));
+            send(&[ev(0, 2, 1)]);
+            std::thread::sleep(std::time::Duration::from_millis(500));
+            send(&[ev(0, 1, 4), ev(32767, 2, 1)]);
+            std::thread::sleep(std::time::Duration::from_millis(500));
+            // Unplugged.
+        })
+    };
+    let out = dir.join("out");
+    let s: Value = serde_json::from_str(&fulcrum_tests::run_scene(
+        &path,
+        &out,
+        &["--no-plots", "--realtime", "--duration", "4s"],
+    ))
+    .unwrap();
+    writer.join().unwrap();
+    assert_eq!(s["ended"], "completed", "{}", s["ended_reason"]);
+    let input = &s["input"];
+    assert_eq!(input["source"], "gamepad", "{input}");
+    for (k, at_least) in [("active", 100), ("released", 20), ("silent", 50)] {
+        assert!(
+            input["ticks"][k].as_u64().unwrap() >= at_least,
+            "{k}: {input}"
+        );
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let g = gripper(&csv);
+    let (dx, dy) = (
+        g[0].last().unwrap() - g[0][0],
+        g[1].last().unwrap() - g[1][0],
+    );
+    println!("gamepad: moved {dx:e} m along x, {dy:e} m along y; input {input}");
+    assert!((dy + 2e-3).abs() < 3e-4, "moved {dy} m along y for −2 mm");
+    assert!(dx.abs() < 1e-5, "and {dx} m along x");
+
+    // No pad: refused, saying what to connect.
+    let missing = text.replace(&fifo.display().to_string(), "/nonexistent/js9");
+    let path = write_scene(&dir, "no_pad.toml", &missing);
+    let (code, _, err) = fulcrum_tests::run_fulcrum([
+        "run".as_ref(),
+        path.as_os_str(),
+        "--out".as_ref(),
+        dir.join("no_pad_out").as_os_str(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("cannot open the gamepad `/nonexistent/js9`"),
+        "{err}"
+    );
+}

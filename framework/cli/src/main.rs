@@ -39,10 +39,10 @@ enum Command {
         #[arg(long = "path", value_name = "DIR")]
         path: Vec<PathBuf>,
     },
-    /// Write a new plugin crate (task, robot or backend) that builds out of tree against
+    /// Write a new plugin crate (task, robot, backend or source) that builds out of tree against
     /// this checkout's plugin API, with a test.
     New {
-        /// task, robot or backend.
+        /// task, robot, backend or source.
         kind: String,
         /// The plugin's name, the one scenes use (lower case, digits, `_`).
         name: String,

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 const API_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../plugin-api");
 
 /// The kinds `new` can write.
-pub const KINDS: [&str; 3] = ["task", "robot", "backend"];
+pub const KINDS: [&str; 4] = ["task", "robot", "backend", "source"];
 
 /// `snake_name` as a Rust type name.
 fn camel(name: &str) -> String {
@@ -96,6 +96,7 @@ fulcrum-plugin-api = {{ path = "{api}" }}
     let code = match kind {
         "task" => task_code(name, &ty),
         "robot" => robot_code(name, &ty),
+        "source" => source_code(name, &ty),
         _ => backend_code(name, &ty),
     };
     let mk = |p: &Path| std::fs::create_dir_all(p).map_err(|e| format!("{}: {e}", p.display()));
@@ -291,6 +292,58 @@ mod tests {{
     fn declares_its_name_and_no_parameters() {{
         assert_eq!({ty}::NAME, "{name}");
         assert!({ty}::PARAMS.is_empty());
+    }}
+}}
+"#
+    )
+}
+
+fn source_code(name: &str, ty: &str) -> String {
+    format!(
+        r#"//! `{name}`: an operator input source plugin for Fulcrum, for a scene's
+//! `[input] source = "{name}"`. It sends a constant twist at `rate` (a sampled master);
+//! replace `poll` with your device's reading. `poll` runs in the optimizer loop once per
+//! tick and must not block; the runtime checks every command (NaN refused, silence past
+//! the scene's `[input] timeout` holds, clutch and deadman hold).
+
+use fulcrum_plugin_api::prelude::*;
+
+/// a constant twist, sent at a fixed rate
+#[plugin(source, name = "{name}")]
+pub struct {ty} {{
+    /// linear velocity, world frame
+    #[param(unit = "m/s", default = [0.001, 0.0, 0.0])]
+    linear: [f64; 3],
+    /// how often a command is sent
+    #[param(unit = "1/s", default = 50.0, positive)]
+    rate: f64,
+    /// when the next command is due, s
+    #[state]
+    next: f64,
+}}
+
+impl Source for {ty} {{
+    fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, PluginError> {{
+        if t + 1e-9 < self.next {{
+            return Ok(None);
+        }}
+        self.next = t + 1.0 / self.rate;
+        let l = self.linear;
+        Ok(Some(OperatorCommand::world([l[0], l[1], l[2], 0.0, 0.0, 0.0])))
+    }}
+}}
+
+#[cfg(test)]
+mod tests {{
+    use super::*;
+
+    #[test]
+    fn sends_at_its_rate() {{
+        let mut s = {ty} {{ linear: [0.001, 0.0, 0.0], rate: 50.0, next: 0.0 }};
+        assert!(s.poll(0.0).unwrap().is_some());
+        assert!(s.poll(0.01).unwrap().is_none(), "20 ms between commands");
+        assert_eq!(s.poll(0.02).unwrap().unwrap().twist[0], 0.001);
+        assert_eq!({ty}::NAME, "{name}");
     }}
 }}
 "#
