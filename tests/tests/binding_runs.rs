@@ -221,6 +221,20 @@ fn every_scene_driven_into_each_joint_limit_with_both_solvers() {
 
 #[test]
 fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
+    long_runs("dense");
+}
+
+/// The same long runs with clarabel (about 65 s each in a debug build, so not in CI:
+/// `cargo test -p fulcrum-tests --test binding_runs -- --ignored`). Measured 2026-12-17 in a
+/// release build: suture_slu 450 s, 45,000 ticks solved, θ6 at its 360° limit with 0.0 past
+/// it, 37 s wall; channel_slu 400 s, 40,000 ticks solved, 44 s; no row-check refusal.
+#[test]
+#[ignore]
+fn the_long_runs_of_the_issue_solve_every_tick_with_clarabel() {
+    long_runs("clarabel");
+}
+
+fn long_runs(solver: &str) {
     // suture_slu runs past t = 441.94 s, where θ5, θ6, θL and δ are all pinned at limits
     // and the answer is of rounding size against rows whose right-hand sides are too: the
     // row check refused the dense answer there until its scale had a rounding floor
@@ -231,14 +245,14 @@ fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
     ] {
         let path = repo_root().join(format!("tasks/{scene}.toml"));
         let text = std::fs::read_to_string(&path).expect("scene");
-        let dir = temp_dir(&format!("long-{scene}"));
+        let dir = temp_dir(&format!("long-{scene}-{solver}"));
         let file = dir.join("scene.toml");
         std::fs::write(&file, with_optimizer_lines(&text, "fallback = \"none\"")).unwrap();
         let out = dir.join("out");
         let s: Value = serde_json::from_str(&run_scene(
             &file,
             &out,
-            &["--duration", duration, "--solver", "dense"],
+            &["--duration", duration, "--solver", solver],
         ))
         .unwrap();
         let ticks = num(&s["ticks"], "ticks");
@@ -432,4 +446,59 @@ fn channel_slu_driven_into_each_joint_limit_with_both_solvers() {
     println!("{}", report.join("\n"));
     assert!(driven > 0, "channel_slu: no joint moves in {SECONDS} s");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Issue 9's rigid-tool case: `tasks/suture_rigid.toml` with θ4 limited to ±20°, the whole
+/// 90 s, no fallback, with each solver: every tick solved and passing the row check, θ4
+/// reaching 20° (within [`REACH`]) and never past it (by [`EXCEED`]), the rotation going on
+/// past where θ4 binds.
+#[test]
+fn the_rigid_tool_with_theta4_at_20_degrees_solves_every_tick_with_both_solvers() {
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_rigid.toml"))
+        .unwrap()
+        .replace(
+            r#"theta4 = { lower = "-80 deg", upper = "80 deg" }"#,
+            r#"theta4 = { lower = "-20 deg", upper = "20 deg" }"#,
+        );
+    assert!(text.contains(r#"upper = "20 deg""#), "the scene changed");
+    let dir = temp_dir("binding-rigid20");
+    let file = dir.join("scene.toml");
+    std::fs::write(&file, with_optimizer_lines(&text, "fallback = \"none\"")).unwrap();
+    let limit = 20f64.to_radians();
+    for solver in ["dense", "clarabel"] {
+        let out = dir.join(solver);
+        let s: Value =
+            serde_json::from_str(&run_scene(&file, &out, &["--solver", solver])).unwrap();
+        let ticks = num(&s["ticks"], "ticks");
+        assert_eq!(
+            s["status_counts"]["solved"].as_f64(),
+            Some(ticks),
+            "{solver}: {} / {}",
+            s["status_counts"],
+            s["first_failure"]
+        );
+        assert_eq!(
+            s["row_check"]["ticks_refused"], 0,
+            "{solver}: {}",
+            s["row_check"]
+        );
+        let q = &joints(&out, &["theta4".to_string()])[0];
+        let top = q.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
+        assert!(
+            top <= limit + EXCEED,
+            "{solver}: theta4 reached {top} past {limit}"
+        );
+        assert!(
+            (top - limit).abs() <= REACH,
+            "{solver}: theta4 peaked at {top}, limit {limit}"
+        );
+        let rotation = num(&s["rotation_deg"], "rotation_deg");
+        println!("rigid ±20°, {solver}: {ticks} ticks solved, theta4 peak {top:.12} rad, rotation {rotation:.3}°");
+        // Measured 78.741° with either solver (the dense solver stopped at 62.8° before the
+        // fix of docs/dense-qp.md, "Binding bounds").
+        assert!(
+            rotation > 78.0,
+            "{solver}: the rotation stopped at {rotation}°"
+        );
+    }
 }

@@ -162,6 +162,14 @@ pub struct DenseQp {
     warm_len: usize,
     warm_key: Option<ShapeKey>,
 
+    // Scratch of the multipliers' re-solve (`resolve_multipliers`), allocated once.
+    ms_n: Vec<f64>,
+    ms_work: Vec<f64>,
+    ms_tau: Vec<f64>,
+    ms_b: Vec<f64>,
+    ms_l: Vec<f64>,
+    ms_inv: Vec<f64>,
+
     // Per-solve counters.
     iterations: usize,
     full_scans: usize,
@@ -274,6 +282,12 @@ impl DenseQp {
             warm: vec![0; n_max],
             warm_len: 0,
             warm_key: None,
+            ms_n: vec![0.0; nn],
+            ms_work: vec![0.0; nn],
+            ms_tau: vec![0.0; n_max],
+            ms_b: vec![0.0; n_max],
+            ms_l: vec![0.0; nn],
+            ms_inv: vec![0.0; n_max],
             iterations: 0,
             full_scans: 0,
         }
@@ -594,7 +608,74 @@ impl DenseQp {
     fn attempt<D: Dim>(&mut self, dim: D, prob: &Problem, warm: bool) -> Result<f64, QpError> {
         self.run(dim, prob, warm)?;
         self.clamp_to_bounds(dim, prob);
-        self.kkt_check(dim, prob)
+        match self.kkt_check(dim, prob) {
+            Err(e @ QpError::KktCheckFailed { .. }) if self.resolve_multipliers(dim, prob) => {
+                // The multipliers came from R⁻¹ of L⁻¹N: on a nearly singular level (L⁻¹
+                // of 10⁵, normals of 10⁶) they carry a residual far above ε; solved again
+                // directly, by Householder QR of N, they are backward stable. The check
+                // then judges the same x with them.
+                self.kkt_check(dim, prob).map_err(|_| e)
+            }
+            r => r,
+        }
+    }
+
+    /// The working set's multipliers solved again from N u = ∇f(x) by Householder QR of
+    /// N itself (n × q, column k the normal of working-set member k): least squares when
+    /// q < n. Kept (and `true` returned) only if every multiplier is non-negative; the
+    /// old ones stay otherwise, and when N is rank deficient to working precision.
+    fn resolve_multipliers<D: Dim>(&mut self, dim: D, prob: &Problem) -> bool {
+        let n = dim.n();
+        let q = self.nact;
+        if q == 0 {
+            return false;
+        }
+        let x = &self.x[..n];
+        // ∇f(x), as the check computes it.
+        let g = &mut self.ms_b[..n];
+        match prob.ls {
+            Some(ls) => {
+                g.iter_mut().for_each(|v| *v = 0.0);
+                for (a, &b) in ls.a.chunks_exact(n).zip(ls.b) {
+                    axpy(dot(a, x) - b, a, g);
+                }
+            }
+            None => {
+                for ((gv, prow), &qi) in g
+                    .iter_mut()
+                    .zip(prob.p[..n * n].chunks_exact(n))
+                    .zip(&prob.q[..n])
+                {
+                    *gv = dot(prow, x) + qi;
+                }
+            }
+        }
+        // N, row-major n × q.
+        let nmat = &mut self.ms_n[..n * q];
+        for (c, &k) in self.act[..q].iter().enumerate() {
+            for i in 0..n {
+                nmat[i * q + c] = normal_entry(prob, n, k, i);
+            }
+        }
+        let (work, tau) = (&mut self.ms_work[..n * q], &mut self.ms_tau[..q]);
+        let (rt, inv) = (&mut self.ms_l[..q * q], &mut self.ms_inv[..q]);
+        if householder_qr(nmat, n, q, work, tau, g, rt, inv).is_err() {
+            return false;
+        }
+        // R u = (Qᵀg)[..q], R upper: R[i][j] = rt[j*q + i].
+        let u = &mut self.w[..q];
+        for i in (0..q).rev() {
+            let mut v = g[i];
+            for j in i + 1..q {
+                v -= rt[j * q + i] * u[j];
+            }
+            u[i] = v * inv[i];
+        }
+        if u.iter().any(|&v| !(v >= 0.0)) {
+            return false;
+        }
+        self.mult[..q].copy_from_slice(u);
+        true
     }
 
     /// Bounds hold exactly in the answer: a bound outside the working set
