@@ -671,7 +671,8 @@ impl DenseQp {
             }
             u[i] = v * inv[i];
         }
-        if u.iter().any(|&v| !(v >= 0.0)) {
+        // A NaN is refused too.
+        if u.iter().any(|&v| v < 0.0 || v.is_nan()) {
             return false;
         }
         self.mult[..q].copy_from_slice(u);
