@@ -39,14 +39,6 @@ pub struct PluginBackend {
     shape: BackendShape,
 }
 
-fn model_error(e: CallError) -> ModelError {
-    ModelError {
-        call: e.call,
-        message: e.to_string(),
-        panicked: e.panicked,
-    }
-}
-
 impl PluginBackend {
     /// Creates the backend from validated parameters and configures it for the chain.
     pub fn new(
@@ -106,14 +98,14 @@ impl BackendModel for PluginBackend {
         // SAFETY: valid instance.
         self.instance
             .call("activate", |i, e| unsafe { f(i, e) })
-            .map_err(model_error)
+            .map_err(ModelError::from)
     }
     fn deactivate(&mut self) -> Result<(), ModelError> {
         let f = self.vtable.deactivate;
         // SAFETY: valid instance.
         self.instance
             .call("deactivate", |i, e| unsafe { f(i, e) })
-            .map_err(model_error)
+            .map_err(ModelError::from)
     }
     fn read(
         &mut self,
@@ -133,7 +125,7 @@ impl BackendModel for PluginBackend {
         // SAFETY: the buffers belong to the caller and hold `channels` values.
         self.instance
             .call("read", |i, e| unsafe { f(i, t, dt, &mut raw, e) })
-            .map_err(model_error)?;
+            .map_err(ModelError::from)?;
         Ok(raw.stale == 0)
     }
     fn write(&mut self, t: f64, dt: f64, command: &[f64]) -> Result<(), ModelError> {
@@ -143,7 +135,7 @@ impl BackendModel for PluginBackend {
             .call("write", |i, e| unsafe {
                 f(i, t, dt, command.as_ptr(), command.len(), e)
             })
-            .map_err(model_error)
+            .map_err(ModelError::from)
     }
 }
 

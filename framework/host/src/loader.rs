@@ -288,6 +288,18 @@ pub struct CallError {
     pub panicked: bool,
 }
 
+/// A failed plugin call as the engine's error: the call, the message with the plugin's
+/// name and file, and whether it panicked (backends, tasks and sources report it so).
+impl From<CallError> for fulcrum_core::ModelError {
+    fn from(e: CallError) -> Self {
+        fulcrum_core::ModelError {
+            call: e.call,
+            message: e.to_string(),
+            panicked: e.panicked,
+        }
+    }
+}
+
 impl std::fmt::Display for CallError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.panicked {

@@ -17,14 +17,6 @@ pub struct PluginSource {
     vtable: &'static SourceVTable,
 }
 
-fn model_error(e: CallError) -> ModelError {
-    ModelError {
-        call: e.call,
-        message: e.to_string(),
-        panicked: e.panicked,
-    }
-}
-
 /// A failure to make a source from a plugin.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SourceError {
@@ -86,7 +78,7 @@ impl InputSource for PluginSource {
         // SAFETY: both outputs live for the call.
         self.instance
             .call("poll", |i, e| unsafe { f(i, t, &mut raw, &mut fresh, e) })
-            .map_err(model_error)?;
+            .map_err(ModelError::from)?;
         if fresh == 0 {
             return Ok(None);
         }

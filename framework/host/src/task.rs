@@ -149,14 +149,6 @@ pub struct PluginTask {
     chain: Arc<ChainDescription>,
 }
 
-fn model_error(e: CallError) -> ModelError {
-    ModelError {
-        call: e.call,
-        message: e.to_string(),
-        panicked: e.panicked,
-    }
-}
-
 fn mat_mut(m: &mut nalgebra::DMatrix<f64>) -> MatMutRaw {
     MatMutRaw {
         ptr: m.as_mut_ptr(),
@@ -332,7 +324,7 @@ impl TaskModel for PluginTask {
         // SAFETY: the tick view points into `tick`, alive for the call.
         self.instance
             .call("start", |i, e| unsafe { f(i, &raw, e) })
-            .map_err(model_error)
+            .map_err(ModelError::from)
     }
 
     fn update(&mut self, tick: &TickData, rows: &mut TaskRows) -> Result<(), ModelError> {
@@ -353,6 +345,6 @@ impl TaskModel for PluginTask {
         // SAFETY: every pointer refers to `rows`' buffers, sized from the shape.
         self.instance
             .call("update", |i, e| unsafe { f(i, &raw, &mut out, e) })
-            .map_err(model_error)
+            .map_err(ModelError::from)
     }
 }
