@@ -23,7 +23,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crossbeam_utils::atomic::AtomicCell;
-use fulcrum_core::{CommandFrame, InputSource, ModelError, Motion, OperatorCommand};
+use fulcrum_core::{CommandFrame, Motion, OperatorCommand};
 use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, Record, Sink};
 
 /// How long a key press keeps moving the gripper after its last repeat.
@@ -45,27 +45,10 @@ pub fn key_direction(key: u8) -> Option<[f64; 6]> {
 }
 
 /// The keyboard's latest command, handed from its thread to the optimizer loop.
-type Latest = Arc<AtomicCell<(u64, OperatorCommand)>>;
+type Latest = fulcrum_input::LatestCell;
 
 /// The keyboard as an input source: `poll` reads the latest command its thread stored.
-pub struct KeyboardSource {
-    cell: Latest,
-    last: u64,
-}
-
-impl InputSource for KeyboardSource {
-    fn name(&self) -> &str {
-        "keyboard"
-    }
-    fn poll(&mut self, _t: f64) -> Result<Option<OperatorCommand>, ModelError> {
-        let (seq, cmd) = self.cell.load();
-        if seq == self.last {
-            return Ok(None);
-        }
-        self.last = seq;
-        Ok(Some(cmd))
-    }
-}
+pub type KeyboardSource = fulcrum_input::LatestSource;
 
 /// Raw mode on a terminal, restored on drop.
 struct RawTerminal {
@@ -237,7 +220,7 @@ pub fn start(
 ) -> Result<(Console, KeyboardSource, PromptChanges), String> {
     let raw = RawTerminal::enter(0)?;
     let done = Arc::new(AtomicBool::new(false));
-    let cell: Latest = Arc::new(AtomicCell::new((0, OperatorCommand::world([0.0; 6]))));
+    let cell: Latest = fulcrum_input::latest_cell();
     let latest: Arc<AtomicCell<Option<Record>>> = Arc::new(AtomicCell::new(None));
     let last_change = Arc::new(std::sync::Mutex::new(String::new()));
     let prompt: Prompt = Arc::new(std::sync::Mutex::new(None));
@@ -277,7 +260,7 @@ pub fn start(
             last_change,
             _raw: raw,
         },
-        KeyboardSource { cell, last: 0 },
+        KeyboardSource::new("keyboard", cell),
         PromptChanges { rx, schedule: None },
     ))
 }

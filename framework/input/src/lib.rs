@@ -13,8 +13,52 @@
 //! way to record a faulty master).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use crossbeam_utils::atomic::AtomicCell;
 use fulcrum_core::{CommandFrame, InputSource, ModelError, OperatorCommand};
+
+/// The latest command of a source fed by its own thread (a keyboard, a network
+/// subscriber), with a sequence number that its writer increments at each store.
+pub type LatestCell = Arc<AtomicCell<(u64, OperatorCommand)>>;
+
+/// A new cell, holding "nothing yet" (sequence 0).
+pub fn latest_cell() -> LatestCell {
+    Arc::new(AtomicCell::new((0, OperatorCommand::world([0.0; 6]))))
+}
+
+/// A source fed through a [`LatestCell`]: `poll` only reads it (never blocks) and hands
+/// out a command once, when its sequence number is new.
+pub struct LatestSource {
+    name: &'static str,
+    cell: LatestCell,
+    last: u64,
+}
+
+impl LatestSource {
+    /// The source `name` reading `cell`.
+    pub fn new(name: &'static str, cell: LatestCell) -> Self {
+        LatestSource {
+            name,
+            cell,
+            last: 0,
+        }
+    }
+}
+
+impl InputSource for LatestSource {
+    fn name(&self) -> &str {
+        self.name
+    }
+    fn poll(&mut self, _t: f64) -> Result<Option<OperatorCommand>, ModelError> {
+        let (seq, cmd) = self.cell.load();
+        if seq == self.last {
+            return Ok(None);
+        }
+        self.last = seq;
+        Ok(Some(cmd))
+    }
+}
 
 /// A recorded stream of operator commands.
 #[derive(Clone, Debug)]

@@ -25,8 +25,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use crossbeam_channel::{Receiver, Sender, TrySendError};
-use crossbeam_utils::atomic::AtomicCell;
-use fulcrum_core::{CommandFrame, InputSource, ModelError, OperatorCommand};
+use fulcrum_core::{CommandFrame, OperatorCommand};
 use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, OperatingState, Record, Sink};
 use serde_json::{json, Value};
 use zenoh::bytes::Encoding;
@@ -199,7 +198,7 @@ pub fn event_json(e: &ChangeEvent) -> Value {
 }
 
 /// The latest `servo_cv` command and its sequence number.
-type Latest = Arc<AtomicCell<(u64, OperatorCommand)>>;
+type Latest = fulcrum_input::LatestCell;
 
 /// An open bridge for one scene.
 pub struct Bridge {
@@ -264,7 +263,7 @@ impl Bridge {
             events: publisher("events")?,
             counts: Arc::clone(&counts),
         });
-        let latest: Latest = Arc::new(AtomicCell::new((0, OperatorCommand::world([0.0; 6]))));
+        let latest: Latest = fulcrum_input::latest_cell();
         let servo_cv = {
             let (latest, counts) = (Arc::clone(&latest), Arc::clone(&counts));
             let seq = AtomicU64::new(0);
@@ -341,10 +340,7 @@ impl Bridge {
 
     /// `servo_cv` as the run's input source.
     pub fn input(&self) -> ZenohInput {
-        ZenohInput {
-            latest: Arc::clone(&self.latest),
-            last: 0,
-        }
+        ZenohInput::new("zenoh", Arc::clone(&self.latest))
     }
 
     /// `set` as the run's change source, after the scene's own schedule (`then`), if any.
@@ -391,24 +387,7 @@ impl Bridge {
 }
 
 /// `servo_cv` as an input source: `poll` reads the latest-value cell.
-pub struct ZenohInput {
-    latest: Latest,
-    last: u64,
-}
-
-impl InputSource for ZenohInput {
-    fn name(&self) -> &str {
-        "zenoh"
-    }
-    fn poll(&mut self, _t: f64) -> Result<Option<OperatorCommand>, ModelError> {
-        let (seq, cmd) = self.latest.load();
-        if seq == self.last {
-            return Ok(None);
-        }
-        self.last = seq;
-        Ok(Some(cmd))
-    }
-}
+pub type ZenohInput = fulcrum_input::LatestSource;
 
 /// `set` as a change source (after the scene's schedule). The answers go out on
 /// `events` from the telemetry loop (the sink), not from the optimizer loop.
