@@ -7,6 +7,7 @@
 pub mod differential;
 pub mod kkt;
 pub mod qpgen;
+pub mod realtime;
 
 use std::path::{Path, PathBuf};
 
@@ -103,12 +104,78 @@ pub fn repo_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// A fresh, empty temporary folder for one test.
+/// A fresh, empty temporary folder for one test, removed when the test passes and kept
+/// (its path printed) when it fails. Each test runs on a thread of its own under libtest:
+/// the folders a thread made are removed when it exits, unless a panic on that thread
+/// (a failed assertion) marked it failed first.
 pub fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fulcrum-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("temp dir");
+    cleanup::register(&d);
     d
+}
+
+/// The removal of [`temp_dir`]'s folders at the end of a test.
+mod cleanup {
+    use std::cell::RefCell;
+    use std::path::{Path, PathBuf};
+    use std::sync::Once;
+
+    /// The folders of this thread's test, and whether it failed.
+    struct Folders {
+        paths: Vec<PathBuf>,
+        failed: bool,
+    }
+
+    impl Drop for Folders {
+        fn drop(&mut self) {
+            for p in &self.paths {
+                if self.failed {
+                    eprintln!("kept the failed test's folder {}", p.display());
+                } else {
+                    let _ = std::fs::remove_dir_all(p);
+                }
+            }
+        }
+    }
+
+    thread_local! {
+        static FOLDERS: RefCell<Folders> = const {
+            RefCell::new(Folders { paths: Vec::new(), failed: false })
+        };
+    }
+
+    /// Marks the panicking thread's test failed, then reports the panic as before. A
+    /// panic inside a plugin (a fixture that panics on purpose, caught by its trampoline
+    /// and reported as an error) is not the test failing.
+    fn install_hook() {
+        static HOOK: Once = Once::new();
+        HOOK.call_once(|| {
+            let previous = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                let in_plugin = info.location().is_some_and(|l| {
+                    let f = l.file();
+                    ["fixtures/", "plugins/", "robots/"]
+                        .iter()
+                        .any(|p| f.contains(p))
+                });
+                if !in_plugin {
+                    let _ = FOLDERS.try_with(|f| {
+                        if let Ok(mut f) = f.try_borrow_mut() {
+                            f.failed = true;
+                        }
+                    });
+                }
+                previous(info);
+            }));
+        });
+    }
+
+    pub(super) fn register(path: &Path) {
+        install_hook();
+        FOLDERS.with(|f| f.borrow_mut().paths.push(path.to_path_buf()));
+    }
 }
 
 /// Writes `text` as a scene file and returns its path.

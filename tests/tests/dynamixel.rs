@@ -7,6 +7,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
+use fulcrum_tests::realtime::{assert_every_tick_ran, is_timing_fault, run_sized, with_timeouts};
 use fulcrum_tests::{csv_column as column, fulcrum_bin, repo_root, temp_dir};
 use serde_json::Value;
 
@@ -15,41 +16,52 @@ const SYNC_WRITE: u8 = 0x83;
 
 /// Runs `tasks/suture_slu_dynamixel.toml`, edited by `edit`, for 2 s against eight emulated
 /// servos that power on at 2048 ticks (0°) except θL (ID 7) at `theta_l_ticks`; returns the
-/// summary, the trajectory CSV and the bus.
+/// summary, the trajectory CSV and the bus. Every watchdog of the scene is on, with its
+/// time-outs sized from the jitter this machine shows (`fulcrum_tests::realtime`).
 fn run_on_bus(
     name: &str,
     theta_l_ticks: i32,
     edit: impl Fn(String) -> String,
 ) -> (Value, String, EmulatorHandle) {
-    let servos: Vec<ServoConfig> = (1..=8u8)
-        .map(|id| ServoConfig::xl430(id).position(if id == 7 { theta_l_ticks } else { 2048 }))
-        .collect();
-    let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
-    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
-        .unwrap()
-        .replace("/dev/ttyUSB0", &port.display().to_string())
-        // The test machine is not real time (parallel tests stall the servo thread for
-        // 20 ms and more): the overrun watchdog would fault the run for the machine's sake.
-        .replace("overruns_to_fault = 25", "overruns_to_fault = 1000000");
     let dir = temp_dir(name);
-    let scene = dir.join("suture_slu_dynamixel.toml");
-    std::fs::write(&scene, edit(text)).unwrap();
-    let out = dir.join("run");
-    let o = Command::new(fulcrum_bin())
-        .args(["run", "--no-plots", "--duration", "2s", "--out"])
-        .arg(&out)
-        .arg(&scene)
-        .output()
+    let mut attempt = 0;
+    let mut last = None;
+    let (s, _) = run_sized(|timeouts| {
+        attempt += 1;
+        let servos: Vec<ServoConfig> = (1..=8u8)
+            .map(|id| ServoConfig::xl430(id).position(if id == 7 { theta_l_ticks } else { 2048 }))
+            .collect();
+        let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
+        let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
+            .unwrap()
+            .replace("/dev/ttyUSB0", &port.display().to_string());
+        let scene = dir.join(format!("suture_slu_dynamixel{attempt}.toml"));
+        std::fs::write(&scene, with_timeouts(&edit(text), timeouts)).unwrap();
+        let out = dir.join(format!("run{attempt}"));
+        let o = Command::new(fulcrum_bin())
+            .args(["run", "--no-plots", "--duration", "2s", "--out"])
+            .arg(&out)
+            .arg(&scene)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        let s: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("summary.json"))
+                .unwrap_or_else(|e| panic!("no summary ({e}): {stdout}")),
+        )
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let s: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        // A timing fault exits 3 and may be retried; anything else must succeed.
+        assert!(
+            o.status.success() || is_timing_fault(&s),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        let stall = bus.max_stall().as_secs_f64();
+        last = Some((csv, bus));
+        (s, stall)
+    });
+    let (csv, bus) = last.expect("one attempt ran");
     (s, csv, bus)
 }
 
@@ -60,12 +72,21 @@ fn the_dynamixel_scene_runs_against_an_emulated_bus() {
     assert_eq!(s["backend"]["plugin"], "dynamixel");
     assert_eq!(s["backend"]["command_mode"], "Position");
     assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
-    assert_eq!(s["status_counts"]["solved"], 200);
-    // One sync read and one sync write per servo cycle went over the bus.
+    assert_every_tick_ran(&s, 200);
+    // One sync read and one sync write per servo cycle went over the bus, and a cycle
+    // ran in every 1 ms period but those a stall of the machine made it skip (counted as
+    // `missed`, never run late in a burst).
+    let servo = s["loops"]
+        .as_array()
+        .and_then(|l| l.iter().find(|l| l["loop"] == "servo"))
+        .expect("servo loop stats");
+    let cycles = servo["cycles"].as_u64().unwrap();
+    let missed = servo["missed"].as_u64().unwrap();
+    assert!(cycles + missed >= 1999, "{servo}");
     let st = bus.stats();
     assert!(
-        st.count(SYNC_READ) >= 2000 && st.count(SYNC_WRITE) >= 2000,
-        "{} reads, {} writes",
+        st.count(SYNC_READ) >= cycles && st.count(SYNC_WRITE) >= cycles,
+        "{} reads, {} writes in {cycles} cycles",
         st.count(SYNC_READ),
         st.count(SYNC_WRITE)
     );
@@ -101,7 +122,7 @@ fn the_dynamixel_scene_started_at_the_lower_theta_l_limit_runs_with_the_dense_so
     });
     assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
     assert_eq!(s["solver"], "dense");
-    assert_eq!(s["status_counts"]["solved"], 200, "{}", s["status_counts"]);
+    assert_every_tick_ran(&s, 200);
     let lowest = column(&csv, "theta_l")
         .into_iter()
         .fold(f64::INFINITY, f64::min);

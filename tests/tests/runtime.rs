@@ -80,9 +80,15 @@ fn three_failed_solves_in_a_row_raise_fault_and_the_log_up_to_it_is_on_disk() {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     // Ticks 0 and 1 (infeasible, held) and tick 2, whose failure raised the fault, are
-    // logged, and nothing after it: the run stopped there (no final row).
-    assert_eq!(rows.len(), 3, "{csv}");
-    assert!(rows.iter().all(|r| r.contains(",infeasible,")), "{csv}");
+    // logged, then the state the FAULT left (status `fault`, operating state FAULT, at
+    // the fault's time), and nothing after it: the run stopped there.
+    assert_eq!(rows.len(), 4, "{csv}");
+    assert!(
+        rows[..3].iter().all(|r| r.contains(",infeasible,")),
+        "{csv}"
+    );
+    assert!(rows[3].starts_with("0.02,"), "{csv}");
+    assert!(rows[3].contains(",fault,FAULT,"), "{csv}");
     // Nothing moved: every joint's setpoint excursion is zero.
     for (j, e) in s["joint_excursion"].as_object().unwrap() {
         assert_eq!(e.as_f64().unwrap(), 0.0, "{j}");
@@ -204,11 +210,7 @@ fn a_real_time_run_with_equal_periods_runs_its_last_tick() {
         let s = run(&scene, &out, &["--realtime", "--duration", "0.3s"]);
         assert_eq!(s["ended"], "completed", "run {i}: {}", s["ended_reason"]);
         assert_eq!(s["ticks"], 30, "run {i}: {}", s["status_counts"]);
-        assert_eq!(
-            s["status_counts"]["solved"], 30,
-            "run {i}: {}",
-            s["status_counts"]
-        );
+        fulcrum_tests::realtime::assert_every_tick_ran(&s, 30);
         let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
         // Header, 30 ticks, the final state.
         assert_eq!(csv.lines().count(), 32, "run {i}: rows of trajectory.csv");

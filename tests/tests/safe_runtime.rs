@@ -5,34 +5,49 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
+use fulcrum_tests::realtime::{
+    assert_every_tick_ran, is_timing_fault, measure_jitter, run_sized, with_default_timeouts,
+    Jitter, Timeouts,
+};
 use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir, wait_for_bytes};
 use serde_json::Value;
 
 /// Eight emulated servos at the scene's start (θL at 45°) and the Dynamixel scene pointed
-/// at them, edited by `edit`, in a fresh folder.
+/// at them, edited by `edit`, in a fresh folder. The servo's time-outs the edit leaves at
+/// the scene's values are sized from this machine's jitter (`fulcrum_tests::realtime`):
+/// every watchdog stays on, none trips for a stall the machine itself makes.
 fn bus_and_scene(name: &str, edit: impl Fn(String) -> String) -> (EmulatorHandle, PathBuf) {
+    bus_and_scene_with(name, edit, jitter().timeouts())
+}
+
+/// As [`bus_and_scene`] with the time-outs given.
+fn bus_and_scene_with(
+    name: &str,
+    edit: impl Fn(String) -> String,
+    timeouts: Timeouts,
+) -> (EmulatorHandle, PathBuf) {
     let servos: Vec<ServoConfig> = (1..=8u8)
         .map(|id| ServoConfig::xl430(id).position(if id == 7 { 2560 } else { 2048 }))
         .collect();
     let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
     let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
         .unwrap()
-        .replace("/dev/ttyUSB0", &port.display().to_string())
-        .replace("overruns_to_fault = 25", UNLIMITED_OVERRUNS);
-    assert!(text.contains(UNLIMITED_OVERRUNS), "the scene changed");
+        .replace("/dev/ttyUSB0", &port.display().to_string());
     let dir = temp_dir(name);
     let scene = dir.join("dxl.toml");
-    std::fs::write(&scene, edit(text)).unwrap();
+    std::fs::write(&scene, with_default_timeouts(&edit(text), timeouts)).unwrap();
     (bus, scene)
 }
 
-/// The test machine is not real time (two cores shared by parallel tests: the servo
-/// thread stalls for 20 ms and more), so the overrun watchdog, right on a robot, would
-/// fault these runs for the machine's sake. Only the overrun test sets it back.
-const UNLIMITED_OVERRUNS: &str = "overruns_to_fault = 1000000";
+/// This machine's jitter, probed once per test binary.
+fn jitter() -> Jitter {
+    static J: OnceLock<Jitter> = OnceLock::new();
+    *J.get_or_init(|| measure_jitter(Duration::from_millis(500)))
+}
 
 fn spawn_run(scene: &Path, out: &Path, duration: &str, extra: &[&str]) -> Child {
     Command::new(fulcrum_bin())
@@ -91,53 +106,72 @@ fn kill(child: &Child, signal: &str) {
     assert!(ok, "kill {signal} failed");
 }
 
-/// SIGINT (twice: a second Ctrl-C during the stop must not skip it) and SIGTERM during a
-/// run: torque off on every servo, read back from the emulator; `ended: signal`; exit
-/// code 128 + the signal's number; the rows up to the stop are on disk.
+/// Every signal that would end the process, sent during a run (SIGINT twice: a second
+/// Ctrl-C during the stop must not skip it): torque off on every servo, read back from
+/// the emulator; `ended: signal` naming it; exit code 128 + the signal's number; the rows
+/// up to the stop are on disk. (SIGPIPE here is another process's `kill -PIPE`; the
+/// kernel's SIGPIPE on a closed stdout is `a_closed_stdout_never_ends_a_run`.)
 #[test]
-fn sigint_and_sigterm_stop_a_dynamixel_run_with_torque_off_and_their_exit_codes() {
-    for (signal, code, name, twice) in [
-        ("-INT", 130, "SIGINT", true),
-        ("-TERM", 143, "SIGTERM", false),
+fn every_stop_signal_stops_a_dynamixel_run_with_torque_off_and_its_exit_code() {
+    for (signal, number, twice) in [
+        ("INT", libc::SIGINT, true),
+        ("TERM", libc::SIGTERM, false),
+        ("HUP", libc::SIGHUP, false),
+        ("QUIT", libc::SIGQUIT, false),
+        ("USR1", libc::SIGUSR1, false),
+        ("USR2", libc::SIGUSR2, false),
+        ("PIPE", libc::SIGPIPE, false),
+        ("ALRM", libc::SIGALRM, false),
+        ("XCPU", libc::SIGXCPU, false),
+        ("XFSZ", libc::SIGXFSZ, false),
     ] {
-        let (bus, scene) = bus_and_scene(&format!("signal{code}"), |t| t);
-        let out = scene.parent().unwrap().join("run");
-        let child = spawn_run(&scene, &out, "30s", &[]);
-        assert!(
-            bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)),
-            "the run never enabled the servos"
-        );
-        // Let it move for a while.
-        std::thread::sleep(Duration::from_millis(400));
-        kill(&child, signal);
-        if twice {
-            std::thread::sleep(Duration::from_millis(1));
-            kill(&child, signal);
-        }
-        let (c, text, took) = finish(child, Duration::from_secs(10));
-        assert_eq!(c, Some(code), "{name}: {text}");
-        assert!(
-            took < Duration::from_secs(3),
-            "{name}: the stop took {took:?}"
-        );
-        assert!(
-            bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)),
-            "{name}: torque still on after the stop"
-        );
-        let s = summary(&out);
+        let name = format!("SIG{signal}");
+        let code = 128 + number;
+        let (s, _) = run_sized(|timeouts| {
+            let (bus, scene) = bus_and_scene_with(&format!("signal{code}"), |t| t, timeouts);
+            let out = scene.parent().unwrap().join("run");
+            let child = spawn_run(&scene, &out, "30s", &[]);
+            assert!(
+                bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)),
+                "{name}: the run never enabled the servos"
+            );
+            // Let it move for a while.
+            std::thread::sleep(Duration::from_millis(300));
+            kill(&child, &format!("-{signal}"));
+            if twice {
+                std::thread::sleep(Duration::from_millis(1));
+                kill(&child, &format!("-{signal}"));
+            }
+            let (c, text, took) = finish(child, Duration::from_secs(10));
+            let s = summary(&out);
+            let stall = bus.max_stall().as_secs_f64();
+            if c == Some(3) && is_timing_fault(&s) {
+                return (s, stall); // the machine's, before the signal: sized again
+            }
+            assert_eq!(c, Some(code), "{name}: {text}");
+            assert!(
+                took < Duration::from_secs(3),
+                "{name}: the stop took {took:?}"
+            );
+            assert!(
+                bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)),
+                "{name}: torque still on after the stop"
+            );
+            let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+            let rows = csv.lines().count() - 1;
+            assert!(rows >= 15, "{name}: {rows} rows");
+            assert!(csv.ends_with('\n'), "{name}: the last row is cut");
+            (s, stall)
+        });
         assert_eq!(s["ended"], "signal", "{name}: {s}");
         assert!(
-            s["ended_reason"].as_str().unwrap().contains(name),
+            s["ended_reason"].as_str().unwrap().contains(&name),
             "{}",
             s["ended_reason"]
         );
         assert_eq!(s["mode"], "realtime");
         let t_end = s["ended_t"].as_f64().unwrap();
-        assert!(t_end > 0.2 && t_end < 25.0, "ended at {t_end}");
-        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-        let rows = csv.lines().count() - 1;
-        assert!(rows >= 20, "{rows} rows");
-        assert!(csv.ends_with('\n'), "the last row is cut");
+        assert!(t_end > 0.2 && t_end < 25.0, "{name}: ended at {t_end}");
     }
 }
 
@@ -175,11 +209,13 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_ends_with_code_
         .and_then(|x| x.parse().ok())
         .unwrap_or_else(|| panic!("no silence figure in `{msg}`"));
     // At the time-out, within one slow cycle: the 5 ms read time-out and the 1 ms period
-    // (53.8 ms on a quiet machine), plus what a shared test machine adds to a cycle; the
-    // old cycle count would have said 20 ms and faulted after ~200 ms.
+    // (53.8 ms on a quiet machine), plus what this machine's measured jitter adds to a
+    // cycle; the old cycle count would have said 20 ms and faulted after ~200 ms.
+    let slack = 20.0 + 2.0 * jitter().max.as_secs_f64() * 1e3;
     assert!(
-        (50.0..=75.0).contains(&ms),
-        "faulted after {ms} ms of silence: {msg}"
+        (50.0..=55.0 + slack).contains(&ms),
+        "faulted after {ms} ms of silence (jitter {:?}): {msg}",
+        jitter()
     );
     assert!(msg.contains("over its 50.0 ms time-out"), "{msg}");
     // Torque off was sent; the emulator's servos are silent but still obey writes.
@@ -193,11 +229,18 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_ends_with_code_
 /// a 2 s run takes at least 2 s of wall time.
 #[test]
 fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
-    let (_bus, scene) = bus_and_scene("never_lockstep", |t| t);
-    let out = scene.parent().unwrap().join("run");
-    let child = spawn_run(&scene, &out, "2s", &[]);
-    let (c, text, took) = finish(child, Duration::from_secs(20));
-    assert_eq!(c, Some(0), "{text}");
+    let mut took = Duration::ZERO;
+    let mut text = String::new();
+    let (s, _) = run_sized(|timeouts| {
+        let (bus, scene) = bus_and_scene_with("never_lockstep", |t| t, timeouts);
+        let out = scene.parent().unwrap().join("run");
+        let child = spawn_run(&scene, &out, "2s", &[]);
+        let (c, t, d) = finish(child, Duration::from_secs(20));
+        let s = summary(&out);
+        assert!(c == Some(0) || is_timing_fault(&s), "{t}");
+        (took, text) = (d, t);
+        (s, bus.max_stall().as_secs_f64())
+    });
     assert!(
         took >= Duration::from_millis(1950),
         "a 2 s run took {took:?}"
@@ -206,9 +249,8 @@ fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
         text.contains("drives hardware: running in real time"),
         "{text}"
     );
-    let s = summary(&out);
     assert_eq!(s["mode"], "realtime");
-    assert_eq!(s["ended"], "completed");
+    assert_eq!(s["ended"], "completed", "{text}");
     assert!(s["wall_time_s"].as_f64().unwrap() >= 1.95);
 }
 
@@ -216,24 +258,27 @@ fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
 /// first run goes on unharmed.
 #[test]
 fn a_second_run_on_the_same_port_is_refused_and_the_first_is_unharmed() {
-    let (bus, scene) = bus_and_scene("port_lock", |t| t);
-    let dir = scene.parent().unwrap().to_path_buf();
-    let first = spawn_run(&scene, &dir.join("first"), "3s", &[]);
-    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
-    let second = spawn_run(&scene, &dir.join("second"), "3s", &[]);
-    let (c2, text2, _) = finish(second, Duration::from_secs(20));
-    assert_eq!(c2, Some(2), "the second run was not refused: {text2}");
-    let port = bus.path().display().to_string();
-    assert!(
-        text2.contains(&format!("serial port {port} is in use")),
-        "{text2}"
-    );
-    let (c1, text1, _) = finish(first, Duration::from_secs(20));
-    assert_eq!(c1, Some(0), "{text1}");
-    let s = summary(&dir.join("first"));
+    let (s, _) = run_sized(|timeouts| {
+        let (bus, scene) = bus_and_scene_with("port_lock", |t| t, timeouts);
+        let dir = scene.parent().unwrap().to_path_buf();
+        let first = spawn_run(&scene, &dir.join("first"), "3s", &[]);
+        assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+        let second = spawn_run(&scene, &dir.join("second"), "3s", &[]);
+        let (c2, text2, _) = finish(second, Duration::from_secs(20));
+        assert_eq!(c2, Some(2), "the second run was not refused: {text2}");
+        let port = bus.path().display().to_string();
+        assert!(
+            text2.contains(&format!("serial port {port} is in use")),
+            "{text2}"
+        );
+        let (c1, text1, _) = finish(first, Duration::from_secs(20));
+        let s = summary(&dir.join("first"));
+        assert!(c1 == Some(0) || is_timing_fault(&s), "{text1}");
+        (s, bus.max_stall().as_secs_f64())
+    });
     assert_eq!(s["ended"], "completed");
     assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
-    assert_eq!(s["status_counts"]["solved"], 300);
+    assert_every_tick_ran(&s, 300);
 }
 
 /// A kinematic run stops on SIGINT the same way: summary with `ended: signal` and the
@@ -461,7 +506,7 @@ fn five_servo_overruns_in_a_row_fault() {
     let (bus, scene) = bus_and_scene("overruns", |t| {
         let t = t
             .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"")
-            .replace(UNLIMITED_OVERRUNS, "overruns_to_fault = 5");
+            .replace("overruns_to_fault = 25 ", "overruns_to_fault = 5 ");
         assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
         t
     });
@@ -477,10 +522,14 @@ fn five_servo_overruns_in_a_row_fault() {
     assert!(took < Duration::from_secs(3), "{took:?}");
     let s = summary(&out);
     let msg = s["fault"]["message"].as_str().unwrap();
-    assert!(
-        msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
-        "{msg}"
-    );
+    // At the fifth overrun in a row, or past it when a stall of the machine adds missed
+    // periods to the count in one cycle.
+    let count: u64 = msg
+        .strip_prefix("the servo loop overran its 1.0 ms period ")
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("not the overrun watchdog: {msg}"));
+    assert!(count >= 5, "{msg}");
     for id in 1..=8 {
         bus.set_silent(id, false);
     }

@@ -367,9 +367,17 @@ value = ["-2000 mm", "0 mm", "0 mm"]
     let (code, stdout, stderr) = run.wait();
     assert_eq!(code, 3, "a FAULT exits 3\n{stdout}\n{stderr}");
     let states: Vec<&Value> = r["states"].as_array().unwrap().iter().collect();
+    // The tick after the fault says FAULT at once; the stop then sends the fault itself.
+    let first = states
+        .iter()
+        .find(|s| s["state"] == "FAULT")
+        .unwrap_or_else(|| panic!("no FAULT reached the console: {states:?}"));
+    assert!(first["t"].as_f64().unwrap() >= 4.0, "{first}");
     let fault = states
         .iter()
-        .find(|s| s["state"] == "FAULT" && s["reason"].as_str().unwrap_or("").contains("t = "))
+        .find(|s| {
+            s["state"] == "FAULT" && s["reason"].as_str().unwrap_or("").contains("conflicting")
+        })
         .unwrap_or_else(|| panic!("no FAULT with its reason reached the console: {states:?}"));
     assert!(
         fault["reason"]

@@ -5,6 +5,7 @@
 //! backend). Median and p99 in µs, so that a user can size loop rates. Build with
 //! `--release` for meaningful numbers.
 
+use crate::outln;
 use std::path::Path;
 use std::time::Instant;
 
@@ -86,19 +87,23 @@ pub fn cmd_bench(path: &Path, ticks: u64, json_out: bool) -> Result<(), String> 
         "solvers": out,
     });
     if json_out {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
         );
         return Ok(());
     }
-    println!(
+    outln!(
         "scene {name}: optimizer tick, µs ({} build; median / p99)",
         report["build"].as_str().unwrap_or("")
     );
-    println!(
+    outln!(
         "  {:<9} {:>17} {:>17} {:>17} {:>17}",
-        "solver", "kinematics", "assembly", "solve", "tick"
+        "solver",
+        "kinematics",
+        "assembly",
+        "solve",
+        "tick"
     );
     for (s, v) in report["solvers"].as_object().into_iter().flatten() {
         let cell = |k: &str| {
@@ -108,7 +113,7 @@ pub fn cmd_bench(path: &Path, ticks: u64, json_out: bool) -> Result<(), String> 
                 v[k]["p99"].as_f64().unwrap_or(0.0)
             )
         };
-        println!(
+        outln!(
             "  {:<9} {:>17} {:>17} {:>17} {:>17}",
             s,
             cell("kinematics_us"),

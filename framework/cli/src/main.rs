@@ -5,7 +5,7 @@ mod bench;
 mod new;
 mod qp;
 
-use fulcrum_cli::{run, signals};
+use fulcrum_cli::{errln, outln, run, signals};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -166,8 +166,8 @@ fn main() -> ExitCode {
             path,
             api,
         } => new::new_plugin(&kind, &name, &path, api.as_deref()).map(|root| {
-            println!("wrote {}", root.display());
-            println!(
+            outln!("wrote {}", root.display());
+            outln!(
                 "next: cd {} && cargo build && fulcrum plugins --path {}",
                 root.display(),
                 root.join("target/debug").display()
@@ -240,7 +240,7 @@ fn main() -> ExitCode {
     match r {
         Ok(code) => ExitCode::from(code),
         Err(msg) => {
-            eprintln!("{msg}");
+            errln!("{msg}");
             ExitCode::from(run::exit::REFUSED)
         }
     }
@@ -268,16 +268,19 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
                 format!("no plugin named `{name}`; found: {}", names.join(", "))
             })?;
         let i = &lib.info;
-        println!(
+        outln!(
             "{} ({} plugin, version {}, ABI {})",
-            i.name, i.kind, i.version, i.abi_version
+            i.name,
+            i.kind,
+            i.version,
+            i.abi_version
         );
-        println!("  {}", i.description);
-        println!("  file: {}", i.path.display());
+        outln!("  {}", i.description);
+        outln!("  file: {}", i.path.display());
         if i.params.is_empty() {
-            println!("  parameters: none");
+            outln!("  parameters: none");
         } else {
-            println!("  parameters:");
+            outln!("  parameters:");
             for p in &i.params {
                 let unit = p.unit();
                 let default = match &p.default {
@@ -301,14 +304,17 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
                 if !p.choices.is_empty() {
                     ty = format!("{ty}, one of {}", p.choices.join("|"));
                 }
-                println!("    {:<14} {:<28} {:<28} {}", p.name, ty, default, p.doc);
+                outln!("    {:<14} {:<28} {:<28} {}", p.name, ty, default, p.doc);
             }
         }
         return Ok(());
     }
-    println!(
+    outln!(
         "{:<16} {:<8} {:<9} {:<4} file",
-        "name", "kind", "version", "ABI"
+        "name",
+        "kind",
+        "version",
+        "ABI"
     );
     let mut seen: Vec<String> = Vec::new();
     for d in &found {
@@ -320,7 +326,7 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
                 } else {
                     ""
                 };
-                println!(
+                outln!(
                     "{:<16} {:<8} {:<9} {:<4} {}{shadow}",
                     i.name,
                     i.kind.name(),
@@ -330,18 +336,18 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
                 );
                 seen.push(i.name.clone());
             }
-            Discovered::Skipped(e) => println!("skipped: {e}"),
+            Discovered::Skipped(e) => outln!("skipped: {e}"),
         }
     }
     // Plugins are code that runs in this process: the search path is the list of folders
     // whose code the user trusts, so it is printed whole (docs/plugin-abi.md, "Trust").
-    println!(
+    outln!(
         "search path (folders whose code you trust; only {}fulcrum_{{plugin,robot,task,backend}}_*{} files are opened):",
         std::env::consts::DLL_PREFIX,
         std::env::consts::DLL_SUFFIX
     );
     for d in &dirs {
-        println!("  {}", d.display());
+        outln!("  {}", d.display());
     }
     Ok(())
 }
@@ -369,7 +375,7 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
     )]| {
         for (spec, v) in params {
             let u = spec.unit();
-            println!(
+            outln!(
                 "    {:<14} = {v}{}",
                 spec.name,
                 if u.is_empty() {
@@ -380,13 +386,13 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             );
         }
     };
-    println!("scene {} ({}): OK", scene.name, path.display());
+    outln!("scene {} ({}): OK", scene.name, path.display());
     if !scene.description.is_empty() {
-        println!("  {}", scene.description);
+        outln!("  {}", scene.description);
     }
-    println!("robots (base first):");
+    outln!("robots (base first):");
     for r in &b.robots {
-        println!(
+        outln!(
             "  {} = plugin `{}` ({})",
             r.name,
             r.plugin,
@@ -395,13 +401,16 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
         print_params(&r.parameters);
     }
     let chain = b.controller.chain();
-    println!("DoF: {}", chain.dof());
-    println!(
+    outln!("DoF: {}", chain.dof());
+    outln!(
         "  {:<10} {:<36} {:<36} {:<36} start",
-        "joint", "lower", "upper", "max speed"
+        "joint",
+        "lower",
+        "upper",
+        "max speed"
     );
     for (j, s) in chain.joints().iter().zip(&b.start) {
-        println!(
+        outln!(
             "  {:<10} {:<36} {:<36} {:<36} {}",
             j.name,
             fmt_coord(j.lower, j.motion),
@@ -415,9 +424,9 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
         );
     }
     if !chain.actuators().is_empty() {
-        println!("actuators: {}", chain.actuators().len());
+        outln!("actuators: {}", chain.actuators().len());
         for c in chain.actuators() {
-            println!(
+            outln!(
                 "  {:<10} max speed {}",
                 c.name,
                 if c.max_speed.is_finite() {
@@ -429,10 +438,10 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
         }
     }
     let frames: Vec<&str> = chain.frames().iter().map(|f| f.name.as_str()).collect();
-    println!("frames: {}", frames.join(", "));
-    println!("tasks (level 0 is the highest priority):");
+    outln!("frames: {}", frames.join(", "));
+    outln!("tasks (level 0 is the highest priority):");
     for t in &b.tasks {
-        println!(
+        outln!(
             "  {} = plugin `{}`, level {}, weight {} ({})",
             t.name,
             t.plugin,
@@ -445,7 +454,7 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
     let o = &b.optimizer;
     let solvers = b.controller.solver_names();
     let fallbacks = b.controller.fallback_names();
-    println!(
+    outln!(
         "optimizer: dt {} s, duration {} s ({} ticks), {} priority level(s), {} rows per tick, solver {}, fallback {}, solve budget {}",
         o.dt,
         o.duration,
@@ -468,7 +477,7 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
     );
     // The scene's own backend only: the ideal one of a scene without `[backend]` is implied.
     if let Some((name, file)) = b.backend_info.as_ref().filter(|_| scene.backend.is_some()) {
-        println!(
+        outln!(
             "backend: plugin `{name}` ({}), parameters validated (the device is opened by `run` only)",
             file.display()
         );
@@ -532,25 +541,27 @@ fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Resul
                 "actuators": a.chain.actuators().iter().map(|c| c.motion.unit()).collect::<Vec<_>>(),
             },
         });
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
         );
         return Ok(());
     }
-    println!("state:");
+    outln!("state:");
     for (j, v) in a.chain.joints().iter().zip(&q) {
-        println!("  {:<10} {}", j.name, fmt_coord(*v, j.motion));
+        outln!("  {:<10} {}", j.name, fmt_coord(*v, j.motion));
     }
-    println!(
+    outln!(
         "gripper position (world, m): [{:.9}, {:.9}, {:.9}]",
-        p.x, p.y, p.z
+        p.x,
+        p.y,
+        p.z
     );
-    println!("gripper rotation R_world_gripper:");
+    outln!("gripper rotation R_world_gripper:");
     for row in &rot {
-        println!("  [{:>12.9} {:>12.9} {:>12.9}]", row[0], row[1], row[2]);
+        outln!("  [{:>12.9} {:>12.9} {:>12.9}]", row[0], row[1], row[2]);
     }
-    println!(
+    outln!(
         "Jacobian J_xs (world frame, rows [v; ω], columns {}):",
         a.chain
             .joints()
@@ -561,12 +572,12 @@ fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Resul
     );
     for row in &rows {
         let cells: Vec<String> = row.iter().map(|x| format!("{x:>11.6}")).collect();
-        println!("  {}", cells.join(" "));
+        outln!("  {}", cells.join(" "));
     }
     if !act.is_empty() {
-        println!("actuators:");
+        outln!("actuators:");
         for (c, v) in a.chain.actuators().iter().zip(&act) {
-            println!("  {:<10} {}", c.name, fmt_coord(*v, c.motion));
+            outln!("  {:<10} {}", c.name, fmt_coord(*v, c.motion));
         }
     }
     Ok(())
@@ -574,7 +585,7 @@ fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Resul
 
 /// What `fulcrum report` found in a log.
 fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
-    println!(
+    outln!(
         "log {}: {} ticks to t = {} s{}",
         r["log"].as_str().unwrap_or("?"),
         r["ticks"],
@@ -588,12 +599,12 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
     let measured = r["max_drift_m_source"]
         .as_str()
         .is_some_and(|s| s.starts_with("encoder"));
-    println!(
+    outln!(
         "  max drift {:.3e} m ({}); commanded {:.3e} m",
         r["max_drift_m"].as_f64().unwrap_or(f64::NAN),
         if measured { "measured" } else { "commanded" },
         r["commanded_max_drift_m"].as_f64().unwrap_or(f64::NAN)
     );
-    println!("  statuses: {}", r["status_counts"]);
-    println!("  wrote {}", path.display());
+    outln!("  statuses: {}", r["status_counts"]);
+    outln!("  wrote {}", path.display());
 }

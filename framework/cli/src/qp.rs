@@ -3,6 +3,7 @@
 //! problem's shape changes), and reports answers, statuses and solve times, with the
 //! error against `x_ref` (or the file's own `x`) when there is one.
 
+use crate::outln;
 use std::path::Path;
 use std::time::Instant;
 
@@ -72,24 +73,24 @@ pub fn cmd_qp(file: &Path, solver: &str, json_out: bool) -> Result<(), String> {
         .map_or(solver.to_string(), |(_, s)| s.name().to_string());
     if json_out {
         let out = json!({ "solver": name, "instances": results });
-        println!(
+        outln!(
             "{}",
             serde_json::to_string(&out).map_err(|e| e.to_string())?
         );
         return Ok(());
     }
     times.sort_by(f64::total_cmp);
-    println!(
+    outln!(
         "{}: {} instances solved with {name}",
         file.display(),
         instances.len()
     );
-    println!("  statuses: {statuses:?}");
-    println!(
+    outln!("  statuses: {statuses:?}");
+    outln!(
         "  solve time: median {:.1} us, max {:.1} us (solve call only, warm along the sequence)",
         times[times.len() / 2],
         times[times.len() - 1]
     );
-    println!("  worst relative error vs x_ref (or x): {worst:.3e}");
+    outln!("  worst relative error vs x_ref (or x): {worst:.3e}");
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! them; the reporter turns the telemetry into run.mcap, the CSV exports, the summary and
 //! the plots. This module turns the command line into a run and prints the report.
 
+use crate::{errln, outln};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -237,7 +238,7 @@ pub fn run_with(
         r.attach(&scene, &mut launch)?;
     }
     for n in &launch.notes {
-        eprintln!("note: {n}");
+        errln!("note: {n}");
     }
     let info = RunInfo::of(&scene.name, &opts.scene, &launch);
     out_dir.mark_started()?;
@@ -303,7 +304,7 @@ pub fn run_with(
         if ended == Ended::Completed {
             ended = Ended::IoError(e);
         } else if !matches!(ended, Ended::IoError(_)) {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
         }
     }
     // The console learns how the run ended before the plots are drawn.
@@ -320,7 +321,7 @@ pub fn run_with(
         if ended == Ended::Completed {
             return Err(msg);
         }
-        eprintln!("error: {msg}");
+        errln!("error: {msg}");
     }
     if let Some(dump) = &opts.dump_qp {
         write_dump(dump, &info, &mut report)?;
@@ -343,12 +344,12 @@ pub fn run_with(
         )?;
     }
     for w in &report.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     print_report(&info, &report, &summary, &out, opts.no_plots);
     if let Some(r) = remote {
         for line in r.report() {
-            println!("  {line}");
+            outln!("  {line}");
         }
     }
     Ok((out, ended))
@@ -403,7 +404,7 @@ fn print_report(
     } else {
         String::new()
     };
-    println!(
+    outln!(
         "scene {} ({}{backend}): {} ticks of {} s, {} rows per tick, solver {}",
         info.scene,
         if info.realtime {
@@ -418,20 +419,20 @@ fn print_report(
     );
     let f = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
     if info.backend.ideal {
-        println!(
+        outln!(
             "  max drift of the gripper origin: {:.3e} m ({:.3e} mm)",
             f("max_drift_m"),
             f("max_drift_m") * 1e3
         );
     } else {
-        println!(
+        outln!(
             "  suture-centre drift from encoders + FK: {:.3e} m ({:.3} µm); commanded: {:.3e} m",
             f("max_drift_m"),
             f("max_drift_m") * 1e6,
             f("commanded_max_drift_m")
         );
     }
-    println!(
+    outln!(
         "  rotation about the start z axis: {:.9} deg",
         f("rotation_deg")
     );
@@ -441,9 +442,9 @@ fn print_report(
             Motion::Linear => format!("{:.6} mm", ex * 1e3),
             Motion::Angular => format!("{:.6} deg", ex.to_degrees()),
         };
-        println!("  {j:<10} moved {shown}");
+        outln!("  {j:<10} moved {shown}");
     }
-    println!(
+    outln!(
         "  solve time: median {:.1} us, p99 {:.1} us; statuses: {}",
         summary["solve_time_us"]["median"].as_f64().unwrap_or(0.0),
         summary["solve_time_us"]["p99"].as_f64().unwrap_or(0.0),
@@ -452,7 +453,7 @@ fn print_report(
     if !info.backend.ideal {
         for s in &report.stats {
             let (p50, p99, max) = s.lateness();
-            println!(
+            outln!(
                 "  {:<9} period {:.3} ms, {} cycles, lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us, {} overruns",
                 s.name,
                 s.period * 1e3,
@@ -465,7 +466,7 @@ fn print_report(
         }
     }
     if let Some((name, c)) = &report.input {
-        println!(
+        outln!(
             "  input {name}: {} commands, {} refused; ticks active {}, clutched {}, released {}, silent {}, refused {}",
             c.commands,
             c.refused,
@@ -477,9 +478,10 @@ fn print_report(
         );
     }
     if report.changes_applied + report.changes_refused > 0 {
-        println!(
+        outln!(
             "  parameter changes: {} applied, {} refused",
-            report.changes_applied, report.changes_refused
+            report.changes_applied,
+            report.changes_refused
         );
         for c in summary["changes"]["first"]
             .as_array()
@@ -487,7 +489,7 @@ fn print_report(
             .flatten()
             .take(10)
         {
-            println!(
+            outln!(
                 "    tick {} (t = {} s): {}.{} = {}: {} {}",
                 c["tick"],
                 c["t"],
@@ -505,12 +507,12 @@ fn print_report(
     }
     print_failures(summary);
     if let Some(x) = &report.fault {
-        println!("  FAULT at t = {} s: {}", x.t, x.message);
+        outln!("  FAULT at t = {} s: {}", x.t, x.message);
     }
     if report.dropped > 0 {
-        println!("  telemetry dropped: {}", report.dropped);
+        outln!("  telemetry dropped: {}", report.dropped);
     }
-    println!(
+    outln!(
         "  wrote {} (run.mcap, trajectory.csv, timing.csv, summary.json{})",
         out.display(),
         if no_plots {
@@ -521,7 +523,7 @@ fn print_report(
     );
     let ended = summary["ended"].as_str().unwrap_or("?");
     if ended != "completed" {
-        println!(
+        outln!(
             "  ended: {ended} after {} of {} ticks, at t = {} s{}",
             report.ticks_run,
             report.optimizer_ticks,
@@ -541,7 +543,7 @@ pub fn print_failures(summary: &Value) {
     let pf = fb["primary_failures"].as_u64().unwrap_or(0);
     if pf > 0 {
         let first = &fb["first_primary_failure"];
-        println!(
+        outln!(
             "  FALLBACK: the primary solver ({}) failed on {pf} ticks; the fallback solved {} of them; first at tick {} (t = {} s): {}",
             fb["primary"].as_str().unwrap_or("?"),
             fb["fallback_successes"].as_u64().unwrap_or(0),
@@ -552,7 +554,7 @@ pub fn print_failures(summary: &Value) {
     }
     let f = &summary["first_failure"];
     if f.is_object() {
-        println!(
+        outln!(
             "  first failed solve: tick {} (t = {} s): {} ({}) (joint rates held at zero on failed ticks)",
             f["tick"],
             f["t"],
@@ -561,7 +563,7 @@ pub fn print_failures(summary: &Value) {
         );
         if let Some(c) = f["conflicting_tasks"].as_array().filter(|c| !c.is_empty()) {
             let names: Vec<&str> = c.iter().filter_map(Value::as_str).collect();
-            println!("  conflicting tasks: {}", names.join(", "));
+            outln!("  conflicting tasks: {}", names.join(", "));
         }
     }
 }

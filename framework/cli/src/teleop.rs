@@ -17,6 +17,7 @@
 //! Terminal handling is plain termios and ANSI escapes (no dependency): raw mode while the
 //! run goes on, restored on every exit path by a guard.
 
+use crate::outln;
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::Arc;
@@ -281,7 +282,7 @@ impl Console {
             let _ = h.join();
         }
         // The screen's last frame stays; the run's report follows below it.
-        println!();
+        outln!();
     }
 }
 

@@ -473,13 +473,28 @@ pub fn param_json(v: &ParamValue) -> Value {
     }
 }
 
-/// `SIGINT`, `SIGTERM`, or the number.
+/// The signal's name (`SIGHUP`), or its number for one that does not stop a run.
 pub fn signal_name(s: i32) -> String {
-    match s {
-        libc::SIGINT => "SIGINT".into(),
-        libc::SIGTERM => "SIGTERM".into(),
-        n => format!("signal {n}"),
-    }
+    let known = [
+        (libc::SIGHUP, "SIGHUP"),
+        (libc::SIGINT, "SIGINT"),
+        (libc::SIGQUIT, "SIGQUIT"),
+        (libc::SIGTERM, "SIGTERM"),
+        (libc::SIGUSR1, "SIGUSR1"),
+        (libc::SIGUSR2, "SIGUSR2"),
+        (libc::SIGPIPE, "SIGPIPE"),
+        (libc::SIGALRM, "SIGALRM"),
+        (libc::SIGXCPU, "SIGXCPU"),
+        (libc::SIGXFSZ, "SIGXFSZ"),
+        (libc::SIGVTALRM, "SIGVTALRM"),
+        (libc::SIGPROF, "SIGPROF"),
+        (libc::SIGIO, "SIGIO"),
+        (libc::SIGPWR, "SIGPWR"),
+    ];
+    known
+        .iter()
+        .find(|(n, _)| *n == s)
+        .map_or_else(|| format!("signal {s}"), |(_, name)| (*name).to_string())
 }
 
 /// Why a run ended, for the summary (`null` when it completed).
@@ -496,21 +511,23 @@ pub fn ended_reason(ended: &Ended, fault: Option<&str>, out: &Path) -> Value {
     }
 }
 
-/// The process's peak resident set so far, bytes (getrusage), for the summary: the figure
-/// that shows a run's memory does not grow with its length.
+/// The process's peak resident set so far, bytes, for the summary: the figure that shows
+/// a run's memory does not grow with its length. On Linux the high-water mark of this
+/// program's own memory (`VmHWM` of /proc/self/status), not getrusage's `ru_maxrss`, which
+/// the kernel carries across exec: a run started by a large process through fork and exec
+/// (a test harness) reported the parent's 96 MB as its own.
 pub fn peak_rss_bytes() -> Option<u64> {
+    if cfg!(target_os = "linux") {
+        let status = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+        let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+        return Some(kb * 1024);
+    }
     // SAFETY: a zeroed rusage is valid; getrusage fills it.
     unsafe {
         let mut u: libc::rusage = std::mem::zeroed();
-        (libc::getrusage(libc::RUSAGE_SELF, &mut u) == 0).then(|| {
-            // Linux reports kilobytes, macOS bytes.
-            let v = u.ru_maxrss as u64;
-            if cfg!(target_os = "macos") {
-                v
-            } else {
-                v * 1024
-            }
-        })
+        // macOS reports bytes (Linux, kilobytes, is handled above).
+        (libc::getrusage(libc::RUSAGE_SELF, &mut u) == 0).then_some(u.ru_maxrss as u64)
     }
 }
 
@@ -600,6 +617,7 @@ pub fn summary(
             let (p50, p99, max) = s.lateness();
             json!({
                 "loop": s.name, "period_s": s.period, "cycles": s.cycles, "overruns": s.overruns,
+                "missed": s.missed, "behind_max_us": s.behind_max * 1e6,
                 "lateness_us": { "p50": p50 * 1e6, "p99": p99 * 1e6, "max": max * 1e6 },
             })
         })

@@ -106,6 +106,13 @@ pub struct LoopStats {
     pub cycles: u64,
     /// Cycles whose work ended after the next deadline.
     pub overruns: u64,
+    /// Deadlines skipped because the loop was already past them (a thread the machine did
+    /// not schedule for several periods resumes at the current period instead of running
+    /// the missed cycles back to back).
+    pub missed: u64,
+    /// The most a cycle's work ended after its own deadline, s: a stall in the middle of
+    /// a cycle (preempted during a read) shows here, not in the wake-up lateness.
+    pub behind_max: f64,
     /// Lateness in fixed memory (a 10 h run keeps what a 10 s run keeps).
     lateness: crate::stats::Histogram,
 }
@@ -118,6 +125,8 @@ impl LoopStats {
             period,
             cycles: 0,
             overruns: 0,
+            missed: 0,
+            behind_max: 0.0,
             lateness: crate::stats::Histogram::new(),
         }
     }

@@ -536,14 +536,29 @@ pub const STATUS_FAULT: u8 = 4;
 pub const STATUS_FINAL: u8 = 5;
 
 impl Optimizer {
+    /// Rewrites the record of a tick that began after the servo's FAULT (the servo thread
+    /// published it while the tick was being planned): the servo executes nothing of it,
+    /// so the row says FAULT and `fault`, and the counts move with it.
+    fn mark_fault(&mut self, rec: &mut Record) {
+        if rec.status != STATUS_FAULT {
+            let counted = &mut self.status_counts[rec.status as usize];
+            *counted = counted.saturating_sub(1);
+            self.status_counts[STATUS_FAULT as usize] += 1;
+            rec.status = STATUS_FAULT;
+        }
+        rec.state = OperatingState::Fault;
+    }
+
     /// The record of the state the run ended in: the plan after the last tick, the last
-    /// measurement, the last tick's task outputs; nothing is solved.
+    /// measurement, the last tick's task outputs; nothing is solved. `status` is
+    /// [`STATUS_FINAL`] after a completed run, [`STATUS_FAULT`] after a FAULT.
     fn final_record(
         &mut self,
         t: f64,
         tick: u64,
         measured: &[f64],
         state: OperatingState,
+        status: u8,
     ) -> Record {
         let n = self.plan.len();
         let mut rec = Record {
@@ -555,7 +570,7 @@ impl Optimizer {
             gripper_meas: [f64::NAN; 3],
             rotation_cmd: [f64::NAN; 9],
             rotation_meas: [f64::NAN; 9],
-            status: STATUS_FINAL,
+            status,
             state,
             active_rows: 0,
             solve_us: 0.0,
@@ -609,7 +624,84 @@ fn signalled(stop: &AtomicI32) -> Option<i32> {
     }
 }
 
-fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) {
+/// The servo cycle to run after cycle `k` ended at `now`: the next one, or, when the loop
+/// is already past its deadline (a stall of several periods), the current period's, so
+/// that the missed cycles are skipped rather than run back to back (a burst of stale
+/// reads and writes helps no drive).
+fn next_cycle(k: u64, now: f64, dt: f64) -> u64 {
+    let current = (now / dt).floor();
+    if current.is_finite() && current > (k + 1) as f64 {
+        current as u64
+    } else {
+        k + 1
+    }
+}
+
+/// Publishes the servo's operating state to the optimizer, and the time of its fault
+/// once it has one.
+fn publish_state(servo: &Servo, state: &AtomicCell<OperatingState>, fault_at: &AtomicCell<f64>) {
+    state.store(servo.state());
+    if let Some(f) = servo.fault() {
+        if fault_at.load().is_nan() {
+            fault_at.store(f.t);
+        }
+    }
+}
+
+/// The overrun watchdog's FAULT message: how many periods, how late, and, when the cause
+/// is the machine's scheduling rather than the cycle's own work, the remedy.
+fn overrun_message(dt: f64, in_row: u32, since_start: f64, late: f64, fifo: bool) -> String {
+    let mut msg = format!(
+        "the servo loop overran its {:.1} ms period {in_row} cycles in a row (the last ended \
+         {:.2} ms after its start, which was {:.2} ms late)",
+        dt * 1e3,
+        since_start * 1e3,
+        late * 1e3
+    );
+    if !fifo {
+        msg.push_str(
+            "; the servo thread runs without real-time priority: grant it SCHED_FIFO \
+             ([runtime] servo_priority, run as root or with CAP_SYS_NICE or an rtprio \
+             limit) or raise [servo] overruns_to_fault",
+        );
+    }
+    msg
+}
+
+/// Locks the process's memory (mlockall) for a real-time run, so that no page fault of
+/// the servo's stack or buffers waits on the disk; the reason when it is not done. Only
+/// where the lock cannot fail later: with `MCL_FUTURE` under a finite RLIMIT_MEMLOCK a
+/// later allocation past the limit would fail, so a process without CAP_IPC_LOCK (not
+/// root) and with a finite limit is left unlocked, with a warning naming the remedy.
+/// True when locked (the caller unlocks after the loops: a long-lived host, Python,
+/// goes on).
+fn lock_memory(warnings: &mut Vec<String>) -> bool {
+    // SAFETY: getrlimit writes the plain struct; geteuid and mlockall take no pointers.
+    unsafe {
+        let mut lim: libc::rlimit = std::mem::zeroed();
+        let unlimited = libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut lim) == 0
+            && lim.rlim_cur == libc::RLIM_INFINITY;
+        if !unlimited && libc::geteuid() != 0 {
+            warnings.push(format!(
+                "memory not locked: RLIMIT_MEMLOCK is {} KiB (a page fault can stall the servo \
+                 loop; `ulimit -l unlimited` or run as root to lock it)",
+                lim.rlim_cur / 1024
+            ));
+            return false;
+        }
+        if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
+            warnings.push(format!(
+                "memory not locked: mlockall failed ({})",
+                std::io::Error::last_os_error()
+            ));
+            return false;
+        }
+    }
+    true
+}
+
+/// Applies `p` to the calling thread; true when SCHED_FIFO was asked for and granted.
+fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) -> bool {
     if let Some(cpu) = p.cpu {
         // SAFETY: a zeroed cpu_set_t is valid; CPU_SET and sched_setaffinity on the
         // calling thread (pid 0).
@@ -637,9 +729,12 @@ fn apply_policy(name: &str, p: ThreadPolicy, warnings: &mut Vec<String>) {
                      scheduling (run as root or grant CAP_SYS_NICE / an rtprio limit)",
                     std::io::Error::from_raw_os_error(r)
                 ));
+                return false;
             }
+            return true;
         }
     }
+    false
 }
 
 /// Runs the controller and the servo for `config.duration`, feeding `sink`.
@@ -808,6 +903,7 @@ pub fn run(
             optimizer,
             servo: servo_policy,
         } => {
+            let locked = lock_memory(&mut warnings);
             let clock = WallClock::new();
             let latest = AtomicCell::new(Segment::hold(&measured0, 0.0, config.optimizer_dt));
             let measured = AtomicCell::new(Segment::hold(servo.measured(), 0.0, 0.0));
@@ -826,6 +922,10 @@ pub fn run(
             // Set by the telemetry thread at the first failed write.
             let io_failed = AtomicBool::new(false);
             let servo_end = AtomicCell::new(0.0f64);
+            // When the servo faulted (NaN: not yet), stored the moment it happens: a tick
+            // that starts after it must say FAULT even when it read the servo's state
+            // before the servo thread published it.
+            let fault_at = AtomicCell::new(f64::NAN);
             let mut opt_result: Option<Fault> = None;
             let mut w_opt = Vec::new();
             let mut w_servo = Vec::new();
@@ -840,6 +940,7 @@ pub fn run(
                 let opt_fault = &opt_fault;
                 let io_failed = &io_failed;
                 let servo_end = &servo_end;
+                let fault_at = &fault_at;
                 let tx_opt = tx.clone();
                 let send = &send;
                 let opt = &mut opt;
@@ -856,9 +957,13 @@ pub fn run(
                         }
                         let m = measured.load();
                         let state = servo_state.load();
-                        match opt.step(clock.now(), k, &m.s0[..n], state) {
-                            Ok((seg, rec)) => {
+                        let t = clock.now();
+                        match opt.step(t, k, &m.s0[..n], state) {
+                            Ok((seg, mut rec)) => {
                                 latest.store(seg);
+                                if fault_at.load() <= t {
+                                    opt.mark_fault(&mut rec);
+                                }
                                 send(&tx_opt, rec);
                             }
                             Err((f, rec)) => {
@@ -872,8 +977,10 @@ pub fn run(
                                 opt_fault.store(true);
                             }
                         }
-                        let overran = clock.now() > deadline + config.optimizer_dt;
+                        let end = clock.now();
+                        let overran = end > deadline + config.optimizer_dt;
                         opt_stats.record(late, overran);
+                        opt_stats.behind_max = opt_stats.behind_max.max(end - deadline);
                     }
                     loops_done.fetch_add(1, Ordering::AcqRel);
                 });
@@ -882,10 +989,11 @@ pub fn run(
                 let w_servo = &mut w_servo;
                 let dropped = &dropped;
                 s.spawn(move |_| {
-                    apply_policy("servo", servo_policy, w_servo);
+                    let servo_policy_granted = apply_policy("servo", servo_policy, w_servo);
                     let mut overruns_in_row = 0u32;
                     let mut early = false;
-                    for k in 0..servo_ticks {
+                    let mut k = 0u64;
+                    while k < servo_ticks {
                         let deadline = k as f64 * config.servo_dt;
                         let late = clock.wait_until(deadline);
                         servo_end.store(clock.now());
@@ -898,34 +1006,46 @@ pub fn run(
                         }
                         if opt_fault.load() && servo.state() != OperatingState::Fault {
                             servo.force_fault(deadline, "optimizer fault".into());
+                            publish_state(servo, servo_state, fault_at);
                         }
                         let seg = latest.load();
                         servo.step(clock.now(), &seg);
                         measured.store(Segment::hold(servo.measured(), deadline, 0.0));
-                        servo_state.store(servo.state());
+                        publish_state(servo, servo_state, fault_at);
                         let now = clock.now();
+                        let next = next_cycle(k, now, config.servo_dt);
+                        let missed = next - k - 1;
                         let overran = now > deadline + config.servo_dt;
                         servo_stats.record(late, overran);
+                        servo_stats.missed += missed;
+                        servo_stats.behind_max = servo_stats.behind_max.max(now - deadline);
+                        // Cycles, not periods: a cycle that cannot keep its period (a read
+                        // blocking 5 ms each time) faults at the count; one stall of the
+                        // machine, however long, is one late cycle, its skipped periods
+                        // counted as `missed` (and the silence watchdog still measures
+                        // the backend's own silence in seconds).
                         overruns_in_row = if overran { overruns_in_row + 1 } else { 0 };
                         if overruns_in_row >= config.max_overruns.max(1)
                             && servo.state() != OperatingState::Fault
                         {
                             servo.force_fault(
                                 now,
-                                format!(
-                                    "the servo loop overran its {:.1} ms period {} cycles in a row \
-                                     (the last ended {:.2} ms after its start)",
-                                    config.servo_dt * 1e3,
+                                overrun_message(
+                                    config.servo_dt,
                                     overruns_in_row,
-                                    (now - deadline) * 1e3
+                                    now - deadline,
+                                    late,
+                                    servo_policy_granted,
                                 ),
                             );
+                            publish_state(servo, servo_state, fault_at);
                         }
                         if servo.state() == OperatingState::Fault {
                             // Zero motion was commanded in this cycle; end the run.
                             early = true;
                             break;
                         }
+                        k = next;
                     }
                     if early {
                         stop.store(true, Ordering::Release);
@@ -960,8 +1080,13 @@ pub fn run(
             }
             warnings.extend(w_opt);
             warnings.extend(w_servo);
+            if locked {
+                // SAFETY: no arguments; undoes this run's mlockall.
+                unsafe { libc::munlockall() };
+            }
             fault = opt_result.or_else(|| servo.fault().cloned());
-            end_t = servo_end.load();
+            // The stop began with the fault, never before it.
+            end_t = servo_end.load().max(fault.as_ref().map_or(0.0, |f| f.t));
             let lost = dropped.load(Ordering::Relaxed);
             ended = if fault.is_some() {
                 Ended::Fault
@@ -996,7 +1121,13 @@ pub fn run(
         // The state the run ends in, after its last tick (the kinematic simulation's last
         // row): the duration's end, nothing solved.
         let t = opt_ticks as f64 * config.optimizer_dt;
-        let rec = opt.final_record(t, opt_ticks, servo.measured(), servo.state());
+        let rec = opt.final_record(t, opt_ticks, servo.measured(), servo.state(), STATUS_FINAL);
+        sink.record(&rec);
+    } else if ended == Ended::Fault {
+        // The state a FAULT left the robot in, at the stop's start: the last row of the
+        // trajectory says FAULT (the tick that faulted was planned while ENABLED).
+        let state = OperatingState::Fault;
+        let rec = opt.final_record(end_t, opt.ticks_run, servo.measured(), state, STATUS_FAULT);
         sink.record(&rec);
     }
     sink.flush();

@@ -158,8 +158,13 @@ pub struct Servo {
     hold_pos: [f64; MAX_DOF],
     setpoint: [f64; MAX_DOF],
     silent: u32,
-    /// Run time of the last fresh reading: silence is measured from it, in seconds of the
-    /// run's clock (wall time in real time), not in cycles.
+    /// Start (run time) of the first cycle of the current silence, NaN while the backend
+    /// answers. Silence is measured from it in seconds of the run's clock (wall time in
+    /// real time), not in cycles, and not from the last fresh reading: a servo thread the
+    /// machine did not schedule for 30 ms gave the backend no chance to answer in that
+    /// time, and its own stall is not the backend's silence.
+    silent_since: f64,
+    /// Run time of the last fresh reading (a silence is not older than it).
     last_fresh_t: f64,
     /// Since when the reading has been the same, bit for bit, and the setpoint then.
     frozen_since: Option<f64>,
@@ -218,6 +223,7 @@ impl Servo {
             hold_pos: [0.0; MAX_DOF],
             setpoint: [0.0; MAX_DOF],
             silent: 0,
+            silent_since: f64::NAN,
             last_fresh_t: 0.0,
             frozen_since: None,
             frozen_setpoint: [0.0; MAX_DOF],
@@ -305,6 +311,7 @@ impl Servo {
         }
         self.prev_pos = self.pos;
         self.have_prev = true;
+        self.silent_since = f64::NAN;
         self.last_fresh_t = t;
         self.setpoint = self.pos;
         self.last_cmd = match self.mode {
@@ -343,6 +350,7 @@ impl Servo {
         self.setpoint = self.pos;
         self.integ = [0.0; MAX_DOF];
         self.silent = 0;
+        self.silent_since = f64::NAN;
         self.last_fresh_t = f64::NEG_INFINITY;
         self.fault = None;
         self.state = OperatingState::Enabled;
@@ -462,13 +470,15 @@ impl Servo {
             self.stale_cycles += 1;
             // Measured on the run's clock: a read that blocks for its own time-out makes a
             // cycle longer than dt, and counting cycles would under-state the silence.
-            if !self.last_fresh_t.is_finite() {
-                self.last_fresh_t = t - dt;
+            if self.silent_since.is_nan() {
+                // From the cycle before this one (the backend had its period to answer),
+                // but not before the last fresh reading.
+                self.silent_since = (t - dt).max(self.last_fresh_t);
             }
             // Frozen data is silence since the reading stopped changing.
             let silent_time = match frozen_for {
                 Some(f) => f,
-                None => t - self.last_fresh_t,
+                None => t - self.silent_since,
             };
             if silent_time >= self.config.silent_timeout - 1e-9 {
                 let msg = match frozen_for {
@@ -500,6 +510,7 @@ impl Servo {
         }
         let resumed_after_hold = self.silent >= self.config.silent_hold_cycles;
         self.silent = 0;
+        self.silent_since = f64::NAN;
         self.last_fresh_t = t;
         if !finite(&self.pos[..n]) || !finite(&self.vel[..n]) {
             // Refuse the cycle: nothing is computed from it; the last command is held.

@@ -77,6 +77,9 @@ pub const SETUP_TIMEOUT: Duration = Duration::from_millis(50);
 
 /// Bytes read per servo each cycle: Present Velocity and Present Position.
 const STATE_BYTES: u16 = 8;
+/// How long the one more look at the port after a missed deadline may take: under a
+/// millisecond, the serial layer's resolution, is a poll that does not wait.
+const GRACE: Duration = Duration::from_micros(900);
 const NO_CHANNEL: usize = usize::MAX;
 
 /// The validated parameters of one instance.
@@ -730,14 +733,17 @@ impl Backend for Dynamixel {
                 self.config.port
             )));
         }
-        let deadline = Instant::now() + timeout;
+        let mut deadline = Instant::now() + timeout;
+        let mut looked_again = false;
         self.fresh.fill(false);
         let mut alert = None;
         let mut refused = None;
         // Servos answer in the order of the instruction; an error reply carries no ID
         // through dynamixel2, so it is put on the next servo due.
         let mut next = 0;
-        for _ in 0..n {
+        let mut replies = 0;
+        while replies < n {
+            replies += 1;
             match bus.read_status_response_deadline(deadline) {
                 Ok(p) => {
                     let k = self.channel_of[p.packet_id() as usize];
@@ -753,7 +759,18 @@ impl Backend for Dynamixel {
                     }
                     next = k + 1;
                 }
-                Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::TimedOut => break,
+                // The deadline passed. A thread the machine did not schedule until after
+                // it may find the answers already waiting in the port's buffer: one more
+                // look (under a millisecond: a poll that does not wait) before the rest
+                // of this cycle's data counts as missing.
+                Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    if looked_again {
+                        break;
+                    }
+                    looked_again = true;
+                    replies -= 1;
+                    deadline = Instant::now() + GRACE;
+                }
                 Err(ReadError::Io(e)) => {
                     return Err(PluginError::new(format!(
                         "sync read on {}: {e}",

@@ -73,6 +73,31 @@ struct Shared {
     bus: Mutex<VirtualBus>,
     clock: Clock,
     stop: AtomicBool,
+    /// Whether the bus thread runs at real-time priority (see [`BUS_PRIORITY`]).
+    realtime: AtomicBool,
+    /// The longest time the bus thread was away from its port beyond its own 10 ms poll,
+    /// ns: how long the machine left the "hardware" unscheduled.
+    max_stall_ns: AtomicU64,
+}
+
+/// How long the bus thread waits for bytes before it looks at its stop flag.
+const POLL: Duration = Duration::from_millis(10);
+
+/// SCHED_FIFO priority of the bus thread where the machine allows it: above a Fulcrum
+/// servo's (90 in the shipped scenes), because real servos answer whatever the host is
+/// doing; an emulator starved by the process it serves would report the host's load as
+/// a silent bus.
+pub const BUS_PRIORITY: i32 = 95;
+
+/// Asks for SCHED_FIFO [`BUS_PRIORITY`] for the calling thread; whether it was granted.
+fn raise_priority() -> bool {
+    // SAFETY: sched_param is plain data; pthread_self is the calling thread.
+    unsafe {
+        let param = libc::sched_param {
+            sched_priority: BUS_PRIORITY,
+        };
+        libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0
+    }
 }
 
 impl Shared {
@@ -101,7 +126,7 @@ impl Emulator {
         // serial2 does not expose the slave's name; Linux does, through /proc.
         let path = std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd()))?;
         // Short, so the thread notices `stop` soon.
-        master.set_read_timeout(Duration::from_millis(10))?;
+        master.set_read_timeout(POLL)?;
         let shared = Arc::new(Shared {
             bus: Mutex::new(VirtualBus::new(servos, 0.0)),
             clock: Clock {
@@ -110,6 +135,8 @@ impl Emulator {
                 offset_ns: AtomicU64::new(0),
             },
             stop: AtomicBool::new(false),
+            realtime: AtomicBool::new(false),
+            max_stall_ns: AtomicU64::new(0),
         });
         let s = Arc::clone(&shared);
         let thread = std::thread::Builder::new()
@@ -131,9 +158,21 @@ impl Emulator {
 /// It keeps its own descriptor of the slave side open: otherwise the master reports a
 /// hang-up whenever no client has the port open (between two tests, say).
 fn run(shared: &Shared, master: &SerialPort, _slave: SerialPort) {
+    shared.realtime.store(raise_priority(), Ordering::SeqCst);
     let mut buf = [0u8; 4096];
+    let mut last = Instant::now();
     while !shared.stop.load(Ordering::SeqCst) {
-        match master.read(&mut buf) {
+        let res = master.read(&mut buf);
+        // A wake-up later than the poll's own time-out is time the machine did not give.
+        let now = Instant::now();
+        let away = now.saturating_duration_since(last);
+        last = now;
+        let stall = away
+            .saturating_sub(POLL)
+            .as_nanos()
+            .min(u128::from(u64::MAX)) as u64;
+        shared.max_stall_ns.fetch_max(stall, Ordering::Relaxed);
+        match res {
             Ok(0) => {}
             Ok(n) => {
                 let now = shared.clock.now();
@@ -162,6 +201,16 @@ impl EmulatorHandle {
     /// The pty path clients open.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+    /// The longest the bus thread went unscheduled beyond its 10 ms poll since spawn: on a
+    /// machine that starves it, what a client sees as silence of the bus.
+    pub fn max_stall(&self) -> Duration {
+        Duration::from_nanos(self.shared.max_stall_ns.load(Ordering::Relaxed))
+    }
+    /// Whether the bus thread got real-time priority ([`BUS_PRIORITY`]); false on a
+    /// machine that does not grant SCHED_FIFO (or before the thread has started).
+    pub fn realtime(&self) -> bool {
+        self.shared.realtime.load(Ordering::SeqCst)
     }
     /// The servos' current time, s.
     pub fn now(&self) -> f64 {
