@@ -535,3 +535,83 @@ fn five_servo_overruns_in_a_row_fault() {
     }
     assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
 }
+
+/// Issue 18 item 2: a torque-off that fails is reported, not hidden. The bus goes silent
+/// for good: the silence watchdog faults the run, the stop's deactivation fails on every
+/// attempt (no servo acknowledges), and the run says so everywhere: exit code 5 (whatever
+/// else ended it), `deactivated: false` and the error in summary.json and its
+/// `ended_reason`, an error line on stderr, a fault in the log; the retries stay within
+/// their bound.
+#[test]
+fn a_failed_torque_off_is_reported_with_exit_code_5() {
+    let (bus, scene) = bus_and_scene("torque_off_fails", |t| t);
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "30s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+    std::thread::sleep(Duration::from_millis(200));
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    let (c, text, took) = finish(child, Duration::from_secs(20));
+    assert_eq!(c, Some(5), "{text}");
+    assert!(took < Duration::from_secs(4), "the stop took {took:?}");
+    assert!(
+        text.contains("error: backend `motors`: deactivate failed"),
+        "{text}"
+    );
+    let s = summary(&out);
+    assert_eq!(s["deactivated"], false, "{s}");
+    let e = s["deactivation"]["error"].as_str().unwrap();
+    assert!(
+        e.contains("attempt 1:") && e.contains("may still hold torque"),
+        "{e}"
+    );
+    assert!(
+        s["ended_reason"]
+            .as_str()
+            .unwrap()
+            .contains("deactivate failed"),
+        "{}",
+        s["ended_reason"]
+    );
+    let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
+    assert!(
+        log.messages.iter().any(|m| m.topic == "/faults"
+            && m.value["message"]
+                .as_str()
+                .is_some_and(|x| x.contains("deactivate failed"))),
+        "no fault for the failed deactivation in the log"
+    );
+}
+
+/// The retry of item 2: the first torque-off attempt goes unanswered, the bus answers
+/// again before the second, which succeeds: the run ends as its FAULT says (exit 3), with
+/// `deactivation.attempts` = 2 and torque off.
+#[test]
+fn a_torque_off_that_fails_once_is_retried() {
+    const WRITE: u8 = 0x03;
+    let (bus, scene) = bus_and_scene("torque_off_retried", |t| t);
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "30s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+    std::thread::sleep(Duration::from_millis(200));
+    let writes = bus.stats().count(WRITE);
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    // The first attempt writes torque off to all eight servos, unanswered.
+    assert!(
+        bus.wait_until(Duration::from_secs(10), |b| b.stats().count(WRITE)
+            >= writes + 8),
+        "no torque-off attempt"
+    );
+    for id in 1..=8 {
+        bus.set_silent(id, false);
+    }
+    let (c, text, _) = finish(child, Duration::from_secs(20));
+    assert_eq!(c, Some(3), "{text}");
+    let s = summary(&out);
+    assert_eq!(s["deactivated"], true, "{s}");
+    assert_eq!(s["deactivation"]["attempts"], 2, "{s}");
+    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
+}

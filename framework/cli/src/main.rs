@@ -197,7 +197,7 @@ fn main() -> ExitCode {
                 realtime: true,
                 keyboard: true,
             })
-            .map(|(_, ended)| run::exit_code(&ended))
+            .map(|outcome| run::exit_code(&outcome))
         })(),
         Command::Run {
             scene,
@@ -224,7 +224,7 @@ fn main() -> ExitCode {
                 realtime,
                 keyboard: false,
             })
-            .map(|(_, ended)| run::exit_code(&ended))
+            .map(|outcome| run::exit_code(&outcome))
         })(),
         Command::Report {
             input,

@@ -111,13 +111,36 @@ pub mod exit {
     pub const FAULT: u8 = 3;
     /// Writing the logs failed during the run (disk full, unwritable file).
     pub const IO_ERROR: u8 = 4;
+    /// The drives could not be confirmed off at the stop (deactivate failed after its
+    /// retries): whatever else ended the run, this is what an operator must know first.
+    pub const NOT_DEACTIVATED: u8 = 5;
     /// A signal stopped the run: 128 + its number (130 for SIGINT, 143 for SIGTERM), as
     /// shells report a process killed by it.
     pub const SIGNAL_BASE: u8 = 128;
 }
 
-/// The exit code of a run that ended so.
-pub fn exit_code(ended: &Ended) -> u8 {
+/// How a run went, for the exit code and the caller.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The output folder.
+    pub out: PathBuf,
+    /// How the run ended.
+    pub ended: Ended,
+    /// The backend's deactivation at the stop (see [`RunReport::deactivation`]).
+    pub deactivation: Result<u32, String>,
+}
+
+/// The exit code of a run: [`exit::NOT_DEACTIVATED`] when the drives were not confirmed
+/// off, else that of its ending.
+pub fn exit_code(outcome: &Outcome) -> u8 {
+    if outcome.deactivation.is_err() {
+        return exit::NOT_DEACTIVATED;
+    }
+    ending_code(&outcome.ended)
+}
+
+/// The exit code of a run that ended so (its drives confirmed off).
+pub fn ending_code(ended: &Ended) -> u8 {
     match ended {
         Ended::Completed => exit::COMPLETED,
         Ended::Fault => exit::FAULT,
@@ -156,15 +179,12 @@ pub fn needs_zenoh(scene: &Scene) -> bool {
 }
 
 /// Runs the scene; returns the output folder and how the run ended.
-pub fn run(opts: &RunOptions) -> Result<(PathBuf, Ended), String> {
+pub fn run(opts: &RunOptions) -> Result<Outcome, String> {
     run_with(opts, None)
 }
 
 /// Runs the scene with a remote front end joined to it.
-pub fn run_with(
-    opts: &RunOptions,
-    mut remote: Option<&mut dyn Remote>,
-) -> Result<(PathBuf, Ended), String> {
+pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Result<Outcome, String> {
     let scene = Scene::load(&opts.scene).map_err(|e| e.to_string())?;
     match remote.as_deref_mut() {
         Some(r) => r.open(&scene)?,
@@ -352,7 +372,14 @@ pub fn run_with(
             outln!("  {line}");
         }
     }
-    Ok((out, ended))
+    if let Err(e) = &report.deactivation {
+        errln!("error: {e}");
+    }
+    Ok(Outcome {
+        out,
+        ended,
+        deactivation: report.deactivation.clone(),
+    })
 }
 
 /// The QPs of the ticks asked for, as a QP file (docs/qp-format.md).

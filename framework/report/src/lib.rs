@@ -279,6 +279,11 @@ impl Reporter {
                 .log
                 .state(report.end_t, "DISABLED", report.ended.name()),
         }
+        .and_then(|_| match &report.deactivation {
+            // The drives may still hold torque: the log says so, as a fault.
+            Err(e) => self.log.fault(report.end_t, e),
+            Ok(_) => Ok(()),
+        })
         .and_then(|_| self.log.finish());
         if let Err(e) = closed {
             self.error.get_or_insert(e);
@@ -497,17 +502,30 @@ pub fn signal_name(s: i32) -> String {
         .map_or_else(|| format!("signal {s}"), |(_, name)| (*name).to_string())
 }
 
-/// Why a run ended, for the summary (`null` when it completed).
-pub fn ended_reason(ended: &Ended, fault: Option<&str>, out: &Path) -> Value {
-    match ended {
-        Ended::Completed => Value::Null,
-        Ended::Fault => json!(fault.unwrap_or("FAULT")),
-        Ended::Signal(s) => json!(format!(
-            "{} received; stopped, drives deactivated",
-            signal_name(*s)
-        )),
-        Ended::IoError(e) => json!(format!("writing the logs in {}: {e}", out.display())),
-        Ended::Stopped => json!("the operator asked to stop; stopped, drives deactivated"),
+/// Why a run ended, for the summary (`null` when it completed and its drives went off).
+/// A failed deactivation is said whatever ended the run: the drives may still hold torque.
+pub fn ended_reason(
+    ended: &Ended,
+    fault: Option<&str>,
+    out: &Path,
+    deactivation: &Result<u32, String>,
+) -> Value {
+    let stop = match deactivation {
+        Ok(_) => "stopped, drives deactivated".to_string(),
+        Err(e) => format!("stopped, but the drives were not confirmed off: {e}"),
+    };
+    let reason = match ended {
+        Ended::Completed => None,
+        Ended::Fault => Some(fault.unwrap_or("FAULT").to_string()),
+        Ended::Signal(s) => Some(format!("{} received; {stop}", signal_name(*s))),
+        Ended::IoError(e) => Some(format!("writing the logs in {}: {e}", out.display())),
+        Ended::Stopped => Some(format!("the operator asked to stop; {stop}")),
+    };
+    match (reason, deactivation) {
+        (Some(r), Err(e)) if !r.contains(e.as_str()) => json!(format!("{r}; {e}")),
+        (Some(r), _) => json!(r),
+        (None, Err(e)) => json!(e),
+        (None, Ok(_)) => Value::Null,
     }
 }
 
@@ -644,8 +662,13 @@ pub fn summary(
             "from_scene": info.backend.from_scene,
         },
         "ended": ended.name(),
-        "ended_reason": ended_reason(ended, fault, out),
+        "ended_reason": ended_reason(ended, fault, out, &report.deactivation),
         "ended_t": report.end_t,
+        "deactivated": report.deactivation.is_ok(),
+        "deactivation": match &report.deactivation {
+            Ok(attempts) => json!({"ok": true, "attempts": attempts}),
+            Err(e) => json!({"ok": false, "error": e}),
+        },
         "ticks": report.optimizer_ticks,
         "ticks_run": report.ticks_run,
         "dt_s": info.dt,

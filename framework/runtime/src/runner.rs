@@ -177,6 +177,9 @@ pub struct RunReport {
     pub ended: Ended,
     /// Run time at which it ended (the stop sequence started), s.
     pub end_t: f64,
+    /// The backend's deactivation at the stop: the attempts it took, or why the drives
+    /// could not be confirmed off (exit code 5, whatever else ended the run).
+    pub deactivation: Result<u32, String>,
     /// Per-loop timing.
     pub stats: Vec<LoopStats>,
     /// Telemetry records dropped because the channel was full.
@@ -1110,7 +1113,7 @@ pub fn run(
     // Deactivation comes before the flush, so a slow or full disk cannot keep the drives
     // on.
     servo.stop(end_t);
-    servo.deactivate();
+    let deactivation = servo.deactivate();
     for r in rx.try_iter() {
         sink.record(&r);
     }
@@ -1139,6 +1142,7 @@ pub fn run(
     Ok(RunReport {
         ended,
         end_t,
+        deactivation,
         stats: vec![opt_stats, servo_stats],
         dropped: dropped.load(Ordering::Relaxed),
         fault: fault.or_else(|| servo.fault().cloned()),

@@ -13,6 +13,13 @@ use fulcrum_core::{BackendModel, CommandMode, Motion};
 /// Most joints the fixed-size loop buffers hold.
 pub const MAX_DOF: usize = 32;
 
+/// Most attempts to deactivate the backend at the stop.
+pub const DEACTIVATE_ATTEMPTS: u32 = 3;
+/// No new attempt to deactivate starts after this long.
+pub const DEACTIVATE_WITHIN: std::time::Duration = std::time::Duration::from_millis(1500);
+/// The pause between two attempts to deactivate.
+pub const DEACTIVATE_PAUSE: std::time::Duration = std::time::Duration::from_millis(50);
+
 /// CRTK operating state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OperatingState {
@@ -336,12 +343,36 @@ impl Servo {
         self.write(t);
     }
 
-    /// Disables the drives.
-    pub fn deactivate(&mut self) {
-        let _ = self.backend.deactivate();
-        if self.state == OperatingState::Enabled {
-            self.state = OperatingState::Disabled;
+    /// Disables the drives (torque off), retrying a failed attempt within a bound: at
+    /// most [`DEACTIVATE_ATTEMPTS`] attempts, none started after
+    /// [`DEACTIVATE_WITHIN`] (a bus that is gone makes each attempt wait for its write
+    /// time-outs, and the stop must end). Returns how many attempts it took, or every
+    /// attempt's failure: then the drives may still hold torque, and the run says so.
+    pub fn deactivate(&mut self) -> Result<u32, String> {
+        let start = std::time::Instant::now();
+        let mut failures = Vec::new();
+        for attempt in 1..=DEACTIVATE_ATTEMPTS {
+            match self.backend.deactivate() {
+                Ok(()) => {
+                    if self.state == OperatingState::Enabled {
+                        self.state = OperatingState::Disabled;
+                    }
+                    return Ok(attempt);
+                }
+                Err(e) => failures.push(format!("attempt {attempt}: {e}")),
+            }
+            if start.elapsed() + DEACTIVATE_PAUSE >= DEACTIVATE_WITHIN {
+                break;
+            }
+            // A moment for a glitching bus to recover before the next attempt.
+            std::thread::sleep(DEACTIVATE_PAUSE);
         }
+        Err(format!(
+            "backend `{}`: deactivate failed ({} in {:.2} s): the drives may still hold torque",
+            self.backend.name(),
+            failures.join("; "),
+            start.elapsed().as_secs_f64()
+        ))
     }
 
     /// Leaves FAULT: the setpoint is re-seeded from the measured state (no jump) and the

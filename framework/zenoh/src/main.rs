@@ -224,7 +224,7 @@ fn main() -> ExitCode {
             if let Some(b) = remote.bridge.take() {
                 b.close();
             }
-            result.map(|(_, ended)| run::exit_code(&ended))
+            result.map(|outcome| run::exit_code(&outcome))
         })(),
     };
     match r {
