@@ -14,15 +14,21 @@ fn change(at: &str, task: &str, parameter: &str, value: &str) -> String {
     )
 }
 
+/// A change the scene marks as meant to be refused (`fulcrum check` refuses any other
+/// that the run would refuse).
+fn refused_change(at: &str, task: &str, parameter: &str, value: &str) -> String {
+    change(at, task, parameter, value) + "expect = \"refused\"\n"
+}
+
 /// Five changes that must each be refused: a wrong dimension, out of range, one that would
 /// change the QP's shape, an unknown task, an unknown parameter.
 fn refused() -> String {
     [
-        change("40 s", "suture", "epsilon", "\"2e-4 kg\""),
-        change("41 s", "suture", "epsilon", "\"-1 mm\""),
-        change("42 s", "suture", "facets_n", "16"),
-        change("43 s", "sutre", "omega", "\"1 deg/s\""),
-        change("44 s", "suture", "omgea", "\"1 deg/s\""),
+        refused_change("40 s", "suture", "epsilon", "\"2e-4 kg\""),
+        refused_change("41 s", "suture", "epsilon", "\"-1 mm\""),
+        refused_change("42 s", "suture", "facets_n", "16"),
+        refused_change("43 s", "sutre", "omega", "\"1 deg/s\""),
+        refused_change("44 s", "suture", "omgea", "\"1 deg/s\""),
     ]
     .concat()
 }
@@ -173,8 +179,8 @@ fn a_change_that_makes_init_panic_is_refused_and_changes_nothing() {
     let (s, csv) = run(
         "with_refusals",
         &[
-            change("2 s", "fragile", "level", "20.0"),
-            change("3 s", "fragile", "level", "7.0"),
+            refused_change("2 s", "fragile", "level", "20.0"),
+            refused_change("3 s", "fragile", "level", "7.0"),
         ]
         .concat(),
     );

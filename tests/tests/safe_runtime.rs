@@ -178,10 +178,11 @@ fn every_stop_signal_stops_a_dynamixel_run_with_torque_off_and_its_exit_code() {
 /// The bus goes silent mid-run (every servo stops answering): the watchdog, at 50 ms,
 /// faults after 50 ms of silence measured in seconds (a silent read blocks for its 5 ms
 /// time-out, so counting 1 ms cycles would wait ten times longer), the message says the
-/// real figure, the run ends at once (not at the end of its 30 s), torque is sent off,
-/// exit code 3.
+/// real figure, the run ends at once (not at the end of its 30 s), torque is sent off. The
+/// bus is still silent at the stop, so no servo confirms torque off: exit code 5 (a FAULT
+/// whose drives were confirmed off exits 3: `a_torque_off_that_fails_once_is_retried`).
 #[test]
-fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_ends_with_code_3() {
+fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_stops_at_once() {
     let (bus, scene) = bus_and_scene("silent_bus", |t| {
         t.replace("silent_timeout = \"20 ms\"", "silent_timeout = \"50 ms\"")
     });
@@ -193,9 +194,9 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_ends_with_code_
         bus.set_silent(id, true);
     }
     let (c, text, took) = finish(child, Duration::from_secs(10));
-    assert_eq!(c, Some(3), "{text}");
+    assert_eq!(c, Some(5), "{text}");
     assert!(
-        took < Duration::from_secs(3),
+        took < Duration::from_secs(4),
         "the run took {took:?} after the silence"
     );
     let s = summary(&out);
@@ -319,33 +320,89 @@ fn sigint_stops_a_kinematic_run_with_its_summary_and_code_130() {
     );
 }
 
-/// A full disk (the trajectory written to /dev/full, which fails every write with ENOSPC)
-/// stops a run in a controlled way: exit code 4, `ended: io_error` naming the file, for the
-/// kinematic path and for a servo run alike (whose motors are then deactivated).
+/// A full disk stops a run in a controlled way, for the kinematic path and for a servo
+/// run alike (whose motors are then deactivated): exit code 4, `ended: io_error` naming the
+/// file and ENOSPC; the CSVs end in whole rows (a write cut by the full disk is taken
+/// back), no `summary.json.tmp` is left, and the terminal says what was not written and
+/// what is on disk. The disk is a real one: a 256 KiB tmpfs mounted in a private mount
+/// namespace (`unshare`) over the output folder. (Issue 18 item 11; it used to be a
+/// `trajectory.csv` link to /dev/full, which a run no longer writes through: item 8.)
 #[cfg(target_os = "linux")]
 #[test]
 fn a_full_disk_stops_the_run_with_io_error_and_code_4() {
     for scene in ["tasks/suture_slu.toml", "tasks/suture_slu_servo.toml"] {
         let dir = temp_dir(&format!("full_disk_{}", scene.len()));
-        let out = dir.join("run");
-        std::fs::create_dir_all(&out).unwrap();
-        std::os::unix::fs::symlink("/dev/full", out.join("trajectory.csv")).unwrap();
-        let child = spawn_run(&repo_root().join(scene), &out, "30s", &[]);
-        let (c, text, took) = finish(child, Duration::from_secs(30));
-        assert_eq!(c, Some(4), "{scene}: {text}");
-        let s = summary(&out);
-        assert_eq!(s["ended"], "io_error", "{scene}");
-        let reason = s["ended_reason"].as_str().unwrap();
-        assert!(
-            reason.contains("trajectory.csv") && reason.contains("No space left on device"),
-            "{scene}: {reason}"
+        let disk = dir.join("disk");
+        let seen = dir.join("seen");
+        std::fs::create_dir_all(&disk).unwrap();
+        let script = format!(
+            "mount -t tmpfs -o size=256k tmpfs '{disk}' || exit 99; \
+             '{bin}' run '{scene}' --duration 30s --out '{disk}/run'; echo $? > '{dir}/code'; \
+             cp -a '{disk}/run' '{seen}'",
+            disk = disk.display(),
+            bin = fulcrum_bin().display(),
+            scene = repo_root().join(scene).display(),
+            dir = dir.display(),
+            seen = seen.display(),
         );
+        let run = |flags: &str| {
+            Command::new("unshare")
+                .args([flags, "sh", "-c", &script])
+                .output()
+                .expect("unshare")
+        };
+        // A user namespace where the kernel allows one (no privilege needed), else root's.
+        let mut o = run("-rm");
+        if o.status.code() == Some(99) || !dir.join("code").exists() {
+            o = run("-m");
+        }
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let code = std::fs::read_to_string(dir.join("code")).unwrap_or_else(|_| {
+            panic!("this test needs a private mount namespace (`unshare -rm` or, as root, `unshare -m`) to mount a small tmpfs: {text}")
+        });
+        assert_eq!(code.trim(), "4", "{scene}: {text}");
+        assert!(text.contains("No space left on device"), "{scene}: {text}");
+        assert!(text.contains("on disk in "), "{scene}: {text}");
+        assert!(text.contains("not written: the plots"), "{scene}: {text}");
+        assert!(
+            !seen.join("summary.json.tmp").exists(),
+            "{scene}: a .tmp was left"
+        );
+        let s = summary(&seen);
+        if s["ended"] == "incomplete" {
+            assert!(
+                text.contains("not written: summary.json"),
+                "{scene}: {text}"
+            );
+        } else {
+            assert_eq!(s["ended"], "io_error", "{scene}");
+            let reason = s["ended_reason"].as_str().unwrap();
+            assert!(
+                reason.contains("No space left on device"),
+                "{scene}: {reason}"
+            );
+        }
+        for csv in ["trajectory.csv", "timing.csv"] {
+            let t = std::fs::read_to_string(seen.join(csv)).unwrap_or_default();
+            assert!(
+                t.is_empty() || t.ends_with('\n'),
+                "{scene}: {csv} ends in a cut row"
+            );
+            let cols = t.lines().next().map_or(0, |h| h.split(',').count());
+            assert!(
+                t.lines().all(|l| l.split(',').count() == cols),
+                "{scene}: {csv} has a row of another width"
+            );
+        }
         // It stopped at the failure, not after its 30 s of virtual time.
-        let t_end = s["ended_t"]
-            .as_f64()
-            .or_else(|| s["ticks_run"].as_f64().map(|k| k * 0.01))
-            .unwrap();
-        assert!(t_end < 5.0, "{scene}: ran to t = {t_end} ({took:?})");
+        let rows = std::fs::read_to_string(seen.join("trajectory.csv"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        assert!(rows < 500, "{scene}: {rows} rows on a 256 KiB disk");
     }
 }
 
@@ -500,7 +557,7 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
 /// Reliability row 20: the servo overruns N times in a row → FAULT. Here the bus goes
 /// silent with the silence watchdog far away (10 s), so each read blocks for its 5 ms
 /// time-out and every 1 ms cycle overruns: the fifth in a row faults, naming the period and
-/// the count; exit code 3.
+/// the count. (The bus is still silent at the stop: exit code 5, torque off unconfirmed.)
 #[test]
 fn five_servo_overruns_in_a_row_fault() {
     let (bus, scene) = bus_and_scene("overruns", |t| {
@@ -518,18 +575,15 @@ fn five_servo_overruns_in_a_row_fault() {
         bus.set_silent(id, true);
     }
     let (c, text, took) = finish(child, Duration::from_secs(10));
-    assert_eq!(c, Some(3), "{text}");
-    assert!(took < Duration::from_secs(3), "{took:?}");
+    assert_eq!(c, Some(5), "{text}");
+    assert!(took < Duration::from_secs(4), "{took:?}");
     let s = summary(&out);
     let msg = s["fault"]["message"].as_str().unwrap();
-    // At the fifth overrun in a row, or past it when a stall of the machine adds missed
-    // periods to the count in one cycle.
-    let count: u64 = msg
-        .strip_prefix("the servo loop overran its 1.0 ms period ")
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("not the overrun watchdog: {msg}"));
-    assert!(count >= 5, "{msg}");
+    // Cycles are counted (a stall of the machine is one late cycle), so exactly the fifth.
+    assert!(
+        msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
+        "{msg}"
+    );
     for id in 1..=8 {
         bus.set_silent(id, false);
     }
@@ -563,7 +617,7 @@ fn a_failed_torque_off_is_reported_with_exit_code_5() {
     assert_eq!(s["deactivated"], false, "{s}");
     let e = s["deactivation"]["error"].as_str().unwrap();
     assert!(
-        e.contains("attempt 1:") && e.contains("may still hold torque"),
+        e.contains("3 attempts:") && e.contains("may still hold torque"),
         "{e}"
     );
     assert!(

@@ -191,8 +191,14 @@ fn check_refuses_what_run_refuses_at_the_keys_location() {
         (
             "duration",
             r#"duration = "90 s""#,
-            r#"duration = "1e300 s""#,
+            r#"duration = "1e8 s""#,
             "more than a run may have",
+        ),
+        (
+            "duration_absurd",
+            r#"duration = "90 s""#,
+            r#"duration = "1e300 s""#,
+            "beyond any physical time",
         ),
         (
             "duration_nan",

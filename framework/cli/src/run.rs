@@ -101,6 +101,33 @@ pub fn utc_stamp() -> String {
     )
 }
 
+/// Claims a new folder `runs/NAME-UTCSTAMP` for a run's outputs (the scene's name is a
+/// safe one: the scene refuses others). Two runs of one scene started in the same second
+/// (the stamp's resolution) each get their own: the second is `NAME-UTCSTAMP-2`, the
+/// folder claimed by `create_dir`, which only one of them can win.
+pub fn new_run_dir(scene: &str) -> Result<PathBuf, String> {
+    let runs = PathBuf::from("runs");
+    std::fs::create_dir_all(&runs)
+        .map_err(|e| format!("{}: cannot create: {e}", runs.display()))?;
+    let stamp = utc_stamp();
+    for k in 1..=1000 {
+        let name = match k {
+            1 => format!("{scene}-{stamp}"),
+            k => format!("{scene}-{stamp}-{k}"),
+        };
+        let dir = runs.join(name);
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(format!("{}: cannot create: {e}", dir.display())),
+        }
+    }
+    Err(format!(
+        "{}: a thousand runs of `{scene}` started this second; give --out",
+        runs.display()
+    ))
+}
+
 /// Exit codes of `fulcrum run` (README, docs/runtime.md): how the run ended.
 pub mod exit {
     /// The whole duration ran.
@@ -225,9 +252,18 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
     fulcrum_launch::check(&scene, &mut registry, &overrides)?;
     let out = match &opts.out {
         Some(d) => d.clone(),
-        None => PathBuf::from("runs").join(format!("{}-{}", scene.name, utc_stamp())),
+        None => new_run_dir(&scene.name)?,
     };
     let out_dir = OutDir::take(&out)?;
+    // Every output opened before anything moves: a `--dump-qp` path that cannot be
+    // written is refused here, not found after the whole run.
+    let dump = match &opts.dump_qp {
+        Some(p) => Some(
+            fulcrum_types::file::create_output(p)
+                .map_err(|e| format!("--dump-qp {}: {e}", p.display()))?,
+        ),
+        None => None,
+    };
     let mut launch = fulcrum_launch::prepare(&scene, &mut registry, &overrides)?;
     let console = if opts.keyboard {
         let info = crate::teleop::ScreenInfo {
@@ -244,10 +280,9 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
         let spec = scene.input.as_ref();
         let (linear, angular) =
             spec.map_or((2e-3, 5f64.to_radians()), |s| (s.speed, s.angular_speed));
-        let timeout = spec.map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |s| s.timeout);
         let (console, source, mut changes) =
             crate::teleop::start(info, linear, angular, &crate::signals::STOP)?;
-        launch.input = Some(fulcrum_runtime::Operator::new(Box::new(source), timeout));
+        launch.input = Some(fulcrum_launch::operator(&scene, Box::new(source)));
         changes.schedule = launch.changes.take();
         launch.changes = Some(Box::new(changes));
         Some(console)
@@ -332,36 +367,46 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
         r.finish(&report, &ended);
     }
     let summary = fulcrum_report::summary(&info, &report, &ended, &reporter.figures, &out, wall_s);
-    // Written whatever the ending; after an I/O error it may fail too, which is reported
-    // and does not change the exit code (the run already ended in io_error).
-    if let Err(msg) = fulcrum_report::write_atomically(
-        &out.join("summary.json"),
-        &serde_json::to_string_pretty(&summary).unwrap_or_default(),
-    ) {
-        if ended == Ended::Completed {
-            return Err(msg);
-        }
-        errln!("error: {msg}");
+    // Written whatever the ending. Whatever fails here is said, with what is on disk: a
+    // full disk must not leave a user guessing which files are whole.
+    let mut not_written = Vec::new();
+    let summary_text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    if let Err(msg) = fulcrum_report::write_atomically(&out.join("summary.json"), &summary_text) {
+        not_written.push(format!(
+            "summary.json ({msg}): it still says \"incomplete\""
+        ));
+        fail_io(&mut ended, msg);
     }
-    if let Some(dump) = &opts.dump_qp {
-        write_dump(dump, &info, &mut report)?;
+    if let (Some(file), Some(path)) = (dump, &opts.dump_qp) {
+        if let Err(msg) = write_dump(file, path, &info, &mut report) {
+            not_written.push(format!("the QP dump ({msg})"));
+            fail_io(&mut ended, msg);
+        }
     }
     let figures = &reporter.figures;
-    if !opts.no_plots && !figures.series.t.is_empty() && !matches!(ended, Ended::IoError(_)) {
-        let n = info.joints.len();
-        fulcrum_report::write_plots(
-            &out,
-            &scene.name,
-            &figures.series.t,
-            &info.joints,
-            &figures.series.values[..n],
-            &figures.series.values[n..],
-            if info.backend.ideal {
-                ""
-            } else {
-                ", from encoders and forward kinematics"
-            },
-        )?;
+    if !opts.no_plots && !figures.series.t.is_empty() {
+        if let Ended::IoError(e) = &ended {
+            not_written.push(format!("the plots (not drawn after the I/O error: {e})"));
+        } else {
+            let n = info.joints.len();
+            let drawn = fulcrum_report::write_plots(
+                &out,
+                &scene.name,
+                &figures.series.t,
+                &info.joints,
+                &figures.series.values[..n],
+                &figures.series.values[n..],
+                if info.backend.ideal {
+                    ""
+                } else {
+                    ", from encoders and forward kinematics"
+                },
+            );
+            if let Err(msg) = drawn {
+                not_written.push(format!("the plots ({msg})"));
+                fail_io(&mut ended, msg);
+            }
+        }
     }
     for w in &report.warnings {
         errln!("warning: {w}");
@@ -375,6 +420,15 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
     if let Err(e) = &report.deactivation {
         errln!("error: {e}");
     }
+    if !not_written.is_empty() || matches!(ended, Ended::IoError(_)) {
+        for n in &not_written {
+            errln!("error: not written: {n}");
+        }
+        errln!("on disk in {}:", out.display());
+        for line in on_disk(&out) {
+            errln!("  {line}");
+        }
+    }
     Ok(Outcome {
         out,
         ended,
@@ -382,8 +436,47 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
     })
 }
 
+/// A write after the run failed: the run ends as an I/O error unless it had already
+/// ended otherwise (a FAULT stays the FAULT; the failure is reported beside it).
+fn fail_io(ended: &mut Ended, msg: String) {
+    if *ended == Ended::Completed {
+        *ended = Ended::IoError(msg);
+    }
+}
+
+/// Every file of a run's folder with its size, and for a CSV its whole rows: what exists
+/// after a run whose writes failed.
+fn on_disk(out: &std::path::Path) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return vec![format!("(the folder cannot be read)")];
+    };
+    let mut names: Vec<_> = entries.flatten().map(|e| e.path()).collect();
+    names.sort();
+    names
+        .iter()
+        .filter(|p| p.file_name().is_some_and(|n| n != ".fulcrum-run.lock"))
+        .map(|p| {
+            let name = p
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned();
+            let size = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+            if p.extension().is_some_and(|x| x == "csv") {
+                let rows = std::fs::read(p)
+                    .map(|b| b.iter().filter(|c| **c == b'\n').count())
+                    .unwrap_or(0);
+                format!("{name}: {size} bytes, {rows} whole lines (the header and rows)")
+            } else {
+                format!("{name}: {size} bytes")
+            }
+        })
+        .collect()
+}
+
 /// The QPs of the ticks asked for, as a QP file (docs/qp-format.md).
 fn write_dump(
+    file: std::fs::File,
     path: &std::path::Path,
     info: &RunInfo,
     report: &mut RunReport,
@@ -415,7 +508,7 @@ fn write_dump(
         "joints": info.joints.iter().map(|(j, _)| j.clone()).collect::<Vec<_>>(),
         "solver": info.solvers,
     });
-    qpfile::write(path, meta, &dumps).map_err(|e| e.to_string())
+    qpfile::write_to(file, path, meta, &dumps).map_err(|e| e.to_string())
 }
 
 /// The report on the terminal, from the summary.
@@ -539,16 +632,24 @@ fn print_report(
     if report.dropped > 0 {
         outln!("  telemetry dropped: {}", report.dropped);
     }
-    outln!(
-        "  wrote {} (run.mcap, trajectory.csv, timing.csv, summary.json{})",
-        out.display(),
-        if no_plots {
-            ""
-        } else {
-            ", joints.png/svg, drift.png/svg"
-        }
-    );
     let ended = summary["ended"].as_str().unwrap_or("?");
+    if ended == "io_error" {
+        outln!(
+            "  outputs in {}: cut short by the I/O error (on stderr: what was not written, and \
+             what is on disk)",
+            out.display()
+        );
+    } else {
+        outln!(
+            "  wrote {} (run.mcap, trajectory.csv, timing.csv, summary.json{})",
+            out.display(),
+            if no_plots {
+                ""
+            } else {
+                ", joints.png/svg, drift.png/svg"
+            }
+        );
+    }
     if ended != "completed" {
         outln!(
             "  ended: {ended} after {} of {} ticks, at t = {} s{}",

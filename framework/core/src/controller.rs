@@ -362,6 +362,25 @@ impl Controller {
         }
     }
 
+    /// What [`Controller::set_parameter`] would answer, nothing changed.
+    pub fn check_parameter(
+        &self,
+        task: &str,
+        parameter: &str,
+        value: &str,
+    ) -> Result<String, String> {
+        match self.tasks.iter().find(|t| t.name == task) {
+            Some(slot) => slot
+                .model
+                .check_parameter(parameter, value)
+                .map_err(|e| format!("task `{task}`: {e}")),
+            None => {
+                let names: Vec<&str> = self.tasks.iter().map(|t| t.name.as_str()).collect();
+                Err(format!("no task `{task}`; tasks: {}", names.join(", ")))
+            }
+        }
+    }
+
     /// The operator's input for the next ticks (what a `teleop` task turns into rows),
     /// until set again. The runtime sets it before every tick of a scene with `[input]`.
     pub fn set_operator(&mut self, input: crate::OperatorInput) {

@@ -25,7 +25,7 @@ pub use controller::{
     Controller, ControllerConfig, ControllerError, FallbackUse, TaskSlot, TickOutcome,
 };
 pub use fulcrum_types::{
-    BackendShape, CommandFrame, CommandMode, Coord, InputState, Motion, OperatorCommand,
+    BackendShape, CommandFrame, CommandMode, Coord, Dimension, InputState, Motion, OperatorCommand,
     OperatorInput, Space, TaskShape,
 };
 pub use input::InputSource;

@@ -333,20 +333,37 @@ pub fn instance_json(inst: &Instance) -> Value {
 
 /// Writes a QP file.
 pub fn write(path: &Path, meta: Value, instances: &[Instance]) -> Result<(), QpFileError> {
-    let doc = json!({
-        "meta": meta,
-        "instances": instances.iter().map(instance_json).collect::<Vec<_>>(),
-    });
-    let text = serde_json::to_string(&doc).map_err(|e| QpFileError {
+    let file = fulcrum_types::file::create_output(path).map_err(|e| QpFileError {
         path: path.display().to_string(),
         instance: None,
         message: e.to_string(),
     })?;
-    std::fs::write(path, text).map_err(|e| QpFileError {
+    write_to(file, path, meta, instances)
+}
+
+/// As [`write`], into a file opened before (a run opens its `--dump-qp` file before its
+/// first tick, so an unwritable path is refused before anything moves); `path` names it
+/// in errors.
+pub fn write_to(
+    mut file: std::fs::File,
+    path: &Path,
+    meta: Value,
+    instances: &[Instance],
+) -> Result<(), QpFileError> {
+    use std::io::Write;
+    let doc = json!({
+        "meta": meta,
+        "instances": instances.iter().map(instance_json).collect::<Vec<_>>(),
+    });
+    let err = |message: String| QpFileError {
         path: path.display().to_string(),
         instance: None,
-        message: e.to_string(),
-    })
+        message,
+    };
+    let text = serde_json::to_string(&doc).map_err(|e| err(e.to_string()))?;
+    file.write_all(text.as_bytes())
+        .and_then(|_| file.flush())
+        .map_err(|e| err(e.to_string()))
 }
 
 /// Relative error `max|x − x_ref| / max|x_ref|` used throughout the corpus tests.

@@ -148,4 +148,12 @@ pub trait TaskModel: Send {
             "`{parameter}`: this task takes no live parameter changes"
         ))
     }
+    /// What [`TaskModel::set_parameter`] would answer, without changing anything: the
+    /// check a scene's `[[change]]` schedule gets before the run (`fulcrum check`).
+    fn check_parameter(&self, parameter: &str, value: &str) -> Result<String, String> {
+        let _ = value;
+        Err(format!(
+            "`{parameter}`: this task takes no live parameter changes"
+        ))
+    }
 }

@@ -569,10 +569,24 @@ fn loader_reason(e: &libloading::Error) -> String {
 /// (LD_LIBRARY_PATH, the ld.so cache) instead of the folder the name was meant in, and
 /// would load some other library of that name.
 pub fn open_library(path: &Path) -> Result<Library, LoadError> {
-    if !path.is_file() {
-        return Err(LoadError::NotFound {
-            path: path.to_path_buf(),
-        });
+    // What the path is, before dlopen reads it: a directory or a device (`/dev/zero`)
+    // is no library, and "no such file" would send the user looking in the wrong place.
+    match std::fs::metadata(path) {
+        Err(_) => {
+            return Err(LoadError::NotFound {
+                path: path.to_path_buf(),
+            })
+        }
+        Ok(m) if !m.is_file() => {
+            return Err(LoadError::NotALibrary {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "{}, not a library file",
+                    fulcrum_types::file::kind(&m.file_type())
+                ),
+            })
+        }
+        Ok(_) => {}
     }
     let canonical = std::fs::canonicalize(path).map_err(|_| LoadError::NotFound {
         path: path.to_path_buf(),

@@ -38,7 +38,7 @@ pub enum SceneError {
     Io {
         /// The path.
         path: PathBuf,
-        /// The OS error.
+        /// What was wrong, after the path: `: is a FIFO ...`, or `:2:6: ...` for a place.
         message: String,
     },
     /// An error at a place in the file.
@@ -48,9 +48,7 @@ pub enum SceneError {
 impl std::fmt::Display for SceneError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            SceneError::Io { path, message } => {
-                write!(f, "{}: cannot read the scene: {message}", path.display())
-            }
+            SceneError::Io { path, message } => write!(f, "{}{message}", path.display()),
             SceneError::At(d) => d.fmt(f),
         }
     }
@@ -308,7 +306,31 @@ pub fn quantity(src: &Source, v: &Value, key: &str, dim: Dimension) -> Result<f6
     if !value.is_finite() {
         return Err(src.error(v.span.clone(), format!("`{key}` is not finite"), help()));
     }
+    physical(value, dim)
+        .map_err(|(msg, help)| src.error(v.span.clone(), format!("`{key}` = {msg}"), Some(help)))?;
     Ok(value)
+}
+
+/// Checks `value` (SI) against the physical bound of its dimension
+/// ([`Dimension::physical_limit`]); on refusal, what was found and what would be right.
+pub fn physical(value: f64, dim: Dimension) -> Result<(), (String, String)> {
+    let limit = dim.physical_limit();
+    if value.abs() <= limit {
+        return Ok(());
+    }
+    let unit = if dim == Dimension::NONE {
+        String::new()
+    } else {
+        format!(" {}", units::si_unit(dim))
+    };
+    let what = units::describe(dim);
+    Err((
+        format!("{value:e}{unit} is beyond any physical {what}"),
+        format!(
+            "a value within ±{limit:e}{unit} (the bound of every {what}; a larger one is a \
+             slip of units or a typo)"
+        ),
+    ))
 }
 
 /// Reads a list of quantities of `dim`, of length `len` if given.
@@ -393,6 +415,8 @@ pub struct RobotSpec {
 pub struct OptimizerSpec {
     /// Optimizer period ΔT, s.
     pub dt: f64,
+    /// Where `dt` is written (`0..0` when it is not).
+    pub dt_span: Range<usize>,
     /// Run duration, s.
     pub duration: f64,
     /// Solver name (`clarabel`, `dense`, `auto`) and its span.
@@ -423,10 +447,66 @@ pub const DEFAULT_BUDGET_FRACTION: f64 = 0.9;
 /// more is refused where it is written, not discovered as an allocation failure.
 pub const MAX_TICKS: f64 = 4_294_967_296.0;
 
+/// The optimizer ticks of a run of `duration` s at `dt` s (a duration between two ticks
+/// rounds to the nearer, as the runtime does); refused, with what would be right, when it
+/// is no tick at all (a run of 0 ticks would say "completed" having done nothing) or more
+/// than [`MAX_TICKS`].
+pub fn run_ticks(duration: f64, dt: f64) -> Result<u64, (String, String)> {
+    let ticks = (duration / dt).round();
+    if !(ticks >= 1.0) {
+        return Err((
+            format!("{duration:e} s is shorter than one optimizer tick of {dt} s"),
+            format!("at least {dt} s"),
+        ));
+    }
+    if ticks > MAX_TICKS {
+        return Err((
+            format!("{duration:e} s is {ticks:e} ticks of {dt} s, more than a run may have ({MAX_TICKS:e})"),
+            format!("at most {:e} s at this dt", MAX_TICKS * dt),
+        ));
+    }
+    Ok(ticks as u64)
+}
+
+/// The most servo cycles per optimizer tick: a 100 Hz optimizer over a 100 kHz servo.
+/// Beyond it a rate is a slip (`rate = "1e12 Hz"` would spin a run for ever).
+pub const MAX_SERVO_CYCLES_PER_TICK: f64 = 1000.0;
+
+/// Servo cycles per optimizer tick for a servo period `servo_dt` under an optimizer
+/// period `dt`: a whole number from 1 to [`MAX_SERVO_CYCLES_PER_TICK`]; refused, with what
+/// would be right, otherwise.
+pub fn servo_ratio(servo_dt: f64, dt: f64) -> Result<u64, (String, String)> {
+    let ratio = (dt / servo_dt).round();
+    let hz = 1.0 / servo_dt;
+    let right = format!(
+        "a servo rate that is a whole multiple of the optimizer's {} Hz, from {} Hz to {} Hz",
+        1.0 / dt,
+        1.0 / dt,
+        MAX_SERVO_CYCLES_PER_TICK / dt
+    );
+    if !(ratio >= 1.0) || (ratio * servo_dt - dt).abs() > 1e-9 * dt.max(1e-9) {
+        return Err((
+            format!(
+                "a servo at {hz} Hz (period {servo_dt} s) does not divide the optimizer period \
+                 {dt} s into whole servo cycles"
+            ),
+            right,
+        ));
+    }
+    if ratio > MAX_SERVO_CYCLES_PER_TICK {
+        return Err((
+            format!("a servo at {hz} Hz runs {ratio:e} cycles per optimizer tick of {dt} s"),
+            right,
+        ));
+    }
+    Ok(ratio as u64)
+}
+
 impl Default for OptimizerSpec {
     fn default() -> Self {
         OptimizerSpec {
             dt: 0.01,
+            dt_span: 0..0,
             duration: 90.0,
             solver: ("auto".into(), 0..0),
             priority_tolerance: 1e-8,
@@ -491,6 +571,8 @@ pub struct ServoSpec {
     /// ([`DEFAULT_SERVO_DT`]) over a backend, and the optimizer period over the implicit
     /// ideal backend of a scene without `[backend]` (the kinematic simulation).
     pub dt: Option<f64>,
+    /// Where `rate` is written (`0..0` when it is not).
+    pub rate_span: Range<usize>,
     /// `setpoint` (default) or `measured`: what the optimizer plans from.
     pub plan_from: String,
     /// Effort saturation (V for voltage amplifiers).
@@ -519,6 +601,7 @@ impl Default for ServoSpec {
     fn default() -> Self {
         ServoSpec {
             dt: None,
+            rate_span: 0..0,
             plan_from: "setpoint".into(),
             effort_limit: 12.0,
             angular: JointServoSpec {
@@ -580,6 +663,11 @@ pub struct InputSpec {
     pub angular_speed: f64,
     /// The adversarial source's burst factor on the nominal speeds.
     pub burst: f64,
+    /// The largest linear speed a command may ask for, m/s (beyond it a command is
+    /// refused and counted); by default the physical bound of a speed.
+    pub max_speed: f64,
+    /// The largest angular speed a command may ask for, rad/s.
+    pub max_angular_speed: f64,
 }
 
 /// One `[[change]]`: a live parameter change at a time of the run (a scripted operator;
@@ -597,6 +685,11 @@ pub struct ChangeSpec {
     pub parameter: String,
     /// The value as written in the scene (TOML text).
     pub value: String,
+    /// Whether the change is meant to be refused (`expect = "refused"`: a test of the
+    /// refusal path, such as the soak's): `fulcrum check` then lets it through.
+    pub expect_refused: bool,
+    /// Where the task, the parameter and the value are written.
+    pub spans: [Range<usize>; 3],
 }
 
 /// The `[zenoh]` table: the console bridge's endpoints (docs/teleop.md "A console over
@@ -718,10 +811,11 @@ fn table_entries(v: &Value) -> &[(String, Range<usize>, Value)] {
 impl Scene {
     /// Reads and parses a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let text = fulcrum_types::file::read_text(path, fulcrum_types::file::SCENE_LIMIT, "scene")
+            .map_err(|e| SceneError::Io {
+                path: path.to_path_buf(),
+                message: e.after_path(),
+            })?;
         Scene::parse(path, text)
     }
 
@@ -746,10 +840,27 @@ impl Scene {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
+        // A file name Fulcrum could not use as it is (`my scene.toml`) still names its
+        // scene: its other characters become `_`.
+        let stem: String = stem
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || "_-.".contains(c) {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let stem = match stem.trim_start_matches(['.', '-', '_']) {
+            "" => "scene".to_string(),
+            s => s.chars().take(MAX_NAME_LEN).collect(),
+        };
         let (mut name, mut description, mut plugin_path) = (stem, String::new(), Vec::new());
         if let Some(v) = top.get("scene") {
             let t = TableReader::new(&src, "[scene]", v, &["name", "description", "plugin_path"])?;
-            if let Some((n, _)) = t.opt_string("name")? {
+            if let Some((n, span)) = t.opt_string("name")? {
+                safe_name(&src, &n, span, "scene", true)?;
                 name = n;
             }
             if let Some((d, _)) = t.opt_string("description")? {
@@ -922,6 +1033,7 @@ fn plugin_entry(
             (stem, plugin.1.clone())
         }
     };
+    safe_name(src, &name.0, name.1.clone(), section, false)?;
     let parameters = match t.get("parameters") {
         None => Vec::new(),
         Some(v) => match &v.kind {
@@ -940,6 +1052,44 @@ fn plugin_entry(
     Ok((name, plugin, parameters))
 }
 
+/// The longest name a scene, robot, task or backend may have.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Whether `name` is one Fulcrum uses as it is in paths, columns and topics: 1 to
+/// [`MAX_NAME_LEN`] ASCII letters, digits, `_` and `-` (and, for a scene, `.`), starting
+/// with a letter or a digit. A scene's name names its output folder (`runs/NAME-STAMP`)
+/// and its Zenoh topics: `name = "../../x"` once wrote outside `runs/`; a robot's or a
+/// task's joins its joints and outputs with a `.` (`lars.d1`, `suture.drift`).
+pub fn is_safe_name(name: &str, dots: bool) -> bool {
+    let ok = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-' || (dots && c == '.');
+    name.len() <= MAX_NAME_LEN
+        && name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphanumeric())
+        && name.chars().all(ok)
+}
+
+fn safe_name(
+    src: &Source,
+    name: &str,
+    span: Range<usize>,
+    what: &str,
+    dots: bool,
+) -> Result<(), Diagnostic> {
+    if is_safe_name(name, dots) {
+        return Ok(());
+    }
+    Err(src.error(
+        span,
+        format!("{what} name `{name}` is not a name Fulcrum can use in paths, columns and topics"),
+        Some(format!(
+            "1 to {MAX_NAME_LEN} letters, digits, `_` or `-`{}, starting with a letter or a digit",
+            if dots { ", `.`" } else { "" }
+        )),
+    ))
+}
+
 fn parse_robot(src: &Source, item: &Value) -> Result<RobotSpec, SceneError> {
     let t = TableReader::new(
         src,
@@ -956,15 +1106,6 @@ fn parse_robot(src: &Source, item: &Value) -> Result<RobotSpec, SceneError> {
         ],
     )?;
     let (name, plugin, parameters) = plugin_entry(src, &t, "robot")?;
-    if name.0.is_empty() || name.0.contains(['.', ' ']) {
-        return Err(src
-            .error(
-                name.1.clone(),
-                format!("robot name `{}` is not a plain identifier", name.0),
-                Some("letters, digits, `_` or `-`, no dots or spaces".into()),
-            )
-            .into());
-    }
     let sub = |key: &str| -> Result<Vec<(String, Range<usize>, Value)>, Diagnostic> {
         match t.get(key) {
             None => Ok(Vec::new()),
@@ -1091,23 +1232,15 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
         o.max_solve_time = Some(b);
     }
     if let Some(v) = t.get("max_iterations") {
-        o.max_iterations = Some(whole(src, v, "max_iterations", 1)? as usize);
+        o.max_iterations = Some(whole(src, v, "max_iterations", 1, 1_000_000_000)? as usize);
+    }
+    if let Some(v) = t.get("dt") {
+        o.dt_span = v.span.clone();
     }
     if let Some(v) = t.get("duration") {
-        let ticks = (o.duration / o.dt).round();
-        if ticks > MAX_TICKS {
+        if let Err((msg, help)) = run_ticks(o.duration, o.dt) {
             return Err(src
-                .error(
-                    v.span.clone(),
-                    format!(
-                        "`duration` = {:e} s is {ticks:e} ticks of {} s, more than a run may have ({MAX_TICKS:e})",
-                        o.duration, o.dt
-                    ),
-                    Some(format!(
-                        "at most {:e} s at this dt",
-                        MAX_TICKS * o.dt
-                    )),
-                )
+                .error(v.span.clone(), format!("`duration` = {msg}"), Some(help))
                 .into());
         }
     }
@@ -1200,6 +1333,8 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         "speed",
         "angular_speed",
         "burst",
+        "max_speed",
+        "max_angular_speed",
     ];
     let t = TableReader::new(src, "[input]", v, keys)?;
     let (source, span) = t.string("source")?;
@@ -1285,9 +1420,19 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
     let speed = positive("speed", Dimension::LINEAR_SPEED, 2e-3)?;
     let angular_speed = positive("angular_speed", Dimension::ANGULAR_SPEED, 5f64.to_radians())?;
     let burst = positive("burst", Dimension::NONE, 10.0)?;
+    let max_speed = positive(
+        "max_speed",
+        Dimension::LINEAR_SPEED,
+        Dimension::LINEAR_SPEED.physical_limit(),
+    )?;
+    let max_angular_speed = positive(
+        "max_angular_speed",
+        Dimension::ANGULAR_SPEED,
+        Dimension::ANGULAR_SPEED.physical_limit(),
+    )?;
     let seed = match t.get("seed") {
         None => 1,
-        Some(v) => whole(src, v, "seed", 0)? as u64,
+        Some(v) => whole(src, v, "seed", 0, i64::MAX)? as u64,
     };
     Ok(InputSpec {
         source: (source, span),
@@ -1300,6 +1445,8 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         speed,
         angular_speed,
         burst,
+        max_speed,
+        max_angular_speed,
     })
 }
 
@@ -1346,10 +1493,22 @@ fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
         src,
         "[[change]]",
         v,
-        &["at", "every", "task", "parameter", "value"],
+        &["at", "every", "task", "parameter", "value", "expect"],
     )?;
     let at = match t.get("at") {
-        Some(v) => quantity(src, v, "at", Dimension::TIME)?,
+        Some(v) => {
+            let at = quantity(src, v, "at", Dimension::TIME)?;
+            if at < 0.0 {
+                return Err(src
+                    .error(
+                        v.span.clone(),
+                        format!("`at` = {at} s is before the run starts"),
+                        Some("a time ≥ 0 from the start of the run, e.g. `at = \"5 s\"`".into()),
+                    )
+                    .into());
+            }
+            at
+        }
         None => {
             return Err(src
                 .error(
@@ -1378,10 +1537,24 @@ fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
             Some(e)
         }
     };
-    let (task, _) = t.string("task")?;
-    let (parameter, _) = t.string("parameter")?;
-    let value = match t.get("value") {
-        Some(v) => src.text[v.span.clone()].to_string(),
+    let (task, task_span) = t.string("task")?;
+    let (parameter, parameter_span) = t.string("parameter")?;
+    let expect_refused = match t.opt_string("expect")? {
+        None => false,
+        Some((e, _)) if e == "applied" => false,
+        Some((e, _)) if e == "refused" => true,
+        Some((e, span)) => {
+            return Err(src
+                .error(
+                    span,
+                    format!("`expect` = \"{e}\""),
+                    Some("\"applied\" (the default) or \"refused\"".into()),
+                )
+                .into())
+        }
+    };
+    let (value, value_span) = match t.get("value") {
+        Some(v) => (src.text[v.span.clone()].to_string(), v.span.clone()),
         None => {
             return Err(src
                 .error(
@@ -1398,6 +1571,8 @@ fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
         task,
         parameter,
         value,
+        expect_refused,
+        spans: [task_span, parameter_span, value_span],
     })
 }
 
@@ -1411,18 +1586,25 @@ fn parse_backend(src: &Source, v: &Value) -> Result<BackendSpec, SceneError> {
     })
 }
 
-fn whole(src: &Source, v: &Value, key: &str, min: i64) -> Result<i64, Diagnostic> {
+/// A whole number in `[min, max]` (the cast its caller makes then cannot wrap).
+fn whole(src: &Source, v: &Value, key: &str, min: i64, max: i64) -> Result<i64, Diagnostic> {
+    let range = || Some(format!("an integer from {min} to {max}"));
     match &v.kind {
-        ValueKind::Integer(i) if *i >= min => Ok(*i),
-        ValueKind::Integer(i) => Err(src.error(
+        ValueKind::Integer(i) if (min..=max).contains(i) => Ok(*i),
+        ValueKind::Integer(i) if *i < min => Err(src.error(
             v.span.clone(),
             format!("`{key}` = {i} is below {min}"),
-            Some(format!("an integer ≥ {min}")),
+            range(),
+        )),
+        ValueKind::Integer(i) => Err(src.error(
+            v.span.clone(),
+            format!("`{key}` = {i} is above {max}"),
+            range(),
         )),
         k => Err(src.error(
             v.span.clone(),
             format!("`{key}` must be an integer, found {}", k.type_name()),
-            Some(format!("an integer ≥ {min}")),
+            range(),
         )),
     }
 }
@@ -1506,6 +1688,7 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
                 .into());
         }
         s.dt = Some(1.0 / hz);
+        s.rate_span = v.span.clone();
     }
     if let Some((p, span)) = t.opt_string("plan_from")? {
         if p != "setpoint" && p != "measured" {
@@ -1529,7 +1712,7 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
         s.linear = parse_joint_servo(src, v, "linear", true, s.linear)?;
     }
     if let Some(v) = t.get("silent_hold_cycles") {
-        s.silent_hold_cycles = whole(src, v, "silent_hold_cycles", 1)? as u32;
+        s.silent_hold_cycles = whole(src, v, "silent_hold_cycles", 1, i64::from(u32::MAX))? as u32;
     }
     if let Some(v) = t.get("silent_timeout") {
         s.silent_timeout = quantity(src, v, "silent_timeout", Dimension::TIME)?;
@@ -1547,13 +1730,18 @@ fn parse_servo(src: &Source, v: &Value) -> Result<ServoSpec, SceneError> {
         }
     }
     if let Some(v) = t.get("overruns_to_fault") {
-        s.overruns_to_fault = whole(src, v, "overruns_to_fault", 1)? as u32;
+        s.overruns_to_fault = whole(src, v, "overruns_to_fault", 1, i64::from(u32::MAX))? as u32;
     }
     if let Some(v) = t.get("qp_failures_to_fault") {
-        s.qp_failures_to_fault = whole(src, v, "qp_failures_to_fault", 1)? as u32;
+        s.qp_failures_to_fault =
+            whole(src, v, "qp_failures_to_fault", 1, i64::from(u32::MAX))? as u32;
     }
     Ok(s)
 }
+
+/// The largest CPU index a loop may be pinned to: `CPU_SETSIZE` − 1, the last a
+/// `cpu_set_t` holds (SCHED_FIFO priorities, 1 to 99, are checked the same way).
+const MAX_CPU: i64 = 1023;
 
 fn parse_runtime(src: &Source, v: &Value) -> Result<RuntimeSpec, SceneError> {
     let t = TableReader::new(
@@ -1569,16 +1757,16 @@ fn parse_runtime(src: &Source, v: &Value) -> Result<RuntimeSpec, SceneError> {
     )?;
     let mut r = RuntimeSpec::default();
     if let Some(v) = t.get("optimizer_priority") {
-        r.optimizer_priority = Some(whole(src, v, "optimizer_priority", 1)? as i32);
+        r.optimizer_priority = Some(whole(src, v, "optimizer_priority", 1, 99)? as i32);
     }
     if let Some(v) = t.get("servo_priority") {
-        r.servo_priority = Some(whole(src, v, "servo_priority", 1)? as i32);
+        r.servo_priority = Some(whole(src, v, "servo_priority", 1, 99)? as i32);
     }
     if let Some(v) = t.get("optimizer_cpu") {
-        r.optimizer_cpu = Some(whole(src, v, "optimizer_cpu", 0)? as usize);
+        r.optimizer_cpu = Some(whole(src, v, "optimizer_cpu", 0, MAX_CPU)? as usize);
     }
     if let Some(v) = t.get("servo_cpu") {
-        r.servo_cpu = Some(whole(src, v, "servo_cpu", 0)? as usize);
+        r.servo_cpu = Some(whole(src, v, "servo_cpu", 0, MAX_CPU)? as usize);
     }
     Ok(r)
 }

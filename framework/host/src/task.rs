@@ -236,12 +236,17 @@ impl PluginTask {
     }
 }
 
-impl TaskModel for PluginTask {
-    fn shape(&self) -> &TaskShape {
-        &self.shape
-    }
-
-    fn set_parameter(&mut self, parameter: &str, value: &str) -> Result<String, String> {
+impl PluginTask {
+    /// A live change validated by the scene's rules and by a scratch instance (which says
+    /// the QP's shape stays): the parameter's index and the whole new value set, nothing
+    /// applied. A frame parameter does not change live: the task would re-anchor on
+    /// another frame at once, and the robot jump to follow it (16.6 mm of d1 in one tick
+    /// when a suture's frame moved to the LARS tool).
+    fn validate_change(
+        &self,
+        parameter: &str,
+        value: &str,
+    ) -> Result<(usize, Vec<crate::loader::ParamValue>), String> {
         let library = Arc::clone(self.instance.library());
         let info = &library.info;
         let Some(index) = info.params.iter().position(|p| p.name == parameter) else {
@@ -252,7 +257,14 @@ impl TaskModel for PluginTask {
                 names.join(", ")
             ));
         };
-        // The scene's own rules (unit, dimension, bounds, choices, frames), on a one-line
+        if info.params[index].ty == crate::loader::ParamType::Frame {
+            return Err(format!(
+                "`{parameter}` names the frame the task acts on: it does not change while \
+                 running (the task would re-anchor on another frame and the robot jump to it); \
+                 stop the run and change the scene"
+            ));
+        }
+        // The scene's own rules (unit, dimension, bounds, choices), on a one-line
         // document `parameter = value`.
         let src = crate::scene::Source {
             path: std::path::PathBuf::from("live change"),
@@ -305,17 +317,38 @@ impl TaskModel for PluginTask {
                 b.objective_rows, b.inequality_rows, a.objective_rows, a.inequality_rows
             ));
         }
-        self.instance
-            .reconfigure(&values)
-            .map_err(|e| e.to_string())?;
-        let unit = info.params[index].unit();
-        let shown = if unit.is_empty() {
+        Ok((index, values))
+    }
+
+    /// The value at `index` of `values` as the change's answer shows it (SI, with unit).
+    fn shown(&self, index: usize, values: &[crate::loader::ParamValue]) -> String {
+        let unit = self.instance.library().info.params[index].unit();
+        if unit.is_empty() {
             format!("{}", values[index])
         } else {
             format!("{} {unit}", values[index])
-        };
+        }
+    }
+}
+
+impl TaskModel for PluginTask {
+    fn shape(&self) -> &TaskShape {
+        &self.shape
+    }
+
+    fn set_parameter(&mut self, parameter: &str, value: &str) -> Result<String, String> {
+        let (index, values) = self.validate_change(parameter, value)?;
+        self.instance
+            .reconfigure(&values)
+            .map_err(|e| e.to_string())?;
+        let shown = self.shown(index, &values);
         self.values = values;
         Ok(shown)
+    }
+
+    fn check_parameter(&self, parameter: &str, value: &str) -> Result<String, String> {
+        let (index, values) = self.validate_change(parameter, value)?;
+        Ok(self.shown(index, &values))
     }
 
     fn start(&mut self, tick: &TickData) -> Result<(), ModelError> {

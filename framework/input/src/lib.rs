@@ -94,13 +94,25 @@ impl std::error::Error for RecordingError {}
 /// The columns a recording has, in order (`clutch` optional).
 pub const COLUMNS: [&str; 8] = ["t", "vx", "vy", "vz", "wx", "wy", "wz", "clutch"];
 
+/// The latest time a recording may hold, s (the physical bound of a time).
+const MAX_TIME: f64 = fulcrum_types::Dimension::TIME.physical_limit();
+/// The physical bounds of the twist columns, SI (m/s, then rad/s).
+const SPEED_LIMITS: [f64; 6] = {
+    let v = fulcrum_types::Dimension::LINEAR_SPEED.physical_limit();
+    let w = fulcrum_types::Dimension::ANGULAR_SPEED.physical_limit();
+    [v, v, v, w, w, w]
+};
+
 impl Recorded {
     /// Reads `path`; the commands are in `frame`.
     pub fn open(path: &Path, frame: CommandFrame) -> Result<Self, RecordingError> {
-        let text = std::fs::read_to_string(path).map_err(|e| RecordingError {
-            path: path.to_path_buf(),
-            line: 0,
-            message: format!("cannot read the recording: {e}"),
+        let limit = fulcrum_types::file::RECORDING_LIMIT;
+        let text = fulcrum_types::file::read_text(path, limit, "recording").map_err(|e| {
+            RecordingError {
+                path: path.to_path_buf(),
+                line: e.at.map_or(0, |(line, _)| line),
+                message: e.message,
+            }
         })?;
         Self::parse(path, &text, frame)
     }
@@ -149,11 +161,30 @@ impl Recorded {
                 })?;
             }
             let t = v[0];
-            if !t.is_finite() || rows.last().is_some_and(|(t0, _)| t <= *t0) {
+            if !(0.0..=MAX_TIME).contains(&t) || rows.last().is_some_and(|(t0, _)| t <= *t0) {
                 return Err(err(
                     line_no,
-                    format!("t = {t} s: times must be finite and increasing"),
+                    format!(
+                        "t = {t} s: times must be increasing, from 0 s (the run's start) to \
+                         {MAX_TIME:e} s"
+                    ),
                 ));
+            }
+            // NaN stays (a dropout the runtime refuses per command: the recordings that
+            // test that path hold it); a finite value beyond any physical speed is a
+            // mistake of the file.
+            for (k, (x, limit)) in v[1..7].iter().zip(SPEED_LIMITS).enumerate() {
+                if x.is_finite() && x.abs() > limit {
+                    return Err(err(
+                        line_no,
+                        format!(
+                            "{} = {x:e} is beyond any physical speed (|{}| ≤ {limit:e} {})",
+                            COLUMNS[k + 1],
+                            COLUMNS[k + 1],
+                            if k < 3 { "m/s" } else { "rad/s" }
+                        ),
+                    ));
+                }
             }
             let clutch = if header.len() == 8 {
                 match v[7] {

@@ -140,7 +140,25 @@ fn make_input(
             None => return Err(format!("input source `{other}` was not created")),
         },
     };
-    Ok(Some(fulcrum_runtime::Operator::new(source, spec.timeout)))
+    Ok(Some(operator(scene, source)))
+}
+
+/// `source` with the runtime's checks as the scene's `[input]` states them (its silence
+/// time-out and command bounds; the defaults without one): every front end that brings
+/// an operator (the keyboard, a Zenoh console) goes through this one.
+pub fn operator(
+    scene: &Scene,
+    source: Box<dyn fulcrum_core::InputSource>,
+) -> fulcrum_runtime::Operator {
+    let spec = scene.input.as_ref();
+    let timeout = spec.map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |s| s.timeout);
+    let bounds = spec.map_or_else(fulcrum_runtime::CommandBounds::default, |s| {
+        fulcrum_runtime::CommandBounds {
+            linear: s.max_speed,
+            angular: s.max_angular_speed,
+        }
+    });
+    fulcrum_runtime::Operator::new(source, timeout).with_bounds(bounds)
 }
 
 /// The scene's own backend, or the ideal one.
@@ -177,6 +195,45 @@ pub fn check_overrides(o: &Overrides) -> Result<(), String> {
     Ok(())
 }
 
+/// The servo period and the run's length in optimizer ticks, each refused where the
+/// scene or the command line states it: one rule for [`check`] and [`prepare`], so that
+/// nothing `check` passes is refused by `run`.
+fn timing(scene: &Scene, ideal: bool, o: &Overrides) -> Result<(f64, u64), String> {
+    let opt = &scene.optimizer;
+    let servo = &scene.servo;
+    let servo_dt = servo
+        .dt
+        .unwrap_or(if ideal { opt.dt } else { DEFAULT_SERVO_DT });
+    fulcrum_host::scene::servo_ratio(servo_dt, opt.dt).map_err(|(msg, help)| {
+        let (span, what) = match servo.dt {
+            Some(_) => (servo.rate_span.clone(), "[servo] rate"),
+            None => (
+                opt.dt_span.clone(),
+                "[optimizer] dt (with the default 1 kHz servo)",
+            ),
+        };
+        scene
+            .source
+            .error(span, format!("{what}: {msg}"), Some(help))
+            .to_string()
+    })?;
+    let ticks = match o.duration {
+        Some(d) => fulcrum_host::scene::run_ticks(d, opt.dt)
+            .map_err(|(msg, help)| format!("--duration {msg}: {help}"))?,
+        None => fulcrum_host::scene::run_ticks(opt.duration, opt.dt).map_err(|(msg, help)| {
+            scene
+                .source
+                .error(
+                    opt.dt_span.clone(),
+                    format!("[optimizer] duration {msg}"),
+                    Some(help),
+                )
+                .to_string()
+        })?,
+    };
+    Ok((servo_dt, ticks))
+}
+
 /// Validates everything [`prepare`] would build without creating the backend (which
 /// opens its device): a front end calls it before it takes an output folder, so a
 /// refused scene leaves nothing behind and touches no hardware. Returns what it built
@@ -189,8 +246,49 @@ pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Bu
     }
     let built =
         fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
+    let ideal = built
+        .backend_info
+        .as_ref()
+        .is_some_and(|(p, _)| p == IDEAL_BACKEND);
+    timing(&scene, ideal, o)?;
+    check_changes(&scene, &built.controller)?;
     make_input(&scene, None, true)?;
     Ok(built)
+}
+
+/// Each `[[change]]` of the schedule validated as the run would apply it (against the
+/// scene's own values: the task, the parameter, the unit, the bounds, the QP's shape), so
+/// that a change the run would refuse is refused here, where it is written. A change
+/// marked `expect = "refused"` is one the scene means to be refused (a test of the
+/// refusal path, as in the soak): it is not refused here. (A change only the running
+/// plugin can refuse, its `init` failing on the live instance, is refused at run.)
+fn check_changes(scene: &Scene, controller: &Controller) -> Result<(), String> {
+    for c in scene.changes.iter().filter(|c| !c.expect_refused) {
+        let Err(why) = controller.check_parameter(&c.task, &c.parameter, &c.value) else {
+            continue;
+        };
+        let [task_span, parameter_span, value_span] = c.spans.clone();
+        let span = if controller.tasks().iter().all(|t| t.name != c.task) {
+            task_span
+        } else if why.contains("has no parameter") {
+            parameter_span
+        } else {
+            value_span
+        };
+        return Err(scene
+            .source
+            .error(
+                span,
+                format!("[[change]] the run would refuse this change: {why}"),
+                Some(
+                    "a task, parameter and value the task takes live (or `expect = \
+                     \"refused\"` for a change meant to be refused)"
+                        .into(),
+                ),
+            )
+            .to_string());
+    }
+    Ok(())
 }
 
 /// Builds the run of `scene` with the command line's overrides.
@@ -243,11 +341,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
     let spec = &spec;
     // Over the ideal backend the servo only forwards the optimizer's setpoints: one servo
     // cycle per tick keeps the simulation exact (and cheap), unless the scene asks.
-    let servo_dt = spec.dt.unwrap_or(if ideal {
-        optimizer.dt
-    } else {
-        DEFAULT_SERVO_DT
-    });
+    let (servo_dt, _) = timing(&scene, ideal, o)?;
     let joints: Vec<(String, Motion)> = controller
         .chain()
         .joints()

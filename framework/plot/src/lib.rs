@@ -400,7 +400,8 @@ pub fn render_png(fig: &Figure) -> Result<Vec<u8>, PlotError> {
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
-    std::fs::write(path, bytes).map_err(|source| PlotError::Io {
+    // Never through a link already at the path (see `fulcrum_types::file`).
+    fulcrum_types::file::write_output(path, bytes).map_err(|source| PlotError::Io {
         path: path.to_path_buf(),
         source,
     })

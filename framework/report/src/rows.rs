@@ -18,16 +18,26 @@ const CHUNK: usize = 64 * 1024;
 pub struct RowWriter {
     file: std::fs::File,
     buf: Vec<u8>,
+    /// Bytes of whole rows on disk: after a failed write (a full disk) the file is cut
+    /// back to it, so its last row is whole.
+    whole: u64,
 }
 
 impl RowWriter {
     /// Creates (truncates) `path`.
     pub fn create(path: &Path) -> Result<Self, String> {
-        let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let file = fulcrum_types::file::create_output(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(RowWriter {
             file,
             buf: Vec::with_capacity(2 * CHUNK),
+            whole: 0,
         })
+    }
+
+    /// Whole rows' bytes on disk so far.
+    pub fn bytes_written(&self) -> u64 {
+        self.whole
     }
 }
 
@@ -43,8 +53,19 @@ impl Write for RowWriter {
         if !self.buf.is_empty() {
             // Whatever happens, the buffer is not written twice.
             let r = self.file.write_all(&self.buf);
+            let n = self.buf.len() as u64;
             self.buf.clear();
-            r?;
+            match r {
+                Ok(()) => self.whole += n,
+                Err(e) => {
+                    // A write cut short (ENOSPC after part of the buffer): take the part
+                    // back, so the file ends at its last whole row.
+                    let _ = self.file.set_len(self.whole);
+                    let _ =
+                        std::io::Seek::seek(&mut self.file, std::io::SeekFrom::Start(self.whole));
+                    return Err(e);
+                }
+            }
         }
         Ok(())
     }
@@ -108,9 +129,14 @@ impl OutDir {
 /// content or the new, never a cut one.
 pub fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
     let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| format!("{}: {e}", path.display()))
+    let written = fulcrum_types::file::write_output(&tmp, text.as_bytes())
+        .and_then(|_| std::fs::rename(&tmp, path));
+    if let Err(e) = written {
+        // Nothing half-written stays behind (a full disk left summary.json.tmp).
+        let _ = std::fs::remove_file(&tmp);
+        return Err(format!("{}: {e}", path.display()));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

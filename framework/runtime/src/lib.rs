@@ -14,7 +14,7 @@ pub mod stats;
 
 pub use changes::{ChangeEvent, ChangeRequest, ChangeSource, Schedule};
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
-pub use operator::{InputCounts, Operator};
+pub use operator::{CommandBounds, InputCounts, Operator};
 pub use runner::{
     run, Ended, Inputs, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy,
     MAX_OUTPUTS, STOP_BY_OPERATOR,

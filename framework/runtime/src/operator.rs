@@ -1,8 +1,10 @@
 //! The operator in the loop: the input source polled once per optimizer tick and its
 //! commands checked before any task sees them (reliability rows 6, 11, 24):
 //!
-//! - a command with a NaN or infinite value is refused (counted) and the teleop task
-//!   holds until a valid one arrives;
+//! - a command with a NaN or infinite value, or a speed beyond its bound (the scene's
+//!   `[input] max_speed` / `max_angular_speed`, by default the physical bounds of a speed,
+//!   100 m/s and 1000 rad/s: a finite 1e308 used to reach the QP and overflow there), is
+//!   refused (counted) and the teleop task holds until a valid one arrives;
 //! - nothing fresh for longer than the time-out (or nothing yet) is silence: hold;
 //! - the deadman released or the clutch open: hold;
 //! - otherwise the latest command is in force (zero-order hold between arrivals).
@@ -19,7 +21,7 @@ use crate::servo::Fault;
 pub struct InputCounts {
     /// Commands received (valid or not).
     pub commands: u64,
-    /// Of those, refused for a NaN or infinite value.
+    /// Of those, refused for a NaN or infinite value or a speed beyond its bound.
     pub refused: u64,
     /// Ticks with a command in force.
     pub active_ticks: u64,
@@ -33,10 +35,40 @@ pub struct InputCounts {
     pub refused_ticks: u64,
 }
 
+/// The largest speeds a command may ask for, SI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CommandBounds {
+    /// |v|, m/s.
+    pub linear: f64,
+    /// |ω|, rad/s.
+    pub angular: f64,
+}
+
+impl Default for CommandBounds {
+    /// The physical bounds of a linear and an angular speed.
+    fn default() -> Self {
+        CommandBounds {
+            linear: fulcrum_core::Dimension::LINEAR_SPEED.physical_limit(),
+            angular: fulcrum_core::Dimension::ANGULAR_SPEED.physical_limit(),
+        }
+    }
+}
+
+impl CommandBounds {
+    /// Whether `c` is a command to act on: every value finite, both speeds within bounds.
+    pub fn admit(&self, c: &OperatorCommand) -> bool {
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        c.twist.iter().all(|x| x.is_finite())
+            && norm(&c.twist[..3]) <= self.linear
+            && norm(&c.twist[3..]) <= self.angular
+    }
+}
+
 /// An input source with its checks.
 pub struct Operator {
     source: Box<dyn InputSource>,
     timeout: f64,
+    bounds: CommandBounds,
     last: Option<OperatorCommand>,
     last_fresh_t: f64,
     /// The latest arrival was refused, at this time.
@@ -48,22 +80,25 @@ pub struct Operator {
     pub counts: InputCounts,
 }
 
-fn finite(c: &OperatorCommand) -> bool {
-    c.twist.iter().all(|x| x.is_finite())
-}
-
 impl Operator {
     /// Checks `source`'s commands with a silence time-out of `timeout` s.
     pub fn new(source: Box<dyn InputSource>, timeout: f64) -> Self {
         Operator {
             source,
             timeout,
+            bounds: CommandBounds::default(),
             last: None,
             last_fresh_t: f64::NEG_INFINITY,
             refused_at: None,
             arrived: None,
             counts: InputCounts::default(),
         }
+    }
+
+    /// With these bounds on a command's speeds instead of the physical ones.
+    pub fn with_bounds(mut self, bounds: CommandBounds) -> Self {
+        self.bounds = bounds;
+        self
     }
 
     /// The command that arrived at the last [`Operator::at`], before the checks.
@@ -86,7 +121,7 @@ impl Operator {
         self.arrived = polled;
         if let Some(c) = polled {
             self.counts.commands += 1;
-            if finite(&c) {
+            if self.bounds.admit(&c) {
                 self.last = Some(c);
                 self.last_fresh_t = t;
                 self.refused_at = None;

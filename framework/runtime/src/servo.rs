@@ -359,7 +359,7 @@ impl Servo {
                     }
                     return Ok(attempt);
                 }
-                Err(e) => failures.push(format!("attempt {attempt}: {e}")),
+                Err(e) => failures.push(e.to_string()),
             }
             if start.elapsed() + DEACTIVATE_PAUSE >= DEACTIVATE_WITHIN {
                 break;
@@ -367,10 +367,25 @@ impl Servo {
             // A moment for a glitching bus to recover before the next attempt.
             std::thread::sleep(DEACTIVATE_PAUSE);
         }
+        // The same failure each time is said once.
+        let said = if failures.windows(2).all(|w| w[0] == w[1]) {
+            format!(
+                "{} attempt{}: {}",
+                failures.len(),
+                if failures.len() == 1 { "" } else { "s" },
+                failures[0]
+            )
+        } else {
+            failures
+                .iter()
+                .enumerate()
+                .map(|(k, f)| format!("attempt {}: {f}", k + 1))
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
         Err(format!(
-            "backend `{}`: deactivate failed ({} in {:.2} s): the drives may still hold torque",
+            "backend `{}`: deactivate failed ({said}, in {:.2} s): the drives may still hold torque",
             self.backend.name(),
-            failures.join("; "),
             start.elapsed().as_secs_f64()
         ))
     }

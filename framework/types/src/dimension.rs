@@ -144,6 +144,30 @@ impl Dimension {
     pub const TORQUE_CONSTANT: Dimension = Dimension::new(2, 1, -2, -1, 0);
     /// kg·m²
     pub const INERTIA: Dimension = Dimension::new(2, 1, 0, 0, 0);
+
+    /// The largest magnitude (SI) a quantity of this dimension may have anywhere in a
+    /// scene, a parameter, a live change or an operator command, unless a plugin declares
+    /// a tighter bound: past it a value is a mistake (a unit slip, a typo, a hostile
+    /// input), and a finite 1e308 would otherwise reach the QP and overflow there. The
+    /// figures are far beyond any robot Fulcrum drives: a kilometre, 10⁴ rad (1,600
+    /// turns), 100 m/s, 10³ rad/s, 10⁹ s (31 years), 1 MHz, 10⁵ V, 10⁴ A, 10⁴ kg, 10⁶ N,
+    /// 10⁶ N·m; any other dimension (a gain, a weight, a dimensionless number) 10¹².
+    pub const fn physical_limit(self) -> f64 {
+        match self {
+            Self::LENGTH => 1e3,
+            Self::ANGLE => 1e4,
+            Self::LINEAR_SPEED => 1e2,
+            Self::ANGULAR_SPEED => 1e3,
+            Self::TIME => 1e9,
+            Self::FREQUENCY => 1e6,
+            Self::VOLTAGE => 1e5,
+            Self::CURRENT => 1e4,
+            Self::MASS => 1e4,
+            Self::FORCE => 1e6,
+            Self::TORQUE => 1e6,
+            _ => 1e12,
+        }
+    }
 }
 
 #[cfg(test)]

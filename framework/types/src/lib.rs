@@ -10,9 +10,11 @@
 //! carry their `u32` code as the discriminant; [`TryFrom<u32>`] is the one place a code
 //! from the other side of the boundary becomes a value, and an unknown code is a
 //! [`CodeError`] (a newer plugin's code must be a reportable error, not undefined
-//! behaviour). The crate has no dependencies.
+//! behaviour). [`file`] reads a user's files (a scene, a recording, a URDF) only as regular
+//! files of a bounded size. The crate has no dependencies.
 
 mod dimension;
+pub mod file;
 
 pub use dimension::Dimension;
 

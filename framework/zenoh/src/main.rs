@@ -111,14 +111,7 @@ impl Remote for ZenohRemote {
             .as_mut()
             .ok_or("zenoh: the bridge is not open")?;
         if self.drives {
-            let timeout = scene
-                .input
-                .as_ref()
-                .map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |i| i.timeout);
-            launch.input = Some(fulcrum_runtime::Operator::new(
-                Box::new(bridge.input()),
-                timeout,
-            ));
+            launch.input = Some(fulcrum_launch::operator(scene, Box::new(bridge.input())));
         }
         let schedule = launch.changes.take();
         launch.changes = bridge
