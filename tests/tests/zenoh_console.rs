@@ -456,3 +456,91 @@ fn zenoh_scenes_and_endpoints_that_cannot_run_are_refused_with_where() {
     assert!(!out.exists(), "a refused run took its output folder");
     drop(held);
 }
+
+/// Issue 18 item 14: one console holds the robot. Console A commands first; B streams
+/// the opposite twist at the same time and is refused (told on `events`), so the gripper
+/// moves as A alone commands (+1 mm in x over 1 s, not the ~0 of the two interleaved); a
+/// `take` from B while A commands is refused; once A is silent past the time-out, B's
+/// `take` is granted and B drives the robot.
+#[test]
+fn a_second_console_is_refused_until_it_takes_the_robot_from_an_idle_one() {
+    require_python_zenoh();
+    let port = free_port();
+    let out = temp_dir("zenoh_two").join("out");
+    let run = BridgedRun::start(
+        &repo_root().join("tasks/teleop_slu_zenoh.toml"),
+        port,
+        &out,
+        "120s",
+    );
+    let r = console(&run, port, "teleop_slu_zenoh", "two-consoles", true);
+    let (code, stdout, stderr) = run.wait();
+    assert_eq!(code, 130, "{stdout}\n{stderr}");
+    let moved: Vec<f64> = r["both"]["moved"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    // A's 1 mm/s for 1 s, within the 10 % a Python timer and 10 ms ticks allow.
+    assert!(
+        (moved[0] - 1e-3).abs() < 1e-4,
+        "moved {moved:?} m: B's twist got through"
+    );
+    let refusals = r["b_refusals"].as_array().unwrap();
+    assert!(!refusals.is_empty(), "B was not told it is refused: {r}");
+    assert!(
+        refusals[0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("holds the robot"),
+        "{}",
+        refusals[0]
+    );
+    assert_eq!(r["take_while_commanding"]["granted"], false, "{r}");
+    assert_eq!(r["take_when_idle"]["granted"], true, "{r}");
+    let after: Vec<f64> = r["after_take"]["moved"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        (after[1] - 1e-3).abs() < 1e-4,
+        "B moved {after:?} m after its take"
+    );
+}
+
+/// Issue 18 item 15: messages are bounded before they are read. A 10 MB `set`, a 6 MB
+/// array and a 1 MB `servo_cv` leave the bridge's memory where it was (they used to raise
+/// it from 20 to 148 MB, and it stayed); a `set` just over the bridge's own bound is
+/// refused, saying so; a normal `set` after them is applied.
+#[test]
+fn large_messages_cost_the_bridge_nothing() {
+    require_python_zenoh();
+    let port = free_port();
+    let out = temp_dir("zenoh_big").join("out");
+    let run = BridgedRun::start(
+        &repo_root().join("tasks/teleop_slu_zenoh.toml"),
+        port,
+        &out,
+        "120s",
+    );
+    let r = console(&run, port, "teleop_slu_zenoh", "big-messages", true);
+    let (code, stdout, stderr) = run.wait();
+    assert_eq!(code, 130, "{stdout}\n{stderr}");
+    assert_eq!(r["over_bound"]["applied"], false, "{r}");
+    assert!(
+        r["over_bound"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("over 16384"),
+        "{r}"
+    );
+    assert_eq!(r["after"]["applied"], true, "{r}");
+    let rss = summary(&out)["peak_rss_bytes"].as_u64().unwrap();
+    assert!(
+        rss < 60_000_000,
+        "peak RSS {rss} bytes after the large messages"
+    );
+}

@@ -8,7 +8,8 @@ run with the bridge, then the console:
     python3 framework/zenoh/examples/console.py --connect tcp/127.0.0.1:7447 --scene teleop_slu_zenoh
 
 Topics (JSON, SI; docs/teleop.md "A console over Zenoh"), under fulcrum/SCENE/:
-  servo_cv        in   {"linear": [vx, vy, vz], "angular": [wx, wy, wz], "frame": "world", "clutch": false}
+  servo_cv        in   {"console": "me", "linear": [vx, vy, vz], "angular": [wx, wy, wz], "frame": "world", "clutch": false}
+  take            in   {"console": "me"}: ask for the robot (granted when its holder is idle)
   set             in   {"task": "lump", "parameter": "radius", "value": "6 mm"}
   measured_cp     out  {"t", "tick", "position": [x, y, z], "rotation": [[...], [...], [...]]}
   measured_js     out  {"t", "tick", "name": [...], "position": [...]}
@@ -27,6 +28,7 @@ listens on none.
 
 import argparse
 import json
+import os
 import sys
 import threading
 import time
@@ -40,7 +42,10 @@ except ImportError:
 class Console:
     """The run as seen from the console: the latest telemetry, and the ways to drive it."""
 
-    def __init__(self, connect, scene):
+    def __init__(self, connect, scene, name=None):
+        # The name the bridge knows this console by: the first console to command holds
+        # the robot; the others are refused until a `take`.
+        self.name = name or f"console-{os.getpid()}"
         conf = zenoh.Config()
         conf.insert_json5("mode", '"peer"')
         conf.insert_json5("connect/endpoints", json.dumps([connect]))
@@ -48,6 +53,7 @@ class Console:
         conf.insert_json5("scouting/multicast/enabled", "false")
         conf.insert_json5("scouting/gossip/enabled", "false")
         self.session = zenoh.open(conf)
+        self.connect, self.scene = connect, scene
         self.prefix = f"fulcrum/{scene}"
         self.lock = threading.Lock()
         self.cp = []  # (wall time, message)
@@ -62,6 +68,7 @@ class Console:
         ]
         self.servo_cv = self.session.declare_publisher(f"{self.prefix}/servo_cv")
         self.set_pub = self.session.declare_publisher(f"{self.prefix}/set")
+        self.take_pub = self.session.declare_publisher(f"{self.prefix}/take")
 
     def _on(self, into):
         def callback(sample):
@@ -90,7 +97,8 @@ class Console:
         n = max(1, round(seconds * rate))
         t0 = time.monotonic()
         for k in range(n):
-            self.servo_cv.put(json.dumps({"linear": linear, "angular": angular, "frame": "world", **extra}))
+            self.servo_cv.put(json.dumps(
+                {"console": self.name, "linear": linear, "angular": angular, "frame": "world", **extra}))
             # Absolute deadlines: the stream keeps its rate whatever a put costs.
             delay = t0 + (k + 1) / rate - time.monotonic()
             if delay > 0:
@@ -107,6 +115,13 @@ class Console:
             timeout,
             start,
         )
+
+    def take(self, timeout=5.0):
+        """Asks for the robot; returns the bridge's answer on `events` (None: no answer)."""
+        with self.lock:
+            start = len(self.events)
+        self.take_pub.put(json.dumps({"console": self.name}))
+        return self.wait_for(self.events, lambda m: m.get("take") == self.name, timeout, start)
 
     def close(self):
         for s in self.subs:
@@ -176,6 +191,57 @@ def check_set_epsilon(c, _timeout):
     }
 
 
+def check_two_consoles(c, timeout):
+    """A second console is refused while the first holds the robot, and takes it over once
+    the first is idle: A drives +x while B drives -x; then A goes silent and B takes it."""
+    if c.wait_for(c.cp, lambda m: True, 30.0) is None:
+        return {"error": "no measured_cp within 30 s"}
+    b = Console(c.connect, c.scene, name=f"{c.name}-b")
+    try:
+        out = {}
+        # A commands first (it holds the robot), then both stream at once.
+        c.drive([1e-3, 0.0, 0.0], [0.0, 0.0, 0.0], 0.2)
+        p0 = position(c)
+        other = threading.Thread(target=b.drive, args=([-1e-3, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0))
+        other.start()
+        c.drive([1e-3, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0)
+        other.join()
+        c.drive([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.3)
+        out["both"] = {"moved": delta(p0, position(c)), "a_alone": [1e-3 * 1.0, 0.0, 0.0]}
+        with b.lock:
+            out["b_refusals"] = [m for _, m in b.events if m.get("refused") == "servo_cv"]
+        # B asks while A still streams: refused.
+        worker = threading.Thread(target=c.drive, args=([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0))
+        worker.start()
+        time.sleep(0.3)
+        out["take_while_commanding"] = b.take()
+        worker.join()
+        # A is silent now: after the time-out B may take the robot, and drives it.
+        time.sleep(timeout + 0.2)
+        out["take_when_idle"] = b.take()
+        q0 = position(b)
+        b.drive([0.0, 1e-3, 0.0], [0.0, 0.0, 0.0], 1.0)
+        b.drive([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.3)
+        out["after_take"] = {"moved": delta(q0, position(b))}
+        return out
+    finally:
+        b.close()
+
+
+def check_big_messages(c, _timeout):
+    """A 10 MB `set`, a 6 MB array value and a 1 MB `servo_cv` cost the bridge nothing (the
+    transport drops what is over its bound; the bridge refuses what is over its own), and a
+    normal `set` after them is still answered."""
+    if c.wait_for(c.cp, lambda m: True, 30.0) is None:
+        return {"error": "no measured_cp within 30 s"}
+    c.set_pub.put(json.dumps({"task": "lump", "parameter": "radius", "value": "x" * 10_000_000}))
+    c.set_pub.put(json.dumps({"task": "lump", "parameter": "radius", "value": [1.0] * 1_500_000}))
+    c.servo_cv.put(json.dumps({"console": c.name, "linear": [0, 0, 0], "angular": [0, 0, 0],
+                               "pad": "z" * 1_000_000}))
+    over = json.dumps({"task": "lump", "parameter": "radius", "value": "y" * 20_000})
+    return {"over_bound": c.set(None, None, None, raw=over), "after": c.set("lump", "radius", "6 mm")}
+
+
 def check_watch(c, _timeout):
     """Only watch: the states come with the end of the run."""
     if c.wait_for(c.cp, lambda m: True, 30.0) is None:
@@ -209,7 +275,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--connect", default="tcp/127.0.0.1:7447", help="the bridge's endpoint")
     ap.add_argument("--scene", required=True, help="the scene's [scene] name")
-    ap.add_argument("--check", choices=["teleop", "set-epsilon", "watch"], help="run the tests' checks")
+    ap.add_argument("--check", choices=["teleop", "set-epsilon", "watch", "two-consoles", "big-messages"],
+                    help="run the tests' checks")
     ap.add_argument("--timeout", type=float, default=0.25, help="the scene's [input] timeout, s")
     a = ap.parse_args()
     c = Console(a.connect, a.scene)
@@ -217,7 +284,8 @@ def main():
         if a.check is None:
             demo(c)
             return
-        checks = {"teleop": check_teleop, "set-epsilon": check_set_epsilon, "watch": check_watch}[a.check]
+        checks = {"teleop": check_teleop, "set-epsilon": check_set_epsilon, "watch": check_watch,
+                  "two-consoles": check_two_consoles, "big-messages": check_big_messages}[a.check]
         out = checks(c, a.timeout)
         # The test stops the run now; the console stays for the last operating states.
         print("checks done", flush=True)

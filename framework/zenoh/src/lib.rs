@@ -4,7 +4,8 @@
 //!
 //! | topic             | way | payload (JSON, SI)                                                       |
 //! |-------------------|-----|--------------------------------------------------------------------------|
-//! | `servo_cv`        | in  | `{"linear": [vx,vy,vz], "angular": [wx,wy,wz], "frame"?, "clutch"?, "deadman"?}` |
+//! | `servo_cv`        | in  | `{"console": "id", "linear": [vx,vy,vz], "angular": [wx,wy,wz], "frame"?, "clutch"?, "deadman"?}` |
+//! | `take`            | in  | `{"console": "id"}`: hand the robot to this console (see below)         |
 //! | `set`             | in  | `{"task": "...", "parameter": "...", "value": "2e-4 mm"}`                |
 //! | `measured_cp`     | out | `{"t", "tick", "position": [x,y,z], "rotation": [[..],[..],[..]]}` each optimizer tick |
 //! | `measured_js`     | out | `{"t", "tick", "name": [...], "position": [...]}` each optimizer tick     |
@@ -17,6 +18,19 @@
 //! channel the optimizer drains between two ticks. A message that cannot be read is
 //! refused: an unreadable `servo_cv` holds the operator (as a NaN would: the operator's
 //! intent is unknown), an unreadable `set` is answered on `events` and changes nothing.
+//!
+//! One console holds the robot at a time: the first whose `servo_cv` the bridge reads
+//! (each names itself in `console`, 1 to 64 characters; a `servo_cv` without it is
+//! refused). The commands of any other console are refused and counted, and it is told so
+//! on `events` (`{"refused": "servo_cv", "console", "holder", "reason"}`, at its first
+//! refused command and every 100th after): two consoles sending twists used to
+//! interleave. A `take` hands the robot over when its holder is idle (its clutch open, its
+//! deadman released, or silent past the scene's input time-out), and is refused on
+//! `events` while the holder commands. Messages are bounded before they are read:
+//! `servo_cv` and `take` at [`MAX_COMMAND_BYTES`], `set` at [`MAX_SET_BYTES`], and the
+//! session's transport at [`MAX_MESSAGE_BYTES`] (a 10 MB `set` once cost 130 MB of
+//! memory that stayed).
+//!
 //! What goes out is published by the telemetry loop after the run's own log has the
 //! record: the log is the record of the run, the network a best-effort view of it (a slow
 //! console loses messages, never stalls the run).
@@ -37,6 +51,18 @@ pub const SET_QUEUE: usize = 64;
 
 /// `operating_state` is published on change and every this many optimizer ticks.
 pub const STATE_EVERY: u64 = 100;
+
+/// The largest `servo_cv` or `take` message read, bytes (a command is a hundred).
+pub const MAX_COMMAND_BYTES: usize = 1024;
+/// The largest `set` message read, bytes (a value with its unit, or a short array).
+pub const MAX_SET_BYTES: usize = 16 * 1024;
+/// The largest message the session's transport reassembles, bytes: anything larger is
+/// dropped before it takes memory.
+pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
+/// The longest console name.
+pub const MAX_CONSOLE_NAME: usize = 64;
+/// A console refused is told again at every this many refused commands.
+pub const TELL_EVERY: u64 = 100;
 
 /// Where the bridge listens and connects (`tcp/HOST:PORT`).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -59,6 +85,10 @@ pub fn config(e: &Endpoints) -> Result<zenoh::Config, String> {
         // A peer listens on every interface by default: only what was asked.
         ("listen/endpoints", list(&e.listen)),
         ("connect/endpoints", list(&e.connect)),
+        (
+            "transport/link/rx/max_message_size",
+            MAX_MESSAGE_BYTES.to_string(),
+        ),
     ] {
         c.insert_json5(key, &value)
             .map_err(|err| format!("zenoh configuration {key} = {value}: {err}"))?;
@@ -73,6 +103,10 @@ pub struct Counts {
     pub commands: AtomicU64,
     /// Of those, unreadable (held as refused).
     pub bad_commands: AtomicU64,
+    /// Of those, from a console that does not hold the robot (refused).
+    pub other_consoles: AtomicU64,
+    /// Hand-overs (`take` granted).
+    pub handovers: AtomicU64,
     /// `set` messages received.
     pub sets: AtomicU64,
     /// Of those, unreadable or over the queue (refused at once).
@@ -83,20 +117,56 @@ pub struct Counts {
     pub publish_errors: AtomicU64,
 }
 
-/// Reads a `servo_cv` message; `frame` when it names none.
-pub fn parse_servo_cv(bytes: &[u8], frame: CommandFrame) -> Result<OperatorCommand, String> {
+/// The console a message names (`"console": "id"`).
+fn console_of(obj: &serde_json::Map<String, Value>, topic: &str) -> Result<String, String> {
+    match obj.get("console").and_then(Value::as_str) {
+        Some(c) if !c.is_empty() && c.len() <= MAX_CONSOLE_NAME => Ok(c.to_string()),
+        _ => Err(format!(
+            "{topic}: `console` must name the console sending it (1 to {MAX_CONSOLE_NAME} characters)"
+        )),
+    }
+}
+
+/// Reads a `take` message: the console asking for the robot.
+pub fn parse_take(bytes: &[u8]) -> Result<String, String> {
+    if bytes.len() > MAX_COMMAND_BYTES {
+        return Err(format!(
+            "take: {} bytes, over {MAX_COMMAND_BYTES}",
+            bytes.len()
+        ));
+    }
+    let v: Value = serde_json::from_slice(bytes).map_err(|e| format!("take is not JSON: {e}"))?;
+    let obj = v
+        .as_object()
+        .ok_or("take must be an object {\"console\": \"id\"}")?;
+    console_of(obj, "take")
+}
+
+/// Reads a `servo_cv` message: the console that sent it and its command (in `frame` when
+/// it names none).
+pub fn parse_servo_cv(
+    bytes: &[u8],
+    frame: CommandFrame,
+) -> Result<(String, OperatorCommand), String> {
+    if bytes.len() > MAX_COMMAND_BYTES {
+        return Err(format!(
+            "servo_cv: {} bytes, over {MAX_COMMAND_BYTES}",
+            bytes.len()
+        ));
+    }
     let v: Value =
         serde_json::from_slice(bytes).map_err(|e| format!("servo_cv is not JSON: {e}"))?;
     let obj = v
         .as_object()
-        .ok_or("servo_cv must be an object {\"linear\": [..], \"angular\": [..]}")?;
+        .ok_or("servo_cv must be an object {\"console\", \"linear\": [..], \"angular\": [..]}")?;
     for k in obj.keys() {
-        if !["linear", "angular", "frame", "clutch", "deadman"].contains(&k.as_str()) {
+        if !["console", "linear", "angular", "frame", "clutch", "deadman"].contains(&k.as_str()) {
             return Err(format!(
-                "servo_cv: unknown key `{k}` (linear, angular, frame, clutch, deadman)"
+                "servo_cv: unknown key `{k}` (console, linear, angular, frame, clutch, deadman)"
             ));
         }
     }
+    let console = console_of(obj, "servo_cv")?;
     let triple = |key: &str| -> Result<[f64; 3], String> {
         let a = obj
             .get(key)
@@ -132,17 +202,21 @@ pub fn parse_servo_cv(bytes: &[u8], frame: CommandFrame) -> Result<OperatorComma
                 .ok_or_else(|| format!("servo_cv: `{key}` must be true or false")),
         }
     };
-    Ok(OperatorCommand {
+    let cmd = OperatorCommand {
         twist: [l[0], l[1], l[2], w[0], w[1], w[2]],
         frame,
         clutch: flag("clutch", false)?,
         deadman: flag("deadman", true)?,
-    })
+    };
+    Ok((console, cmd))
 }
 
 /// Reads a `set` message into a change request: `value` as the scene would write it
 /// (a string with its unit, a number, a boolean or an array of those).
 pub fn parse_set(bytes: &[u8]) -> Result<ChangeRequest, String> {
+    if bytes.len() > MAX_SET_BYTES {
+        return Err(format!("set: {} bytes, over {MAX_SET_BYTES}", bytes.len()));
+    }
     let v: Value = serde_json::from_slice(bytes).map_err(|e| format!("set is not JSON: {e}"))?;
     let obj = v
         .as_object()
@@ -200,6 +274,93 @@ pub fn event_json(e: &ChangeEvent) -> Value {
 /// The latest `servo_cv` command and its sequence number.
 type Latest = fulcrum_input::LatestCell;
 
+/// Which console holds the robot: the first to command it, until a `take` while it is
+/// idle. Pure bookkeeping (no I/O), so the rule is tested without a network.
+#[derive(Debug, Default)]
+pub struct Holder {
+    console: Option<String>,
+    /// When the holder's last command arrived (s on the bridge's clock) and whether it
+    /// let go (clutch open or deadman released).
+    last: Option<(f64, bool)>,
+    /// Refused commands of other consoles, by name (at most [`Holder::TOLD`] names: a
+    /// console sending under ever new names cannot grow it).
+    refused: Vec<(String, u64)>,
+}
+
+impl Holder {
+    /// Most other consoles whose refusals are counted by name.
+    pub const TOLD: usize = 16;
+
+    /// The console holding the robot, if any has commanded it yet.
+    pub fn console(&self) -> Option<&str> {
+        self.console.as_deref()
+    }
+
+    /// A command of `console` at `now`: `Ok` when it holds the robot (the first console
+    /// to command does), else the reason, and whether to tell it (at its first refusal and
+    /// every [`TELL_EVERY`]th).
+    pub fn command(
+        &mut self,
+        console: &str,
+        lets_go: bool,
+        now: f64,
+    ) -> Result<(), (String, bool)> {
+        match self.console.as_deref() {
+            None => self.console = Some(console.to_string()),
+            Some(h) if h == console => {}
+            Some(h) => {
+                let reason = format!(
+                    "console `{h}` holds the robot; a `take` from `{console}` hands it over once \
+                     `{h}` is idle (clutch open, deadman released or silent)"
+                );
+                let n = match self.refused.iter_mut().find(|(c, _)| c == console) {
+                    Some((_, n)) => {
+                        *n += 1;
+                        *n
+                    }
+                    None => {
+                        if self.refused.len() == Self::TOLD {
+                            self.refused.remove(0);
+                        }
+                        self.refused.push((console.to_string(), 1));
+                        1
+                    }
+                };
+                return Err((reason, n == 1 || n.is_multiple_of(TELL_EVERY)));
+            }
+        }
+        self.last = Some((now, lets_go));
+        Ok(())
+    }
+
+    /// A `take` of `console` at `now`, with the scene's input time-out `silence` (s): the
+    /// console that held the robot before (`None`: nobody), or why not.
+    pub fn take(
+        &mut self,
+        console: &str,
+        now: f64,
+        silence: f64,
+    ) -> Result<Option<String>, String> {
+        let idle = match self.last {
+            None => true,
+            Some((t, lets_go)) => lets_go || now - t > silence,
+        };
+        match self.console.as_deref() {
+            Some(h) if h == console => Ok(Some(h.to_string())),
+            Some(h) if !idle => Err(format!(
+                "console `{h}` is commanding the robot: it opens its clutch, releases its deadman \
+                 or stops sending, then `{console}` may take it"
+            )),
+            _ => {
+                let before = self.console.replace(console.to_string());
+                self.last = None;
+                self.refused.retain(|(c, _)| c != console);
+                Ok(before)
+            }
+        }
+    }
+}
+
 /// An open bridge for one scene.
 pub struct Bridge {
     session: zenoh::Session,
@@ -231,8 +392,14 @@ impl Outlets {
 
 impl Bridge {
     /// Opens a Zenoh session on `endpoints` and declares the scene's topics; `frame` is
-    /// the frame of a `servo_cv` that names none.
-    pub fn open(scene: &str, endpoints: &Endpoints, frame: CommandFrame) -> Result<Self, String> {
+    /// the frame of a `servo_cv` that names none, `silence` (s) the scene's input time-out,
+    /// after which a silent console is idle and another may `take` the robot.
+    pub fn open(
+        scene: &str,
+        endpoints: &Endpoints,
+        frame: CommandFrame,
+        silence: f64,
+    ) -> Result<Self, String> {
         for e in endpoints.listen.iter().chain(&endpoints.connect) {
             fulcrum_host::scene::check_endpoint(e)?;
         }
@@ -264,25 +431,93 @@ impl Bridge {
             counts: Arc::clone(&counts),
         });
         let latest: Latest = fulcrum_input::latest_cell();
+        let holder = Arc::new(std::sync::Mutex::new(Holder::default()));
+        let clock = std::time::Instant::now();
         let servo_cv = {
             let (latest, counts) = (Arc::clone(&latest), Arc::clone(&counts));
+            let (holder, out) = (Arc::clone(&holder), Arc::clone(&out));
             let seq = AtomicU64::new(0);
             session
                 .declare_subscriber(format!("{prefix}/servo_cv"))
                 .callback(move |sample| {
                     counts.commands.fetch_add(1, Ordering::Relaxed);
-                    let cmd =
-                        parse_servo_cv(&sample.payload().to_bytes(), frame).unwrap_or_else(|_| {
+                    let payload = sample.payload();
+                    // Bounded before it is copied or read.
+                    let read = if payload.len() > MAX_COMMAND_BYTES {
+                        Err(format!(
+                            "servo_cv: {} bytes, over {MAX_COMMAND_BYTES}",
+                            payload.len()
+                        ))
+                    } else {
+                        parse_servo_cv(&payload.to_bytes(), frame)
+                    };
+                    let cmd = match read {
+                        Ok((console, cmd)) => {
+                            let lets_go = cmd.clutch || !cmd.deadman;
+                            let now = clock.elapsed().as_secs_f64();
+                            let held = holder
+                                .lock()
+                                .map_or(Ok(()), |mut h| h.command(&console, lets_go, now));
+                            if let Err((reason, tell)) = held {
+                                counts.other_consoles.fetch_add(1, Ordering::Relaxed);
+                                if tell {
+                                    let holder = holder
+                                        .lock()
+                                        .ok()
+                                        .and_then(|h| h.console().map(str::to_string));
+                                    out.put(
+                                        &out.events,
+                                        &json!({"refused": "servo_cv", "console": console,
+                                            "holder": holder, "reason": reason}),
+                                    );
+                                }
+                                return;
+                            }
+                            cmd
+                        }
+                        Err(_) => {
                             counts.bad_commands.fetch_add(1, Ordering::Relaxed);
                             // Unreadable: the runtime refuses a non-finite command and
                             // holds, as it does for NaN.
                             OperatorCommand::world([f64::NAN; 6])
-                        });
+                        }
+                    };
                     let n = seq.fetch_add(1, Ordering::Relaxed) + 1;
                     latest.store((n, cmd));
                 })
                 .wait()
                 .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/servo_cv: {e}"))?
+        };
+        let take = {
+            let (holder, counts, out) =
+                (Arc::clone(&holder), Arc::clone(&counts), Arc::clone(&out));
+            session
+                .declare_subscriber(format!("{prefix}/take"))
+                .callback(move |sample| {
+                    let payload = sample.payload();
+                    let asked = if payload.len() > MAX_COMMAND_BYTES {
+                        Err(format!("take: {} bytes, over {MAX_COMMAND_BYTES}", payload.len()))
+                    } else {
+                        parse_take(&payload.to_bytes())
+                    };
+                    let now = clock.elapsed().as_secs_f64();
+                    let answer = match asked {
+                        Err(why) => json!({"take": null, "granted": false, "reason": why}),
+                        Ok(console) => match holder.lock() {
+                            Err(_) => json!({"take": console, "granted": false, "reason": "the bridge failed"}),
+                            Ok(mut h) => match h.take(&console, now, silence) {
+                                Ok(before) => {
+                                    counts.handovers.fetch_add(1, Ordering::Relaxed);
+                                    json!({"take": console, "granted": true, "from": before})
+                                }
+                                Err(why) => json!({"take": console, "granted": false, "reason": why}),
+                            },
+                        },
+                    };
+                    out.put(&out.events, &answer);
+                })
+                .wait()
+                .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/take: {e}"))?
         };
         let (tx, rx): (Sender<ChangeRequest>, Receiver<ChangeRequest>) =
             crossbeam_channel::bounded(SET_QUEUE);
@@ -292,7 +527,14 @@ impl Bridge {
                 .declare_subscriber(format!("{prefix}/set"))
                 .callback(move |sample| {
                     counts.sets.fetch_add(1, Ordering::Relaxed);
-                    let bytes = sample.payload().to_bytes();
+                    let payload = sample.payload();
+                    if payload.len() > MAX_SET_BYTES {
+                        counts.bad_sets.fetch_add(1, Ordering::Relaxed);
+                        let why = format!("set: {} bytes, over {MAX_SET_BYTES}", payload.len());
+                        out.put(&out.events, &json!({"applied": false, "reason": why}));
+                        return;
+                    }
+                    let bytes = payload.to_bytes();
                     let refused = match parse_set(&bytes) {
                         Ok(req) => match tx.try_send(req) {
                             Ok(()) => None,
@@ -323,7 +565,7 @@ impl Bridge {
             latest,
             sets: Some(rx),
             counts,
-            _subscribers: vec![servo_cv, set],
+            _subscribers: vec![servo_cv, take, set],
             out,
         })
     }
@@ -482,16 +724,17 @@ mod tests {
 
     #[test]
     fn servo_cv_reads_the_crtk_form_and_refuses_what_it_cannot_read() {
-        let c = parse_servo_cv(
-            br#"{"linear": [0.001, 0, 0], "angular": [0, 0, 0.5], "frame": "tool", "clutch": true}"#,
+        let (who, c) = parse_servo_cv(
+            br#"{"console": "m", "linear": [0.001, 0, 0], "angular": [0, 0, 0.5], "frame": "tool", "clutch": true}"#,
             CommandFrame::World,
         )
         .unwrap();
+        assert_eq!(who, "m");
         assert_eq!(c.twist, [0.001, 0.0, 0.0, 0.0, 0.0, 0.5]);
         assert_eq!(c.frame, CommandFrame::Tool);
         assert!(c.clutch && c.deadman);
-        let d = parse_servo_cv(
-            br#"{"linear": [0,0,0], "angular": [0,0,0]}"#,
+        let (_, d) = parse_servo_cv(
+            br#"{"console": "m", "linear": [0,0,0], "angular": [0,0,0]}"#,
             CommandFrame::Camera,
         )
         .unwrap();
@@ -499,11 +742,12 @@ mod tests {
         for bad in [
             &b"not json"[..],
             br#"[1,2,3]"#,
-            br#"{"linear": [0,0], "angular": [0,0,0]}"#,
-            br#"{"linear": [0,0,"x"], "angular": [0,0,0]}"#,
-            br#"{"linear": [0,0,0], "angular": [0,0,0], "frame": "base"}"#,
-            br#"{"linear": [0,0,0], "angular": [0,0,0], "speed": 3}"#,
-            br#"{"linear": [0,0,0], "angular": [0,0,0], "clutch": 1}"#,
+            br#"{"console": "m", "linear": [0,0], "angular": [0,0,0]}"#,
+            br#"{"console": "m", "linear": [0,0,"x"], "angular": [0,0,0]}"#,
+            br#"{"console": "m", "linear": [0,0,0], "angular": [0,0,0], "frame": "base"}"#,
+            br#"{"console": "m", "linear": [0,0,0], "angular": [0,0,0], "speed": 3}"#,
+            br#"{"console": "m", "linear": [0,0,0], "angular": [0,0,0], "clutch": 1}"#,
+            br#"{"console": "", "linear": [0,0,0], "angular": [0,0,0]}"#,
         ] {
             assert!(parse_servo_cv(bad, CommandFrame::World).is_err(), "{bad:?}");
         }
@@ -535,5 +779,63 @@ mod tests {
                 String::from_utf8_lossy(bad)
             );
         }
+    }
+
+    #[test]
+    fn the_first_console_holds_and_an_idle_one_hands_over() {
+        let mut h = Holder::default();
+        assert!(h.command("a", false, 0.0).is_ok());
+        assert_eq!(h.console(), Some("a"));
+        // B is refused, told at its first refusal and every TELL_EVERY-th.
+        let (why, tell) = h.command("b", false, 0.01).unwrap_err();
+        assert!(why.contains("console `a` holds the robot") && tell);
+        for k in 2..=TELL_EVERY {
+            let (_, tell) = h.command("b", false, 0.01).unwrap_err();
+            assert_eq!(tell, k == TELL_EVERY, "{k}");
+        }
+        // A commands: B may not take; A silent past the time-out: B may.
+        assert!(h.command("a", false, 1.0).is_ok());
+        assert!(h
+            .take("b", 1.1, 0.25)
+            .unwrap_err()
+            .contains("is commanding"));
+        assert_eq!(h.take("b", 1.3, 0.25).unwrap(), Some("a".to_string()));
+        assert!(h.command("b", false, 1.31).is_ok());
+        assert!(h.command("a", false, 1.32).is_err());
+        // An open clutch is idle at once.
+        assert!(h.command("b", true, 2.0).is_ok());
+        assert_eq!(h.take("a", 2.0, 0.25).unwrap(), Some("b".to_string()));
+    }
+
+    #[test]
+    fn refusals_counted_by_name_stay_bounded() {
+        let mut h = Holder::default();
+        h.command("a", false, 0.0).unwrap();
+        for k in 0..10_000 {
+            let _ = h.command(&format!("x{k}"), false, 0.0);
+        }
+        assert!(h.refused.len() <= Holder::TOLD);
+    }
+
+    #[test]
+    fn messages_are_bounded_and_named() {
+        let big = format!(
+            "{{\"console\": \"a\", \"linear\": [0,0,0], \"angular\": [0,0,0], \"x\": \"{}\"}}",
+            "y".repeat(MAX_COMMAND_BYTES)
+        );
+        assert!(parse_servo_cv(big.as_bytes(), CommandFrame::World)
+            .unwrap_err()
+            .contains("over 1024"));
+        let unnamed = br#"{"linear": [0,0,0], "angular": [0,0,0]}"#;
+        assert!(parse_servo_cv(unnamed, CommandFrame::World)
+            .unwrap_err()
+            .contains("`console` must name"));
+        let set = format!(
+            "{{\"task\": \"t\", \"parameter\": \"p\", \"value\": [{}]}}",
+            vec!["1"; MAX_SET_BYTES].join(",")
+        );
+        assert!(parse_set(set.as_bytes())
+            .unwrap_err()
+            .contains("over 16384"));
     }
 }

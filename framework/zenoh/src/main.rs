@@ -87,7 +87,11 @@ impl Remote for ZenohRemote {
         let input = scene.input.as_ref();
         self.drives = input.is_some_and(|i| i.source.0 == "zenoh");
         let frame = input.map_or(fulcrum_core::CommandFrame::World, |i| i.frame);
-        let bridge = Bridge::open(&scene.name, &endpoints, frame)?;
+        let silence = scene
+            .input
+            .as_ref()
+            .map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |i| i.timeout);
+        let bridge = Bridge::open(&scene.name, &endpoints, frame, silence)?;
         eprintln!(
             "zenoh: {} on listen {:?} connect {:?}; in: {p}/servo_cv{}, {p}/set; out: {p}/measured_cp, \
              {p}/measured_js, {p}/operating_state, {p}/events",
