@@ -212,3 +212,80 @@ fn a_change_that_makes_init_panic_is_refused_and_changes_nothing() {
     );
     assert!(csv == base_csv, "the refused changes changed the run");
 }
+
+/// Issue 18 item 3: a live change may not make the robot jump. A task's frame does not
+/// change while running (`suture.frame = "lars.tool"` at 0.6 s once moved d1 by 16.6 mm in
+/// one tick): refused, and `fulcrum check` refuses it in a schedule unless it is marked
+/// `expect = "refused"`. A change whose first tick would move a joint past its speed bound
+/// (ω of 500 deg/s asks the LARS's d2, a joint without `max_speed`, for 0.74 m/s; the
+/// live-change bound is 20 mm/s) is undone and the tick solved again without it. The joints follow
+/// the run without the changes: to the bit up to the undone change, then within 1e-12 of
+/// their range (the second solve of that tick starts from the first one's working set).
+#[test]
+fn a_change_that_would_make_the_robot_jump_is_refused_and_nothing_moves() {
+    let dir = temp_dir("live_jump");
+    let (_, base) = run(&dir, "base", "");
+    let frame = refused_change("0.6 s", "suture", "frame", "\"lars.tool\"");
+    let fast = change("0.7 s", "suture", "omega", "\"500 deg/s\"");
+    let (s, csv) = run(&dir, "jump", &format!("{frame}{fast}"));
+    let (a, b): (Vec<&str>, Vec<&str>) = (base.lines().collect(), csv.lines().collect());
+    assert_eq!(a.len(), b.len());
+    for k in 0..=70 {
+        assert_eq!(
+            a[k], b[k],
+            "row {k}: the refused frame change moved something"
+        );
+    }
+    let joints = [
+        "d1", "d2", "d3", "theta4", "theta5", "theta6", "theta_l", "delta",
+    ];
+    for j in joints {
+        let (x, y) = (
+            fulcrum_tests::csv_column(&base, j),
+            fulcrum_tests::csv_column(&csv, j),
+        );
+        let range = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-3);
+        let worst = x
+            .iter()
+            .zip(&y)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= 1e-12 * range,
+            "{j}: {worst:e} from the run without changes"
+        );
+    }
+    let c = &s["changes"];
+    assert_eq!(
+        (c["applied"].as_u64(), c["refused"].as_u64()),
+        (Some(0), Some(2)),
+        "{c}"
+    );
+    let why: Vec<&str> = c["first"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["result"].as_str().unwrap())
+        .collect();
+    assert!(
+        why[0].contains("names the frame the task acts on"),
+        "{why:?}"
+    );
+    assert!(
+        why[1].contains("would move joint `d2` at 7.41") && why[1].contains("undone"),
+        "{why:?}"
+    );
+    // Unmarked, check refuses the frame change where it is written.
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml")).unwrap();
+    let bad = write_scene(
+        &dir,
+        "bad.toml",
+        &format!(
+            "{text}{}",
+            change("0.6 s", "suture", "frame", "\"lars.tool\"")
+        ),
+    );
+    let (code, _, err) = fulcrum_tests::run_fulcrum(["check".as_ref(), bad.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("names the frame the task acts on"), "{err}");
+}

@@ -362,6 +362,14 @@ impl Controller {
         }
     }
 
+    /// The value of task `task`'s `parameter` in force, in the scene's syntax (SI).
+    pub fn parameter_text(&self, task: &str, parameter: &str) -> Option<String> {
+        self.tasks
+            .iter()
+            .find(|t| t.name == task)
+            .and_then(|slot| slot.model.parameter_text(parameter))
+    }
+
     /// What [`Controller::set_parameter`] would answer, nothing changed.
     pub fn check_parameter(
         &self,

@@ -148,6 +148,12 @@ pub trait TaskModel: Send {
             "`{parameter}`: this task takes no live parameter changes"
         ))
     }
+    /// The value of `parameter` in force, in the scene's syntax (SI): what a change is
+    /// undone with. `None` for a task that takes no live changes or no such parameter.
+    fn parameter_text(&self, parameter: &str) -> Option<String> {
+        let _ = parameter;
+        None
+    }
     /// What [`TaskModel::set_parameter`] would answer, without changing anything: the
     /// check a scene's `[[change]]` schedule gets before the run (`fulcrum check`).
     fn check_parameter(&self, parameter: &str, value: &str) -> Result<String, String> {

@@ -436,6 +436,11 @@ pub struct OptimizerSpec {
     /// 1000 working-set changes for dense, 200 interior-point steps for clarabel). The
     /// fallback keeps its own cap: it is the net under the primary.
     pub max_iterations: Option<usize>,
+    /// The bound on the first step after a live change for a linear joint without
+    /// `max_speed`, m/s (`change_max_speed`; the runtime's default when not given).
+    pub change_max_speed: Option<f64>,
+    /// The same for an angular joint, rad/s (`change_max_angular_speed`).
+    pub change_max_angular_speed: Option<f64>,
 }
 
 /// The default real-time solve budget as a fraction of the optimizer period: the rest of a
@@ -514,6 +519,8 @@ impl Default for OptimizerSpec {
             fallback: ("auto".into(), 0..0),
             max_solve_time: None,
             max_iterations: None,
+            change_max_speed: None,
+            change_max_angular_speed: None,
         }
     }
 }
@@ -1196,6 +1203,8 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
             "fallback",
             "max_solve_time",
             "max_iterations",
+            "change_max_speed",
+            "change_max_angular_speed",
         ],
     )?;
     let mut o = OptimizerSpec::default();
@@ -1230,6 +1239,24 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
         let mut b = 0.0;
         positive("max_solve_time", Dimension::TIME, &mut b)?;
         o.max_solve_time = Some(b);
+    }
+    for (key, dim, slot) in [
+        (
+            "change_max_speed",
+            Dimension::LINEAR_SPEED,
+            &mut o.change_max_speed,
+        ),
+        (
+            "change_max_angular_speed",
+            Dimension::ANGULAR_SPEED,
+            &mut o.change_max_angular_speed,
+        ),
+    ] {
+        if t.get(key).is_some() {
+            let mut x = 0.0;
+            positive(key, dim, &mut x)?;
+            *slot = Some(x);
+        }
     }
     if let Some(v) = t.get("max_iterations") {
         o.max_iterations = Some(whole(src, v, "max_iterations", 1, 1_000_000_000)? as usize);

@@ -346,6 +346,13 @@ impl TaskModel for PluginTask {
         Ok(shown)
     }
 
+    fn parameter_text(&self, parameter: &str) -> Option<String> {
+        let info = &self.instance.library().info;
+        let index = info.params.iter().position(|p| p.name == parameter)?;
+        // ParamValue's display is the scene's syntax for each kind, numbers in SI.
+        Some(self.values[index].to_string())
+    }
+
     fn check_parameter(&self, parameter: &str, value: &str) -> Result<String, String> {
         let (index, values) = self.validate_change(parameter, value)?;
         Ok(self.shown(index, &values))

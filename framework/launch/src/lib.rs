@@ -429,6 +429,13 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         telemetry_capacity: TELEMETRY_CAPACITY,
         max_overruns: spec.overruns_to_fault,
         dump_ticks: o.dump_ticks,
+        change_guard: {
+            let d = fulcrum_runtime::StepGuard::default();
+            fulcrum_runtime::StepGuard {
+                linear: optimizer.change_max_speed.unwrap_or(d.linear),
+                angular: optimizer.change_max_angular_speed.unwrap_or(d.angular),
+            }
+        },
     };
     Ok(Launch {
         controller,

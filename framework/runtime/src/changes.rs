@@ -85,23 +85,96 @@ impl ChangeSource for Schedule {
     }
 }
 
-/// Applies every request due by `t` to `controller`; returns the events.
+/// A change applied (or refused) before a tick, and the value it replaced: until the tick
+/// has shown its first step (see [`StepGuard`]) it may still be undone.
+#[derive(Clone, Debug)]
+pub(crate) struct Pending {
+    pub event: ChangeEvent,
+    /// The value in force before an applied change (scene syntax, SI).
+    pub previous: Option<String>,
+}
+
+/// Applies every request due by `t` to `controller`, into `pending` (answered once the
+/// tick has run: [`StepGuard`] may undo them).
 pub(crate) fn apply_due(
     source: &mut dyn ChangeSource,
     controller: &mut Controller,
     tick: u64,
     t: f64,
-    events: &mut Vec<ChangeEvent>,
+    pending: &mut Vec<Pending>,
 ) {
     while let Some(request) = source.poll(t) {
+        let previous = controller.parameter_text(&request.task, &request.parameter);
         let outcome = controller.set_parameter(&request.task, &request.parameter, &request.value);
-        let event = ChangeEvent {
-            tick,
-            t,
-            request,
-            outcome,
-        };
-        source.answer(&event);
-        events.push(event);
+        pending.push(Pending {
+            event: ChangeEvent {
+                tick,
+                t,
+                request,
+                outcome,
+            },
+            previous,
+        });
+    }
+}
+
+/// The bound on the first step after a live change (issue 18 item 3: a change of a
+/// suture's frame moved d1 by 16.6 mm in one tick). Each joint may move at most at its
+/// `max_speed`; a joint without one at most at `linear` or `angular` (`[optimizer]
+/// change_max_speed`, `change_max_angular_speed`), or twice the rate it had the tick
+/// before, whichever is larger (a change during a fast motion is not a jump). A change
+/// whose first tick steps past this is undone and the tick solved again without it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepGuard {
+    /// For a linear joint without `max_speed`, m/s.
+    pub linear: f64,
+    /// For an angular joint without `max_speed`, rad/s.
+    pub angular: f64,
+}
+
+impl Default for StepGuard {
+    /// 20 mm/s and 20 deg/s: past what a surgical tool does in one tick by design.
+    fn default() -> Self {
+        StepGuard {
+            linear: 0.02,
+            angular: 20f64.to_radians(),
+        }
+    }
+}
+
+impl StepGuard {
+    /// The first joint whose rate `sdot` steps past its bound (`before`: the rates of
+    /// the tick before), said as a refusal.
+    pub fn violation(
+        &self,
+        joints: &[fulcrum_core::Coord],
+        sdot: &[f64],
+        before: &[f64],
+    ) -> Option<String> {
+        for ((j, v), b) in joints.iter().zip(sdot).zip(before) {
+            let (limit, whose) = if j.max_speed.is_finite() {
+                (j.max_speed, "its max_speed")
+            } else {
+                let guard = match j.motion {
+                    fulcrum_core::Motion::Linear => self.linear,
+                    fulcrum_core::Motion::Angular => self.angular,
+                };
+                (
+                    guard.max(2.0 * b.abs()),
+                    "the live-change bound for a joint without max_speed",
+                )
+            };
+            if v.abs() > limit * (1.0 + 1e-9) {
+                let unit = j.motion.speed_unit();
+                return Some(format!(
+                    "its first tick would move joint `{}` at {:.6e} {unit}, over {:.6e} {unit} ({whose}): \
+                     undone, the tick solved without it",
+                    j.name,
+                    v.abs(),
+                    limit
+                ));
+            }
+        }
+        None
     }
 }

@@ -12,7 +12,7 @@ pub mod runner;
 pub mod servo;
 pub mod stats;
 
-pub use changes::{ChangeEvent, ChangeRequest, ChangeSource, Schedule};
+pub use changes::{ChangeEvent, ChangeRequest, ChangeSource, Schedule, StepGuard};
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
 pub use operator::{CommandBounds, InputCounts, Operator};
 pub use runner::{

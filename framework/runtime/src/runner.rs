@@ -83,6 +83,8 @@ pub struct RunConfig {
     /// Optimizer ticks whose QPs are kept for the report (`fulcrum run --dump-qp`), as a
     /// half-open range; `None`: none. Memory grows with the range, which the user chose.
     pub dump_ticks: Option<(u64, u64)>,
+    /// The bound on the first step after a live change.
+    pub change_guard: crate::changes::StepGuard,
 }
 
 /// One optimizer tick as telemetry: fixed size, `Copy`, no allocation.
@@ -286,8 +288,11 @@ struct Optimizer {
     input: Option<Operator>,
     /// Live parameter changes, applied before each tick.
     changes: Option<Box<dyn ChangeSource>>,
-    /// Change events not yet handed to the telemetry.
-    events: Vec<ChangeEvent>,
+    /// This tick's changes, answered once its first step is known.
+    pending: Vec<crate::changes::Pending>,
+    /// The bound on that first step, and the rates of the tick before it.
+    guard: crate::changes::StepGuard,
+    before: DVector<f64>,
     events_tx: Option<Sender<ChangeEvent>>,
     changes_applied: u64,
     changes_refused: u64,
@@ -378,19 +383,7 @@ impl Optimizer {
         }
         rec.setpoint[..n].copy_from_slice(&self.plan);
         if let Some(src) = self.changes.as_deref_mut() {
-            crate::changes::apply_due(src, &mut self.controller, tick, t, &mut self.events);
-            for e in self.events.drain(..) {
-                if e.outcome.is_ok() {
-                    self.changes_applied += 1;
-                } else {
-                    self.changes_refused += 1;
-                }
-                if let Some(tx) = &self.events_tx {
-                    // Unbounded: never full; it fails only once the run's end has dropped
-                    // the receiver, and the counts above hold the change anyway.
-                    let _ = tx.send(e);
-                }
-            }
+            crate::changes::apply_due(src, &mut self.controller, tick, t, &mut self.pending);
         }
         if let Some(op) = &mut self.input {
             let input = op.at(t).map_err(|f| (f, None))?;
@@ -398,18 +391,16 @@ impl Optimizer {
             rec.command = op.arrived();
             self.controller.set_operator(input);
         }
-        let outcome = self
-            .controller
-            .tick(&self.plan, t, tick, &mut self.sdot)
-            .map_err(|e| {
-                (
-                    Fault {
-                        t,
-                        message: format!("optimizer: {e}"),
-                    },
-                    None,
-                )
-            })?;
+        let outcome = self.guarded_tick(t, tick).map_err(|e| {
+            (
+                Fault {
+                    t,
+                    message: format!("optimizer: {e}"),
+                },
+                None,
+            )
+        })?;
+        self.answer_changes();
         let chain = self.controller.chain();
         let pose = chain.pose(chain.gripper_index());
         let pc = pose.translation.vector;
@@ -539,6 +530,62 @@ pub const STATUS_FAULT: u8 = 4;
 pub const STATUS_FINAL: u8 = 5;
 
 impl Optimizer {
+    /// The tick at `t`; when live changes were applied before it, their first step is
+    /// bounded ([`StepGuard`]): a tick that steps past the bound has every change of the
+    /// tick undone and is solved again without them.
+    fn guarded_tick(
+        &mut self,
+        t: f64,
+        tick: u64,
+    ) -> Result<fulcrum_core::TickOutcome, fulcrum_core::ControllerError> {
+        let applied = self.pending.iter().any(|p| p.event.outcome.is_ok());
+        if applied {
+            self.before.copy_from(&self.sdot);
+        }
+        let outcome = self.controller.tick(&self.plan, t, tick, &mut self.sdot)?;
+        if !applied {
+            return Ok(outcome);
+        }
+        let joints = self.controller.chain().joints();
+        let Some(why) = self
+            .guard
+            .violation(joints, self.sdot.as_slice(), self.before.as_slice())
+        else {
+            return Ok(outcome);
+        };
+        for p in self.pending.iter_mut().rev() {
+            if p.event.outcome.is_ok() {
+                let r = &p.event.request;
+                if let Some(prev) = &p.previous {
+                    // The value it replaced validated once: it validates again.
+                    let _ = self.controller.set_parameter(&r.task, &r.parameter, prev);
+                }
+                p.event.outcome = Err(why.clone());
+            }
+        }
+        self.controller.tick(&self.plan, t, tick, &mut self.sdot)
+    }
+
+    /// Answers the changes of this tick (the source, the counts, the telemetry).
+    fn answer_changes(&mut self) {
+        for p in self.pending.drain(..) {
+            let e = p.event;
+            if let Some(src) = self.changes.as_deref_mut() {
+                src.answer(&e);
+            }
+            if e.outcome.is_ok() {
+                self.changes_applied += 1;
+            } else {
+                self.changes_refused += 1;
+            }
+            if let Some(tx) = &self.events_tx {
+                // Unbounded: never full; it fails only once the run's end has dropped
+                // the receiver, and the counts above hold the change anyway.
+                let _ = tx.send(e);
+            }
+        }
+    }
+
     /// Rewrites the record of a tick that began after the servo's FAULT (the servo thread
     /// published it while the tick was being planned): the servo executes nothing of it,
     /// so the row says FAULT and `fault`, and the counts move with it.
@@ -813,7 +860,9 @@ pub fn run(
         last_outputs: [0.0; MAX_OUTPUTS],
         input: inputs.operator,
         changes: inputs.changes,
-        events: Vec::new(),
+        pending: Vec::new(),
+        guard: config.change_guard,
+        before: DVector::zeros(n),
         events_tx: None,
         changes_applied: 0,
         changes_refused: 0,
