@@ -303,9 +303,10 @@ pub fn quantity(src: &Source, v: &Value, key: &str, dim: Dimension) -> Result<f6
             ))
         }
     };
-    if !value.is_finite() {
+    if value.is_nan() {
         return Err(src.error(v.span.clone(), format!("`{key}` is not finite"), help()));
     }
+    // ∞ (written, or a finite 1e308 that its unit's scale overflowed) is beyond any bound.
     physical(value, dim)
         .map_err(|(msg, help)| src.error(v.span.clone(), format!("`{key}` = {msg}"), Some(help)))?;
     Ok(value)

@@ -215,6 +215,12 @@ pub fn parse_quantity(text: &str) -> Result<Quantity, UnitError> {
         None => number_end(t),
     };
     let (num, unit) = t.split_at(split);
+    if num.is_empty() {
+        // No number at all (`nan`, `mm`): say what was written.
+        return Err(UnitError::BadNumber {
+            text: t.to_string(),
+        });
+    }
     let value = parse_number_expr(num)?;
     let unit = unit.trim();
     if unit.is_empty() {
