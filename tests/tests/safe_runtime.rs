@@ -669,3 +669,65 @@ fn a_torque_off_that_fails_once_is_retried() {
     assert_eq!(s["deactivation"]["attempts"], 2, "{s}");
     assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
 }
+
+/// Issue 18 item 1: closing the terminal of `fulcrum teleop` over the bus (the kernel's
+/// SIGHUP to the terminal's process) is a controlled stop: exit code 129, torque off on
+/// every servo (read back from the emulator), `ended: signal` naming SIGHUP. It used to
+/// kill the process in 4 ms with torque on all eight servos.
+#[test]
+fn closing_the_terminal_of_a_teleop_run_turns_torque_off() {
+    let (s, _) = run_sized(|timeouts| {
+        let (bus, _) = bus_and_scene_with("teleop_hangup_bus", |t| t, timeouts);
+        let dxl =
+            std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml")).unwrap();
+        // The teleop scene over the emulated bus: its backend, servo and runtime tables.
+        let tables = &dxl[dxl.find("[servo]").expect("a [servo] table")..]
+            .replace("/dev/ttyUSB0", &bus.path().display().to_string());
+        let teleop = std::fs::read_to_string(repo_root().join("tasks/teleop_slu_recorded.toml"))
+            .unwrap()
+            .replace(
+                "file = \"recordings/",
+                &format!("file = \"{}/tasks/recordings/", repo_root().display()),
+            );
+        let dir = temp_dir("teleop_hangup");
+        let scene = dir.join("teleop_dxl.toml");
+        std::fs::write(
+            &scene,
+            with_default_timeouts(&format!("{teleop}\n{tables}"), timeouts),
+        )
+        .unwrap();
+        let out = dir.join("run");
+        let o = Command::new("python3")
+            .arg(repo_root().join("tests/python/teleop_hangup.py"))
+            .arg(fulcrum_bin())
+            .arg(&scene)
+            .arg(&out)
+            .output()
+            .expect("python3 (the pty driver needs it)");
+        let r: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+            panic!(
+                "{e}: {}{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            )
+        });
+        assert_eq!(r["started"], true, "the screen never came up: {r}");
+        let s = summary(&out);
+        if r["exit"] == 3 && is_timing_fault(&s) {
+            return (s, bus.max_stall().as_secs_f64());
+        }
+        assert_eq!(r["exit"], 129, "{r}");
+        assert!(r["took_s"].as_f64().unwrap() < 3.0, "{r}");
+        assert!(
+            bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)),
+            "torque still on after the terminal closed"
+        );
+        (s, bus.max_stall().as_secs_f64())
+    });
+    assert_eq!(s["ended"], "signal", "{s}");
+    assert!(
+        s["ended_reason"].as_str().unwrap().contains("SIGHUP"),
+        "{}",
+        s["ended_reason"]
+    );
+}

@@ -544,7 +544,9 @@ impl Drop for Instance {
         // SAFETY: created by this library's `create`, destroyed once.
         let status = unsafe { (self.library.descriptor().destroy)(self.raw, err.raw()) };
         if let Err(e) = self.library.check(status, "destroy", &err) {
-            eprintln!("warning: {e}");
+            // Never a panic (a closed terminal): the warning is all this can do.
+            let _ =
+                std::io::Write::write_fmt(&mut std::io::stderr(), format_args!("warning: {e}\n"));
         }
     }
 }

@@ -271,7 +271,8 @@ impl Reporter {
     /// Returns the first error of the run's writing, if any.
     pub fn finish(&mut self, report: &RunReport) -> Option<String> {
         if self.layout.progress.is_some() {
-            eprintln!();
+            // Never a panic: the terminal may be gone (SIGHUP) while the run stops.
+            let _ = writeln!(std::io::stderr());
         }
         let closed = match &report.fault {
             Some(f) => self.log.fault(f.t, &f.message),
@@ -417,7 +418,8 @@ impl Sink for Reporter {
             if r.tick.is_multiple_of((total / 100).max(1)) || r.status == STATUS_FINAL {
                 let frac = (r.tick as f64 / total.max(1) as f64).min(1.0);
                 let bar = (frac * 40.0) as usize;
-                eprint!(
+                let _ = write!(
+                    std::io::stderr(),
                     "\r[{}{}] {:>3.0}%  tick {}/{total}",
                     "=".repeat(bar),
                     " ".repeat(40 - bar),

@@ -92,7 +92,7 @@ impl Remote for ZenohRemote {
             .as_ref()
             .map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |i| i.timeout);
         let bridge = Bridge::open(&scene.name, &endpoints, frame, silence)?;
-        eprintln!(
+        fulcrum_cli::errln!(
             "zenoh: {} on listen {:?} connect {:?}; in: {p}/servo_cv{}, {p}/set; out: {p}/measured_cp, \
              {p}/measured_js, {p}/operating_state, {p}/events",
             bridge.prefix(),
@@ -227,7 +227,7 @@ fn main() -> ExitCode {
     match r {
         Ok(code) => ExitCode::from(code),
         Err(msg) => {
-            eprintln!("{msg}");
+            fulcrum_cli::errln!("{msg}");
             ExitCode::from(run::exit::REFUSED)
         }
     }
