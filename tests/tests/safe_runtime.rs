@@ -731,3 +731,27 @@ fn closing_the_terminal_of_a_teleop_run_turns_torque_off() {
         s["ended_reason"]
     );
 }
+
+/// The kernel's own SIGPIPE, when a run writes to a stdout nobody reads (`fulcrum run … |
+/// head -1` after head has gone), never ends a run: it completes (exit 0, `ended:
+/// completed`), its prints failing quietly. (SIGPIPE sent by another process is a stop:
+/// `every_stop_signal_stops_a_dynamixel_run_…`.)
+#[test]
+fn a_closed_stdout_never_ends_a_run() {
+    let dir = temp_dir("closed_stdout");
+    let out = dir.join("run");
+    let mut child = Command::new(fulcrum_bin())
+        .args(["run", "--no-plots", "--duration", "2s", "--out"])
+        .arg(&out)
+        .arg(repo_root().join("tasks/suture_slu.toml"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader goes away before the run prints anything.
+    drop(child.stdout.take());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0), "{status:?}");
+    let s = summary(&out);
+    assert_eq!(s["ended"], "completed", "{s}");
+}
