@@ -105,7 +105,7 @@ fn the_same_scene_in_mm_and_in_m_gives_the_same_motion() {
 }
 
 /// Our run's QPs at ticks 1000..1200, dumped with `--dump-qp`, against the reference
-/// corpus of the same scene (`shared/qp-corpus/`, in mm and rad): the same states, the same
+/// corpus of the same scene (`tests/qp-corpus/`, in mm and rad): the same states, the same
 /// QP data up to the change of units, and the same answers.
 ///
 /// Units: with D = diag(1e-3 for prismatic joints, 1 for angles), ṡ_SI = D ṡ_mm. The
@@ -113,11 +113,12 @@ fn the_same_scene_in_mm_and_in_m_gives_the_same_motion() {
 /// P_SI = D⁻¹ P_mm D⁻¹ and q_SI = D⁻¹ q_mm; the general rows are linear velocities (mm/s vs
 /// m/s), so G_SI = 10⁻³ G_mm D⁻¹ and h_SI = 10⁻³ h_mm; bounds lb_SI = D lb_mm.
 fn reproduces_corpus(scene: &str, corpus: &str, name: &str, solver: &str) {
-    let corpus = repo_root().join("../shared/qp-corpus").join(corpus);
-    if !corpus.is_file() {
-        eprintln!("{} not found: skipped", corpus.display());
-        return;
-    }
+    let corpus = repo_root().join("tests/qp-corpus").join(corpus);
+    assert!(
+        corpus.is_file(),
+        "{} is missing from the repository",
+        corpus.display()
+    );
     let dump = temp_dir(name).join("dump.json");
     let (_, summary) = run_scene(
         &repo_root().join(scene),

@@ -46,12 +46,12 @@ pub fn scene_path(rel: &str) -> PathBuf {
     repo_root().join(rel)
 }
 
-/// The QP corpus folder: `$FULCRUM_QP_CORPUS`, else `shared/qp-corpus` beside the
+/// The QP corpus folder: `$FULCRUM_QP_CORPUS`, else the repository's `tests/qp-corpus`
 /// repository.
 pub fn corpus_dir() -> PathBuf {
     std::env::var_os("FULCRUM_QP_CORPUS")
         .map(PathBuf::from)
-        .unwrap_or_else(|| repo_root().join("../shared/qp-corpus"))
+        .unwrap_or_else(|| repo_root().join("tests/qp-corpus"))
 }
 
 /// Reads one corpus file (`slu_instances.json`, `rigid_instances.json`).

@@ -1,9 +1,9 @@
-//! The suturing-scene corpus (`shared/qp-corpus/`): all 200 instances of each file, solved in
+//! The suturing-scene corpus (`tests/qp-corpus/`): all 200 instances of each file, solved in
 //! sequence by ONE solver object (so every solve after the first is an in-place update), must
 //! be `Solved` and within 1e-6 relative of the certified optimum `x_ref`. Both objective forms
 //! are held to it: the lifted least squares (the default) and the plain Hessian (what a caller
 //! without `qp.ls` gets). The test also times set-up against update, and prints the median
-//! solve time per file for comparison with `shared/bench/peers.py`.
+//! solve time per file for comparison with `framework/bench/peers.py`.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -14,17 +14,14 @@ use fulcrum_core::{SolveStatus, Solver};
 use nalgebra::DVector;
 
 const TOL: f64 = 1e-6;
-const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/qp-corpus/");
+const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/qp-corpus/");
 
-fn load(file: &str) -> Option<Vec<Instance>> {
+/// The corpus file's instances: it is part of the repository, so a missing file fails.
+fn load(file: &str) -> Vec<Instance> {
     let path = format!("{DIR}{file}");
-    if !Path::new(&path).exists() {
-        println!("{path} is missing: corpus test skipped");
-        return None;
-    }
     let (_, insts) = qpfile::read(Path::new(&path)).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(insts.len(), 200, "{file}");
-    Some(insts)
+    insts
 }
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -93,9 +90,7 @@ fn run_sequence(file: &str, insts: &[Instance], objective: Objective) -> Run {
 }
 
 fn check_file(file: &str) {
-    let Some(insts) = load(file) else {
-        return;
-    };
+    let insts = load(file);
     for objective in [Objective::LiftedLeastSquares, Objective::Hessian] {
         let run = run_sequence(file, &insts, objective);
         println!(
@@ -161,9 +156,7 @@ fn rigid_corpus_every_instance_within_1e6() {
 #[test]
 #[ignore]
 fn equilibration_on_is_wrong_on_slu() {
-    let Some(insts) = load("slu_instances.json") else {
-        return;
-    };
+    let insts = load("slu_instances.json");
     let mut st = ClarabelSolver::default_settings();
     st.equilibrate_enable = true;
     let mut solver = ClarabelSolver::with_settings(st, Objective::Hessian);

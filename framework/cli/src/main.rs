@@ -69,7 +69,7 @@ enum Command {
         /// Duration in s, or with a unit (`5s`, `500ms`); default: the scene's.
         #[arg(long, value_name = "S")]
         duration: Option<String>,
-        /// Write the QPs solved to FILE (format of shared/qp-corpus/FORMAT.md).
+        /// Write the QPs solved to FILE (the format of docs/qp-format.md).
         #[arg(long, value_name = "FILE")]
         dump_qp: Option<PathBuf>,
         /// With --dump-qp: only ticks A..B (half-open).
@@ -103,6 +103,14 @@ enum Command {
     },
     /// Re-make a run's summary (report.json) and plots from its log (run.mcap), a killed
     /// run's or a real robot's too.
+    ///
+    /// A killed run's log is read up to its last whole record and repaired: completed in
+    /// place (its records kept byte for byte, the cut record dropped, summary and footer
+    /// added), so that every MCAP reader opens it. A damaged log is read around its damage
+    /// (each damaged region listed on stderr and in report.json's `damage`). Exit codes:
+    /// 0 the report was made from a complete log or a killed run's; 2 refused, no report
+    /// (not an MCAP log: an empty file, other bytes, a FIFO or device, a folder without
+    /// run.mcap, more than 16 GiB); 5 the report was made from a damaged log.
     Report {
         /// A run folder (its run.mcap) or an MCAP file.
         input: PathBuf,
@@ -112,8 +120,11 @@ enum Command {
         /// Do not write the plots.
         #[arg(long)]
         no_plots: bool,
+        /// Leave a killed run's log as it is (do not complete it in place).
+        #[arg(long)]
+        no_repair: bool,
     },
-    /// Re-solve a QP file (e.g. from `run --dump-qp` or shared/qp-corpus) with a solver.
+    /// Re-solve a QP file (e.g. from `run --dump-qp`, or tests/qp-corpus) with a solver.
     Qp {
         /// The QP file (JSON).
         file: PathBuf,
@@ -230,10 +241,20 @@ fn main() -> ExitCode {
             input,
             out,
             no_plots,
-        } => fulcrum_report::from_log::report(&input, out.as_deref(), no_plots).map(|(path, r)| {
-            print_log_report(&path, &r);
-            0
-        }),
+            no_repair,
+        } => fulcrum_report::from_log::report(&input, out.as_deref(), no_plots, !no_repair).map(
+            |(path, r)| {
+                print_log_report(&path, &r);
+                let found = fulcrum_report::from_log::findings(&r);
+                for line in &found.notes {
+                    outln!("  {line}");
+                }
+                for line in &found.warnings {
+                    errln!("{line}");
+                }
+                found.exit_code
+            },
+        ),
         Command::Qp { file, solver, json } => qp::cmd_qp(&file, &solver, json).map(|()| 0),
         Command::Bench { scene, ticks, json } => bench::cmd_bench(&scene, ticks, json).map(|()| 0),
     };

@@ -1,6 +1,6 @@
-//! Reading and writing QP instance files in the format of `shared/qp-corpus/FORMAT.md`, so
+//! Reading and writing QP instance files in the format of `docs/qp-format.md`, so
 //! that every QP Fulcrum solves can be replayed by any solver (ours, or the peers of
-//! `shared/bench/peers.py`).
+//! `framework/bench/peers.py`).
 //!
 //! ```text
 //! { "meta": {...}, "instances": [ { "P": [[n×n]], "q": [n], "G": [[m×n]], "h": [m],

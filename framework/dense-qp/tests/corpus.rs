@@ -1,4 +1,4 @@
-//! The suturing-scene corpus (`shared/qp-corpus/`): every instance, solved
+//! The suturing-scene corpus (`tests/qp-corpus/`): every instance, solved
 //! warm along each file's sequence, must agree with the certified optimum
 //! `x_ref` to 1e-6 relative, in every way of feeding it to the solver.
 mod common;
@@ -9,9 +9,7 @@ use fulcrum_dense_qp::DenseQp;
 const TOL: f64 = 1e-6;
 
 fn check_file(file: &str) {
-    let Some(insts) = load_corpus(file) else {
-        return;
-    };
+    let insts = load_corpus(file);
     let n = insts[0].n;
     let m = insts[0].m;
     let r = insts[0].r_ls;
@@ -70,9 +68,7 @@ fn rigid_corpus_warm_sequence_matches_x_ref() {
 #[test]
 fn corpus_cold_solves_match_x_ref() {
     for file in ["slu_instances.json", "rigid_instances.json"] {
-        let Some(insts) = load_corpus(file) else {
-            return;
-        };
+        let insts = load_corpus(file);
         let (n, m, r) = (insts[0].n, insts[0].m, insts[0].r_ls);
         for feed in FEEDS {
             let mut qp = DenseQp::new(n, m, r);

@@ -192,9 +192,7 @@ fn near_degenerate_feasible_cases_are_solved() {
 /// sphere facets contradicted by a row pushing through them.
 #[test]
 fn corpus_instance_made_infeasible() {
-    let Some(insts) = common::load_corpus("rigid_instances.json") else {
-        return;
-    };
+    let insts = common::load_corpus("rigid_instances.json");
     let inst = &insts[10];
     let n = inst.n;
     // Append −g₀·x ≥ −h₀ + 1: the opposite side of facet 0, shifted.

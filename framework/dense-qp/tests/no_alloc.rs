@@ -65,9 +65,7 @@ fn solve_performs_no_heap_allocation() {
 
     let mut files = 0;
     for file in ["slu_instances.json", "rigid_instances.json"] {
-        let Some(insts) = load_corpus(file) else {
-            continue;
-        };
+        let insts = load_corpus(file);
         files += 1;
         let (n, m, r) = (insts[0].n, insts[0].m, insts[0].r_ls);
         for feed in FEEDS {

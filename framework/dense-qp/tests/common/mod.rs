@@ -1,6 +1,6 @@
 //! Shared by the integration tests and the benchmark: a minimal JSON reader
 //! (the crate keeps zero dependencies, dev ones included) and the QP corpus
-//! of `shared/qp-corpus/FORMAT.md`.
+//! of `docs/qp-format.md`.
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
@@ -227,20 +227,14 @@ pub struct Instance {
     pub x_ref: Vec<f64>,
 }
 
-/// Where the corpus lives relative to this crate (repo at X/main, shared at
-/// X/shared).
-pub const CORPUS_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/qp-corpus/");
+/// The repository's QP corpus (docs/qp-format.md).
+pub const CORPUS_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/qp-corpus/");
 
-/// The instances of `file`, or None (with a message) if the corpus is absent.
-pub fn load_corpus(file: &str) -> Option<Vec<Instance>> {
+/// The instances of `file`: the corpus is part of the repository, so a missing or
+/// unreadable file fails the test that asked for it.
+pub fn load_corpus(file: &str) -> Vec<Instance> {
     let path = format!("{CORPUS_DIR}{file}");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) => {
-            println!("SKIP: corpus file {path} not readable ({e})");
-            return None;
-        }
-    };
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("corpus file {path}: {e}"));
     let doc = parse_json(&text);
     let mut out = Vec::new();
     for inst in doc.get("instances").expect("instances").arr() {
@@ -280,7 +274,7 @@ pub fn load_corpus(file: &str) -> Option<Vec<Instance>> {
             x_ref,
         });
     }
-    Some(out)
+    out
 }
 
 /// How an instance is handed to the solver.

@@ -1,0 +1,119 @@
+//! The documents a newcomer reads stay true to the repository (issue 21): README.md and
+//! docs/ cite only files a clone has (no `shared/` of the developers' machine, no path
+//! that does not exist), and docs/architecture.md names every crate of the workspace.
+
+use fulcrum_tests::repo_root;
+
+/// README.md and every docs/*.md, with their text.
+fn documents() -> Vec<(String, String)> {
+    let root = repo_root();
+    let mut files = vec![root.join("README.md")];
+    let mut docs: Vec<_> = std::fs::read_dir(root.join("docs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    docs.sort();
+    files.extend(docs);
+    files
+        .into_iter()
+        .map(|p| {
+            let name = p.strip_prefix(&root).unwrap().display().to_string();
+            (name, std::fs::read_to_string(&p).unwrap())
+        })
+        .collect()
+}
+
+/// The repository paths a text names: words starting with a top-level folder of the
+/// repository (`docs/…`, `tasks/…`, `framework/…`, ...), cut at the first character a path
+/// does not have.
+fn paths_named(text: &str) -> Vec<String> {
+    const TOP: [&str; 7] = [
+        "docs/",
+        "tasks/",
+        "framework/",
+        "plugins/",
+        "robots/",
+        "tests/",
+        ".ci/",
+    ];
+    let mut out = Vec::new();
+    for (i, _) in text.char_indices() {
+        let rest = &text[i..];
+        let before = text[..i].chars().last();
+        if before
+            .is_some_and(|c| c.is_alphanumeric() || c == '/' || c == '.' || c == '_' || c == '-')
+        {
+            continue;
+        }
+        if let Some(top) = TOP.iter().find(|t| rest.starts_with(*t)) {
+            let end = rest
+                .find(|c: char| !(c.is_alphanumeric() || "/._-".contains(c)))
+                .unwrap_or(rest.len());
+            let p = rest[..end].trim_end_matches(['.', '/']);
+            // A bare folder name followed by a word (`tests/ integration`) is prose.
+            if p.len() > top.len() && !p.contains('*') {
+                out.push(p.to_string());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_docs_cite_no_file_a_clone_lacks() {
+    let root = repo_root();
+    let mut bad = Vec::new();
+    let mut checked = 0;
+    for (doc, text) in documents() {
+        for (n, line) in text.lines().enumerate() {
+            if line.contains("shared/") {
+                bad.push(format!(
+                    "{doc}:{}: cites `shared/`, which a clone does not have",
+                    n + 1
+                ));
+            }
+            for p in paths_named(line) {
+                checked += 1;
+                // A path with a placeholder (`runs/SCENE-STAMP`) or a glob is not a file.
+                if p.chars().any(|c| c.is_ascii_uppercase()) && !root.join(&p).exists() {
+                    continue;
+                }
+                if !root.join(&p).exists() {
+                    bad.push(format!("{doc}:{}: `{p}` does not exist", n + 1));
+                }
+            }
+        }
+    }
+    assert!(
+        checked > 100,
+        "only {checked} paths found: the scan is broken"
+    );
+    assert!(
+        bad.is_empty(),
+        "{} dangling references:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
+}
+
+#[test]
+fn the_architecture_names_every_workspace_crate() {
+    let root = repo_root();
+    let manifest = std::fs::read_to_string(root.join("Cargo.toml")).unwrap();
+    let doc = std::fs::read_to_string(root.join("docs/architecture.md")).unwrap();
+    let value: toml::Value = toml::from_str(&manifest).unwrap();
+    let members = value["workspace"]["members"].as_array().unwrap();
+    assert!(members.len() > 20);
+    let missing: Vec<&str> = members
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .filter(|m| !doc.contains(m) && !m.starts_with("plugins/") && !m.starts_with("robots/"))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "docs/architecture.md does not name: {missing:?}"
+    );
+    // Plugins and robots are named as a family (`robots/*, plugins/*`).
+    assert!(doc.contains("robots/*") && doc.contains("plugins/*"));
+}
