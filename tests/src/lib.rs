@@ -6,6 +6,7 @@
 
 pub mod differential;
 pub mod kkt;
+pub mod python;
 pub mod qpgen;
 pub mod realtime;
 

@@ -387,7 +387,7 @@ fn scene_cases() -> Vec<Case> {
         edit(&base, "omega = \"1 deg/s\"", "omega = \"1000 rad/s\""),
         edit(&base, "facets_n = 8", "facets_n = 256"),
         edit(&base, "duration = \"90 s\"", "duration = \"10 ms\""),
-        edit(&base, "name = \"suture_slu\"", &format!("name = \"{}\"", "a.b-c_9".repeat(10)[..64].to_string())),
+        edit(&base, "name = \"suture_slu\"", &format!("name = \"{}\"", &"a.b-c_9".repeat(10)[..64])),
         edit(&servo_base, "rate = \"1 kHz\"", "rate = \"100 kHz\""),
         edit(&servo_base, "servo_priority = 90", "servo_priority = 99"),
         format!("{base}\n[[change]]\nat = \"1e8 s\"\ntask = \"suture\"\nparameter = \"omega\"\nvalue = \"2 deg/s\"\n"),

@@ -1,34 +1,102 @@
 //! The run's MCAP log (run.mcap), read by someone else's reader: the Python `mcap` package
-//! from PyPI (`python3 -m pip install mcap`; `FULCRUM_PYTHON` names another interpreter).
-//! One message per tick per channel, values equal to the CSV export; `fulcrum report`
-//! re-makes the summary from the log alone; a killed run's log reads up to its last record.
+//! from PyPI (in the tests' own virtual environment: `fulcrum_tests::python`).
+//! One message per tick per channel, values equal to the CSV export, a summary section
+//! whose statistics, CRCs and offsets that reader accepts; `fulcrum report` re-makes the
+//! summary from the log alone; a killed run's log reads up to its last record and is
+//! repaired into a complete file; what is not a log is refused at once (exit 2); a damaged
+//! log is reported around its damage (exit 6).
 
 use std::path::Path;
-use std::process::Command;
-use std::time::Duration;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 use fulcrum_tests::{csv_column as column, fulcrum_bin, repo_root, run_scene, temp_dir};
 use serde_json::Value;
 
-/// The Python reader's view of a log; fails with how to get the package when missing.
-fn python_read(log: &Path) -> Value {
-    let python = std::env::var("FULCRUM_PYTHON").unwrap_or_else(|_| "python3".into());
-    let o = Command::new(&python)
-        .arg(repo_root().join("tests/python/read_mcap.py"))
-        .arg(log)
+/// Runs the tests' Python (its venv has the `mcap` package) with `args`.
+fn python(args: &[&std::ffi::OsStr]) -> Output {
+    let python = fulcrum_tests::python::python();
+    Command::new(&python)
+        .args(args)
         .output()
-        .unwrap_or_else(|e| panic!("cannot run {python}: {e} (set FULCRUM_PYTHON)"));
-    let err = String::from_utf8_lossy(&o.stderr);
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", python.display()))
+}
+
+/// The Python reader's view of a log (`make_reader(f).iter_messages()`, the default entry
+/// point, which reads the footer and the summary first): `Err` with its error when it
+/// cannot read it.
+fn python_try_read(log: &Path) -> Result<Value, String> {
+    let script = repo_root().join("tests/python/read_mcap.py");
+    let o = python(&[script.as_os_str(), log.as_os_str()]);
+    if o.status.success() {
+        Ok(serde_json::from_slice(&o.stdout).unwrap())
+    } else {
+        Err(String::from_utf8_lossy(&o.stderr).into_owned())
+    }
+}
+
+fn python_read(log: &Path) -> Value {
+    python_try_read(log).unwrap_or_else(|e| panic!("the Python mcap reader failed:\n{e}"))
+}
+
+/// The summary as the Python reader sees it, with the CRCs checked: the data section's by
+/// its `StreamReader(validate_crcs=True)` (which raises on a mismatch), the summary's here.
+const SUMMARY_PY: &str = r#"
+import json, struct, sys, zlib
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+path = sys.argv[1]
+with open(path, "rb") as f:
+    reader = make_reader(f)
+    counts = {}
+    for _schema, channel, _message in reader.iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    summary = reader.get_summary()
+topics = {c.id: c.topic for c in summary.channels.values()}
+st = summary.statistics
+with open(path, "rb") as f:
+    records = sum(1 for _ in StreamReader(f, validate_crcs=True).records)
+data = open(path, "rb").read()
+_op, _len, summary_start, _offsets, crc = struct.unpack("<BQQQI", data[-37:-8])
+print(json.dumps({
+    "counts": counts,
+    "statistics": {topics[k]: v for k, v in st.channel_message_counts.items() if v > 0},
+    "message_count": st.message_count,
+    "channel_count": st.channel_count,
+    "metadata": [m.name for m in summary.metadata_indexes],
+    "summary_crc_ok": zlib.crc32(data[summary_start:-12]) == crc,
+    "records": records,
+}))
+"#;
+
+fn python_summary(log: &Path) -> Value {
+    let o = python(&["-c".as_ref(), SUMMARY_PY.as_ref(), log.as_os_str()]);
     assert!(
         o.status.success(),
-        "the Python mcap reader failed{}:\n{err}",
-        if err.contains("No module named 'mcap'") {
-            " (install it: python3 -m pip install mcap; .ci/run does)"
-        } else {
-            ""
-        }
+        "the Python mcap reader refused the summary of {}:\n{}",
+        log.display(),
+        String::from_utf8_lossy(&o.stderr)
     );
     serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Checks the Python reader's summary of a log: statistics equal to the messages it
+/// iterated (and to `messages`, ours), both CRCs good, the run's metadata indexed.
+fn check_summary(log: &Path, messages: u64) {
+    let s = python_summary(log);
+    assert_eq!(s["statistics"], s["counts"], "{}: {s}", log.display());
+    assert_eq!(s["message_count"], messages, "{}: {s}", log.display());
+    let counted: u64 = s["counts"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(counted, messages);
+    assert_eq!(s["summary_crc_ok"], true, "{s}");
+    assert_eq!(s["metadata"], serde_json::json!(["fulcrum.run"]));
+    assert!(s["records"].as_u64().unwrap() > messages);
 }
 
 const JOINTS: [&str; 8] = [
@@ -70,6 +138,9 @@ fn the_python_mcap_reader_sees_one_message_per_tick_equal_to_the_csv() {
             py["message_count"].as_u64().unwrap() > 4 * rows,
             "{scene}: no summary section"
         );
+        let ours = fulcrum_log::read(&out.join("run.mcap")).unwrap();
+        assert!(!ours.truncated && ours.damage.is_empty());
+        check_summary(&out.join("run.mcap"), ours.messages.len() as u64);
         // The values are the CSV's, to the bit (both shortest round-trip decimal forms).
         let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
         for (j, name) in JOINTS.iter().enumerate() {
@@ -131,8 +202,37 @@ fn fulcrum_report_remakes_the_summary_from_the_log_alone() {
     }
 }
 
+/// `fulcrum report ARGS`, which must end within `limit`: its exit code, stdout, stderr.
+fn report_within(args: &[&std::ffi::OsStr], limit: Duration) -> (Option<i32>, String, String) {
+    let t0 = Instant::now();
+    let mut child = Command::new(fulcrum_bin())
+        .arg("report")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!(
+                "fulcrum report {args:?} did not end in {limit:?}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let o = child.wait_with_output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
 #[test]
-fn a_killed_runs_log_reads_up_to_its_last_record() {
+fn a_killed_runs_log_reads_up_to_its_last_record_and_is_repaired() {
     let dir = temp_dir("killed_log");
     let out = dir.join("run");
     let mut child = Command::new(fulcrum_bin())
@@ -142,8 +242,9 @@ fn a_killed_runs_log_reads_up_to_its_last_record() {
         .spawn()
         .unwrap();
     // Until the log has a few hundred ticks.
-    let t0 = std::time::Instant::now();
-    while std::fs::metadata(out.join("run.mcap")).map_or(0, |m| m.len()) < 300_000 {
+    let t0 = Instant::now();
+    let log = out.join("run.mcap");
+    while std::fs::metadata(&log).map_or(0, |m| m.len()) < 300_000 {
         assert!(
             t0.elapsed() < Duration::from_secs(60),
             "the log does not grow"
@@ -152,24 +253,221 @@ fn a_killed_runs_log_reads_up_to_its_last_record() {
     }
     child.kill().unwrap();
     child.wait().unwrap();
+    let killed = std::fs::read(&log).unwrap();
+    // Python's default reader needs the footer: it refuses the killed log.
+    assert!(
+        python_try_read(&log).is_err(),
+        "a killed log read as complete"
+    );
+    let cut = fulcrum_log::read(&log).unwrap();
+    assert!(cut.truncated && cut.damage.is_empty());
     let rep = dir.join("report");
-    let o = Command::new(fulcrum_bin())
-        .arg("report")
-        .arg(&out)
-        .args(["--no-plots", "--out"])
-        .arg(&rep)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let args = [
+        log.as_os_str(),
+        "--no-plots".as_ref(),
+        "--out".as_ref(),
+        rep.as_os_str(),
+    ];
+    let (code, stdout, stderr) = report_within(&args, Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("the run was killed: its log is repaired: "),
+        "{stdout}"
+    );
     let r: Value =
         serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
     assert_eq!(r["complete"], false);
+    assert_eq!(r["damaged"], false);
     let ticks = r["ticks"].as_u64().unwrap();
     assert!(ticks >= 100, "{ticks} ticks read");
+    // The repaired file: the killed one's whole records byte for byte, then the summary.
+    let repair = &r["repair"];
+    assert_eq!(repair["repaired"], true, "{r}");
+    let kept = repair["kept_bytes"].as_u64().unwrap() as usize;
+    assert_eq!(
+        kept as u64 + repair["dropped_bytes"].as_u64().unwrap(),
+        killed.len() as u64
+    );
+    assert_eq!(repair["messages"], cut.messages.len() as u64);
+    let repaired = std::fs::read(&log).unwrap();
+    assert_eq!(repaired[..kept], killed[..kept]);
+    let py = python_read(&log);
+    assert_eq!(py["counts"]["/solver"], ticks);
+    check_summary(&log, cut.messages.len() as u64);
+    // A second report reads a complete log, with the same ticks, and changes nothing.
+    let (code, stdout, stderr) = report_within(&args, Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{stdout}\n{stderr}");
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
+    assert_eq!(
+        (r["complete"].clone(), r["ticks"].clone()),
+        (Value::Bool(true), ticks.into())
+    );
+    assert_eq!(r["repair"], Value::Null);
+    assert_eq!(std::fs::read(&log).unwrap(), repaired);
     // (The CSV export is written on its own schedule, 64 KiB at a time, so it can be
     // behind or ahead of the log after a kill; each is whole up to where it ends.)
     // The summary still says incomplete.
     let s: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["ended"], "incomplete");
+}
+
+#[test]
+fn fulcrum_report_refuses_what_is_not_a_log_at_once() {
+    let dir = temp_dir("not_logs");
+    let random = dir.join("random.mcap");
+    let mut x = 0x9E37_79B9_7F4A_7C15u64;
+    let bytes: Vec<u8> = (0..65_536)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x as u8
+        })
+        .collect();
+    assert_ne!(bytes[0], 0x89);
+    std::fs::write(&random, &bytes).unwrap();
+    let empty = dir.join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let fifo = dir.join("fifo.mcap");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let folder = dir.join("folder");
+    std::fs::create_dir(&folder).unwrap();
+    // A run folder whose run.mcap is a folder.
+    let odd = dir.join("odd_run");
+    std::fs::create_dir_all(odd.join("run.mcap")).unwrap();
+    let huge = dir.join("huge.mcap");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(fulcrum_log::MAX_LOG_BYTES + 1)
+        .unwrap();
+    let rep = dir.join("report");
+    for (input, says) in [
+        (random.as_path(), "not an MCAP log: it starts with bytes "),
+        (empty.as_path(), "empty (0 bytes): not an MCAP log"),
+        (
+            Path::new("/dev/null"),
+            "/dev/null: a character device, not an MCAP log",
+        ),
+        (
+            Path::new("/dev/zero"),
+            "/dev/zero: a character device, not an MCAP log",
+        ),
+        (fifo.as_path(), "a FIFO (named pipe), not an MCAP log"),
+        (
+            folder.as_path(),
+            "a folder without a run.mcap: not a run's folder",
+        ),
+        (odd.as_path(), "run.mcap: a directory, not an MCAP log"),
+        (huge.as_path(), "more than the 17,179,869,184 bytes (16 GiB"),
+    ] {
+        let t0 = Instant::now();
+        let (code, stdout, stderr) = report_within(
+            &[input.as_os_str(), "--out".as_ref(), rep.as_os_str()],
+            Duration::from_secs(5),
+        );
+        assert_eq!(code, Some(2), "{}: {stdout}\n{stderr}", input.display());
+        assert!(stderr.contains(says), "{}: {stderr}", input.display());
+        assert!(!stdout.contains("ticks"), "{stdout}");
+        assert!(t0.elapsed() < Duration::from_secs(5));
+    }
+    assert!(
+        !rep.join("report.json").exists(),
+        "a report was made from no log"
+    );
+    std::fs::remove_file(&huge).unwrap();
+}
+
+#[test]
+fn a_damaged_log_is_reported_around_its_damage() {
+    let out = temp_dir("damaged_log");
+    let s: Value = serde_json::from_str(&run_scene(
+        &repo_root().join("tasks/suture_slu_servo.toml"),
+        &out,
+        &["--no-plots", "--duration", "20s"],
+    ))
+    .unwrap();
+    let log = out.join("run.mcap");
+    let mut bytes = std::fs::read(&log).unwrap();
+    assert!(bytes.len() > 2_000_000, "{} bytes", bytes.len());
+    let ours = fulcrum_log::read(&log).unwrap();
+    // A /joints/commanded message halfway (its tick still counts: /solver closes a tick).
+    let middle = (ours.messages.len() / 2..)
+        .find(|&i| ours.messages[i].topic == "/joints/commanded")
+        .unwrap();
+    // Its record: the `middle`-th Message record, walking the records by their lengths.
+    let (mut at, mut seen, mut middle_at) = (8usize, 0, 0);
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == 0x05 {
+            if seen == middle {
+                middle_at = at;
+                break;
+            }
+            seen += 1;
+        }
+        at += 9 + len;
+    }
+    assert!(middle_at > 0);
+    // The first record (the Header, at byte 8) says it is 2^60 bytes long; that Message
+    // says it is 5 bytes shorter than it is (its JSON cut).
+    bytes[9..17].copy_from_slice(&(1u64 << 60).to_le_bytes());
+    let len = u64::from_le_bytes(bytes[middle_at + 1..middle_at + 9].try_into().unwrap());
+    bytes[middle_at + 1..middle_at + 9].copy_from_slice(&(len - 5).to_le_bytes());
+    std::fs::write(&log, &bytes).unwrap();
+    let rep = out.join("report");
+    let (code, stdout, stderr) = report_within(
+        &[
+            log.as_os_str(),
+            "--no-plots".as_ref(),
+            "--out".as_ref(),
+            rep.as_os_str(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(code, Some(6), "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("damaged at byte 8 (a Header record of length 1152921504606846976, with "),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!(
+            "damaged at byte {} (a Message on /joints/commanded whose JSON does not parse",
+            fulcrum_log::grouped(middle_at as u64)
+        )),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("report made from a damaged log (exit 6)"),
+        "{stderr}"
+    );
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r["damaged"], true);
+    assert_eq!(r["damage_regions"], 2);
+    assert_eq!(r["complete"], true, "the footer is whole");
+    assert_eq!(r["repair"], Value::Null, "a damaged log is not repaired");
+    let ticks = s["ticks"].as_u64().unwrap();
+    // Every tick is recovered: after the first region all, after the second about half.
+    assert_eq!(r["ticks"], ticks, "{r}");
+    assert_eq!(r["damage"][0]["ticks_after"], ticks);
+    let after = r["damage"][1]["ticks_after"].as_u64().unwrap();
+    assert!(
+        after > ticks / 3 && after < ticks * 2 / 3,
+        "{after} of {ticks}"
+    );
+    assert_eq!(
+        r["messages_read"].as_u64().unwrap() + 1,
+        ours.messages.len() as u64
+    );
+    assert_eq!(
+        std::fs::read(&log).unwrap(),
+        bytes,
+        "a damaged log is left as it is"
+    );
 }

@@ -697,7 +697,7 @@ fn closing_the_terminal_of_a_teleop_run_turns_torque_off() {
         )
         .unwrap();
         let out = dir.join("run");
-        let o = Command::new("python3")
+        let o = Command::new(fulcrum_tests::python::python())
             .arg(repo_root().join("tests/python/teleop_hangup.py"))
             .arg(fulcrum_bin())
             .arg(&scene)

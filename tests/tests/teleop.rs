@@ -429,7 +429,7 @@ fn the_terminal_ui_takes_keys_moves_the_gripper_and_q_stops() {
     let dir = temp_dir("teleop_pty");
     let out = dir.join("out");
     let script = repo_root().join("tests/python/teleop_pty.py");
-    let o = std::process::Command::new("python3")
+    let o = std::process::Command::new(fulcrum_tests::python::python())
         .arg(&script)
         .arg(fulcrum_tests::fulcrum_bin())
         .arg(scene())

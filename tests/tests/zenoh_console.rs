@@ -24,14 +24,15 @@ fn console_script() -> PathBuf {
     repo_root().join("framework/zenoh/examples/console.py")
 }
 
+/// The tests' Python (its venv has eclipse-zenoh, `fulcrum_tests::python`) and the bridge.
 fn require_python_zenoh() {
-    let ok = Command::new("python3")
+    let ok = Command::new(fulcrum_tests::python::python())
         .args(["-c", "import zenoh"])
         .status()
         .is_ok_and(|s| s.success());
     assert!(
         ok,
-        "the console tests need Python's eclipse-zenoh: python3 -m pip install eclipse-zenoh==1.10.2"
+        "the tests' Python has no eclipse-zenoh (tests/python/requirements.txt)"
     );
     assert!(
         zenoh_bin().exists(),
@@ -116,7 +117,7 @@ impl BridgedRun {
 /// Runs the console's checks against `run`; stops the run (SIGINT) when the checks are
 /// done if `interrupt`, and returns the console's measurements.
 fn console(run: &BridgedRun, port: u16, scene: &str, check: &str, interrupt: bool) -> Value {
-    let mut c = Command::new("python3")
+    let mut c = Command::new(fulcrum_tests::python::python())
         .arg(console_script())
         .args(["--connect", &format!("tcp/127.0.0.1:{port}")])
         .args(["--scene", scene, "--check", check, "--timeout", "0.25"])

@@ -110,7 +110,8 @@ enum Command {
     /// (each damaged region listed on stderr and in report.json's `damage`). Exit codes:
     /// 0 the report was made from a complete log or a killed run's; 2 refused, no report
     /// (not an MCAP log: an empty file, other bytes, a FIFO or device, a folder without
-    /// run.mcap, more than 16 GiB); 5 the report was made from a damaged log.
+    /// run.mcap, more than 16 GiB); 6 the report was made from a damaged log (distinct from
+    /// `run`'s 5, drives not confirmed off).
     Report {
         /// A run folder (its run.mcap) or an MCAP file.
         input: PathBuf,
@@ -611,8 +612,10 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
         r["log"].as_str().unwrap_or("?"),
         r["ticks"],
         r["last_t"],
-        if r["complete"] == false {
-            " (incomplete: the log ends before its footer; every complete record read)"
+        if r["damaged"] == true {
+            " (damaged: the report is made from the records around the damage, listed below)"
+        } else if r["complete"] == false {
+            " (incomplete: the log ends before its footer; every whole record before the cut read)"
         } else {
             ""
         }

@@ -79,9 +79,7 @@ fn main() {
         if !file.contains(only.as_str()) {
             continue;
         }
-        let Some(insts) = load_corpus(file) else {
-            continue;
-        };
+        let insts = load_corpus(file);
         let (n, m, r) = (insts[0].n, insts[0].m, insts[0].r_ls);
         println!("{file}: {} instances, n={n}, m={m}", insts.len());
         println!(

@@ -459,7 +459,8 @@ pub const MAX_TICKS: f64 = 4_294_967_296.0;
 /// than [`MAX_TICKS`].
 pub fn run_ticks(duration: f64, dt: f64) -> Result<u64, (String, String)> {
     let ticks = (duration / dt).round();
-    if !(ticks >= 1.0) {
+    // Written so that NaN (a zero dt, an infinite duration) is refused too.
+    if ticks.is_nan() || ticks < 1.0 {
         return Err((
             format!("{duration:e} s is shorter than one optimizer tick of {dt} s"),
             format!("at least {dt} s"),
@@ -490,7 +491,7 @@ pub fn servo_ratio(servo_dt: f64, dt: f64) -> Result<u64, (String, String)> {
         1.0 / dt,
         MAX_SERVO_CYCLES_PER_TICK / dt
     );
-    if !(ratio >= 1.0) || (ratio * servo_dt - dt).abs() > 1e-9 * dt.max(1e-9) {
+    if ratio.is_nan() || ratio < 1.0 || (ratio * servo_dt - dt).abs() > 1e-9 * dt.max(1e-9) {
         return Err((
             format!(
                 "a servo at {hz} Hz (period {servo_dt} s) does not divide the optimizer period \

@@ -240,6 +240,22 @@ impl Recorded {
             message,
         };
         let log = fulcrum_log::read(path).map_err(|e| err(format!("cannot read the log: {e}")))?;
+        // A replay is the operator's commands as they arrived, every one: a log with
+        // damage in it has lost some, and replaying the rest would be another operator.
+        if let Some(d) = log.damage.first() {
+            return Err(err(format!(
+                "the log is damaged ({} region(s), the first at byte {}): its commands cannot \
+                 be replayed whole; `fulcrum report` says where",
+                log.damage.len(),
+                d.offset
+            )));
+        }
+        if log.crc_mismatch.is_some() {
+            return Err(err(
+                "the log's data does not match its CRC: its commands cannot be trusted for a replay"
+                    .into(),
+            ));
+        }
         let mut rows: Vec<(f64, OperatorCommand)> = Vec::new();
         let mut last_tick: Option<u64> = None;
         for (i, m) in log

@@ -1,12 +1,16 @@
 //! The run's primary log: an MCAP file (`run.mcap`), one channel per stream, JSON
 //! messages described by JSON schemas, so that Foxglove opens and plots it and any MCAP
-//! reader (the Python `mcap` package, the `mcap` CLI) reads it. Written off the control
-//! loops (by the telemetry sink), unchunked, and handed to the OS every [`FLUSH_EVERY`]
-//! ticks and at a fault: after kill -9 the log is readable up to its last whole record by
-//! a reader that tolerates a missing footer (`mcap::read::Options::IgnoreEndMagic`; Python
-//! `StreamReader`). Unchunked because the writer keeps an index entry per chunk for the
-//! summary: at one chunk per 50 ticks that grew to 48 MB in 10 h; without chunks its memory
-//! stays fixed (the file has no chunk index, so a viewer scans it once to seek).
+//! reader (the Python `mcap` package, the `mcap` CLI) reads it. The format is written and
+//! read here, by our own code (`format`, `scan`; <https://mcap.dev/spec>), not by a
+//! dependency. Written off the control loops (by the telemetry sink), unchunked and
+//! uncompressed, and handed to the OS at its start, every [`FLUSH_EVERY`] ticks, at a fault
+//! and at an event: after kill -9 the log is whole up to its last whole record. Unchunked
+//! because a chunked writer keeps an index entry per chunk for the summary (48 MB after
+//! 10 h at one chunk per 50 ticks); this writer keeps one counter per channel, whatever the
+//! run's length (the file has no chunk index, so a viewer scans it once to seek).
+//! [`RunLog::finish`] ends the file as the spec says: DataEnd with the data section's
+//! CRC, the summary section (schemas, channels, statistics, metadata index), summary
+//! offsets, the footer with its CRC, the closing magic.
 //!
 //! Channels (all times `t` in s of the run's clock; every value SI):
 //! - `/joints/commanded`, `/joints/measured`: `{t, tick, name: [..], position: [..]}`
@@ -16,16 +20,36 @@
 //! - `/solver`: `{t, tick, status, active_rows, solve_us}`
 //! - `/operating_state`: `{t, state, reason}`, on each change (CRTK: ENABLED, DISABLED, FAULT)
 //! - `/faults`: `{t, message}`
+//! - `/events`: live parameter changes; `/input`: operator commands as they arrived
 //!
-//! [`read`] reads such a log back (the messages of every complete chunk, a killed run's
-//! too), for `fulcrum report`.
+//! [`read`] reads a log back for `fulcrum report` and the recorded input source: a
+//! complete log; a killed run's (`truncated`, every whole record before the cut); a
+//! damaged one (each damaged region listed in [`ReadBack::damage`], reading resumed at the
+//! next plausible record). It refuses what is not a log (an empty file, other bytes, a
+//! FIFO or a device, more than [`MAX_LOG_BYTES`]) with a message saying what it found.
+//! [`repair`] completes a killed run's log in place (summary and footer appended to its
+//! whole records), so that every MCAP reader opens it by default.
 
 use std::collections::BTreeMap;
+use std::fmt;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use serde_json::{json, Map, Value};
+
+mod crc32;
+mod format;
+mod load;
+mod repair;
+mod scan;
+#[cfg(test)]
+mod tests;
+
+use format::{Channel, MetadataIndex, Out, Schema, Stats, Summary};
+pub use load::MAX_LOG_BYTES;
+pub use repair::{repair, Repair};
+pub use scan::Problem;
 
 /// Ticks between two hand-overs of the log to the OS: what a killed run can lose at most
 /// (0.5 s at 100 Hz).
@@ -33,6 +57,9 @@ pub const FLUSH_EVERY: u64 = 50;
 
 /// The file name of the log in a run's folder.
 pub const FILE_NAME: &str = "run.mcap";
+
+/// The Header record's `library`.
+const LIBRARY: &str = concat!("fulcrum ", env!("CARGO_PKG_VERSION"));
 
 /// What the log holds, fixed at the start.
 #[derive(Clone, Debug, Default)]
@@ -76,10 +103,8 @@ pub struct TickLog<'a> {
     pub outputs: &'a [f64],
 }
 
-/// An open run log.
-pub struct RunLog {
-    w: mcap::Writer<BufWriter<File>>,
-    layout: Layout,
+/// The channel ids of the streams.
+struct Ids {
     commanded: u16,
     measured: Option<u16>,
     gripper: u16,
@@ -90,12 +115,28 @@ pub struct RunLog {
     faults: u16,
     events: u16,
     input: u16,
+}
+
+/// An open run log. What it holds is fixed at [`RunLog::create`] (the schemas, the
+/// channels, one message counter per channel, a buffer for one message): nothing grows
+/// with the number of messages.
+pub struct RunLog {
+    out: Out<BufWriter<File>>,
+    layout: Layout,
+    ids: Ids,
+    schemas: Vec<Schema>,
+    channels: Vec<Channel>,
+    metadata: Vec<MetadataIndex>,
+    stats: Stats,
+    /// One message's JSON, reused.
+    json: Vec<u8>,
     seq: u32,
     ticks: u64,
     last_state: Option<String>,
+    finished: bool,
 }
 
-fn err(e: impl std::fmt::Display) -> String {
+fn err(e: impl fmt::Display) -> String {
     format!("{FILE_NAME}: {e}")
 }
 
@@ -108,31 +149,87 @@ fn numbers(n: usize) -> Value {
 }
 
 impl RunLog {
-    /// Creates `path` and declares the channels.
+    /// Creates `path`, declares the channels and hands that to the OS (so that a run
+    /// killed at once leaves a log that [`repair`] completes).
     pub fn create(path: &Path, layout: Layout) -> Result<Self, String> {
-        let file = File::create(path).map_err(err)?;
-        let opts = mcap::WriteOptions::new()
-            .compression(None)
-            // Unchunked: the writer then keeps no per-chunk index, whose memory grew with
-            // the run (48 MB after 10 h at one chunk per 50 ticks), and a killed run's log
-            // reads up to its last whole record.
-            .use_chunks(false)
-            .profile("")
-            .library(concat!("fulcrum ", env!("CARGO_PKG_VERSION")));
-        let mut w = opts.create(BufWriter::new(file)).map_err(err)?;
-        let n = layout.joints.len();
-        let channel = |w: &mut mcap::Writer<BufWriter<File>>,
-                       topic: &str,
-                       schema_name: &str,
-                       schema: Value|
-         -> Result<u16, String> {
-            let text = serde_json::to_vec(&schema).map_err(err)?;
-            let sid = w
-                .add_schema(schema_name, "jsonschema", &text)
-                .map_err(err)?;
-            w.add_channel(sid, topic, "json", &BTreeMap::new())
-                .map_err(err)
+        // A file of its own, never written through a link planted in the folder.
+        let file = fulcrum_types::file::create_output(path).map_err(err)?;
+        let mut out = Out::new(BufWriter::new(file));
+        let mut start = format::MAGIC.to_vec();
+        format::header(&mut start, "", LIBRARY);
+        out.put(&start).map_err(err)?;
+        let mut log = RunLog {
+            out,
+            layout,
+            ids: Ids {
+                commanded: 0,
+                measured: None,
+                gripper: 0,
+                gripper_measured: None,
+                outputs: 0,
+                solver: 0,
+                state: 0,
+                faults: 0,
+                events: 0,
+                input: 0,
+            },
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            metadata: Vec::new(),
+            stats: Stats::default(),
+            json: Vec::with_capacity(1024),
+            seq: 0,
+            ticks: 0,
+            last_state: None,
+            finished: false,
         };
+        log.ids = log.declare()?;
+        log.write_metadata()?;
+        log.out.w.flush().map_err(err)?;
+        Ok(log)
+    }
+
+    /// Writes a channel (and its schema, the first time it is used) and returns its id.
+    fn channel(&mut self, topic: &str, schema_name: &str, schema: &Value) -> Result<u16, String> {
+        let data = serde_json::to_vec(schema).map_err(err)?;
+        let mut buf = Vec::new();
+        let schema_id = match self
+            .schemas
+            .iter()
+            .find(|s| s.name == schema_name && s.data == data)
+        {
+            Some(s) => s.id,
+            None => {
+                let s = Schema {
+                    id: self.schemas.len() as u16 + 1,
+                    name: schema_name.into(),
+                    encoding: "jsonschema".into(),
+                    data,
+                };
+                format::schema(&mut buf, &s);
+                self.schemas.push(s);
+                self.schemas.len() as u16
+            }
+        };
+        let c = Channel {
+            id: self.channels.len() as u16 + 1,
+            schema_id,
+            topic: topic.into(),
+            encoding: "json".into(),
+            metadata: BTreeMap::new(),
+        };
+        format::channel(&mut buf, &c);
+        self.out.put(&buf).map_err(err)?;
+        let id = c.id;
+        self.channels.push(c);
+        self.stats.counts.push(0);
+        Ok(id)
+    }
+
+    /// Declares the channels of the layout.
+    fn declare(&mut self) -> Result<Ids, String> {
+        let n = self.layout.joints.len();
+        let measured = self.layout.measured;
         let joints_schema = json!({
             "type": "object", "title": "fulcrum.JointState",
             "description": "joint positions, SI (m, rad), in state order",
@@ -145,88 +242,62 @@ impl RunLog {
             "properties": {"t": {"type": "number"}, "position": numbers(3), "drift": numbers(3),
                 "drift_norm": {"type": "number"}},
         });
-        let commanded = channel(
-            &mut w,
-            "/joints/commanded",
-            "fulcrum.JointState",
-            joints_schema.clone(),
-        )?;
-        let measured = if layout.measured {
-            Some(channel(
-                &mut w,
-                "/joints/measured",
-                "fulcrum.JointState",
-                joints_schema,
-            )?)
+        let commanded = self.channel("/joints/commanded", "fulcrum.JointState", &joints_schema)?;
+        let measured_id = if measured {
+            Some(self.channel("/joints/measured", "fulcrum.JointState", &joints_schema)?)
         } else {
             None
         };
-        let gripper = channel(
-            &mut w,
-            "/gripper/commanded",
-            "fulcrum.Gripper",
-            gripper_schema.clone(),
-        )?;
-        let gripper_measured = if layout.measured {
-            Some(channel(
-                &mut w,
-                "/gripper/measured",
-                "fulcrum.Gripper",
-                gripper_schema,
-            )?)
+        let gripper = self.channel("/gripper/commanded", "fulcrum.Gripper", &gripper_schema)?;
+        let gripper_measured = if measured {
+            Some(self.channel("/gripper/measured", "fulcrum.Gripper", &gripper_schema)?)
         } else {
             None
         };
         let mut props = Map::new();
         props.insert("t".into(), json!({"type": "number"}));
-        for o in &layout.outputs {
+        for o in &self.layout.outputs {
             props.insert(o.clone(), json!({"type": "number"}));
         }
-        let outputs = channel(
-            &mut w,
+        let outputs = self.channel(
             "/tasks/outputs",
             "fulcrum.TaskOutputs",
-            json!({"type": "object", "title": "fulcrum.TaskOutputs",
+            &json!({"type": "object", "title": "fulcrum.TaskOutputs",
                 "description": "task telemetry outputs, SI", "properties": props}),
         )?;
-        let solver = channel(
-            &mut w,
+        let solver = self.channel(
             "/solver",
             "fulcrum.Solve",
-            json!({"type": "object", "title": "fulcrum.Solve", "properties": {
+            &json!({"type": "object", "title": "fulcrum.Solve", "properties": {
                 "t": {"type": "number"}, "tick": {"type": "integer"},
                 "status": {"type": "string"}, "active_rows": {"type": "integer"},
                 "solve_us": {"type": "number"}}}),
         )?;
-        let state = channel(
-            &mut w,
+        let state = self.channel(
             "/operating_state",
             "fulcrum.OperatingState",
-            json!({"type": "object", "title": "fulcrum.OperatingState", "properties": {
+            &json!({"type": "object", "title": "fulcrum.OperatingState", "properties": {
                 "t": {"type": "number"}, "state": {"type": "string"}, "reason": {"type": "string"}}}),
         )?;
-        let faults = channel(
-            &mut w,
+        let faults = self.channel(
             "/faults",
             "fulcrum.Fault",
-            json!({"type": "object", "title": "fulcrum.Fault", "properties": {
+            &json!({"type": "object", "title": "fulcrum.Fault", "properties": {
                 "t": {"type": "number"}, "message": {"type": "string"}}}),
         )?;
-        let events = channel(
-            &mut w,
+        let events = self.channel(
             "/events",
             "fulcrum.ParameterChange",
-            json!({"type": "object", "title": "fulcrum.ParameterChange", "properties": {
+            &json!({"type": "object", "title": "fulcrum.ParameterChange", "properties": {
                 "t": {"type": "number"}, "tick": {"type": "integer"},
                 "task": {"type": "string"}, "parameter": {"type": "string"},
                 "value": {"type": "string"}, "applied": {"type": "boolean"},
                 "result": {"type": "string"}}}),
         )?;
-        let input = channel(
-            &mut w,
+        let input = self.channel(
             "/input",
             "fulcrum.OperatorCommand",
-            json!({"type": "object", "title": "fulcrum.OperatorCommand",
+            &json!({"type": "object", "title": "fulcrum.OperatorCommand",
                 "description": "an operator command as it arrived (before the runtime's checks): twist [v; w] in m/s and rad/s in `frame`; null for a non-finite value (refused by the checks); replayed by [input] source = \"recorded\" with this log as its file",
                 "properties": {
                 "t": {"type": "number"}, "tick": {"type": "integer"},
@@ -234,22 +305,9 @@ impl RunLog {
                 "angular": {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 3, "maxItems": 3},
                 "frame": {"type": "string"}, "clutch": {"type": "boolean"}, "deadman": {"type": "boolean"}}}),
         )?;
-        let mut meta = BTreeMap::new();
-        meta.insert("scene".to_string(), layout.scene.clone());
-        meta.insert("joints".to_string(), layout.joints.join(","));
-        meta.insert("joint_units".to_string(), layout.joint_units.join(","));
-        meta.insert("units".to_string(), "SI: m, rad, s".to_string());
-        meta.insert("measured".to_string(), layout.measured.to_string());
-        w.write_metadata(&mcap::records::Metadata {
-            name: "fulcrum.run".into(),
-            metadata: meta,
-        })
-        .map_err(err)?;
-        Ok(RunLog {
-            w,
-            layout,
+        Ok(Ids {
             commanded,
-            measured,
+            measured: measured_id,
             gripper,
             gripper_measured,
             outputs,
@@ -258,26 +316,48 @@ impl RunLog {
             faults,
             events,
             input,
-            seq: 0,
-            ticks: 0,
-            last_state: None,
         })
     }
 
+    /// The `fulcrum.run` metadata record, indexed in the summary.
+    fn write_metadata(&mut self) -> Result<(), String> {
+        let l = &self.layout;
+        let meta: BTreeMap<String, String> = [
+            ("scene", l.scene.clone()),
+            ("joints", l.joints.join(",")),
+            ("joint_units", l.joint_units.join(",")),
+            ("units", "SI: m, rad, s".to_string()),
+            ("measured", l.measured.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        let mut buf = Vec::new();
+        format::metadata(&mut buf, "fulcrum.run", &meta);
+        self.metadata.push(MetadataIndex {
+            offset: self.out.pos,
+            length: buf.len() as u64,
+            name: "fulcrum.run".into(),
+        });
+        self.out.put(&buf).map_err(err)
+    }
+
     fn put(&mut self, channel: u16, t: f64, v: &Value) -> Result<(), String> {
-        let data = serde_json::to_vec(v).map_err(err)?;
+        self.json.clear();
+        serde_json::to_writer(&mut self.json, v).map_err(err)?;
         self.seq = self.seq.wrapping_add(1);
-        self.w
-            .write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id: channel,
-                    sequence: self.seq,
-                    log_time: ns(t),
-                    publish_time: ns(t),
-                },
-                &data,
-            )
-            .map_err(err)
+        let time = ns(t);
+        let head = format::message_head(channel, self.seq, time, time, self.json.len());
+        self.out.put(&head).map_err(err)?;
+        self.out.put(&self.json).map_err(err)?;
+        // Channel ids are 1, 2, ...: the counter of channel `id` is at `id - 1`.
+        self.stats
+            .count(usize::from(channel.saturating_sub(1)), time);
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), String> {
+        self.out.w.flush().map_err(err)
     }
 
     /// Logs one tick on every tick channel; hands the log to the OS every [`FLUSH_EVERY`]
@@ -286,14 +366,14 @@ impl RunLog {
         let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         let v =
             json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": k.commanded});
-        self.put(self.commanded, k.t, &v)?;
-        if let (Some(ch), Some(m)) = (self.measured, k.measured) {
+        self.put(self.ids.commanded, k.t, &v)?;
+        if let (Some(ch), Some(m)) = (self.ids.measured, k.measured) {
             let v = json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": m});
             self.put(ch, k.t, &v)?;
         }
         let v = json!({"t": k.t, "position": k.gripper, "drift": k.drift, "drift_norm": norm(&k.drift)});
-        self.put(self.gripper, k.t, &v)?;
-        if let (Some(ch), Some((p, d))) = (self.gripper_measured, k.gripper_measured) {
+        self.put(self.ids.gripper, k.t, &v)?;
+        if let (Some(ch), Some((p, d))) = (self.ids.gripper_measured, k.gripper_measured) {
             let v = json!({"t": k.t, "position": p, "drift": d, "drift_norm": norm(&d)});
             self.put(ch, k.t, &v)?;
         }
@@ -302,13 +382,13 @@ impl RunLog {
         for (name, x) in self.layout.outputs.iter().zip(k.outputs) {
             o.insert(name.clone(), json!(x));
         }
-        self.put(self.outputs, k.t, &Value::Object(o))?;
+        self.put(self.ids.outputs, k.t, &Value::Object(o))?;
         let v = json!({"t": k.t, "tick": k.tick, "status": k.status,
             "active_rows": k.active_rows, "solve_us": k.solve_us});
-        self.put(self.solver, k.t, &v)?;
+        self.put(self.ids.solver, k.t, &v)?;
         self.ticks += 1;
         if self.ticks.is_multiple_of(FLUSH_EVERY) {
-            self.w.flush().map_err(err)?;
+            self.flush()?;
         }
         Ok(())
     }
@@ -320,15 +400,15 @@ impl RunLog {
         }
         self.last_state = Some(state.to_string());
         let v = json!({"t": t, "state": state, "reason": reason});
-        self.put(self.state, t, &v)
+        self.put(self.ids.state, t, &v)
     }
 
     /// Logs a fault (and hands the log to the OS: the fault is on disk at once).
     pub fn fault(&mut self, t: f64, message: &str) -> Result<(), String> {
         self.state(t, "FAULT", message)?;
         let v = json!({"t": t, "message": message});
-        self.put(self.faults, t, &v)?;
-        self.w.flush().map_err(err)
+        self.put(self.ids.faults, t, &v)?;
+        self.flush()
     }
 
     /// Logs a live parameter change, applied (`result` = the value in force) or refused
@@ -346,8 +426,8 @@ impl RunLog {
     ) -> Result<(), String> {
         let v = json!({"t": t, "tick": tick, "task": task, "parameter": parameter,
             "value": value, "applied": applied, "result": result});
-        self.put(self.events, t, &v)?;
-        self.w.flush().map_err(err)
+        self.put(self.ids.events, t, &v)?;
+        self.flush()
     }
 
     /// Logs an operator command as it arrived at tick `tick` (non-finite values as null).
@@ -365,12 +445,32 @@ impl RunLog {
             "linear": [num(twist[0]), num(twist[1]), num(twist[2])],
             "angular": [num(twist[3]), num(twist[4]), num(twist[5])],
             "frame": frame, "clutch": clutch, "deadman": deadman});
-        self.put(self.input, t, &v)
+        self.put(self.ids.input, t, &v)
     }
 
-    /// Writes the summary section (statistics) and the footer.
+    /// Ends the file: DataEnd, the summary section (schemas, channels, statistics,
+    /// metadata index), the summary offsets, the footer and the closing magic. Once: a
+    /// second call does nothing.
     pub fn finish(&mut self) -> Result<(), String> {
-        self.w.finish().map(|_| ()).map_err(err)
+        if self.finished {
+            return Ok(());
+        }
+        self.finished = true;
+        let summary = Summary {
+            schemas: &self.schemas,
+            channels: &self.channels,
+            stats: &self.stats,
+            metadata: &self.metadata,
+        };
+        format::write_end(&mut self.out, &summary).map_err(err)
+    }
+}
+
+impl Drop for RunLog {
+    /// A log dropped unfinished (a run that ended through an error or a panic) is still
+    /// ended as a complete file.
+    fn drop(&mut self) {
+        let _ = self.finish();
     }
 }
 
@@ -385,57 +485,86 @@ pub struct Logged {
     pub value: Value,
 }
 
+/// A damaged region of a log: bytes where a record should start and none does, up to the
+/// next plausible record.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Damage {
+    /// Where it starts: a byte offset from the start of the file.
+    pub offset: u64,
+    /// The bytes skipped, to the next plausible record (or to the end of the file).
+    pub skipped: u64,
+    /// What was found at `offset`.
+    pub problem: Problem,
+    /// Messages read before it.
+    pub messages_before: usize,
+    /// Messages read after it, to the end of the file.
+    pub messages_after: usize,
+}
+
+impl fmt::Display for Damage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "damaged at byte {} ({}), {} bytes skipped, {} messages read after it",
+            grouped(self.offset),
+            self.problem,
+            grouped(self.skipped),
+            grouped(self.messages_after as u64)
+        )
+    }
+}
+
+/// `n` with thousands separators: 9,123.
+pub fn grouped(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
 /// What [`read`] found.
 #[derive(Clone, Debug, Default)]
 pub struct ReadBack {
-    /// Every whole message, in file order.
+    /// Every whole message, in file order (around damaged regions, if any).
     pub messages: Vec<Logged>,
-    /// Whether the file ended before its footer (a run killed, or still writing): the
+    /// Whether the file ends before its footer (a run killed, or still writing): the
     /// messages are those before the cut.
     pub truncated: bool,
     /// The run's metadata (`scene`, `joints`, `units`).
     pub metadata: BTreeMap<String, String>,
+    /// Each damaged region, in file order; empty for a complete log and for a killed
+    /// run's (whose cut tail is [`ReadBack::tail_bytes`], not damage).
+    pub damage: Vec<Damage>,
+    /// The bytes after the last whole record of a truncated log (its cut record); 0 for a
+    /// complete one.
+    pub tail_bytes: u64,
+    /// A data section whose bytes do not match the CRC its DataEnd record holds: (stored,
+    /// computed). With no damaged region, a byte changed inside a record.
+    pub crc_mismatch: Option<(u32, u32)>,
 }
 
-/// Reads a run log, a killed run's too (up to its last whole record).
+/// Reads a run log: a complete one, a killed run's (up to its last whole record), a
+/// damaged one (around its damage). Refuses what is not an MCAP log, saying what it is.
 pub fn read(path: &Path) -> Result<ReadBack, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut out = ReadBack::default();
-    let complete = mcap::MessageStream::new(&bytes).is_ok()
-        && bytes.ends_with(mcap::MAGIC)
-        && mcap::Summary::read(&bytes).is_ok();
-    out.truncated = !complete;
-    let stream =
-        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-            .map_err(|e| format!("{}: not an MCAP file: {e}", path.display()))?;
-    for m in stream {
-        let Ok(m) = m else {
-            // A record cut by the end of a killed run's file: what came before stands.
-            out.truncated = true;
-            break;
-        };
-        let value: Value = serde_json::from_slice(&m.data)
-            .map_err(|e| format!("{}: message on {}: {e}", path.display(), m.channel.topic))?;
-        out.messages.push(Logged {
-            topic: m.channel.topic.clone(),
-            t: m.log_time as f64 * 1e-9,
-            value,
-        });
-    }
-    if let Ok(records) = mcap::read::LinearReader::new_with_options(
-        &bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    ) {
-        // A cut record is an error the reader repeats: stop at the first one.
-        for r in records {
-            match r {
-                Ok(mcap::records::Record::Metadata(m)) if m.name == "fulcrum.run" => {
-                    out.metadata = m.metadata;
-                }
-                Ok(_) => {}
-                Err(_) => break,
-            }
-        }
-    }
-    Ok(out)
+    let bytes = load::load(path)?;
+    read_bytes(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// [`read`] of a file's bytes.
+fn read_bytes(bytes: &[u8]) -> Result<ReadBack, String> {
+    load::check_magic(bytes)?;
+    let s = scan::Scan::run(bytes, true);
+    Ok(ReadBack {
+        messages: s.messages,
+        truncated: !s.complete,
+        metadata: s.metadata,
+        damage: s.damage,
+        tail_bytes: s.tail as u64,
+        crc_mismatch: s.crc_mismatch,
+    })
 }

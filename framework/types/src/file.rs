@@ -136,20 +136,25 @@ pub fn read_regular(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, File
     Ok(bytes)
 }
 
-/// Creates `path` for writing as a new regular file: whatever is at the path (an old
-/// output, or a symbolic link planted there) is removed first (a link itself, never what
-/// it points to), and the file is created with `create_new` (O_CREAT | O_EXCL, which never
-/// follows a link), so a run writes only into its own files: a `timing.csv` link to
-/// another file once had that file overwritten. A directory at the path is refused.
+/// Creates `path` for writing as a new regular file: an old file or a symbolic link
+/// planted at the path is removed first (a link itself, never what it points to), and the
+/// file is created with `create_new` (O_CREAT | O_EXCL, which never follows a link), so a
+/// run writes only into its own files: a `timing.csv` link to another file once had that
+/// file overwritten. Anything else at the path (a directory, a device, a FIFO) is refused
+/// and left alone.
 pub fn create_output(path: &Path) -> std::io::Result<std::fs::File> {
     match std::fs::symlink_metadata(path) {
-        Ok(m) if m.is_dir() => {
+        // An old output or a planted link: removed (the link itself).
+        Ok(m) if m.is_file() || m.file_type().is_symlink() => std::fs::remove_file(path)?,
+        // A directory, a device, a FIFO: never removed (`--dump-qp /dev/null` must not
+        // take /dev/null away), refused.
+        Ok(m) => {
             return Err(std::io::Error::other(format!(
-                "{} is a directory, not an output file",
-                path.display()
+                "{} is {}, not an output file",
+                path.display(),
+                kind(&m.file_type())
             )))
         }
-        Ok(_) => std::fs::remove_file(path)?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
         Err(e) => return Err(e),
     }
@@ -231,6 +236,19 @@ mod tests {
                 .contains("bad.toml:2:6: the scene is not UTF-8"),
             "{e}"
         );
+        // An output never replaces what is not a file or a link.
+        let e = create_output(Path::new("/dev/null")).unwrap_err();
+        assert!(e.to_string().contains("a character device"), "{e}");
+        assert!(Path::new("/dev/null").exists());
+        let link = dir.join("link.csv");
+        std::os::unix::fs::symlink(&big, &link).unwrap();
+        write_output(&link, b"x").unwrap();
+        assert_eq!(
+            std::fs::read(&big).unwrap().len(),
+            101,
+            "written through the link"
+        );
+        assert_eq!(std::fs::read(&link).unwrap(), b"x");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

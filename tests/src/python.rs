@@ -1,0 +1,104 @@
+//! The Python the tests run: a virtual environment of their own (`target/python-venv`),
+//! made on first use with the pinned packages of `tests/python/requirements.txt`, so that
+//! the README's test command is all the set-up anyone does (it used to need a `pip install`
+//! nobody was told about). Made once per build folder, under a file lock (test binaries run
+//! one after another, their tests in parallel); reused while the requirements are unchanged.
+//!
+//! `FULCRUM_TEST_PYTHON` names a Python that already has the packages instead (no venv is
+//! made). When the venv cannot be made (no python3, no `venv` module, no access to PyPI),
+//! every test that needs it fails with the same message, naming what is missing.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use crate::{build_dir, repo_root};
+
+/// The interpreter of the tests' venv (made if needed), or why there is none.
+pub fn try_python() -> Result<PathBuf, String> {
+    static PY: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    PY.get_or_init(|| match std::env::var_os("FULCRUM_TEST_PYTHON") {
+        Some(p) => Ok(PathBuf::from(p)),
+        None => venv(&build_dir().join("..").join("python-venv")),
+    })
+    .clone()
+}
+
+/// The interpreter of the tests' venv; fails the calling test with the reason there is
+/// none.
+pub fn python() -> PathBuf {
+    try_python().unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn requirements() -> PathBuf {
+    repo_root().join("tests/python/requirements.txt")
+}
+
+/// Makes (or finds) the venv at `dir` with the requirements installed.
+fn venv(dir: &Path) -> Result<PathBuf, String> {
+    let py = dir.join("bin/python3");
+    let req = std::fs::read_to_string(requirements())
+        .map_err(|e| format!("{}: {e}", requirements().display()))?;
+    let stamp = dir.join("requirements.installed");
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let lock =
+        std::fs::File::create(dir.join(".lock")).map_err(|e| format!("{}: {e}", dir.display()))?;
+    // SAFETY: flock on the descriptor of `lock`, open for the call and held to the end.
+    unsafe {
+        use std::os::unix::io::AsRawFd;
+        libc::flock(lock.as_raw_fd(), libc::LOCK_EX);
+    }
+    if py.exists() && std::fs::read_to_string(&stamp).is_ok_and(|s| s == req) {
+        return Ok(py);
+    }
+    let fail = |what: &str, out: Option<std::process::Output>| {
+        let tail = out.map(|o| {
+            let t = String::from_utf8_lossy(&o.stderr).into_owned()
+                + &String::from_utf8_lossy(&o.stdout);
+            t.lines()
+                .rev()
+                .take(12)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect::<Vec<_>>()
+                .join("\n")
+        });
+        format!(
+            "the tests' Python tools ({}) could not be installed into {}: {what}{}\n\
+             The tests need python3 (3.8 or newer) with its `venv` module (Debian: \
+             python3-venv) and access to PyPI, once; or set FULCRUM_TEST_PYTHON to a Python \
+             that has those packages.",
+            requirements().display(),
+            dir.display(),
+            tail.map(|t| format!(":\n{t}")).unwrap_or_default()
+        )
+    };
+    if !py.exists() {
+        let o = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(dir)
+            .output()
+            .map_err(|e| fail(&format!("python3 cannot be run ({e})"), None))?;
+        if !o.status.success() {
+            return Err(fail("`python3 -m venv` failed", Some(o)));
+        }
+    }
+    let o = Command::new(&py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-r",
+        ])
+        .arg(requirements())
+        .output()
+        .map_err(|e| fail(&format!("{} cannot be run ({e})", py.display()), None))?;
+    if !o.status.success() {
+        return Err(fail("`pip install` failed", Some(o)));
+    }
+    std::fs::write(&stamp, req).map_err(|e| format!("{}: {e}", stamp.display()))?;
+    Ok(py)
+}
