@@ -34,21 +34,25 @@ fn requirements() -> PathBuf {
     repo_root().join("tests/python/requirements.txt")
 }
 
-/// Makes (or finds) the venv at `dir` with the requirements installed.
+/// Makes (or finds) the venv at `dir` with the requirements installed. It is made in a
+/// sibling folder and renamed into place once its packages are in, so that a run cut short
+/// (a killed test, a full disk) leaves no half-made venv that later runs would trust.
 fn venv(dir: &Path) -> Result<PathBuf, String> {
     let py = dir.join("bin/python3");
     let req = std::fs::read_to_string(requirements())
         .map_err(|e| format!("{}: {e}", requirements().display()))?;
-    let stamp = dir.join("requirements.installed");
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let lock =
-        std::fs::File::create(dir.join(".lock")).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let stamp = |d: &Path| d.join("requirements.installed");
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+    let lock_path = dir.with_extension("lock");
+    let lock = std::fs::File::create(&lock_path)
+        .map_err(|e| format!("{}: {e}", lock_path.display()))?;
     // SAFETY: flock on the descriptor of `lock`, open for the call and held to the end.
     unsafe {
         use std::os::unix::io::AsRawFd;
         libc::flock(lock.as_raw_fd(), libc::LOCK_EX);
     }
-    if py.exists() && std::fs::read_to_string(&stamp).is_ok_and(|s| s == req) {
+    if py.exists() && std::fs::read_to_string(stamp(dir)).is_ok_and(|s| s == req) {
         return Ok(py);
     }
     let fail = |what: &str, out: Option<std::process::Output>| {
@@ -74,17 +78,17 @@ fn venv(dir: &Path) -> Result<PathBuf, String> {
             tail.map(|t| format!(":\n{t}")).unwrap_or_default()
         )
     };
-    if !py.exists() {
-        let o = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(dir)
-            .output()
-            .map_err(|e| fail(&format!("python3 cannot be run ({e})"), None))?;
-        if !o.status.success() {
-            return Err(fail("`python3 -m venv` failed", Some(o)));
-        }
+    let partial = dir.with_extension("partial");
+    let _ = std::fs::remove_dir_all(&partial);
+    let o = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&partial)
+        .output()
+        .map_err(|e| fail(&format!("python3 cannot be run ({e})"), None))?;
+    if !o.status.success() {
+        return Err(fail("`python3 -m venv` failed", Some(o)));
     }
-    let o = Command::new(&py)
+    let o = Command::new(partial.join("bin/python3"))
         .args([
             "-m",
             "pip",
@@ -95,10 +99,14 @@ fn venv(dir: &Path) -> Result<PathBuf, String> {
         ])
         .arg(requirements())
         .output()
-        .map_err(|e| fail(&format!("{} cannot be run ({e})", py.display()), None))?;
+        .map_err(|e| fail(&format!("{} cannot be run ({e})", partial.display()), None))?;
     if !o.status.success() {
         return Err(fail("`pip install` failed", Some(o)));
     }
-    std::fs::write(&stamp, req).map_err(|e| format!("{}: {e}", stamp.display()))?;
+    std::fs::write(stamp(&partial), req).map_err(|e| format!("{}: {e}", partial.display()))?;
+    // Scripts in bin/ keep the partial path in their #! line; the tests only ever run
+    // `python3 -m ...`, which finds its venv from where the interpreter is.
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::rename(&partial, dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     Ok(py)
 }
