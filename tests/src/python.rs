@@ -45,8 +45,8 @@ fn venv(dir: &Path) -> Result<PathBuf, String> {
     let parent = dir.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
     let lock_path = dir.with_extension("lock");
-    let lock = std::fs::File::create(&lock_path)
-        .map_err(|e| format!("{}: {e}", lock_path.display()))?;
+    let lock =
+        std::fs::File::create(&lock_path).map_err(|e| format!("{}: {e}", lock_path.display()))?;
     // SAFETY: flock on the descriptor of `lock`, open for the call and held to the end.
     unsafe {
         use std::os::unix::io::AsRawFd;
