@@ -169,6 +169,11 @@ fn fulcrum_new_writes_crates_that_build_test_and_are_listed() {
         assert_eq!(code, 0, "{out}{err}");
         let manifest = dir.join(name).join("Cargo.toml");
         assert!(manifest.is_file(), "{out}");
+        if kind == "robot" {
+            // A robot is written with the Jacobian check in its test (run just below).
+            let code = std::fs::read_to_string(dir.join(name).join("src/lib.rs")).unwrap();
+            assert!(code.contains("check::worst_error"), "{code}");
+        }
         cargo_build(&manifest, &target);
         // Its own test passes.
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());

@@ -56,6 +56,8 @@ fn random_state(rng: &mut Rng, names: &[String]) -> Vec<f64> {
 
 fn check_jacobians(name: &str, scene: &str, states: usize, seed: u64) {
     let mut a = assemble_text(name, scene).unwrap();
+    // Every frame, the published ones too (they are evaluated only once asked for).
+    a.chain.ask_all_frames();
     let names: Vec<String> = a.chain.joints().iter().map(|j| j.name.clone()).collect();
     let mut rng = Rng::new(seed);
     let mut worst = 0.0f64;

@@ -2,6 +2,7 @@
 //! kinematics of a scene's chain, runs scenes, re-solves dumped QPs.
 
 mod bench;
+mod kinematics;
 mod new;
 mod qp;
 
@@ -11,10 +12,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use fulcrum_host::assemble::{fmt_coord, parse_coord_value};
+use fulcrum_host::assemble::fmt_coord;
 use fulcrum_host::loader::{default_search_path, Discovered};
 use fulcrum_host::{assemble, Registry, Scene};
-use serde_json::json;
 
 #[derive(Parser)]
 #[command(
@@ -148,7 +148,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Print the gripper pose, the world-frame Jacobian and the actuator values.
+    /// Print a frame's pose (the gripper's by default), its world-frame Jacobian and the
+    /// actuator values; or, with --check, compare every frame's Jacobian with finite
+    /// differences (exit 1 when one is off by more than 1e-6).
     Kinematics {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -156,9 +158,16 @@ enum Command {
         /// unit without spaces (`45deg`, `10mm`). Default: the scene's start state.
         #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
         state: Option<String>,
+        /// The frame to print (`fulcrum check` lists them), e.g. `arm.panda_link4`.
+        #[arg(long, default_value = "gripper")]
+        frame: String,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Check every frame's Jacobian against central finite differences at the start
+        /// state (or --state) and at 20 random states within the limits.
+        #[arg(long)]
+        check: bool,
     },
 }
 
@@ -187,9 +196,23 @@ fn main() -> ExitCode {
             0
         }),
         Command::Check { scene } => cmd_check(scene).map(|()| 0),
-        Command::Kinematics { scene, state, json } => {
-            cmd_kinematics(scene, state, json).map(|()| 0)
-        }
+        Command::Kinematics {
+            scene,
+            state,
+            frame,
+            json,
+            check,
+        } => load(&scene).and_then(|(_, a)| {
+            kinematics::cmd_kinematics(
+                a,
+                kinematics::Options {
+                    state,
+                    frame,
+                    json,
+                    check,
+                },
+            )
+        }),
         Command::Teleop {
             scene,
             out,
@@ -503,104 +526,6 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             "backend: plugin `{name}` ({}), parameters validated (the device is opened by `run` only)",
             file.display()
         );
-    }
-    Ok(())
-}
-
-fn cmd_kinematics(path: PathBuf, state: Option<String>, json_out: bool) -> Result<(), String> {
-    let (_scene, mut a) = load(&path)?;
-    let q: Vec<f64> = match state {
-        None => a.start.clone(),
-        Some(text) => {
-            let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-            if parts.len() != a.chain.dof() {
-                let names: Vec<&str> = a.chain.joints().iter().map(|j| j.name.as_str()).collect();
-                return Err(format!(
-                    "--state has {} values, the chain has {} joints ({})",
-                    parts.len(),
-                    a.chain.dof(),
-                    names.join(", ")
-                ));
-            }
-            parts
-                .iter()
-                .zip(a.chain.joints())
-                .map(|(p, j)| parse_coord_value(p, j))
-                .collect::<Result<_, _>>()?
-        }
-    };
-    a.chain.evaluate(&q).map_err(|e| e.to_string())?;
-    let pose = a.chain.gripper_pose();
-    let p = pose.translation.vector;
-    let r = pose.rotation.matrix();
-    let jac = a.chain.gripper_jacobian();
-    let rows: Vec<Vec<f64>> = (0..6)
-        .map(|i| (0..a.chain.dof()).map(|c| jac[(i, c)]).collect())
-        .collect();
-    let rot: Vec<Vec<f64>> = (0..3)
-        .map(|i| (0..3).map(|c| r[(i, c)]).collect())
-        .collect();
-    let act: Vec<f64> = a.chain.actuator_values().iter().copied().collect();
-    if json_out {
-        let out = json!({
-            "joints": a.chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
-            "state": q,
-            "position": [p.x, p.y, p.z],
-            "rotation": rot,
-            "jacobian": rows,
-            "actuators": act,
-            "actuator_names": a.chain.actuators().iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
-            "robots": a.robots.iter().map(|r| json!({
-                "name": r.name,
-                "plugin": r.plugin,
-                "parameters": r.parameters.iter().map(|(s, v)| (s.name.clone(), fulcrum_report::param_json(v))).collect::<serde_json::Map<_, _>>(),
-            })).collect::<Vec<_>>(),
-            "units": {
-                "state": a.chain.joints().iter().map(|j| j.motion.unit()).collect::<Vec<_>>(),
-                "position": "m",
-                "rotation": "1 (R_world_gripper, row-major)",
-                "jacobian": "world-frame twist [v (m/s); omega (rad/s)] of the gripper origin per unit joint rate (m/s or rad/s)",
-                "actuators": a.chain.actuators().iter().map(|c| c.motion.unit()).collect::<Vec<_>>(),
-            },
-        });
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
-        );
-        return Ok(());
-    }
-    outln!("state:");
-    for (j, v) in a.chain.joints().iter().zip(&q) {
-        outln!("  {:<10} {}", j.name, fmt_coord(*v, j.motion));
-    }
-    outln!(
-        "gripper position (world, m): [{:.9}, {:.9}, {:.9}]",
-        p.x,
-        p.y,
-        p.z
-    );
-    outln!("gripper rotation R_world_gripper:");
-    for row in &rot {
-        outln!("  [{:>12.9} {:>12.9} {:>12.9}]", row[0], row[1], row[2]);
-    }
-    outln!(
-        "Jacobian J_xs (world frame, rows [v; ω], columns {}):",
-        a.chain
-            .joints()
-            .iter()
-            .map(|j| j.name.as_str())
-            .collect::<Vec<_>>()
-            .join(" ")
-    );
-    for row in &rows {
-        let cells: Vec<String> = row.iter().map(|x| format!("{x:>11.6}")).collect();
-        outln!("  {}", cells.join(" "));
-    }
-    if !act.is_empty() {
-        outln!("actuators:");
-        for (c, v) in a.chain.actuators().iter().zip(&act) {
-            outln!("  {:<10} {}", c.name, fmt_coord(*v, c.motion));
-        }
     }
     Ok(())
 }

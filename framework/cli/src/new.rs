@@ -229,6 +229,22 @@ mod tests {{
         assert_eq!({ty}::NAME, "{name}");
         assert_eq!({ty}::PARAMS.len(), 2);
     }}
+
+    /// The Jacobian (and those of any frame it publishes) against central differences
+    /// of the poses, at 20 random states within the joints' limits: relative error at
+    /// most 1e-6 (the differences themselves err by about 1e-10). Keep this test when
+    /// you change the kinematics: it is what catches a wrong column.
+    #[test]
+    fn its_jacobian_matches_finite_differences() {{
+        let mut robot = {ty} {{
+            axis: Direction([0.6, 0.0, 0.8]),
+            travel: 0.02,
+            joints: Vec::new(),
+        }};
+        robot.joint().unwrap();
+        let worst = fulcrum_plugin_api::check::worst_error(&robot, 20, 1).unwrap();
+        assert!(worst <= 1e-6, "worst relative error {{worst:e}}");
+    }}
 }}
 "#
     )

@@ -26,13 +26,21 @@ struct LinkState {
     act_offset: usize,
     n_act: usize,
     eval: RobotEval,
+    /// Frame indices of its base, of its first published frame, and of its tool.
+    base_frame: usize,
+    first_published: usize,
+    tool_frame: usize,
 }
 
 /// One named frame of the chain.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameInfo {
-    /// `world`, `NAME.base`, `NAME.tool`, or `gripper` (the last tool frame).
+    /// `world`, `NAME.base`, `NAME.FRAME` (a frame the robot publishes), `NAME.tool`, or
+    /// `gripper` (the last tool frame).
     pub name: String,
+    /// For a published frame: the robot (link index) and its index among the robot's
+    /// frames. Published frames are evaluated only once asked for ([`Chain::ask_frame`]).
+    pub published: Option<(usize, usize)>,
 }
 
 /// A composed chain with its evaluation buffers (allocated once in [`Chain::new`]).
@@ -74,6 +82,11 @@ pub enum ChainError {
         /// What it reported.
         error: ModelError,
     },
+    /// Two frames of the chain would have one name (a robot publishing `base` or `tool`).
+    DuplicateFrame {
+        /// The name.
+        name: String,
+    },
     /// A robot produced NaN or infinite output.
     NonFinite {
         /// Robot instance name.
@@ -98,6 +111,11 @@ impl std::fmt::Display for ChainError {
                 "state has {found} values but the chain has {expected} joints"
             ),
             ChainError::Robot { robot, error } => write!(f, "robot `{robot}`: {error}"),
+            ChainError::DuplicateFrame { name } => write!(
+                f,
+                "two frames of the chain are named `{name}`: a robot may not publish a frame \
+                 named `base` or `tool`, nor one name twice"
+            ),
             ChainError::NonFinite { robot, output } => {
                 write!(f, "robot `{robot}` produced a non-finite {output}")
             }
@@ -152,15 +170,39 @@ impl Chain {
         let mut raw_joints: Vec<(String, Coord)> = Vec::new();
         let mut raw_acts: Vec<(String, Coord)> = Vec::new();
         let (mut offset, mut act_offset) = (0, 0);
-        for l in &links {
+        let mut frames = vec![FrameInfo {
+            name: "world".into(),
+            published: None,
+        }];
+        for (li, l) in links.iter().enumerate() {
             let dof = l.model.joints().len();
             let n_act = l.model.actuators().len();
+            let base_frame = frames.len();
+            frames.push(FrameInfo {
+                name: format!("{}.base", l.name),
+                published: None,
+            });
+            let first_published = frames.len();
+            for (k, f) in l.model.frames().iter().enumerate() {
+                frames.push(FrameInfo {
+                    name: format!("{}.{f}", l.name),
+                    published: Some((li, k)),
+                });
+            }
+            let tool_frame = frames.len();
+            frames.push(FrameInfo {
+                name: format!("{}.tool", l.name),
+                published: None,
+            });
             states.push(LinkState {
                 offset,
                 dof,
                 act_offset,
                 n_act,
                 eval: RobotEval::new(dof, n_act),
+                base_frame,
+                first_published,
+                tool_frame,
             });
             raw_joints.extend(l.model.joints().iter().map(|j| (l.name.clone(), j.clone())));
             raw_acts.extend(
@@ -172,34 +214,79 @@ impl Chain {
             offset += dof;
             act_offset += n_act;
         }
-        let joints = qualify(raw_joints);
-        let actuators = qualify(raw_acts);
-        let mut frames = vec![FrameInfo {
-            name: "world".into(),
-        }];
-        for l in &links {
-            frames.push(FrameInfo {
-                name: format!("{}.base", l.name),
-            });
-            frames.push(FrameInfo {
-                name: format!("{}.tool", l.name),
-            });
-        }
         frames.push(FrameInfo {
             name: "gripper".into(),
+            published: None,
         });
-        let nf = frames.len();
+        for (i, f) in frames.iter().enumerate() {
+            if frames[..i].iter().any(|o| o.name == f.name) {
+                return Err(ChainError::DuplicateFrame {
+                    name: f.name.clone(),
+                });
+            }
+        }
+        let joints = qualify(raw_joints);
+        let actuators = qualify(raw_acts);
+        // A published frame nobody asked for reads NaN: a task that reads it by mistake
+        // fails loudly instead of steering on a stale or zero pose.
+        let poses = frames
+            .iter()
+            .map(|f| match f.published {
+                None => IsometryMatrix3::identity(),
+                Some(_) => IsometryMatrix3::from_parts(
+                    Translation3::new(f64::NAN, f64::NAN, f64::NAN),
+                    Rotation3::from_matrix_unchecked(Matrix3::from_element(f64::NAN)),
+                ),
+            })
+            .collect();
+        let jacobians = frames
+            .iter()
+            .map(|f| match f.published {
+                None => DMatrix::zeros(6, offset),
+                Some(_) => DMatrix::from_element(6, offset, f64::NAN),
+            })
+            .collect();
         Ok(Chain {
             links,
             states,
-            poses: vec![IsometryMatrix3::identity(); nf],
-            jacobians: vec![DMatrix::zeros(6, offset); nf],
+            poses,
+            jacobians,
             actuator_values: DVector::zeros(act_offset),
             actuator_jacobian: DMatrix::zeros(act_offset, offset),
             joints,
             actuators,
             frames,
         })
+    }
+
+    /// Asks for frame `i` at every later evaluation (at setup: it allocates). The base,
+    /// tool, world and gripper frames are always evaluated; a published frame only once
+    /// asked for. False when there is no frame `i`.
+    pub fn ask_frame(&mut self, i: usize) -> bool {
+        match self.frames.get(i).map(|f| f.published) {
+            None => false,
+            Some(None) => true,
+            Some(Some((li, k))) => {
+                self.states[li].eval.ask_frame(k);
+                true
+            }
+        }
+    }
+
+    /// Asks for every frame (`fulcrum kinematics`, the Jacobian check).
+    pub fn ask_all_frames(&mut self) {
+        for i in 0..self.frames.len() {
+            self.ask_frame(i);
+        }
+    }
+
+    /// True when frame `i` is evaluated (not a published frame nobody asked for).
+    pub fn frame_is_live(&self, i: usize) -> bool {
+        match self.frames.get(i).map(|f| f.published) {
+            None => false,
+            Some(None) => true,
+            Some(Some((li, k))) => self.states[li].eval.asked_position(k).is_some(),
+        }
     }
 
     /// Number of state coordinates (columns of every Jacobian).
@@ -237,7 +324,8 @@ impl Chain {
         let s = &self.states[i];
         s.act_offset..s.act_offset + s.n_act
     }
-    /// The frames: `world`, then `NAME.base`, `NAME.tool` per robot, then `gripper`.
+    /// The frames: `world`, then per robot `NAME.base`, the frames it publishes
+    /// (`NAME.FRAME`), `NAME.tool`, then `gripper`.
     pub fn frames(&self) -> &[FrameInfo] {
         &self.frames
     }
@@ -260,24 +348,22 @@ impl Chain {
             });
         }
         let mut pose = IsometryMatrix3::identity();
-        // Jacobian of the current reference frame's origin; starts at the world (zero).
-        let mut fi = 0;
         self.poses[0] = pose;
         self.jacobians[0].fill(0.0);
+        // The frame the next robot is mounted on (the world, then each tool).
         let mut prev = 0usize;
         for (li, link) in self.links.iter_mut().enumerate() {
             let st = &mut self.states[li];
             // Base frame: rigidly attached to the previous frame.
             let base = pose * link.mount;
-            fi += 1;
+            let bi = st.base_frame;
             let r = base.translation.vector - pose.translation.vector;
-            let (before, after) = self.jacobians.split_at_mut(fi);
+            let (before, after) = self.jacobians.split_at_mut(bi);
             copy_matrix(&mut after[0], &before[prev]);
             skew_mul_sub(&mut after[0], &r, st.offset);
-            self.poses[fi] = base;
-            let base_fi = fi;
+            self.poses[bi] = base;
 
-            // Tool frame: the robot's own motion.
+            // Tool frame (and asked published frames): the robot's own motion.
             link.model
                 .evaluate(&q[st.offset..st.offset + st.dof], &mut st.eval)
                 .map_err(|error| ChainError::Robot {
@@ -285,25 +371,29 @@ impl Chain {
                     error,
                 })?;
             check_finite(&link.name, &st.eval)?;
-            let t_base_tool = isometry_from_column_major(&st.eval.pose);
-            let tool = base * t_base_tool;
-            fi += 1;
-            let r = tool.translation.vector - base.translation.vector;
-            let (before, after) = self.jacobians.split_at_mut(fi);
-            let jt = &mut after[0];
-            copy_matrix(jt, &before[base_fi]);
-            skew_mul_sub(jt, &r, st.offset);
-            let rb = base.rotation.matrix();
-            let own = st.eval.jacobian.as_slice().chunks_exact(6);
-            let cols = jt.as_mut_slice()[6 * st.offset..].chunks_exact_mut(6);
-            for (src, dst) in own.take(st.dof).zip(cols) {
-                let v = rb * Vector3::new(src[0], src[1], src[2]);
-                let w = rb * Vector3::new(src[3], src[4], src[5]);
-                dst[..3].copy_from_slice(v.as_slice());
-                dst[3..].copy_from_slice(w.as_slice());
+            let tool = base * isometry_from_column_major(&st.eval.pose);
+            let own = st.eval.jacobian.as_slice();
+            compose(
+                &mut self.jacobians,
+                bi,
+                st.tool_frame,
+                &base,
+                &tool,
+                own,
+                st,
+            );
+            self.poses[st.tool_frame] = tool;
+            for (a, &k) in st.eval.frame_indices.iter().enumerate() {
+                let fi = st.first_published + k;
+                let mut m = [0.0; 16];
+                m.copy_from_slice(&st.eval.frame_poses[16 * a..16 * a + 16]);
+                let frame = base * isometry_from_column_major(&m);
+                let n = 6 * st.dof;
+                let own = &st.eval.frame_jacobians[n * a..n * (a + 1)];
+                compose(&mut self.jacobians, bi, fi, &base, &frame, own, st);
+                self.poses[fi] = frame;
             }
-            self.poses[fi] = tool;
-            prev = fi;
+            prev = st.tool_frame;
             pose = tool;
 
             // Actuators of this robot depend only on its own joints.
@@ -356,6 +446,33 @@ impl Chain {
     }
 }
 
+/// World Jacobian of frame `fi` of a robot whose base is frame `bi` (`bi < fi`): the base's
+/// columns shifted to the frame's origin, then the robot's own block `own` (6 × dof in its
+/// base frame) rotated into the world.
+fn compose(
+    jacobians: &mut [DMatrix<f64>],
+    bi: usize,
+    fi: usize,
+    base: &IsometryMatrix3<f64>,
+    frame: &IsometryMatrix3<f64>,
+    own: &[f64],
+    st: &LinkState,
+) {
+    let r = frame.translation.vector - base.translation.vector;
+    let (before, after) = jacobians.split_at_mut(fi);
+    let jt = &mut after[0];
+    copy_matrix(jt, &before[bi]);
+    skew_mul_sub(jt, &r, st.offset);
+    let rb = base.rotation.matrix();
+    let cols = jt.as_mut_slice()[6 * st.offset..].chunks_exact_mut(6);
+    for (src, dst) in own.chunks_exact(6).take(st.dof).zip(cols) {
+        let v = rb * Vector3::new(src[0], src[1], src[2]);
+        let w = rb * Vector3::new(src[3], src[4], src[5]);
+        dst[..3].copy_from_slice(v.as_slice());
+        dst[3..].copy_from_slice(w.as_slice());
+    }
+}
+
 fn check_finite(robot: &str, e: &RobotEval) -> Result<(), ChainError> {
     let bad = |output| {
         Err(ChainError::NonFinite {
@@ -376,6 +493,12 @@ fn check_finite(robot: &str, e: &RobotEval) -> Result<(), ChainError> {
     }
     if !finite(e.actuator_jacobian.as_slice()) {
         return bad("actuator_jacobian");
+    }
+    if !finite(&e.frame_poses) {
+        return bad("frame pose");
+    }
+    if !finite(&e.frame_jacobians) {
+        return bad("frame jacobian");
     }
     Ok(())
 }

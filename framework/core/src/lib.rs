@@ -1,6 +1,6 @@
 //! The engine's floor: robot models as the core sees them ([`model`]), generic serial
 //! composition of robots into one chain with world-frame poses and Jacobians of every
-//! frame ([`chain`]), the QP as solvers see it and the solver trait ([`qp`]), and QP
+//! frame ([`chain`]) and their check against finite differences ([`jacobian_check`]), the QP as solvers see it and the solver trait ([`qp`]), and QP
 //! instance files for replay ([`qpfile`]).
 //!
 //! The value types it shares with plugins (`Coord`, `Motion`, `TaskShape`,
@@ -14,6 +14,7 @@ pub mod chain;
 pub mod controller;
 pub mod dense;
 pub mod input;
+pub mod jacobian_check;
 pub mod model;
 pub mod qp;
 pub mod qpfile;

@@ -15,6 +15,12 @@ pub struct RobotEval {
     pub actuators: Vec<f64>,
     /// n_act × dof.
     pub actuator_jacobian: DMatrix<f64>,
+    /// Published frames asked for (indices into [`RobotModel::frames`], ascending).
+    pub frame_indices: Vec<usize>,
+    /// `16 ·` asked frames: `T_base_frame`, column-major.
+    pub frame_poses: Vec<f64>,
+    /// `6 · dof ·` asked frames: Jacobians as for the tool's, column-major blocks.
+    pub frame_jacobians: Vec<f64>,
 }
 
 impl RobotEval {
@@ -29,7 +35,30 @@ impl RobotEval {
             jacobian: DMatrix::zeros(6, dof),
             actuators: vec![0.0; n_act],
             actuator_jacobian: DMatrix::zeros(n_act, dof),
+            frame_indices: Vec::new(),
+            frame_poses: Vec::new(),
+            frame_jacobians: Vec::new(),
         }
+    }
+
+    /// Asks for published frame `k` at every later evaluation (at setup: it allocates);
+    /// returns its position among the asked frames.
+    pub fn ask_frame(&mut self, k: usize) -> usize {
+        if let Some(at) = self.frame_indices.iter().position(|&i| i == k) {
+            return at;
+        }
+        self.frame_indices.push(k);
+        self.frame_indices.sort_unstable();
+        let n = self.frame_indices.len();
+        self.frame_poses.resize(16 * n, 0.0);
+        self.frame_jacobians
+            .resize(6 * self.jacobian.ncols() * n, 0.0);
+        self.frame_indices.iter().position(|&i| i == k).unwrap_or(0)
+    }
+
+    /// Position of published frame `k` among the asked frames.
+    pub fn asked_position(&self, k: usize) -> Option<usize> {
+        self.frame_indices.iter().position(|&i| i == k)
     }
 }
 
@@ -62,6 +91,11 @@ pub trait RobotModel: Send {
     fn joints(&self) -> &[Coord];
     /// Actuator coordinates.
     fn actuators(&self) -> &[Coord];
-    /// Pose, Jacobian and actuator map at `q`, into `out` (sized by [`RobotEval::new`]).
+    /// Pose, Jacobian and actuator map at `q`, into `out` (sized by [`RobotEval::new`]),
+    /// and the published frames `out.frame_indices` asks for.
     fn evaluate(&mut self, q: &[f64], out: &mut RobotEval) -> Result<(), ModelError>;
+    /// Frames it publishes besides its base and tool, named without the instance.
+    fn frames(&self) -> &[String] {
+        &[]
+    }
 }

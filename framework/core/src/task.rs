@@ -45,8 +45,26 @@ impl TickData {
             tick: 0,
             q: vec![0.0; n],
             n_frames: nf,
-            poses: vec![0.0; 16 * nf],
-            jacobians: vec![0.0; 6 * n * nf],
+            // A published frame nobody asked for stays NaN here (see `Chain::ask_frame`).
+            poses: (0..nf)
+                .flat_map(|f| {
+                    [if chain.frame_is_live(f) {
+                        0.0
+                    } else {
+                        f64::NAN
+                    }; 16]
+                })
+                .collect(),
+            jacobians: (0..nf)
+                .flat_map(|f| {
+                    let v = if chain.frame_is_live(f) {
+                        0.0
+                    } else {
+                        f64::NAN
+                    };
+                    std::iter::repeat_n(v, 6 * n)
+                })
+                .collect(),
             actuators: vec![0.0; na],
             actuator_jacobian: DMatrix::zeros(na, n),
             operator: fulcrum_types::OperatorInput::silent(),
@@ -60,6 +78,9 @@ impl TickData {
         self.tick = tick;
         self.q.copy_from_slice(q);
         for f in 0..self.n_frames {
+            if !chain.frame_is_live(f) {
+                continue;
+            }
             let m = chain.pose(f).to_homogeneous();
             self.poses[16 * f..16 * f + 16].copy_from_slice(m.as_slice());
             self.jacobians[6 * n * f..6 * n * (f + 1)]

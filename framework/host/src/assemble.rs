@@ -557,13 +557,23 @@ pub fn build_checked(scene: &Scene, registry: &mut Registry) -> Result<Built, Di
     build_impl(scene, registry, false)
 }
 
+/// The chain evaluates the published frames that parameters name, and only those: a robot
+/// publishing every link costs nothing for the links no task uses.
+fn ask_frames(chain: &mut Chain, values: &[ParamValue]) {
+    for v in values {
+        if let ParamValue::Frame(i, _) = v {
+            chain.ask_frame(*i);
+        }
+    }
+}
+
 fn build_impl(
     scene: &Scene,
     registry: &mut Registry,
     create_backend: bool,
 ) -> Result<Built, Diagnostic> {
     let src = &scene.source;
-    let a = assemble(scene, registry)?;
+    let mut a = assemble(scene, registry)?;
     let opt = scene.optimizer.clone();
     let description = std::sync::Arc::new(ChainDescription::new(&a.chain, opt.dt, &a.start));
     let frames: Vec<String> = a.chain.frames().iter().map(|f| f.name.clone()).collect();
@@ -586,6 +596,7 @@ fn build_impl(
             t.plugin.1.clone(),
             Some(&frames),
         )?;
+        ask_frames(&mut a.chain, &values);
         let model = PluginTask::new(&lib, &values, &description).map_err(|e| {
             let msg = match e {
                 TaskError::Load(l) => l.to_string(),
@@ -631,6 +642,7 @@ fn build_impl(
             b.plugin.1.clone(),
             Some(&frames),
         )?;
+        ask_frames(&mut a.chain, &values);
         backend_info = Some((lib.info.name.clone(), lib.info.path.clone()));
         if create_backend {
             let be = crate::backend::PluginBackend::new(&b.name.0, &lib, &values, &description)

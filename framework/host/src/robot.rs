@@ -13,6 +13,7 @@ pub struct PluginRobot {
     vtable: &'static RobotVTable,
     joints: Vec<Coord>,
     actuators: Vec<Coord>,
+    frames: Vec<String>,
 }
 
 fn coord(d: &CoordDesc) -> Result<Coord, String> {
@@ -104,11 +105,15 @@ impl PluginRobot {
         };
         let joints = read(shape.joints, "joint")?;
         let actuators = read(shape.actuators, "actuator")?;
+        let frames = (0..shape.frames)
+            .map(|k| read_frame(&mut instance, vtable, k))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(PluginRobot {
             instance,
             vtable,
             joints,
             actuators,
+            frames,
         })
     }
 
@@ -118,6 +123,44 @@ impl PluginRobot {
     }
 }
 
+/// Name of published frame `k`: UTF-8, not empty, of letters, digits and `_ - .` only (it
+/// becomes part of a name a scene writes: `arm.panda_link4`).
+fn read_frame(
+    instance: &mut Instance,
+    vtable: &'static RobotVTable,
+    k: usize,
+) -> Result<String, RobotError> {
+    let mut d = abi::FrameDesc {
+        name: abi::AbiStr::EMPTY,
+    };
+    // SAFETY: valid instance and out pointer.
+    instance
+        .call("frame", |i, e| unsafe { (vtable.frame)(i, k, &mut d, e) })
+        .map_err(RobotError::Call)?;
+    let library = instance.library();
+    let refuse = |message: String| {
+        RobotError::Call(CallError {
+            plugin: library.info.name.clone(),
+            path: library.info.path.clone(),
+            call: "frame",
+            message,
+            panicked: false,
+        })
+    };
+    // SAFETY: the plugin keeps its names alive while the instance lives; copied now.
+    let name = unsafe { d.name.as_str() }
+        .map_err(|e| refuse(format!("frame {k}: name is not UTF-8: {e}")))?
+        .to_string();
+    let ok = |c: char| c.is_ascii_alphanumeric() || "_-.".contains(c);
+    if name.is_empty() || name.len() > 128 || !name.chars().all(ok) {
+        return Err(refuse(format!(
+            "frame {k} is named `{}`: a frame's name is 1 to 128 letters, digits, `_`, `-` or `.`",
+            name.escape_debug()
+        )));
+    }
+    Ok(name)
+}
+
 impl RobotModel for PluginRobot {
     fn joints(&self) -> &[Coord] {
         &self.joints
@@ -125,11 +168,18 @@ impl RobotModel for PluginRobot {
     fn actuators(&self) -> &[Coord] {
         &self.actuators
     }
+    fn frames(&self) -> &[String] {
+        &self.frames
+    }
     fn evaluate(&mut self, q: &[f64], out: &mut RobotEval) -> Result<(), ModelError> {
         // Plugins write only their non-zeros. (Slice fills: `DMatrix::fill` goes element by
         // element.)
         out.jacobian.as_mut_slice().fill(0.0);
         out.actuator_jacobian.as_mut_slice().fill(0.0);
+        out.frame_jacobians.fill(0.0);
+        // A frame the plugin leaves unwritten reads NaN, which the chain refuses by name,
+        // instead of a zero matrix taken for a rotation.
+        out.frame_poses.fill(f64::NAN);
         let mut raw = RobotEvalRaw {
             pose: out.pose.as_mut_ptr(),
             jacobian: MatMutRaw {
@@ -145,6 +195,10 @@ impl RobotModel for PluginRobot {
                 cols: out.actuator_jacobian.ncols(),
                 col_stride: out.actuator_jacobian.nrows(),
             },
+            n_frames: out.frame_indices.len(),
+            frame_indices: out.frame_indices.as_ptr(),
+            frame_poses: out.frame_poses.as_mut_ptr(),
+            frame_jacobians: out.frame_jacobians.as_mut_ptr(),
         };
         let f = self.vtable.evaluate;
         // SAFETY: every pointer refers to `out`'s buffers, sized by `RobotEval::new`.

@@ -25,7 +25,7 @@ pub const MAGIC: [u8; 8] = *b"FULCRUM\0";
 
 /// The ABI version this crate speaks. The host refuses a plugin whose header says
 /// otherwise. Bump on any change to a `#[repr(C)]` type or vtable in this module.
-pub const ABI_VERSION: u32 = 3;
+pub const ABI_VERSION: u32 = 4;
 
 /// Name of the one symbol a plugin library exports (NUL-terminated for `dlsym`).
 pub const DESCRIPTOR_SYMBOL: &[u8] = b"fulcrum_plugin_descriptor\0";
@@ -457,6 +457,9 @@ pub struct RobotShape {
     pub joints: usize,
     /// Number of actuator coordinates.
     pub actuators: usize,
+    /// Number of frames it publishes besides its base and tool (ABI 4): links, points
+    /// along a backbone, the ends of a shaft.
+    pub frames: usize,
 }
 
 /// Where a robot writes one evaluation.
@@ -472,6 +475,17 @@ pub struct RobotEvalRaw {
     pub actuators: *mut f64,
     /// actuators × joints: derivative of the actuator map.
     pub actuator_jacobian: MatMutRaw,
+    /// How many of its published frames the host asks for (ABI 4): those some task named
+    /// at setup; 0 most of the time. A frame nobody asked for costs nothing.
+    pub n_frames: usize,
+    /// `n_frames` distinct indices into the robot's published frames, ascending.
+    pub frame_indices: *const usize,
+    /// `16 * n_frames`: `T_base_frame` of each asked frame, column-major 4×4.
+    pub frame_poses: *mut f64,
+    /// `6 * joints * n_frames`: per asked frame a 6 × joints column-major block (column
+    /// stride 6), the twist `[v; ω]` of that frame relative to the base, in the base frame,
+    /// `v` of its origin, as for `jacobian`. Columns of joints that do not move it are 0.
+    pub frame_jacobians: *mut f64,
 }
 
 /// Calls of a robot plugin.
@@ -503,6 +517,14 @@ pub struct RobotVTable {
         q: *const f64,
         n: usize,
         out: *mut RobotEvalRaw,
+        err: *mut ErrorBuffer,
+    ) -> Status,
+    /// Names published frame `index` (ABI 4), without the robot's instance name: the host
+    /// calls it `NAME.FRAME`. The string stays valid while the instance lives.
+    pub frame: unsafe extern "C" fn(
+        instance: RawInstance,
+        index: usize,
+        out: *mut FrameDesc,
         err: *mut ErrorBuffer,
     ) -> Status,
 }

@@ -37,6 +37,7 @@
 extern crate self as fulcrum_plugin_api;
 
 pub mod abi;
+pub mod check;
 pub mod geom;
 mod params;
 #[doc(hidden)]
@@ -63,7 +64,7 @@ pub mod prelude {
     pub use crate::geom::{add, cross, dot, norm, scale, sub};
     pub use crate::{
         plugin, Backend, BackendShape, ChainView, Choice, CommandFrame, CommandMode, Coord,
-        Dimension, Direction, Frame, InputState, MatMut, MatRef, Measurement, Motion,
+        Dimension, Direction, Frame, FrameOutputs, InputState, MatMut, MatRef, Measurement, Motion,
         OperatorCommand, OperatorInput, ParamDecl, ParamSet, Params, Plugin, PluginError, Pose,
         Robot, RobotOutput, Source, Space, Task, TaskRows, TaskShape, TickView,
     };
@@ -141,12 +142,74 @@ pub struct RobotOutput<'a> {
     pub actuators: &'a mut [f64],
     /// actuators × joints.
     pub actuator_jacobian: MatMut<'a>,
+    /// The published frames the host asks for at this evaluation (ABI 4): usually none.
+    pub frames: FrameOutputs<'a>,
 }
 
 impl RobotOutput<'_> {
     /// Writes `T_base_tool`.
     pub fn set_pose(&mut self, pose: &Pose) {
         pose.write_column_major(self.pose);
+    }
+}
+
+/// Where a robot writes the published frames asked for: for each, `T_base_frame` and its
+/// 6 × joints Jacobian (same convention as the tool's). Only frames some task named at
+/// setup are asked for, so a robot that publishes many pays for the few in use.
+pub struct FrameOutputs<'a> {
+    indices: &'a [usize],
+    poses: &'a mut [f64],
+    jacobians: &'a mut [f64],
+    joints: usize,
+}
+
+impl<'a> FrameOutputs<'a> {
+    /// Wraps host buffers: `poses` 16 per index, `jacobians` 6 × `joints` per index.
+    pub fn new(
+        indices: &'a [usize],
+        poses: &'a mut [f64],
+        jacobians: &'a mut [f64],
+        joints: usize,
+    ) -> Self {
+        let mut n = indices.len().min(poses.len() / 16);
+        if joints > 0 {
+            n = n.min(jacobians.len() / (6 * joints));
+        }
+        FrameOutputs {
+            indices: &indices[..n],
+            poses,
+            jacobians,
+            joints,
+        }
+    }
+    /// None asked for.
+    pub fn none() -> FrameOutputs<'static> {
+        FrameOutputs {
+            indices: &[],
+            poses: &mut [],
+            jacobians: &mut [],
+            joints: 0,
+        }
+    }
+    /// How many frames are asked for.
+    pub fn len(&self) -> usize {
+        self.indices.len()
+    }
+    /// True when none is.
+    pub fn is_empty(&self) -> bool {
+        self.indices.is_empty()
+    }
+    /// The asked frames' indices (into [`Robot::frames`]), ascending.
+    pub fn indices(&self) -> &[usize] {
+        self.indices
+    }
+    /// Buffers of the `k`-th asked frame: its pose (16, column-major `T_base_frame`) and
+    /// its Jacobian (6 × joints, zeroed by the host).
+    pub fn get_mut(&mut self, k: usize) -> (&mut [f64], MatMut<'_>) {
+        let n = 6 * self.joints;
+        let pose = &mut self.poses[16 * k..16 * k + 16];
+        let jac = MatMut::from_slice(&mut self.jacobians[n * k..n * (k + 1)], 6, self.joints);
+        (pose, jac)
     }
 }
 
@@ -159,8 +222,14 @@ pub trait Robot: Plugin {
     fn joints(&self) -> &[Coord];
     /// Actuator coordinates (identity map: the joints themselves).
     fn actuators(&self) -> &[Coord];
-    /// Pose, Jacobian and actuator map at `q` (`q.len() == joints().len()`).
+    /// Pose, Jacobian and actuator map at `q` (`q.len() == joints().len()`), and the
+    /// published frames in `out.frames`.
     fn evaluate(&self, q: &[f64], out: &mut RobotOutput<'_>) -> Result<(), PluginError>;
+    /// Frames it publishes besides its base and tool (ABI 4), named without the instance
+    /// (`panda_link4`; the chain calls it `arm.panda_link4`). None by default.
+    fn frames(&self) -> &[String] {
+        &[]
+    }
 }
 
 /// One joint or actuator of the composed chain, as a task sees it.

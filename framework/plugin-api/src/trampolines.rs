@@ -202,6 +202,7 @@ pub const fn robot_vtable<T: Robot>() -> RobotVTable {
         joint: robot_joint::<T>,
         actuator: robot_actuator::<T>,
         evaluate: robot_evaluate::<T>,
+        frame: robot_frame::<T>,
     }
 }
 
@@ -215,6 +216,7 @@ unsafe extern "C" fn robot_shape<T: Robot>(
         *out = RobotShape {
             joints: r.joints().len(),
             actuators: r.actuators().len(),
+            frames: r.frames().len(),
         };
         Ok(())
     })
@@ -284,13 +286,50 @@ unsafe extern "C" fn robot_evaluate<T: Robot>(
                 )
             },
         )?;
+        let nf = r.frames().len();
+        let indices = slice(o.frame_indices, o.n_frames);
+        check(indices.len() == o.n_frames, || {
+            format!("{} frames asked for without their indices", o.n_frames)
+        })?;
+        if let Some(bad) = indices.iter().find(|&&k| k >= nf) {
+            return Err(PluginError::new(format!(
+                "frame {bad} asked for, robot publishes {nf}"
+            )));
+        }
         let mut output = RobotOutput {
             pose: slice_mut(o.pose, 16),
             jacobian: MatMut::from_raw(o.jacobian),
             actuators: slice_mut(o.actuators, na),
             actuator_jacobian: MatMut::from_raw(o.actuator_jacobian),
+            frames: crate::FrameOutputs::new(
+                indices,
+                slice_mut(o.frame_poses, 16 * indices.len()),
+                slice_mut(o.frame_jacobians, 6 * nj * indices.len()),
+                nj,
+            ),
         };
         r.evaluate(slice(q, n), &mut output)
+    })
+}
+
+unsafe extern "C" fn robot_frame<T: Robot>(
+    instance: RawInstance,
+    index: usize,
+    out: *mut FrameDesc,
+    err: *mut ErrorBuffer,
+) -> Status {
+    guard(err, || {
+        let r = inst::<T>(instance);
+        let name = r.frames().get(index).ok_or_else(|| {
+            PluginError::new(format!(
+                "no frame {index} (robot publishes {})",
+                r.frames().len()
+            ))
+        })?;
+        *out = FrameDesc {
+            name: AbiStr::borrow(name),
+        };
+        Ok(())
     })
 }
 

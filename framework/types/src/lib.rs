@@ -11,10 +11,12 @@
 //! from the other side of the boundary becomes a value, and an unknown code is a
 //! [`CodeError`] (a newer plugin's code must be a reportable error, not undefined
 //! behaviour). [`file`] reads a user's files (a scene, a recording, a URDF) only as regular
-//! files of a bounded size. The crate has no dependencies.
+//! files of a bounded size. [`jacobian_check`] holds Jacobians against finite differences,
+//! for the chain and for one robot alike. The crate has no dependencies.
 
 mod dimension;
 pub mod file;
+pub mod jacobian_check;
 
 pub use dimension::Dimension;
 

@@ -141,6 +141,32 @@ impl Segment {
         ]
     }
 
+    /// The disk frame at arc length `s ∈ [0, L]` of the central backbone, with its
+    /// Jacobian in `(θL, δ)`: the segment cut at `s` bends to `θ(s) = π/2 + α s/L`, so its
+    /// θL column is the cut segment's scaled by `s/L` and its δ column is the cut
+    /// segment's. At `s = L` it is [`Segment::evaluate`] itself (the end disk).
+    pub fn evaluate_at(&self, s: f64, theta_l: f64, delta: f64) -> SegmentPose {
+        if s <= 0.0 {
+            return SegmentPose {
+                position: [0.0; 3],
+                rotation: geom::IDENTITY,
+                jacobian: [[0.0; 6]; 2],
+            };
+        }
+        if s >= self.length {
+            return self.evaluate(theta_l, delta);
+        }
+        let frac = s / self.length;
+        let part = Segment { length: s, ..*self };
+        let theta_s =
+            core::f64::consts::FRAC_PI_2 + (theta_l - core::f64::consts::FRAC_PI_2) * frac;
+        let mut e = part.evaluate(theta_s, delta);
+        for v in e.jacobian[0].iter_mut() {
+            *v *= frac;
+        }
+        e
+    }
+
     /// Point of the central backbone at arc length `s ∈ [0, L]` and the disk frame there
     /// (the segment cut at `s`), in {b}. Used to trace the backbones independently of eq 3.
     pub fn disk_at(&self, s: f64, theta_l: f64, delta: f64) -> (Vec3, Mat3) {

@@ -19,9 +19,16 @@ pub struct Lars {
     pub p_offset: Vec3,
     #[state]
     joints: Vec<Coord>,
+    #[state]
+    frames: Vec<String>,
 }
 
 const DEG: f64 = core::f64::consts::PI / 180.0;
+
+/// The frames it publishes: `stage`, the X-Y-Z stage's carriage (at the RCM, axes of the
+/// base), and `rcm`, the RCM turned by θ4 and θ5 (its z axis along the tool shaft, the
+/// shaft's line through the RCM and the tool origin).
+const LINKS: [&str; 2] = ["stage", "rcm"];
 
 impl Lars {
     /// A LARS with the given offset and the reference limits.
@@ -29,6 +36,7 @@ impl Lars {
         let mut lars = Lars {
             p_offset,
             joints: Vec::new(),
+            frames: Vec::new(),
         };
         lars.set_reference_limits();
         lars
@@ -46,6 +54,7 @@ impl Lars {
             ang("theta5", 80.0 * DEG),
             ang("theta6", 360.0 * DEG),
         ];
+        self.frames = LINKS.iter().map(|s| s.to_string()).collect();
     }
 
     fn reference_limits(&mut self) -> Result<(), PluginError> {
@@ -88,6 +97,34 @@ impl Lars {
     }
 }
 
+impl Lars {
+    /// Pose and Jacobian of published frame `k` (`LINKS[k]`) at `q`: both sit at the
+    /// RCM `(d1, d2, d3)`, moved by the stage alone; `rcm` also turns with θ4, θ5.
+    fn link(&self, k: usize, q: &[f64], pose: &mut [f64], jac: &mut MatMut<'_>) {
+        let r4 = geom::rot_y(q[3]);
+        let rotation = if k == 0 {
+            geom::IDENTITY
+        } else {
+            geom::mul(&r4, &geom::rot_x(q[4]))
+        };
+        Pose {
+            rotation,
+            translation: [q[0], q[1], q[2]],
+        }
+        .write_column_major(pose);
+        for i in 0..3 {
+            jac.set(i, i, 1.0);
+        }
+        if k == 1 {
+            let a5 = geom::col(&r4, 0);
+            jac.set(4, 3, 1.0);
+            for (r, v) in a5.iter().enumerate() {
+                jac.set(3 + r, 4, *v);
+            }
+        }
+    }
+}
+
 impl Robot for Lars {
     fn joints(&self) -> &[Coord] {
         &self.joints
@@ -106,6 +143,14 @@ impl Robot for Lars {
         for i in 0..6 {
             out.actuator_jacobian.set(i, i, 1.0);
         }
+        for a in 0..out.frames.len() {
+            let k = out.frames.indices()[a];
+            let (pose, mut jac) = out.frames.get_mut(a);
+            self.link(k, q, pose, &mut jac);
+        }
         Ok(())
+    }
+    fn frames(&self) -> &[String] {
+        &self.frames
     }
 }

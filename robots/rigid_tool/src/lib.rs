@@ -1,6 +1,7 @@
 //! The "equivalent bent rigid tool" of Fig. 6b of Kapoor, Simaan & Taylor (ICAR 2005) as a
 //! Fulcrum robot plugin: the SLU frozen at one configuration `(theta_l, delta)`, i.e. a
-//! fixed transform `T_base_tool` with no joints and no actuators.
+//! fixed transform `T_base_tool` with no joints and no actuators. It publishes its shaft's
+//! ends, `shaft_start` (its base) and `shaft_end` (its tip).
 
 use fulcrum_continuum::Segment;
 use fulcrum_plugin_api::prelude::*;
@@ -26,6 +27,8 @@ pub struct RigidTool {
     /// The fixed `T_base_tool`.
     #[state]
     pub pose: Pose,
+    #[state]
+    frames: Vec<String>,
 }
 
 impl RigidTool {
@@ -40,6 +43,7 @@ impl RigidTool {
             rotation: e.rotation,
             translation: e.position,
         };
+        self.frames = vec!["shaft_start".into(), "shaft_end".into()];
         Ok(())
     }
 }
@@ -53,6 +57,19 @@ impl Robot for RigidTool {
     }
     fn evaluate(&self, _q: &[f64], out: &mut RobotOutput<'_>) -> Result<(), PluginError> {
         out.set_pose(&self.pose);
+        // Its shaft's ends: the base (where it leaves its holder) and the tip. No joints,
+        // so their Jacobians (6 × 0) are empty.
+        for a in 0..out.frames.len() {
+            let end = if out.frames.indices()[a] == 0 {
+                Pose::IDENTITY
+            } else {
+                self.pose
+            };
+            end.write_column_major(out.frames.get_mut(a).0);
+        }
         Ok(())
+    }
+    fn frames(&self) -> &[String] {
+        &self.frames
     }
 }

@@ -5,7 +5,9 @@
 //!
 //! The Jacobian maps `ψ̇ = (θ̇L, δ̇)` to the twist `[v; ω]` of the end disk {g} relative
 //! to the base disk {b}, in {b}. The actuator map is the k secondary-backbone lengths L_i
-//! (eq 3) with J_lψ (eq 13), so that speed limits can be stated on the backbones.
+//! (eq 3) with J_lψ (eq 13), so that speed limits can be stated on the backbones. It
+//! publishes `backbone_0` … `backbone_K`, points of the central backbone
+//! (`backbone_points = K`), so that a task can hold the unit's middle, not only its tip.
 
 use fulcrum_continuum::Segment;
 use fulcrum_plugin_api::prelude::*;
@@ -24,13 +26,19 @@ pub struct Slu {
     /// number k of secondary backbones
     #[param(default = 3, min = 3, max = 64)]
     backbones: usize,
-    /// Its geometry, from the three parameters.
+    /// K: frames `backbone_0` … `backbone_K` at arc lengths 0, L/K, …, L of the central
+    /// backbone (the last is the end disk, the tool)
+    #[param(default = 4, min = 1, max = 64)]
+    backbone_points: usize,
+    /// Its geometry, from the first three parameters.
     #[state]
     pub segment: Segment,
     #[state]
     joints: Vec<Coord>,
     #[state]
     actuators: Vec<Coord>,
+    #[state]
+    frames: Vec<String>,
 }
 
 impl Slu {
@@ -54,6 +62,9 @@ impl Slu {
             .map(|i| Coord::new(format!("backbone{}", i + 1), Motion::Linear).max_speed(1e-3))
             .collect();
         (self.segment, self.joints, self.actuators) = (segment, joints, actuators);
+        self.frames = (0..=self.backbone_points)
+            .map(|k| format!("backbone_{k}"))
+            .collect();
         Ok(())
     }
 }
@@ -80,6 +91,23 @@ impl Robot for Slu {
             let row = self.segment.backbone_jacobian(i, theta_l, delta);
             out.actuator_jacobian.set_row(i, &row);
         }
+        let step = self.segment.length / self.backbone_points as f64;
+        for a in 0..out.frames.len() {
+            let k = out.frames.indices()[a];
+            let e = self.segment.evaluate_at(k as f64 * step, theta_l, delta);
+            let (pose, mut jac) = out.frames.get_mut(a);
+            Pose {
+                rotation: e.rotation,
+                translation: e.position,
+            }
+            .write_column_major(pose);
+            for (c, col) in e.jacobian.iter().enumerate() {
+                jac.col_mut(c).copy_from_slice(col);
+            }
+        }
         Ok(())
+    }
+    fn frames(&self) -> &[String] {
+        &self.frames
     }
 }
