@@ -256,6 +256,23 @@ pub fn validate_params(
                     ))
                 }
             },
+            ParamType::File => match &v.kind {
+                ValueKind::Str(s) => file_param(src, &spec.name, s, v.span.clone())?,
+                k => {
+                    return Err(src.error(
+                        v.span.clone(),
+                        format!(
+                            "`{}` must be a file name (a string), found {}",
+                            spec.name,
+                            k.type_name()
+                        ),
+                        Some(format!(
+                            "`{} = \"robot.urdf\"`, relative to the scene's folder",
+                            spec.name
+                        )),
+                    ))
+                }
+            },
             ParamType::Frame => match &v.kind {
                 ValueKind::Str(s) => frame_index(s, v.span.clone(), "")?,
                 k => {
@@ -287,6 +304,32 @@ pub fn validate_params(
         out.push(value);
     }
     Ok(out)
+}
+
+/// A file parameter: relative to the scene's folder, a regular file of bounded size (not a
+/// folder, a FIFO or a device), passed to the plugin as its absolute path.
+fn file_param(
+    src: &crate::scene::Source,
+    name: &str,
+    written: &str,
+    span: Range<usize>,
+) -> Result<ParamValue, Diagnostic> {
+    let folder = src.path.parent().unwrap_or(std::path::Path::new("."));
+    let path = folder.join(written);
+    let limit = fulcrum_types::file::PARAM_FILE_LIMIT;
+    let refuse = |message: String| {
+        src.error(
+            span.clone(),
+            format!("`{name}` = \"{written}\" ({}): {message}", path.display()),
+            Some("a regular file, its path relative to the scene's folder".into()),
+        )
+    };
+    fulcrum_types::file::open_regular(&path, limit, "file").map_err(|e| refuse(e.message))?;
+    let absolute = std::fs::canonicalize(&path).map_err(|e| refuse(e.to_string()))?;
+    let text = absolute
+        .to_str()
+        .ok_or_else(|| refuse("the path is not UTF-8".into()))?;
+    Ok(ParamValue::Text(text.to_string()))
 }
 
 fn mount_isometry(translation: [f64; 3], rpy: [f64; 3]) -> IsometryMatrix3<f64> {

@@ -693,7 +693,9 @@ fn read_info(d: &PluginDescriptor, path: &Path) -> Result<PluginInfo, String> {
                 ParamType::Number => ParamValue::Number(p.default_number),
                 ParamType::Integer => ParamValue::Integer(p.default_number as i64),
                 ParamType::Bool => ParamValue::Bool(p.default_number != 0.0),
-                ParamType::Text => ParamValue::Text(s(&p.default_text, "default")?),
+                ParamType::Text | ParamType::File => {
+                    ParamValue::Text(s(&p.default_text, "default")?)
+                }
                 // Resolved against the chain when the scene is validated.
                 ParamType::Frame => ParamValue::Frame(usize::MAX, s(&p.default_text, "default")?),
                 ParamType::Vector => ParamValue::Vector(if p.default_vector_len == 0 {

@@ -170,6 +170,9 @@ pub const PARAM_VECTOR: u32 = ParamType::Vector.code();
 /// A frame of the chain: the scene names it, the host checks the name against the
 /// chain's frames and passes the frame's index in `number` and its name in `text`.
 pub const PARAM_FRAME: u32 = ParamType::Frame.code();
+/// A file, resolved by the host against the scene's folder and passed as its absolute
+/// path (a text value).
+pub const PARAM_FILE: u32 = ParamType::File.code();
 
 /// One declared parameter of a plugin. Built with the `const` constructors below so that a
 /// plugin's parameter list is a `static` array.

@@ -203,6 +203,17 @@ impl<'a> FrameOutputs<'a> {
     pub fn indices(&self) -> &[usize] {
         self.indices
     }
+    /// All of it at once: the asked indices, the poses (16 per index) and the Jacobians
+    /// (6 × joints per index, column-major), for a robot that fills them in one pass.
+    pub fn buffers(&mut self) -> (&[usize], &mut [f64], &mut [f64]) {
+        let n = self.indices.len();
+        let nj = (6 * self.joints * n).min(self.jacobians.len());
+        (
+            self.indices,
+            &mut self.poses[..16 * n],
+            &mut self.jacobians[..nj],
+        )
+    }
     /// Buffers of the `k`-th asked frame: its pose (16, column-major `T_base_frame`) and
     /// its Jacobian (6 × joints, zeroed by the host).
     pub fn get_mut(&mut self, k: usize) -> (&mut [f64], MatMut<'_>) {

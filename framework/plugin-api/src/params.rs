@@ -87,6 +87,13 @@ impl<'a> Params<'a> {
         // SAFETY: guaranteed by `Params::new`.
         Ok(unsafe { core::slice::from_raw_parts(v.vector, v.vector_len) })
     }
+    /// File `index`: its absolute path, resolved and checked by the host.
+    pub fn file_at(&self, index: usize) -> Result<std::path::PathBuf, PluginError> {
+        let v = self.at(index, ParamType::File)?;
+        // SAFETY: the host keeps the text alive for the call.
+        let s = unsafe { v.text.as_str() }.map_err(|e| PluginError::new(e.to_string()))?;
+        Ok(std::path::PathBuf::from(s))
+    }
     /// Frame `index`, resolved by the host.
     pub fn frame_at(&self, index: usize) -> Result<Frame, PluginError> {
         let v = self.at(index, ParamType::Frame)?;
@@ -225,6 +232,15 @@ impl ParamField for String {
     const DECL: ParamDecl = ParamDecl::field(ParamType::Text);
     fn read(p: &Params<'_>, i: usize) -> Result<Self, PluginError> {
         p.text_at(i).map(str::to_string)
+    }
+}
+
+/// A file parameter: the host gives its absolute path, resolved against the scene's folder
+/// and checked to be a regular file (`ParamType::File`).
+impl ParamField for std::path::PathBuf {
+    const DECL: ParamDecl = ParamDecl::field(ParamType::File);
+    fn read(p: &Params<'_>, i: usize) -> Result<Self, PluginError> {
+        p.file_at(i)
     }
 }
 

@@ -52,6 +52,17 @@ impl<'a> MatMut<'a> {
         }
     }
 
+    /// The elements as one column-major slice: columns `stride` apart (the host's
+    /// Jacobian buffers have stride = rows, so this is the plain 6 × n block).
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        self.data
+    }
+
+    /// The column stride.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
     /// Number of rows.
     pub fn rows(&self) -> usize {
         self.rows

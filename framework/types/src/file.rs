@@ -42,6 +42,9 @@ pub const SCENE_LIMIT: u64 = 16 << 20;
 pub const RECORDING_LIMIT: u64 = 256 << 20;
 /// The bound of a URDF file, bytes: the largest robot descriptions are a few MB.
 pub const URDF_LIMIT: u64 = 32 << 20;
+/// Most bytes of a file a plugin parameter names (`ParamType::File`): a robot
+/// description, a map; the plugin may bound its own kind of file lower.
+pub const PARAM_FILE_LIMIT: u64 = 64 << 20;
 /// The bound of a run's log read back (run.mcap), bytes.
 pub const LOG_LIMIT: u64 = 16 << 30;
 

@@ -156,6 +156,10 @@ abi_enum! {
         /// The name of a frame of the composed chain, resolved by the host to the frame's
         /// index before the plugin is created (tasks and backends only).
         Frame = 6, "frame";
+        /// A file, written in the scene relative to the scene's folder; the host resolves
+        /// it to an absolute path, checks it is a regular file of at most
+        /// [`file::PARAM_FILE_LIMIT`] bytes, and passes the path as text (ABI 4).
+        File = 7, "file";
     }
 }
 

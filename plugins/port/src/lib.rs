@@ -19,8 +19,18 @@
 //! - `shape = "cone"`: one second-order cone of dimension 3,
 //!   `(r/ΔT, [n₁ n₂]ᵀ (e/ΔT + J_x ṡ)) ∈ SOC`: the disc itself.
 //!
-//! Output `distance` (m): the distance from c to the shaft's line at the tick, ‖e‖; and
-//! `lambda`: where along the shaft the port sits (0 at `from`, 1 at `to`).
+//! The linearization errs by the shaft's turn over one tick (second order in ΔT): the
+//! disc is shrunk by a margin, twice the last tick's measured error (how far the shaft
+//! point across the shaft landed from where the previous tick's linear model put it), so
+//! that the distance stays within `radius` itself, not within `radius` plus that error
+//! (5e-8 m of overshoot on the Panda scene without it). The first tick has no error
+//! measured yet: `margin` is kept on every tick for it (the Panda scene opens with a
+//! 0.4 m/s approach whose first tick lands 15 µm past where its linear model said, so it
+//! keeps 20 µm).
+//!
+//! Outputs: `distance` (m), the distance from c to the shaft's line at the tick, ‖e‖;
+//! `lambda`, where along the shaft the port sits (0 at `from`, 1 at `to`); and
+//! `linearization_error` (m), the error the margin is made of (0 on the first tick).
 //!
 //! It does not keep the port between the two frames (λ may leave [0, 1]: the line, not
 //! the segment, is constrained, as a shaft longer than its two frames would be), does not
@@ -62,6 +72,10 @@ pub struct Port {
     /// how far from `point` the shaft's line may pass
     #[param(unit = "m", default = 0.5e-3, positive)]
     radius: f64,
+    /// kept from `radius` on every tick, besides the measured linearization error: what
+    /// the first tick (with no error measured yet) may need when a run opens fast
+    #[param(unit = "m", default = 0.0, min = 0.0)]
+    margin: f64,
     /// the disc as inscribed facets or one exact cone
     #[param(default = "facets")]
     shape: Shape,
@@ -74,6 +88,18 @@ pub struct Port {
     /// The facets' normals this tick (world), kept to allocate nothing per tick.
     #[state]
     normals: Vec<Vec3>,
+    /// Previous tick: λ, the shaft point, its linear Jacobian (3 × dof, column-major), the
+    /// state, and the shaft's direction.
+    #[state]
+    prev_lambda: f64,
+    #[state]
+    prev_x: Vec3,
+    #[state]
+    prev_jx: Vec<f64>,
+    #[state]
+    prev_q: Vec<f64>,
+    #[state]
+    prev_u: Vec3,
 }
 
 /// The shaft at one tick: its error e across the shaft, the basis (n₁, n₂) of the plane ⟂
@@ -82,6 +108,7 @@ struct Shaft {
     error: Vec3,
     n1: Vec3,
     n2: Vec3,
+    u: Vec3,
     lambda: f64,
 }
 
@@ -115,13 +142,32 @@ impl Port {
             error: geom::sub(&x, &self.point),
             n1,
             n2,
+            u,
             lambda,
         })
+    }
+
+    /// How far, across the shaft, the point at the previous tick's λ landed from where the
+    /// previous tick's linear model put it.
+    fn linearization_error(&self, a: Vec3, b: Vec3, q: &[f64]) -> f64 {
+        let l = self.prev_lambda;
+        let x = geom::add(&geom::scale(&a, 1.0 - l), &geom::scale(&b, l));
+        let mut predicted = self.prev_x;
+        for (c, (qc, pc)) in q.iter().zip(&self.prev_q).enumerate() {
+            for (r, p) in predicted.iter_mut().enumerate() {
+                *p += self.prev_jx[3 * c + r] * (qc - pc);
+            }
+        }
+        let d = geom::sub(&x, &predicted);
+        let along = geom::dot(&d, &self.prev_u);
+        geom::norm(&geom::sub(&d, &geom::scale(&self.prev_u, along)))
     }
 }
 
 impl Task for Port {
-    fn setup(&mut self, _chain: &ChainView<'_>) -> Result<TaskShape, PluginError> {
+    fn setup(&mut self, chain: &ChainView<'_>) -> Result<TaskShape, PluginError> {
+        self.prev_jx = vec![0.0; 3 * chain.dof()];
+        self.prev_q = vec![0.0; chain.dof()];
         let n = self.facets;
         self.directions = (0..n)
             .map(|k| {
@@ -141,16 +187,28 @@ impl Task for Port {
                 Shape::Cone => vec![3],
             },
             bounds: false,
-            outputs: vec!["distance".into(), "lambda".into()],
+            outputs: vec![
+                "distance".into(),
+                "lambda".into(),
+                "linearization_error".into(),
+            ],
         })
     }
 
     fn update(&mut self, tick: &TickView<'_>, rows: &mut TaskRows<'_>) -> Result<(), PluginError> {
         let (dof, dt) = (tick.dof(), tick.dt());
-        let s = self.shaft(
+        let (a, b) = (
             tick.pose(self.from).translation,
             tick.pose(self.to).translation,
-        )?;
+        );
+        let s = self.shaft(a, b)?;
+        let lin = if tick.tick() > 0 {
+            self.linearization_error(a, b, tick.q())
+        } else {
+            0.0
+        };
+        // The disc the next tick must land in, shrunk by the linearization's error.
+        let radius = (self.radius - self.margin - 2.0 * lin).max(0.0);
         let (ja, jb) = (tick.jacobian(self.from), tick.jacobian(self.to));
         let l = s.lambda;
         // Linear Jacobian of the shaft point x, column c.
@@ -160,7 +218,7 @@ impl Task for Port {
         };
         match self.shape {
             Shape::Facets => {
-                let inner = self.radius * (core::f64::consts::PI / self.facets as f64).cos();
+                let inner = radius * (core::f64::consts::PI / self.facets as f64).cos();
                 for (n, [c, si]) in self.normals.iter_mut().zip(&self.directions) {
                     *n = geom::add(&geom::scale(&s.n1, *c), &geom::scale(&s.n2, *si));
                 }
@@ -175,7 +233,7 @@ impl Task for Port {
                 }
             }
             Shape::Cone => {
-                rows.d[0] = self.radius / dt;
+                rows.d[0] = radius / dt;
                 rows.d[1] = geom::dot(&s.n1, &s.error) / dt;
                 rows.d[2] = geom::dot(&s.n2, &s.error) / dt;
                 for c in 0..dof {
@@ -188,6 +246,14 @@ impl Task for Port {
         }
         rows.outputs[0] = geom::norm(&s.error);
         rows.outputs[1] = l;
+        rows.outputs[2] = lin;
+        self.prev_lambda = l;
+        self.prev_x = geom::add(&geom::scale(&a, 1.0 - l), &geom::scale(&b, l));
+        self.prev_u = s.u;
+        self.prev_q.copy_from_slice(tick.q());
+        for c in 0..dof {
+            self.prev_jx[3 * c..3 * c + 3].copy_from_slice(&jx(c));
+        }
         Ok(())
     }
 }
