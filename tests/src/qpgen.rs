@@ -342,9 +342,12 @@ impl Generator {
                 }
             }
             let first_base = format!("{}.base", chain.links()[0].name);
+            // Frames the chain always evaluates (a published frame is evaluated only once a
+            // task names it, and reads NaN in the probe before that).
             let moving_frames = chain
                 .frames()
                 .iter()
+                .filter(|f| f.published.is_none())
                 .map(|f| f.name.clone())
                 .filter(|f| f != "world" && *f != first_base)
                 .collect();

@@ -164,3 +164,28 @@ fn kinematics_takes_units_and_rejects_bad_states() {
         "{err}"
     );
 }
+
+/// `--dump-qp` to a path that cannot be written is refused before the first tick (issue 18
+/// item 10): it used to fail after the whole run, hardware runs too, with a summary that
+/// said completed.
+#[test]
+fn an_unwritable_dump_qp_is_refused_before_the_run() {
+    let dir = fulcrum_tests::temp_dir("dump_qp_unwritable");
+    let scene = fulcrum_tests::repo_root().join("tasks/suture_slu.toml");
+    let out = dir.join("run");
+    let started = std::time::Instant::now();
+    let (code, _, err) = run_fulcrum([
+        "run".as_ref(),
+        scene.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--dump-qp".as_ref(),
+        dir.join("no_such_folder/qps.json").as_os_str(),
+        "--no-plots".as_ref(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no_such_folder"), "{err}");
+    // Refused at once: the 90 s scene (9000 ticks) never ran, and no summary says otherwise.
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    assert!(!out.join("summary.json").exists());
+}

@@ -196,7 +196,7 @@ fn an_unknown_frame_is_refused_at_the_scenes_key_before_the_plugin_is_created() 
     );
     assert!(text.contains("no frame `slu.tool` in the chain"), "{text}");
     assert!(
-        text.contains("one of: world, lars.base, lars.tool"),
+        text.contains("one of: world, lars.base, lars.stage, lars.rcm, lars.tool"),
         "the frames are not listed:\n{text}"
     );
 }

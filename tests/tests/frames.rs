@@ -173,3 +173,127 @@ fn kinematics_prints_any_frame_and_names_the_frames_when_one_is_unknown() {
         "{err}"
     );
 }
+
+/// Radial distance from the insertion axis (world z) of `frame` at `q`.
+fn radial(scene: &std::path::Path, q: &str, frame: &str) -> f64 {
+    let (code, out, err) = run_fulcrum([
+        "kinematics".as_ref(),
+        scene.as_os_str(),
+        "--state".as_ref(),
+        q.as_ref(),
+        "--frame".as_ref(),
+        frame.as_ref(),
+        "--json".as_ref(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let p = &json(&out)["position"];
+    let (x, y) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+    x.hypot(y)
+}
+
+/// The SLU's middle (a backbone point, not its tip) held in the throat: in
+/// tasks/channel_slu_backbone.toml the constraint binds and holds; in channel_slu.toml,
+/// without it, the same reach takes the middle 11.8 mm off the axis, past the 8 mm.
+#[test]
+fn a_backbone_point_is_held_in_the_channel_and_leaves_it_without_the_constraint() {
+    let root = fulcrum_tests::repo_root();
+    let with = root.join("tasks/channel_slu_backbone.toml");
+    let out = temp_dir("frames_middle");
+    let summary = json(&fulcrum_tests::run_scene(&with, &out, &["--no-plots"]));
+    assert_eq!(
+        summary["status_counts"],
+        serde_json::json!({"solved": 1500})
+    );
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let d = fulcrum_tests::csv_column(&csv, "middle.min_distance");
+    let binding = d.iter().filter(|v| v.abs() < 1e-9).count();
+    assert!(binding > 100, "the middle bound on {binding} ticks only");
+    // Held: the polygon inscribed in the 8 mm circle, so the point is within 8 mm.
+    assert!(
+        d.iter().all(|v| *v > -1e-9),
+        "{:e}",
+        d.iter().cloned().fold(0.0, f64::min)
+    );
+    let names = [
+        "d1", "d2", "d3", "theta4", "theta5", "theta6", "theta_l", "delta",
+    ];
+    let state_at = |csv: &str, row: usize| -> String {
+        names
+            .iter()
+            .map(|n| fulcrum_tests::csv_column(csv, n)[row].to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    for row in (0..d.len()).step_by(150) {
+        let r = radial(&with, &state_at(&csv, row), "slu.backbone_2");
+        assert!(
+            r <= 8e-3 + 1e-9,
+            "row {row}: the middle {r:e} m off the axis"
+        );
+    }
+    let without = root.join("tasks/channel_slu.toml");
+    let out = temp_dir("frames_middle_off");
+    fulcrum_tests::run_scene(&without, &out, &["--no-plots"]);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows = fulcrum_tests::csv_column(&csv, "t").len();
+    let worst = (0..rows)
+        .step_by(100)
+        .chain([rows - 1])
+        .map(|row| radial(&without, &state_at(&csv, row), "slu.backbone_2"))
+        .fold(0.0f64, f64::max);
+    assert!(
+        worst > 10e-3,
+        "without the constraint the middle stayed within {worst:e} m"
+    );
+}
+
+/// A tree (issue 20): two SLUs on one LARS tool. The second is mounted on `lars.tool`
+/// explicitly, so it shares the LARS's joints and not the first SLU's; its Jacobian has
+/// zeros in the first SLU's columns, and every frame passes the finite-difference check.
+#[test]
+fn robots_mounted_on_one_frame_share_the_joints_above_it_only() {
+    let text = r#"
+[[robot]]
+name = "lars"
+plugin = "lars"
+[[robot]]
+name = "left"
+plugin = "slu"
+[[robot]]
+name = "right"
+plugin = "slu"
+mount = { on = "lars.tool", translation = ["5 mm", "0 mm", "0 mm"] }
+"#;
+    let mut a = assemble_text("frames_tree", text).unwrap();
+    let names: Vec<&str> = a.chain.joints().iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(names.len(), 10, "{names:?}");
+    let q = [0.01, 0.02, -0.01, 0.1, -0.2, 0.3, 0.7, 0.4, 1.1, -0.5];
+    a.chain.evaluate(&q).unwrap();
+    let right = a.chain.frame_index("right.tool").unwrap();
+    let left = a.chain.frame_index("left.tool").unwrap();
+    let j = a.chain.jacobian(right);
+    // Columns 6, 7 are the left SLU's: they do not move the right one.
+    for r in 0..6 {
+        assert_eq!(j[(r, 6)], 0.0);
+        assert_eq!(j[(r, 7)], 0.0);
+        assert_eq!(a.chain.jacobian(left)[(r, 8)], 0.0);
+    }
+    // The right SLU's base is 5 mm along the LARS tool's x.
+    let tool = a.chain.pose(a.chain.frame_index("lars.tool").unwrap());
+    let base = a.chain.pose(a.chain.frame_index("right.base").unwrap());
+    let off = tool.inverse() * base;
+    assert!((off.translation.vector - nalgebra::Vector3::new(0.005, 0.0, 0.0)).norm() < 1e-15);
+    let states = fulcrum_core::jacobian_check::random_states(&a.chain, 20, 3);
+    let checks = fulcrum_core::jacobian_check::check_jacobians(&mut a.chain, &states).unwrap();
+    for (c, f) in checks.iter().zip(a.chain.frames()) {
+        assert!(c.error <= 1e-6, "{}: {:e}", f.name, c.error);
+    }
+    // An unknown mount is refused at its `on`, listing the frames it could be.
+    let bad = text.replace(r#"on = "lars.tool""#, r#"on = "lars.elbow""#);
+    let err = assemble_text("frames_tree_bad", &bad).err().unwrap();
+    assert!(err.contains("frames_tree_bad.toml:11:"), "{err}");
+    assert!(
+        err.contains("lars.elbow") && err.contains("lars.rcm"),
+        "{err}"
+    );
+}

@@ -219,6 +219,32 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_stops_at_once()
         jitter()
     );
     assert!(msg.contains("over its 50.0 ms time-out"), "{msg}");
+    // The rows around the FAULT tell the truth (issue 18 item 4): the stop begins at or
+    // after the fault, the last row says FAULT, and no row after the fault says ENABLED.
+    let fault_t = s["fault"]["t"].as_f64().unwrap();
+    assert!(s["ended_t"].as_f64().unwrap() >= fault_t, "{s:#}");
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let state = header.iter().position(|h| *h == "operating_state").unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(
+        rows.last().unwrap()[state],
+        "FAULT",
+        "{}",
+        csv.lines().last().unwrap()
+    );
+    for r in &rows {
+        let t: f64 = r[0].parse().unwrap();
+        assert!(
+            t < fault_t || r[state] == "FAULT",
+            "a row at t = {t} s after the FAULT at {fault_t} s says {}",
+            r[state]
+        );
+    }
     // Torque off was sent; the emulator's servos are silent but still obey writes.
     for id in 1..=8 {
         bus.set_silent(id, false);

@@ -10,7 +10,7 @@
 use divan::Bencher;
 use fulcrum_bench::{breakdown, print_header, print_row, scene_path, Sim};
 
-const SCENES: &[&str] = &["suture_slu", "suture_rigid"];
+const SCENES: &[&str] = &["suture_slu", "suture_rigid", "panda_port"];
 
 fn ticks() -> usize {
     std::env::var("FULCRUM_BENCH_TICKS")

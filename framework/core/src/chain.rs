@@ -15,9 +15,13 @@ pub struct Link {
     pub name: String,
     /// The robot.
     pub model: Box<dyn RobotModel>,
-    /// `T_parent_base`: pose of this robot's base in the previous robot's tool frame (for
-    /// the first robot: in the world frame).
+    /// `T_parent_base`: pose of this robot's base in the frame it is mounted on.
     pub mount: IsometryMatrix3<f64>,
+    /// The frame it is mounted on: `None` for the previous robot's tool (the world for the
+    /// first robot: a serial chain), or a frame of the world or of a robot before it
+    /// (`world`, `torso.tool`, `torso.right_mount`): robots mounted on one frame share the
+    /// joints above it, and the chain is a tree.
+    pub on: Option<String>,
 }
 
 struct LinkState {
@@ -26,6 +30,8 @@ struct LinkState {
     act_offset: usize,
     n_act: usize,
     eval: RobotEval,
+    /// Frame index of what it is mounted on (always an earlier frame).
+    parent_frame: usize,
     /// Frame indices of its base, of its first published frame, and of its tool.
     base_frame: usize,
     first_published: usize,
@@ -82,6 +88,15 @@ pub enum ChainError {
         /// What it reported.
         error: ModelError,
     },
+    /// A robot is mounted on a frame that no robot before it has.
+    UnknownMount {
+        /// The robot.
+        robot: String,
+        /// The frame named.
+        frame: String,
+        /// The frames it could be mounted on.
+        known: Vec<String>,
+    },
     /// Two frames of the chain would have one name (a robot publishing `base` or `tool`).
     DuplicateFrame {
         /// The name.
@@ -111,6 +126,16 @@ impl std::fmt::Display for ChainError {
                 "state has {found} values but the chain has {expected} joints"
             ),
             ChainError::Robot { robot, error } => write!(f, "robot `{robot}`: {error}"),
+            ChainError::UnknownMount {
+                robot,
+                frame,
+                known,
+            } => write!(
+                f,
+                "robot `{robot}` is mounted on `{frame}`, which is not a frame of the world or \
+                 of a robot before it; one of: {}",
+                known.join(", ")
+            ),
             ChainError::DuplicateFrame { name } => write!(
                 f,
                 "two frames of the chain are named `{name}`: a robot may not publish a frame \
@@ -174,9 +199,20 @@ impl Chain {
             name: "world".into(),
             published: None,
         }];
+        let mut previous_tool = 0;
         for (li, l) in links.iter().enumerate() {
             let dof = l.model.joints().len();
             let n_act = l.model.actuators().len();
+            let parent_frame = match &l.on {
+                None => previous_tool,
+                Some(name) => frames.iter().position(|f| &f.name == name).ok_or_else(|| {
+                    ChainError::UnknownMount {
+                        robot: l.name.clone(),
+                        frame: name.clone(),
+                        known: frames.iter().map(|f| f.name.clone()).collect(),
+                    }
+                })?,
+            };
             let base_frame = frames.len();
             frames.push(FrameInfo {
                 name: format!("{}.base", l.name),
@@ -194,12 +230,14 @@ impl Chain {
                 name: format!("{}.tool", l.name),
                 published: None,
             });
+            previous_tool = tool_frame;
             states.push(LinkState {
                 offset,
                 dof,
                 act_offset,
                 n_act,
                 eval: RobotEval::new(dof, n_act),
+                parent_frame,
                 base_frame,
                 first_published,
                 tool_frame,
@@ -246,7 +284,7 @@ impl Chain {
                 Some(_) => DMatrix::from_element(6, offset, f64::NAN),
             })
             .collect();
-        Ok(Chain {
+        let mut chain = Chain {
             links,
             states,
             poses,
@@ -256,7 +294,13 @@ impl Chain {
             joints,
             actuators,
             frames,
-        })
+        };
+        // A robot mounted on a published frame needs that frame every tick.
+        for li in 0..chain.states.len() {
+            let parent = chain.states[li].parent_frame;
+            chain.ask_frame(parent);
+        }
+        Ok(chain)
     }
 
     /// Asks for frame `i` at every later evaluation (at setup: it allocates). The base,
@@ -347,14 +391,13 @@ impl Chain {
                 found: q.len(),
             });
         }
-        let mut pose = IsometryMatrix3::identity();
-        self.poses[0] = pose;
+        self.poses[0] = IsometryMatrix3::identity();
         self.jacobians[0].fill(0.0);
-        // The frame the next robot is mounted on (the world, then each tool).
-        let mut prev = 0usize;
         for (li, link) in self.links.iter_mut().enumerate() {
             let st = &mut self.states[li];
-            // Base frame: rigidly attached to the previous frame.
+            // Base frame: rigidly attached to the frame it is mounted on, which comes
+            // before it (the world, the previous tool, or any earlier robot's frame).
+            let (prev, pose) = (st.parent_frame, self.poses[st.parent_frame]);
             let base = pose * link.mount;
             let bi = st.base_frame;
             let r = base.translation.vector - pose.translation.vector;
@@ -393,8 +436,6 @@ impl Chain {
                 compose(&mut self.jacobians, bi, fi, &base, &frame, own, st);
                 self.poses[fi] = frame;
             }
-            prev = st.tool_frame;
-            pose = tool;
 
             // Actuators of this robot depend only on its own joints.
             if st.n_act > 0 {
@@ -409,10 +450,12 @@ impl Chain {
                 }
             }
         }
+        // The gripper is the last robot's tool.
         let g = self.frames.len() - 1;
-        self.poses[g] = pose;
+        let last = self.states.last().map_or(0, |st| st.tool_frame);
+        self.poses[g] = self.poses[last];
         let (before, after) = self.jacobians.split_at_mut(g);
-        copy_matrix(&mut after[0], &before[prev]);
+        copy_matrix(&mut after[0], &before[last]);
         Ok(())
     }
 

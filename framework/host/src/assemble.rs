@@ -410,9 +410,21 @@ pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Dia
             name: r.name.0.clone(),
             model: Box::new(robot),
             mount: mount_isometry(r.mount.translation, r.mount.rpy),
+            on: r.mount.on.as_ref().map(|(name, _)| name.clone()),
         });
     }
-    let mut chain = Chain::new(links).map_err(|e| src.error(0..0, e.to_string(), None))?;
+    let mut chain = Chain::new(links).map_err(|e| {
+        // Located at the robot's `on` when the mount is at fault.
+        let span = match &e {
+            fulcrum_core::ChainError::UnknownMount { robot, .. } => scene
+                .robots
+                .iter()
+                .find(|r| &r.name.0 == robot)
+                .and_then(|r| r.mount.on.as_ref().map(|(_, s)| s.clone())),
+            _ => None,
+        };
+        src.error(span.unwrap_or(0..0), e.to_string(), None)
+    })?;
 
     // Limit overrides, per robot, by the robot's own coordinate names.
     for (li, r) in scene.robots.iter().enumerate() {

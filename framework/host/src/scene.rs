@@ -15,6 +15,7 @@
 //! plugin = "lars"                       # a plugin name or a path to a library
 //! parameters = { p_offset = ["0 mm", "0 mm", "-100 mm"] }
 //! mount = { translation = ["0 m", "0 m", "0 m"], rpy = ["0 deg", "0 deg", "0 deg"] }
+//! # mount = { on = "torso.tool", ... }   # on a frame of the world or of an earlier robot
 //! start = { d1 = "0 mm" }               # missing joints start at 0
 //! limits = { d1 = { lower = "-250 mm", upper = "250 mm", max_speed = "10 mm/s" } }
 //! actuator_limits = { }                 # same shape, by actuator name
@@ -371,6 +372,9 @@ pub struct Mount {
     pub translation: [f64; 3],
     /// Roll, pitch, yaw about x, y, z, rad: `R = Rz(yaw) Ry(pitch) Rx(roll)`.
     pub rpy: [f64; 3],
+    /// The frame it is mounted on (`on = "world"`, `on = "torso.tool"`) and its span;
+    /// `None`: the previous robot's tool (the world for the first).
+    pub on: Option<(String, Range<usize>)>,
 }
 
 /// A limit override for one coordinate.
@@ -1131,9 +1135,11 @@ fn parse_robot(src: &Source, item: &Value) -> Result<RobotSpec, SceneError> {
     let mut mount = Mount {
         translation: [0.0; 3],
         rpy: [0.0; 3],
+        on: None,
     };
     if let Some(m) = t.get("mount") {
-        let mt = TableReader::new(src, "`mount`", m, &["translation", "rpy"])?;
+        let mt = TableReader::new(src, "`mount`", m, &["translation", "rpy", "on"])?;
+        mount.on = mt.opt_string("on")?;
         if let Some(v) = mt.get("translation") {
             let x = quantity_list(src, v, "translation", Dimension::LENGTH, Some(3))?;
             mount.translation = [x[0], x[1], x[2]];

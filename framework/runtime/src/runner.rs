@@ -689,6 +689,23 @@ fn next_cycle(k: u64, now: f64, dt: f64) -> u64 {
 
 /// Publishes the servo's operating state to the optimizer, and the time of its fault
 /// once it has one.
+/// Waits (at most 20 ms) for a servo cycle that began at or before `t` and is still
+/// running: its fault is dated at its start but published at its end (after a read that
+/// waits out its time-out on a silent bus), and a tick at `t` after that start must say
+/// FAULT (issue 18: a row after the FAULT said ENABLED). The plan is already published;
+/// only the tick's record waits.
+fn await_servo_cycle(
+    clock: &impl Clock,
+    t: f64,
+    servo_end: &AtomicCell<f64>,
+    servo_busy: &AtomicBool,
+) {
+    let give_up = clock.now() + 0.02;
+    while servo_busy.load(Ordering::Acquire) && servo_end.load() <= t && clock.now() < give_up {
+        std::thread::yield_now();
+    }
+}
+
 fn publish_state(servo: &Servo, state: &AtomicCell<OperatingState>, fault_at: &AtomicCell<f64>) {
     state.store(servo.state());
     if let Some(f) = servo.fault() {
@@ -974,6 +991,9 @@ pub fn run(
             // Set by the telemetry thread at the first failed write.
             let io_failed = AtomicBool::new(false);
             let servo_end = AtomicCell::new(0.0f64);
+            // True while a servo cycle runs (from its start, `servo_end`, to its state's
+            // publication).
+            let servo_busy = AtomicBool::new(false);
             // When the servo faulted (NaN: not yet), stored the moment it happens: a tick
             // that starts after it must say FAULT even when it read the servo's state
             // before the servo thread published it.
@@ -992,6 +1012,7 @@ pub fn run(
                 let opt_fault = &opt_fault;
                 let io_failed = &io_failed;
                 let servo_end = &servo_end;
+                let servo_busy = &servo_busy;
                 let fault_at = &fault_at;
                 let tx_opt = tx.clone();
                 let send = &send;
@@ -1013,6 +1034,7 @@ pub fn run(
                         match opt.step(t, k, &m.s0[..n], state) {
                             Ok((seg, mut rec)) => {
                                 latest.store(seg);
+                                await_servo_cycle(clock, t, servo_end, servo_busy);
                                 if fault_at.load() <= t {
                                     opt.mark_fault(&mut rec);
                                 }
@@ -1048,11 +1070,13 @@ pub fn run(
                     while k < servo_ticks {
                         let deadline = k as f64 * config.servo_dt;
                         let late = clock.wait_until(deadline);
+                        servo_busy.store(true, Ordering::Release);
                         servo_end.store(clock.now());
                         if signalled(signal).is_some()
                             || io_failed.load(Ordering::Acquire)
                             || dropped.load(Ordering::Relaxed) > 0
                         {
+                            servo_busy.store(false, Ordering::Release);
                             early = true;
                             break;
                         }
@@ -1092,6 +1116,7 @@ pub fn run(
                             );
                             publish_state(servo, servo_state, fault_at);
                         }
+                        servo_busy.store(false, Ordering::Release);
                         if servo.state() == OperatingState::Fault {
                             // Zero motion was commanded in this cycle; end the run.
                             early = true;
