@@ -160,6 +160,10 @@ fn kinematics_prints_any_frame_and_names_the_frames_when_one_is_unknown() {
     assert_eq!(code, 0, "{err}");
     let v = json(&out);
     assert_eq!(v["frame"], "slu.backbone_2");
+    // One tool, the SLU's: the gripper, its figures those of the gripper frame.
+    assert_eq!(v["tools"].as_array().unwrap().len(), 1, "{v}");
+    assert_eq!(v["tools"][0]["name"], "slu");
+    assert_eq!(v["tools"][0]["frame"], "slu.tool");
     assert!(v["position"][2].as_f64().unwrap().is_finite(), "{v}");
     let (code, _, err) = run_fulcrum([
         "kinematics".as_ref(),
@@ -283,6 +287,14 @@ mount = { on = "lars.tool", translation = ["5 mm", "0 mm", "0 mm"] }
     let base = a.chain.pose(a.chain.frame_index("right.base").unwrap());
     let off = tool.inverse() * base;
     assert!((off.translation.vector - nalgebra::Vector3::new(0.005, 0.0, 0.0)).norm() < 1e-15);
+    // Two branches, two tools (the LARS carries both, so it is not one).
+    let tools: Vec<&str> = a
+        .chain
+        .tools()
+        .iter()
+        .map(|&t| a.chain.frames()[t].name.as_str())
+        .collect();
+    assert_eq!(tools, ["left.tool", "right.tool"]);
     let states = fulcrum_core::jacobian_check::random_states(&a.chain, 20, 3);
     let checks = fulcrum_core::jacobian_check::check_jacobians(&mut a.chain, &states).unwrap();
     for (c, f) in checks.iter().zip(a.chain.frames()) {

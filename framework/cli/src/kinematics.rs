@@ -87,8 +87,25 @@ fn rows_of(a: &Assembled, f: usize) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, [f64; 3]) 
 fn print_json(a: &Assembled, q: &[f64], f: usize) -> Result<u8, String> {
     let (rows, rot, p) = rows_of(a, f);
     let act: Vec<f64> = a.chain.actuator_values().iter().copied().collect();
+    let tools: Vec<serde_json::Value> = a
+        .chain
+        .tools()
+        .iter()
+        .map(|&t| {
+            let (rows, rot, p) = rows_of(a, t);
+            let frame = &a.chain.frames()[t].name;
+            json!({
+                "name": frame.strip_suffix(".tool").unwrap_or(frame),
+                "frame": frame,
+                "position": p,
+                "rotation": rot,
+                "jacobian": rows,
+            })
+        })
+        .collect();
     let out = json!({
         "frame": a.chain.frames()[f].name,
+        "tools": tools,
         "joints": a.chain.joints().iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
         "state": q,
         "position": p,

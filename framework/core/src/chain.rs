@@ -62,6 +62,8 @@ pub struct Chain {
     jacobians: Vec<DMatrix<f64>>,
     actuator_values: DVector<f64>,
     actuator_jacobian: DMatrix<f64>,
+    /// Frame indices of the tools: the tool of every robot nothing is mounted on.
+    tools: Vec<usize>,
 }
 
 /// Errors of composition and evaluation.
@@ -284,7 +286,13 @@ impl Chain {
                 Some(_) => DMatrix::from_element(6, offset, f64::NAN),
             })
             .collect();
+        let tools = states
+            .iter()
+            .filter(|st| !states.iter().any(|o| o.parent_frame == st.tool_frame))
+            .map(|st| st.tool_frame)
+            .collect();
         let mut chain = Chain {
+            tools,
             links,
             states,
             poses,
@@ -376,6 +384,12 @@ impl Chain {
     /// Index of a frame by name.
     pub fn frame_index(&self, name: &str) -> Option<usize> {
         self.frames.iter().position(|f| f.name == name)
+    }
+    /// The tools, in scene order: the tool frame (`NAME.tool`) of every robot that no
+    /// other robot is mounted on. A serial chain has one, the gripper's; a tree has one
+    /// per branch.
+    pub fn tools(&self) -> &[usize] {
+        &self.tools
     }
     /// Index of the gripper frame (the last).
     pub fn gripper_index(&self) -> usize {

@@ -273,6 +273,57 @@ pub fn validate_params(
                     ))
                 }
             },
+            ParamType::Frames => match &v.kind {
+                ValueKind::Array(items) if !items.is_empty() => {
+                    let (mut indices, mut names) = (Vec::new(), Vec::new());
+                    for item in items {
+                        let ValueKind::Str(s) = &item.kind else {
+                            return Err(src.error(
+                                item.span.clone(),
+                                format!(
+                                    "`{}` lists frames: each a frame name (a string), found {}",
+                                    spec.name,
+                                    item.kind.type_name()
+                                ),
+                                Some(format!(
+                                    "`{} = [\"slu.backbone_0\", \"slu.backbone_1\"]`",
+                                    spec.name
+                                )),
+                            ));
+                        };
+                        match frame_index(s, item.span.clone(), "")? {
+                            ParamValue::Frame(i, name) => {
+                                indices.push(i as f64);
+                                names.push(name);
+                            }
+                            // `frame_index` gives frames only; anything else is refused
+                            // rather than trusted.
+                            other => {
+                                return Err(src.error(
+                                    item.span.clone(),
+                                    format!("`{}`: {other} is not a frame", spec.name),
+                                    None,
+                                ))
+                            }
+                        }
+                    }
+                    ParamValue::Frames(indices, names)
+                }
+                k => {
+                    return Err(src.error(
+                        v.span.clone(),
+                        format!(
+                            "`{}` must be a list of one or more frame names, found {}",
+                            spec.name,
+                            k.type_name()
+                        ),
+                        Some(format!(
+                            "`{} = [\"slu.backbone_0\", \"slu.backbone_1\"]`",
+                            spec.name
+                        )),
+                    ))
+                }
+            },
             ParamType::Frame => match &v.kind {
                 ValueKind::Str(s) => frame_index(s, v.span.clone(), "")?,
                 k => {
@@ -616,8 +667,16 @@ pub fn build_checked(scene: &Scene, registry: &mut Registry) -> Result<Built, Di
 /// publishing every link costs nothing for the links no task uses.
 fn ask_frames(chain: &mut Chain, values: &[ParamValue]) {
     for v in values {
-        if let ParamValue::Frame(i, _) = v {
-            chain.ask_frame(*i);
+        match v {
+            ParamValue::Frame(i, _) => {
+                chain.ask_frame(*i);
+            }
+            ParamValue::Frames(indices, _) => {
+                for i in indices {
+                    chain.ask_frame(*i as usize);
+                }
+            }
+            _ => {}
         }
     }
 }

@@ -33,6 +33,8 @@ pub enum ParamValue {
     Vector(Vec<f64>),
     /// A frame of the chain: its index and name.
     Frame(usize, String),
+    /// Frames of the chain: their indices (as the ABI's vector) and names.
+    Frames(Vec<f64>, Vec<String>),
 }
 
 impl std::fmt::Display for ParamValue {
@@ -42,6 +44,10 @@ impl std::fmt::Display for ParamValue {
             ParamValue::Integer(x) => write!(f, "{x}"),
             ParamValue::Bool(x) => write!(f, "{x}"),
             ParamValue::Text(x) | ParamValue::Frame(_, x) => write!(f, "\"{x}\""),
+            ParamValue::Frames(_, names) => {
+                let quoted: Vec<String> = names.iter().map(|n| format!("\"{n}\"")).collect();
+                write!(f, "[{}]", quoted.join(", "))
+            }
             ParamValue::Vector(v) => {
                 let parts: Vec<String> = v.iter().map(|x| x.to_string()).collect();
                 write!(f, "[{}]", parts.join(", "))
@@ -452,7 +458,7 @@ fn raw_values(values: &[ParamValue]) -> Vec<abi::ParamValue> {
                 text: abi::AbiStr::borrow(s),
                 ..raw_number(*i as f64)
             },
-            ParamValue::Vector(v) => abi::ParamValue {
+            ParamValue::Vector(v) | ParamValue::Frames(v, _) => abi::ParamValue {
                 vector: v.as_ptr(),
                 vector_len: v.len(),
                 ..raw_number(0.0)
@@ -698,6 +704,8 @@ fn read_info(d: &PluginDescriptor, path: &Path) -> Result<PluginInfo, String> {
                 }
                 // Resolved against the chain when the scene is validated.
                 ParamType::Frame => ParamValue::Frame(usize::MAX, s(&p.default_text, "default")?),
+                // A frame list has no default: the scene names its frames.
+                ParamType::Frames => ParamValue::Frames(Vec::new(), Vec::new()),
                 ParamType::Vector => ParamValue::Vector(if p.default_vector_len == 0 {
                     Vec::new()
                 } else {

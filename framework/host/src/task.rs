@@ -257,7 +257,10 @@ impl PluginTask {
                 names.join(", ")
             ));
         };
-        if info.params[index].ty == crate::loader::ParamType::Frame {
+        if matches!(
+            info.params[index].ty,
+            crate::loader::ParamType::Frame | crate::loader::ParamType::Frames
+        ) {
             return Err(format!(
                 "`{parameter}` names the frame the task acts on: it does not change while \
                  running (the task would re-anchor on another frame and the robot jump to it); \

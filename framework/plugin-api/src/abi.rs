@@ -173,6 +173,8 @@ pub const PARAM_FRAME: u32 = ParamType::Frame.code();
 /// A file, resolved by the host against the scene's folder and passed as its absolute
 /// path (a text value).
 pub const PARAM_FILE: u32 = ParamType::File.code();
+/// A list of frames: their indices as the value's vector.
+pub const PARAM_FRAMES: u32 = ParamType::Frames.code();
 
 /// One declared parameter of a plugin. Built with the `const` constructors below so that a
 /// plugin's parameter list is a `static` array.

@@ -94,6 +94,17 @@ impl<'a> Params<'a> {
         let s = unsafe { v.text.as_str() }.map_err(|e| PluginError::new(e.to_string()))?;
         Ok(std::path::PathBuf::from(s))
     }
+    /// Frame list `index`, each resolved by the host.
+    pub fn frames_at(&self, index: usize) -> Result<Vec<Frame>, PluginError> {
+        let v = self.at(index, ParamType::Frames)?;
+        let xs = if v.vector_len == 0 || v.vector.is_null() {
+            &[][..]
+        } else {
+            // SAFETY: guaranteed by `Params::new`.
+            unsafe { core::slice::from_raw_parts(v.vector, v.vector_len) }
+        };
+        Ok(xs.iter().map(|&x| Frame { index: x as usize }).collect())
+    }
     /// Frame `index`, resolved by the host.
     pub fn frame_at(&self, index: usize) -> Result<Frame, PluginError> {
         let v = self.at(index, ParamType::Frame)?;
@@ -278,6 +289,13 @@ impl ParamField for Direction {
                 p.name_at(i)
             )))
         }
+    }
+}
+
+impl ParamField for Vec<Frame> {
+    const DECL: ParamDecl = ParamDecl::field(ParamType::Frames);
+    fn read(p: &Params<'_>, i: usize) -> Result<Self, PluginError> {
+        p.frames_at(i)
     }
 }
 

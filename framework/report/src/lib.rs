@@ -476,6 +476,7 @@ pub fn param_json(v: &ParamValue) -> Value {
         ParamValue::Integer(x) => json!(x),
         ParamValue::Bool(x) => json!(x),
         ParamValue::Text(x) | ParamValue::Frame(_, x) => json!(x),
+        ParamValue::Frames(_, names) => json!(names),
         ParamValue::Vector(x) => json!(x),
     }
 }

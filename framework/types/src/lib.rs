@@ -160,6 +160,10 @@ abi_enum! {
         /// it to an absolute path, checks it is a regular file of at most
         /// [`file::PARAM_FILE_LIMIT`] bytes, and passes the path as text (ABI 4).
         File = 7, "file";
+        /// A list of frame names (a polyline through points of the chain: an SLU's
+        /// backbone), each resolved to its index by the host and evaluated every tick, as
+        /// a frame parameter is (ABI 4); the plugin reads the indices as a vector.
+        Frames = 8, "list of frames";
     }
 }
 
