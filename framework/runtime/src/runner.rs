@@ -689,30 +689,22 @@ fn next_cycle(k: u64, now: f64, dt: f64) -> u64 {
 
 /// Publishes the servo's operating state to the optimizer, and the time of its fault
 /// once it has one.
-/// Waits (at most 20 ms) for a servo cycle that began at or before `t` and is still
-/// running: its fault is dated at its start but published at its end (after a read that
-/// waits out its time-out on a silent bus), and a tick at `t` after that start must say
-/// FAULT (issue 18: a row after the FAULT said ENABLED). The plan is already published;
-/// only the tick's record waits.
-fn await_servo_cycle(
-    clock: &impl Clock,
-    t: f64,
-    servo_end: &AtomicCell<f64>,
-    servo_busy: &AtomicBool,
+/// Publishes the servo's state to the optimizer; a new fault with the time it is
+/// published, `now`, not the start of the cycle that found it. That is the time the run
+/// reports the FAULT at: a tick that starts at or after it reads it after its step and
+/// says FAULT, and one that started before it (while the servo was still waiting out a
+/// read) says what the servo knew then. Dated at the cycle's start, a tick between the two
+/// said ENABLED after the FAULT (issue 18).
+fn publish_state(
+    servo: &Servo,
+    state: &AtomicCell<OperatingState>,
+    fault_at: &AtomicCell<f64>,
+    now: f64,
 ) {
-    let give_up = clock.now() + 0.02;
-    while servo_busy.load(Ordering::Acquire) && servo_end.load() <= t && clock.now() < give_up {
-        std::thread::yield_now();
+    if servo.fault().is_some() && fault_at.load().is_nan() {
+        fault_at.store(now);
     }
-}
-
-fn publish_state(servo: &Servo, state: &AtomicCell<OperatingState>, fault_at: &AtomicCell<f64>) {
     state.store(servo.state());
-    if let Some(f) = servo.fault() {
-        if fault_at.load().is_nan() {
-            fault_at.store(f.t);
-        }
-    }
 }
 
 /// The overrun watchdog's FAULT message: how many periods, how late, and, when the cause
@@ -991,9 +983,6 @@ pub fn run(
             // Set by the telemetry thread at the first failed write.
             let io_failed = AtomicBool::new(false);
             let servo_end = AtomicCell::new(0.0f64);
-            // True while a servo cycle runs (from its start, `servo_end`, to its state's
-            // publication).
-            let servo_busy = AtomicBool::new(false);
             // When the servo faulted (NaN: not yet), stored the moment it happens: a tick
             // that starts after it must say FAULT even when it read the servo's state
             // before the servo thread published it.
@@ -1012,7 +1001,6 @@ pub fn run(
                 let opt_fault = &opt_fault;
                 let io_failed = &io_failed;
                 let servo_end = &servo_end;
-                let servo_busy = &servo_busy;
                 let fault_at = &fault_at;
                 let tx_opt = tx.clone();
                 let send = &send;
@@ -1034,7 +1022,6 @@ pub fn run(
                         match opt.step(t, k, &m.s0[..n], state) {
                             Ok((seg, mut rec)) => {
                                 latest.store(seg);
-                                await_servo_cycle(clock, t, servo_end, servo_busy);
                                 if fault_at.load() <= t {
                                     opt.mark_fault(&mut rec);
                                 }
@@ -1070,24 +1057,22 @@ pub fn run(
                     while k < servo_ticks {
                         let deadline = k as f64 * config.servo_dt;
                         let late = clock.wait_until(deadline);
-                        servo_busy.store(true, Ordering::Release);
                         servo_end.store(clock.now());
                         if signalled(signal).is_some()
                             || io_failed.load(Ordering::Acquire)
                             || dropped.load(Ordering::Relaxed) > 0
                         {
-                            servo_busy.store(false, Ordering::Release);
                             early = true;
                             break;
                         }
                         if opt_fault.load() && servo.state() != OperatingState::Fault {
                             servo.force_fault(deadline, "optimizer fault".into());
-                            publish_state(servo, servo_state, fault_at);
+                            publish_state(servo, servo_state, fault_at, clock.now());
                         }
                         let seg = latest.load();
                         servo.step(clock.now(), &seg);
                         measured.store(Segment::hold(servo.measured(), deadline, 0.0));
-                        publish_state(servo, servo_state, fault_at);
+                        publish_state(servo, servo_state, fault_at, clock.now());
                         let now = clock.now();
                         let next = next_cycle(k, now, config.servo_dt);
                         let missed = next - k - 1;
@@ -1114,9 +1099,8 @@ pub fn run(
                                     servo_policy_granted,
                                 ),
                             );
-                            publish_state(servo, servo_state, fault_at);
+                            publish_state(servo, servo_state, fault_at, clock.now());
                         }
-                        servo_busy.store(false, Ordering::Release);
                         if servo.state() == OperatingState::Fault {
                             // Zero motion was commanded in this cycle; end the run.
                             early = true;
@@ -1161,7 +1145,16 @@ pub fn run(
                 // SAFETY: no arguments; undoes this run's mlockall.
                 unsafe { libc::munlockall() };
             }
-            fault = opt_result.or_else(|| servo.fault().cloned());
+            fault = opt_result.or_else(|| {
+                // The servo's fault at the time the run learnt of it (`publish_state`).
+                servo.fault().cloned().map(|mut f| {
+                    let published = fault_at.load();
+                    if published.is_finite() {
+                        f.t = f.t.max(published);
+                    }
+                    f
+                })
+            });
             // The stop began with the fault, never before it.
             end_t = servo_end.load().max(fault.as_ref().map_or(0.0, |f| f.t));
             let lost = dropped.load(Ordering::Relaxed);
