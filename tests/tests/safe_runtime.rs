@@ -432,25 +432,49 @@ fn a_full_disk_stops_the_run_with_io_error_and_code_4() {
     }
 }
 
-/// Memory does not grow with the run: one hour of tasks/suture_slu_servo.toml (3.6 million
-/// servo cycles, 360,000 solves, lockstep) peaks under 50 MB resident (the process's own
-/// getrusage figure in summary.json). Before, per-cycle lateness and the whole trajectory
-/// were kept: 130-160 MB per hour.
-#[test]
-fn an_hour_of_the_servo_scene_stays_under_50_mb() {
-    let dir = temp_dir("one_hour");
+/// Peak resident memory of a lockstep run of tasks/suture_slu_servo.toml lasting `secs`.
+fn servo_scene_peak_rss(name: &str, secs: u64) -> u64 {
+    let dir = temp_dir(name);
     let out = dir.join("run");
     let child = spawn_run(
         &repo_root().join("tasks/suture_slu_servo.toml"),
         &out,
-        "3600s",
+        &format!("{secs}s"),
         &[],
     );
     let (c, text, _) = finish(child, Duration::from_secs(600));
     assert_eq!(c, Some(0), "{text}");
     let s = summary(&out);
-    assert_eq!(s["ticks"], 360_000);
-    let rss = s["peak_rss_bytes"].as_u64().expect("peak_rss_bytes");
+    assert_eq!(s["ticks"], secs * 100);
+    s["peak_rss_bytes"].as_u64().expect("peak_rss_bytes")
+}
+
+/// Memory does not grow with the run: 600 s of tasks/suture_slu_servo.toml (600,000 servo
+/// cycles, 60,000 solves) peaks within 2 MB of what 60 s peaks at (the process's own
+/// getrusage figure in summary.json). Before, per-cycle lateness and the whole trajectory
+/// were kept: 130-160 MB per hour, 20 MB over these 540 s. The hour itself is the ignored
+/// test below (16.7 MB peak, docs/teleop.md).
+#[test]
+fn the_servo_scenes_memory_does_not_grow_with_the_run() {
+    let short = servo_scene_peak_rss("rss_60s", 60);
+    let long = servo_scene_peak_rss("rss_600s", 600);
+    println!(
+        "suture_slu_servo peak RSS: 60 s {:.1} MB, 600 s {:.1} MB",
+        short as f64 / 1e6,
+        long as f64 / 1e6
+    );
+    assert!(
+        long < short + 2_000_000,
+        "peak RSS {long} bytes after 600 s, {short} after 60 s"
+    );
+}
+
+/// One hour (3.6 million servo cycles, 360,000 solves) under 50 MB; 37 s of the test
+/// suite's time, so run on request: `cargo test --test safe_runtime -- --ignored`.
+#[test]
+#[ignore]
+fn an_hour_of_the_servo_scene_stays_under_50_mb() {
+    let rss = servo_scene_peak_rss("one_hour", 3600);
     println!(
         "1 h of suture_slu_servo: peak RSS {:.1} MB",
         rss as f64 / 1e6

@@ -239,3 +239,36 @@ fn without_the_port_constraint_the_shaft_leaves_the_port() {
         "the shaft stayed within {worst:e} m of the port on its own"
     );
 }
+
+#[test]
+fn the_port_as_one_cone_holds_too_with_clarabel() {
+    // The exact disc (a second-order cone) instead of the 16 inscribed facets.
+    let text = std::fs::read_to_string(repo_root().join("tasks/panda_port.toml")).unwrap();
+    let cone = text
+        .replace(r#"shape = "facets", facets = 16"#, r#"shape = "cone""#)
+        .replace(r#"solver = "auto""#, r#"solver = "clarabel""#)
+        .replace(r#"duration = "6 s""#, r#"duration = "2 s""#)
+        .replace(
+            "../tests/urdf/",
+            &format!("{}/", repo_root().join("tests/urdf").display()),
+        );
+    assert!(cone.contains(r#"shape = "cone""#) && cone.contains("clarabel"));
+    let dir = temp_dir("panda_port_cone");
+    let scene = write_scene(&dir, "panda_port.toml", &cone);
+    let summary = json(&run_scene(&scene, &dir.join("out"), &["--no-plots"]));
+    assert_eq!(
+        summary["status_counts"],
+        serde_json::json!({"solved": 200}),
+        "{summary:#}"
+    );
+    let csv = std::fs::read_to_string(dir.join("out/trajectory.csv")).unwrap();
+    let worst = csv_column(&csv, "port.distance")
+        .into_iter()
+        .fold(0.0f64, f64::max);
+    // Clarabel's answers are feasible to its tolerance (1e-8 relative): within the radius
+    // up to that.
+    assert!(
+        worst <= 0.5e-3 + 1e-9,
+        "the shaft passed {worst:e} m from the port"
+    );
+}

@@ -380,11 +380,20 @@ value = ["-2000 mm", "0 mm", "0 mm"]
             s["state"] == "FAULT" && s["reason"].as_str().unwrap_or("").contains("conflicting")
         })
         .unwrap_or_else(|| panic!("no FAULT with its reason reached the console: {states:?}"));
+    // The conflict named is the planes': both, or the one that cannot be met with the
+    // joints' rate bounds at the tick the QP failed (in real time that tick, and so the
+    // smallest conflicting set the analysis finds, varies from run to run: 1 run in 4 under
+    // a parallel test load named `beyond` alone).
+    let reason = fault["reason"].as_str().unwrap();
+    let named: Vec<&str> = reason
+        .split("conflicting tasks: ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no conflicting tasks named: {fault}"))
+        .trim_end_matches(')')
+        .split(", ")
+        .collect();
     assert!(
-        fault["reason"]
-            .as_str()
-            .unwrap()
-            .contains("conflicting tasks: beyond, below"),
+        !named.is_empty() && named.iter().all(|t| ["beyond", "below"].contains(t)),
         "{fault}"
     );
     assert_eq!(r["final_state"]["reason"], "run ended: fault", "{r}");
@@ -540,8 +549,23 @@ fn large_messages_cost_the_bridge_nothing() {
     );
     assert_eq!(r["after"]["applied"], true, "{r}");
     let rss = summary(&out)["peak_rss_bytes"].as_u64().unwrap();
+    // Against the same bridge driven by the ordinary console session, in this test: the
+    // large messages may add at most 16 MB (they added 128 MB before the bound). An
+    // absolute bound (60 MB) failed on a bridge that had grown 0.1 MB on its own.
+    let port = free_port();
+    let out = temp_dir("zenoh_big_baseline").join("out");
+    let base_run = BridgedRun::start(
+        &repo_root().join("tasks/teleop_slu_zenoh.toml"),
+        port,
+        &out,
+        "120s",
+    );
+    console(&base_run, port, "teleop_slu_zenoh", "teleop", true);
+    let (code, stdout, stderr) = base_run.wait();
+    assert_eq!(code, 130, "{stdout}\n{stderr}");
+    let base = summary(&out)["peak_rss_bytes"].as_u64().unwrap();
     assert!(
-        rss < 60_000_000,
-        "peak RSS {rss} bytes after the large messages"
+        rss < base + 16_000_000,
+        "peak RSS {rss} bytes after the large messages, {base} without them"
     );
 }
