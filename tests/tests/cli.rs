@@ -189,3 +189,16 @@ fn an_unwritable_dump_qp_is_refused_before_the_run() {
     assert!(started.elapsed() < std::time::Duration::from_secs(5));
     assert!(!out.join("summary.json").exists());
 }
+
+/// `fulcrum run --help` says what it does: over the scene's backend, the ideal one by
+/// default (it used to say "in simulation", whatever the backend; issue 21 item 5).
+#[test]
+fn run_help_says_it_runs_over_the_scenes_backend() {
+    let (code, out, err) = run_fulcrum(["run", "--help"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("over its backend") && out.contains("ideal"),
+        "{out}"
+    );
+    assert!(!out.contains("Run a scene in simulation"), "{out}");
+}

@@ -58,8 +58,8 @@ enum Command {
         /// The scene file (TOML).
         scene: PathBuf,
     },
-    /// Run a scene in simulation (joints follow ṡ exactly) and write the trajectory,
-    /// a summary and plots.
+    /// Run a scene over its backend (without a [backend]: the ideal one, joints follow ṡ
+    /// exactly) and write its log, the trajectory, a summary and plots.
     Run {
         /// The scene file (TOML).
         scene: PathBuf,
