@@ -75,10 +75,6 @@ fn the_docs_cite_no_file_a_clone_lacks() {
             }
             for p in paths_named(line) {
                 checked += 1;
-                // A path with a placeholder (`runs/SCENE-STAMP`) or a glob is not a file.
-                if p.chars().any(|c| c.is_ascii_uppercase()) && !root.join(&p).exists() {
-                    continue;
-                }
                 if !root.join(&p).exists() {
                     bad.push(format!("{doc}:{}: `{p}` does not exist", n + 1));
                 }
