@@ -118,7 +118,13 @@ fn the_servo_tick_allocates_nothing_over_the_sim_motor_plugin() {
         silent_timeout: 0.02,
         frozen_timeout: 0.05,
     };
-    let mut servo = Servo::new(b.backend.unwrap(), config).unwrap();
+    let backend = b
+        .backends
+        .into_iter()
+        .next()
+        .and_then(|x| x.backend)
+        .unwrap();
+    let mut servo = Servo::new(backend, config).unwrap();
     servo.activate(0.0).unwrap();
     let mut seg = Segment::hold(&b.start, 0.0, 10.0);
     seg.sdot[5] = 1f64.to_radians();

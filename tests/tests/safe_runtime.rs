@@ -805,3 +805,124 @@ fn a_closed_stdout_never_ends_a_run() {
     let s = summary(&out);
     assert_eq!(s["ended"], "completed", "{s}");
 }
+
+/// Issue 20: the two-arm scene `tasks/two_slu_servo.toml` (the left arm on eight emulated
+/// Dynamixel servos, the right one on simulated motors, one servo and one supervisor over
+/// both), pointed at a fresh emulated bus, with time-outs sized as [`bus_and_scene_with`]'s.
+/// The servos power on at tick 2048: the scene's zero offsets put the left arm's start
+/// (θL 60°, δ 180°) there.
+fn two_arm_bus_and_scene(name: &str, timeouts: Timeouts) -> (EmulatorHandle, PathBuf) {
+    let servos: Vec<ServoConfig> = (1..=8u8).map(ServoConfig::xl430).collect();
+    let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
+    let text = std::fs::read_to_string(repo_root().join("tasks/two_slu_servo.toml"))
+        .unwrap()
+        .replace("/dev/ttyUSB0", &port.display().to_string());
+    let dir = temp_dir(name);
+    let scene = dir.join("two_arms.toml");
+    std::fs::write(&scene, with_default_timeouts(&text, timeouts)).unwrap();
+    (bus, scene)
+}
+
+/// The summary's backend parts: (name, plugin) each.
+fn parts(s: &Value) -> Vec<(String, String)> {
+    s["backend"]["parts"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no backend parts: {s}"))
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap().to_string(),
+                p["plugin"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Two tools over two backends: SIGINT stops both arms, torque off on every emulated
+/// servo of the left one, the right one's motors deactivated, exit 130; the right arm was
+/// driven by the software PID (its tracking error is a motor's, not zero) and the left
+/// by its position drives, both within the supervisor's tolerances.
+#[test]
+fn sigint_stops_both_arms_of_a_two_backend_run() {
+    let (s, _) = run_sized(|timeouts| {
+        let (bus, scene) = two_arm_bus_and_scene("two_arms_sigint", timeouts);
+        let out = scene.parent().unwrap().join("run");
+        let child = spawn_run(&scene, &out, "30s", &[]);
+        assert!(
+            bus.wait_until(Duration::from_secs(30), |b| all_torque(b, true)),
+            "the run never enabled the left arm's servos"
+        );
+        std::thread::sleep(Duration::from_millis(1000));
+        kill(&child, "-INT");
+        let (c, text, took) = finish(child, Duration::from_secs(10));
+        let s = summary(&out);
+        let stall = bus.max_stall().as_secs_f64();
+        if c == Some(3) && is_timing_fault(&s) {
+            return (s, stall);
+        }
+        assert_eq!(c, Some(130), "{text}");
+        assert!(took < Duration::from_secs(3), "the stop took {took:?}");
+        assert!(
+            bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)),
+            "the left arm's torque is still on after the stop"
+        );
+        (s, stall)
+    });
+    assert_eq!(s["ended"], "signal", "{s}");
+    assert_eq!(s["deactivated"], true, "{}", s["deactivation"]);
+    assert_eq!(
+        parts(&s),
+        [
+            ("left".to_string(), "dynamixel".to_string()),
+            ("right".to_string(), "sim_motor".to_string())
+        ]
+    );
+    assert_eq!(s["backend"]["command_mode"], "Mixed");
+    assert_eq!(s["backend"]["parts"][0]["joints"][0], "lars_l.d1");
+    assert_eq!(s["backend"]["parts"][1]["joints"][7], "slu_r.delta");
+    let err = |j: &str| s["max_tracking_error"][j].as_f64().unwrap();
+    // The right arm's motors lag their setpoint (a PID behind amplifiers), within the
+    // supervisor's 1 deg; the pushed SLU bends, so its δ or θL lag is not zero.
+    let right = err("slu_r.theta_l").max(err("slu_r.delta"));
+    assert!(
+        right > 0.0 && right < 1f64.to_radians(),
+        "right arm lag {right} rad"
+    );
+    assert!(
+        err("slu_l.delta") < 1f64.to_radians(),
+        "{}",
+        s["max_tracking_error"]
+    );
+}
+
+/// A fault on one arm's backend: the left arm's bus falls silent (unplugged). The
+/// supervisor faults the run naming `left`; both arms stop at once; torque-off is sent to
+/// the left servos (they obey writes while silent: read back once they answer again) and
+/// the right arm's motors are deactivated, which the summary says per backend; exit 5,
+/// since the silent servos could not confirm torque off.
+#[test]
+fn a_silent_arm_faults_the_run_and_both_arms_stop() {
+    let timeouts = jitter().timeouts();
+    let (bus, scene) = two_arm_bus_and_scene("two_arms_silent", timeouts);
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "30s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(30), |b| all_torque(b, true)));
+    std::thread::sleep(Duration::from_millis(500));
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    let (c, text, took) = finish(child, Duration::from_secs(10));
+    assert_eq!(c, Some(5), "{text}");
+    assert!(took < Duration::from_secs(4), "the stop took {took:?}");
+    let s = summary(&out);
+    assert_eq!(s["ended"], "fault");
+    let msg = s["fault"]["message"].as_str().unwrap();
+    assert!(msg.starts_with("backend `left` silent for"), "{msg}");
+    let d = s["deactivation"]["error"].as_str().unwrap_or_default();
+    assert!(d.contains("`right`: deactivated"), "{}", s["deactivation"]);
+    assert!(d.contains("`left`: "), "{}", s["deactivation"]);
+    for id in 1..=8 {
+        bus.set_silent(id, false);
+    }
+    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
+}

@@ -520,11 +520,23 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             ),
         }
     );
-    // The scene's own backend only: the ideal one of a scene without `[backend]` is implied.
-    if let Some((name, file)) = b.backend_info.as_ref().filter(|_| scene.backend.is_some()) {
+    // The scene's own backends only: the ideal one of a scene without `[backend]` is implied.
+    for be in b.backends.iter().filter(|_| !scene.backends.is_empty()) {
+        let names: Vec<&str> = be
+            .joints
+            .iter()
+            .map(|&j| b.controller.chain().joints()[j].name.as_str())
+            .collect();
         outln!(
-            "backend: plugin `{name}` ({}), parameters validated (the device is opened by `run` only)",
-            file.display()
+            "backend `{}`: plugin `{}` ({}) for {}, parameters validated (the device is opened by `run` only)",
+            be.name,
+            be.plugin,
+            be.file.display(),
+            if names.len() == b.controller.chain().dof() {
+                "every joint".to_string()
+            } else {
+                names.join(", ")
+            }
         );
     }
     Ok(())

@@ -4,7 +4,7 @@
 //! real-time loop only `read` and `write`.
 
 use crate::model::ModelError;
-use fulcrum_types::BackendShape;
+use fulcrum_types::{BackendShape, CommandMode};
 
 /// A hardware backend as the runtime uses it. `read` and `write` are called from the
 /// real-time loop and must neither block (beyond their own timeouts) nor allocate.
@@ -13,6 +13,12 @@ pub trait BackendModel: Send {
     fn name(&self) -> &str;
     /// Channels and command mode.
     fn shape(&self) -> BackendShape;
+    /// The command mode of one channel. One backend has one mode (its shape's); a group of
+    /// backends (one per arm) may mix them: position drives on one arm, amplifiers behind
+    /// the software PID on the other.
+    fn channel_mode(&self, _channel: usize) -> CommandMode {
+        self.shape().command_mode
+    }
     /// Enables the drives.
     fn activate(&mut self) -> Result<(), ModelError>;
     /// Disables the drives.

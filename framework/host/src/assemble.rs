@@ -639,15 +639,175 @@ pub struct Built {
     pub start: Vec<f64>,
     /// The `[optimizer]` settings.
     pub optimizer: OptimizerSpec,
-    /// The configured hardware backend, when the scene has a `[backend]`.
-    pub backend: Option<Box<dyn fulcrum_core::BackendModel>>,
-    /// The backend plugin's name and file, when there is one.
-    pub backend_info: Option<(String, PathBuf)>,
+    /// The scene's backends (one `[backend]`, or one per `[[backend]]` and the ideal one
+    /// for the joints none names), in scene order.
+    pub backends: Vec<BuiltBackend>,
     /// The operator's input source, when `[input] source` names a source plugin (created
     /// by [`build`] only: a source may open a device, as a backend does).
     pub input: Option<Box<dyn fulcrum_core::InputSource>>,
     /// That source plugin's name and file.
     pub input_info: Option<(String, PathBuf)>,
+}
+
+/// One backend of a built scene.
+pub struct BuiltBackend {
+    /// Instance name.
+    pub name: String,
+    /// The plugin's name.
+    pub plugin: String,
+    /// The library file.
+    pub file: PathBuf,
+    /// The joints it drives (state indices, its channels' order).
+    pub joints: Vec<usize>,
+    /// The configured backend ([`build`] only: [`build_checked`] opens no device).
+    pub backend: Option<Box<dyn fulcrum_core::BackendModel>>,
+}
+
+/// The name of the ideal backend that drives the joints no `[[backend]]` names.
+pub const IDEAL_REST: &str = "ideal";
+
+/// The joints of each backend table (state indices, in the order the table names them),
+/// and those none names. A single table that names none drives every joint.
+fn backend_joints(
+    scene: &Scene,
+    chain: &Chain,
+) -> Result<(Vec<Vec<usize>>, Vec<usize>), Diagnostic> {
+    let src = &scene.source;
+    let n = chain.dof();
+    let mut owner: Vec<Option<usize>> = vec![None; n];
+    let mut out = Vec::new();
+    for (k, b) in scene.backends.iter().enumerate() {
+        if !b.selects() {
+            out.push((0..n).collect());
+            owner.iter_mut().for_each(|o| *o = Some(k));
+            continue;
+        }
+        let mut joints = Vec::new();
+        for (robot, span) in &b.robots {
+            let li = chain
+                .links()
+                .iter()
+                .position(|l| &l.name == robot)
+                .ok_or_else(|| {
+                    let names: Vec<&str> = chain.links().iter().map(|l| l.name.as_str()).collect();
+                    src.error(
+                        span.clone(),
+                        format!("backend `{}`: no robot `{robot}` in the scene", b.name.0),
+                        Some(format!("one of: {}", names.join(", "))),
+                    )
+                })?;
+            joints.extend(chain.link_joint_range(li).map(|j| (j, span.clone())));
+        }
+        for (joint, span) in &b.joints {
+            let j = chain
+                .joints()
+                .iter()
+                .position(|c| &c.name == joint)
+                .ok_or_else(|| {
+                    let names: Vec<&str> = chain.joints().iter().map(|c| c.name.as_str()).collect();
+                    src.error(
+                        span.clone(),
+                        format!("backend `{}`: no joint `{joint}` in the scene", b.name.0),
+                        Some(format!("one of: {}", names.join(", "))),
+                    )
+                })?;
+            joints.push((j, span.clone()));
+        }
+        for (j, span) in &joints {
+            if let Some(o) = owner[*j] {
+                return Err(src.error(
+                    span.clone(),
+                    format!(
+                        "backend `{}`: joint `{}` is already driven by backend `{}`",
+                        b.name.0,
+                        chain.joints()[*j].name,
+                        scene.backends[o].name.0
+                    ),
+                    Some("each joint in one backend".into()),
+                ));
+            }
+            owner[*j] = Some(k);
+        }
+        out.push(joints.into_iter().map(|(j, _)| j).collect());
+    }
+    let rest = (0..n).filter(|&j| owner[j].is_none()).collect();
+    Ok((out, rest))
+}
+
+/// Resolves, validates and (when `create`) configures each backend of the scene, each
+/// seeing only its joints; the joints no backend names run over the ideal backend.
+fn build_backends(
+    scene: &Scene,
+    registry: &mut Registry,
+    a: &mut Assembled,
+    dt: f64,
+    frames: &[String],
+    create: bool,
+) -> Result<Vec<BuiltBackend>, Diagnostic> {
+    let src = &scene.source;
+    let (selected, rest) = backend_joints(scene, &a.chain)?;
+    let mut specs: Vec<(crate::scene::BackendSpec, Vec<usize>)> =
+        scene.backends.iter().cloned().zip(selected).collect();
+    if !rest.is_empty() && !specs.is_empty() {
+        specs.push((
+            crate::scene::BackendSpec {
+                name: (IDEAL_REST.into(), 0..0),
+                plugin: (IDEAL_REST.into(), 0..0),
+                parameters: Vec::new(),
+                robots: Vec::new(),
+                joints: Vec::new(),
+            },
+            rest,
+        ));
+    }
+    let whole = specs.len() == 1 && specs[0].1.len() == a.chain.dof();
+    let mut out = Vec::new();
+    for (b, joints) in specs {
+        let lib = resolve_plugin(
+            scene,
+            registry,
+            &a.search_path,
+            &b.plugin.0,
+            b.plugin.1.clone(),
+            PluginKind::Backend,
+        )?;
+        let values = validate_params(
+            src,
+            &lib.info.name,
+            &lib.info.params,
+            &b.parameters,
+            b.plugin.1.clone(),
+            Some(frames),
+        )?;
+        ask_frames(&mut a.chain, &values);
+        let backend = if create {
+            // One backend of several sees only its own joints, as if they were the chain.
+            let description = if whole {
+                ChainDescription::new(&a.chain, dt, &a.start)
+            } else {
+                ChainDescription::for_backend(&a.chain, dt, &a.start, &joints)
+            };
+            let be = crate::backend::PluginBackend::new(&b.name.0, &lib, &values, &description)
+                .map_err(|e| {
+                    src.error(
+                        b.plugin.1.clone(),
+                        format!("backend `{}`: {e}", b.name.0),
+                        None,
+                    )
+                })?;
+            Some(Box::new(be) as Box<dyn fulcrum_core::BackendModel>)
+        } else {
+            None
+        };
+        out.push(BuiltBackend {
+            name: b.name.0.clone(),
+            plugin: lib.info.name.clone(),
+            file: lib.info.path.clone(),
+            joints,
+            backend,
+        });
+    }
+    Ok(out)
 }
 
 /// Loads robots and tasks of `scene` and builds the controller.
@@ -737,39 +897,7 @@ fn build_impl(
             model: Box::new(model),
         });
     }
-    let mut backend: Option<Box<dyn fulcrum_core::BackendModel>> = None;
-    let mut backend_info = None;
-    if let Some(b) = &scene.backend {
-        let lib = resolve_plugin(
-            scene,
-            registry,
-            &a.search_path,
-            &b.plugin.0,
-            b.plugin.1.clone(),
-            PluginKind::Backend,
-        )?;
-        let values = validate_params(
-            src,
-            &lib.info.name,
-            &lib.info.params,
-            &b.parameters,
-            b.plugin.1.clone(),
-            Some(&frames),
-        )?;
-        ask_frames(&mut a.chain, &values);
-        backend_info = Some((lib.info.name.clone(), lib.info.path.clone()));
-        if create_backend {
-            let be = crate::backend::PluginBackend::new(&b.name.0, &lib, &values, &description)
-                .map_err(|e| {
-                    src.error(
-                        b.plugin.1.clone(),
-                        format!("backend `{}`: {e}", b.name.0),
-                        None,
-                    )
-                })?;
-            backend = Some(Box::new(be));
-        }
-    }
+    let backends = build_backends(scene, registry, &mut a, opt.dt, &frames, create_backend)?;
     let mut input = None;
     let mut input_info = None;
     if let Some(spec) = scene
@@ -869,8 +997,7 @@ fn build_impl(
         tasks: infos,
         start: a.start,
         optimizer: opt,
-        backend,
-        backend_info,
+        backends,
         input,
         input_info,
     })

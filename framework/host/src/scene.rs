@@ -546,7 +546,8 @@ impl OptimizerSpec {
     }
 }
 
-/// The `[backend]` table: the hardware (or simulated hardware) the servo drives.
+/// A `[backend]` table, or one of several `[[backend]]` tables (one per arm): the
+/// hardware (or simulated hardware) the servo drives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BackendSpec {
     /// Instance name and its span.
@@ -555,6 +556,19 @@ pub struct BackendSpec {
     pub plugin: (String, Range<usize>),
     /// Raw `parameters` entries.
     pub parameters: Vec<(String, Range<usize>, Value)>,
+    /// `robots = [...]`: the robots whose joints this backend drives, each with its span.
+    pub robots: Vec<(String, Range<usize>)>,
+    /// `joints = [...]`: further joints it drives, by their state names (`ROBOT.JOINT` in
+    /// a scene of several robots).
+    pub joints: Vec<(String, Range<usize>)>,
+}
+
+impl BackendSpec {
+    /// Whether the table names the joints it drives (a single `[backend]` need not: it
+    /// drives them all).
+    pub fn selects(&self) -> bool {
+        !self.robots.is_empty() || !self.joints.is_empty()
+    }
 }
 
 /// Servo gains and supervisor limits for one joint type (SI).
@@ -783,8 +797,9 @@ pub struct Scene {
     pub optimizer: OptimizerSpec,
     /// Tasks and constraints, in file order.
     pub tasks: Vec<TaskSpec>,
-    /// The hardware backend, if the scene runs with a servo.
-    pub backend: Option<BackendSpec>,
+    /// The hardware backends, if the scene runs with a servo: one `[backend]`, or one
+    /// `[[backend]]` per group of joints (the joints none names run over the ideal one).
+    pub backends: Vec<BackendSpec>,
     /// Servo and supervisor settings.
     pub servo: ServoSpec,
     /// Real-time scheduling requests.
@@ -925,10 +940,10 @@ impl Scene {
                 .collect::<Result<Vec<_>, _>>()?,
         };
         unique_names(&src, tasks.iter().map(|t| &t.name), "task")?;
-        let backend = top
-            .get("backend")
-            .map(|v| parse_backend(&src, v))
-            .transpose()?;
+        let backends = match top.get("backend") {
+            None => Vec::new(),
+            Some(v) => parse_backends(&src, v)?,
+        };
         let servo = match top.get("servo") {
             None => ServoSpec::default(),
             Some(v) => parse_servo(&src, v)?,
@@ -957,7 +972,7 @@ impl Scene {
             robots,
             optimizer,
             tasks,
-            backend,
+            backends,
             servo,
             runtime,
             input,
@@ -1611,14 +1626,89 @@ fn parse_change(src: &Source, v: &Value) -> Result<ChangeSpec, SceneError> {
     })
 }
 
-fn parse_backend(src: &Source, v: &Value) -> Result<BackendSpec, SceneError> {
-    let t = TableReader::new(src, "[backend]", v, &["name", "plugin", "parameters"])?;
+/// One `[backend]` table (all joints unless it names some), or `[[backend]]` tables,
+/// each naming the robots or joints it drives.
+fn parse_backends(src: &Source, v: &Value) -> Result<Vec<BackendSpec>, SceneError> {
+    if let ValueKind::Table(_) = v.kind {
+        return Ok(vec![parse_backend(src, v, "[backend]")?]);
+    }
+    let items = array_of_tables(src, v, "backend")?;
+    let specs = items
+        .iter()
+        .map(|item| parse_backend(src, item, "[[backend]]"))
+        .collect::<Result<Vec<_>, _>>()?;
+    unique_names(src, specs.iter().map(|b| &b.name), "backend")?;
+    for (b, item) in specs.iter().zip(items) {
+        if !b.selects() {
+            return Err(src
+                .error(
+                    item.span.clone(),
+                    format!(
+                        "[[backend]] `{}` does not say which joints it drives",
+                        b.name.0
+                    ),
+                    Some(
+                        "`robots = [\"ROBOT\", ...]` or `joints = [\"ROBOT.JOINT\", ...]` in \
+                         each [[backend]] of a scene with several (one [backend] table drives \
+                         every joint)"
+                            .into(),
+                    ),
+                )
+                .into());
+        }
+    }
+    Ok(specs)
+}
+
+fn parse_backend(src: &Source, v: &Value, what: &str) -> Result<BackendSpec, SceneError> {
+    let t = TableReader::new(
+        src,
+        what,
+        v,
+        &["name", "plugin", "parameters", "robots", "joints"],
+    )?;
     let (name, plugin, parameters) = plugin_entry(src, &t, "backend")?;
+    let names = |key: &str| match t.get(key) {
+        None => Ok(Vec::new()),
+        Some(v) => string_list(src, v, key),
+    };
     Ok(BackendSpec {
         name,
         plugin,
         parameters,
+        robots: names("robots")?,
+        joints: names("joints")?,
     })
+}
+
+/// An array of strings, each with its span.
+fn string_list(
+    src: &Source,
+    v: &Value,
+    key: &str,
+) -> Result<Vec<(String, Range<usize>)>, Diagnostic> {
+    let expected = || Some(format!("`{key} = [\"name\", ...]`"));
+    let ValueKind::Array(items) = &v.kind else {
+        return Err(src.error(
+            v.span.clone(),
+            format!(
+                "`{key}` must be an array of strings, found {}",
+                v.kind.type_name()
+            ),
+            expected(),
+        ));
+    };
+    items
+        .iter()
+        .map(|item| match &item.kind {
+            ValueKind::Str(s) => Ok((s.clone(), item.span.clone())),
+            k => Err(src.error(
+                item.span.clone(),
+                format!("`{key}` holds names, found {}", k.type_name()),
+                expected(),
+            )),
+        })
+        .collect()
 }
 
 /// A whole number in `[min, max]` (the cast its caller makes then cannot wrap).

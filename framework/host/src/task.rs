@@ -42,35 +42,60 @@ impl ChainDescription {
     /// Describes `chain` (with its effective limits) and the start state for tasks and
     /// backends.
     pub fn new(chain: &Chain, dt: f64, start: &[f64]) -> Self {
+        let all: Vec<usize> = (0..chain.dof()).collect();
+        Self::of_joints(chain, dt, start, &all, true)
+    }
+
+    /// The view one backend of several has: only the joints it drives (state indices, in
+    /// its channels' order), no actuators (the servo drives joints only), every frame.
+    pub fn for_backend(chain: &Chain, dt: f64, start: &[f64], joints: &[usize]) -> Self {
+        Self::of_joints(chain, dt, start, joints, false)
+    }
+
+    fn of_joints(
+        chain: &Chain,
+        dt: f64,
+        start: &[f64],
+        selected: &[usize],
+        with_actuators: bool,
+    ) -> Self {
         // All strings first, so that the AbiStr views below point into a vector that no
         // longer moves.
         let mut names: Vec<String> = Vec::new();
-        names.extend(chain.joints().iter().map(|c| c.name.clone()));
-        names.extend(chain.actuators().iter().map(|c| c.name.clone()));
+        names.extend(selected.iter().map(|&j| chain.joints()[j].name.clone()));
+        let actuators: &[fulcrum_core::Coord] = if with_actuators {
+            chain.actuators()
+        } else {
+            &[]
+        };
+        names.extend(actuators.iter().map(|c| c.name.clone()));
         names.extend(chain.frames().iter().map(|f| f.name.clone()));
         names.extend(chain.links().iter().map(|l| l.name.clone()));
-        let nj = chain.dof();
-        let na = chain.actuators().len();
+        let nj = selected.len();
+        let na = actuators.len();
         let nf = chain.frames().len();
         let robot_name = |li: usize| AbiStr::borrow(&names[nj + na + nf + li]);
         let mut joint_robots = vec![AbiStr::EMPTY; nj];
         let mut actuator_robots = vec![AbiStr::EMPTY; na];
         for li in 0..chain.links().len() {
-            for j in chain.link_joint_range(li) {
-                joint_robots[j] = robot_name(li);
+            let range = chain.link_joint_range(li);
+            for (k, j) in selected.iter().enumerate() {
+                if range.contains(j) {
+                    joint_robots[k] = robot_name(li);
+                }
             }
-            for a in chain.link_actuator_range(li) {
-                actuator_robots[a] = robot_name(li);
+            if with_actuators {
+                for a in chain.link_actuator_range(li) {
+                    actuator_robots[a] = robot_name(li);
+                }
             }
         }
-        let joints = chain
-            .joints()
+        let joints = selected
             .iter()
             .enumerate()
-            .map(|(i, c)| desc(c, &names[i]))
+            .map(|(k, &j)| desc(&chain.joints()[j], &names[k]))
             .collect();
-        let actuators = chain
-            .actuators()
+        let actuators = actuators
             .iter()
             .enumerate()
             .map(|(i, c)| desc(c, &names[nj + i]))
@@ -88,7 +113,7 @@ impl ChainDescription {
             actuator_robots,
             _names: names,
             dt,
-            start: start.to_vec(),
+            start: selected.iter().map(|&j| start[j]).collect(),
         }
     }
 

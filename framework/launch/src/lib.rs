@@ -8,12 +8,14 @@
 //!
 //! The rules that keep hardware safe live here, below every front end: a backend that
 //! declares `hardware` always runs in real time (lockstep would send a 10 s motion in a
-//! second of wall time).
+//! second of wall time). A scene of several `[[backend]]` tables (one per arm) runs one
+//! servo over a [`fulcrum_runtime::BackendGroup`] of them: one supervisor, so that a fault
+//! on either arm stops both.
 
 use std::path::PathBuf;
 
 use fulcrum_core::{CommandMode, Controller, Motion};
-use fulcrum_host::assemble::{build, Built, RobotInstance, TaskInstance};
+use fulcrum_host::assemble::{build, Built, BuiltBackend, RobotInstance, TaskInstance};
 use fulcrum_host::scene::{BackendSpec, JointServoSpec, OptimizerSpec, DEFAULT_SERVO_DT};
 use fulcrum_host::{Registry, Scene};
 use fulcrum_runtime::{Gains, Mode, PlanBasis, RunConfig, Servo, ServoConfig, ThreadPolicy};
@@ -37,10 +39,27 @@ pub struct Overrides {
     pub dump_ticks: Option<(u64, u64)>,
 }
 
+/// One backend of a run (of several, one per arm, or the only one).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BackendPart {
+    /// Instance name.
+    pub name: String,
+    /// Plugin name.
+    pub plugin: String,
+    /// Library file.
+    pub file: PathBuf,
+    /// Position or effort commands.
+    pub command_mode: CommandMode,
+    /// Whether it drives real hardware.
+    pub hardware: bool,
+    /// The joints it drives, by name.
+    pub joints: Vec<String>,
+}
+
 /// The backend a run drives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BackendInfo {
-    /// Plugin name.
+    /// Plugin name (the plugins joined by `+` over several backends).
     pub plugin: String,
     /// Library file.
     pub file: PathBuf,
@@ -53,6 +72,8 @@ pub struct BackendInfo {
     pub ideal: bool,
     /// Whether the scene named it (false: the implicit ideal backend).
     pub from_scene: bool,
+    /// Each backend, in scene order (one for a single `[backend]`).
+    pub parts: Vec<BackendPart>,
 }
 
 /// A run ready to start.
@@ -161,20 +182,52 @@ pub fn operator(
     fulcrum_runtime::Operator::new(source, timeout).with_bounds(bounds)
 }
 
-/// The scene's own backend, or the ideal one.
+/// The scene's own backends, or the ideal one.
 fn with_backend(scene: &Scene) -> (Scene, bool) {
-    match &scene.backend {
-        Some(_) => (scene.clone(), true),
-        None => {
-            let mut s = scene.clone();
-            s.backend = Some(BackendSpec {
-                name: (IDEAL_BACKEND.into(), 0..0),
-                plugin: (IDEAL_BACKEND.into(), 0..0),
-                parameters: Vec::new(),
-            });
-            (s, false)
-        }
+    if !scene.backends.is_empty() {
+        return (scene.clone(), true);
     }
+    let mut s = scene.clone();
+    s.backends = vec![BackendSpec {
+        name: (IDEAL_BACKEND.into(), 0..0),
+        plugin: (IDEAL_BACKEND.into(), 0..0),
+        parameters: Vec::new(),
+        robots: Vec::new(),
+        joints: Vec::new(),
+    }];
+    (s, false)
+}
+
+/// The one backend of a scene, or a group of its backends under one supervisor, and what
+/// the report says of each.
+fn backend_of(
+    built: Vec<BuiltBackend>,
+    joints: &[(String, Motion)],
+) -> Result<(Box<dyn fulcrum_core::BackendModel>, Vec<BackendPart>), String> {
+    let mut parts = Vec::new();
+    let mut members = Vec::new();
+    for b in built {
+        let backend = b.backend.ok_or("a backend was not created")?;
+        let shape = backend.shape();
+        parts.push(BackendPart {
+            name: b.name,
+            plugin: b.plugin,
+            file: b.file,
+            command_mode: shape.command_mode,
+            hardware: shape.hardware,
+            joints: b.joints.iter().map(|&j| joints[j].0.clone()).collect(),
+        });
+        members.push(fulcrum_runtime::Member {
+            backend,
+            joints: b.joints,
+        });
+    }
+    if members.len() == 1 {
+        let only = members.pop().ok_or("no backend")?;
+        return Ok((only.backend, parts));
+    }
+    let group = fulcrum_runtime::BackendGroup::new(members)?;
+    Ok((Box::new(group), parts))
 }
 
 /// Checks the overrides on their own (before anything is built or opened).
@@ -246,10 +299,7 @@ pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Bu
     }
     let built =
         fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
-    let ideal = built
-        .backend_info
-        .as_ref()
-        .is_some_and(|(p, _)| p == IDEAL_BACKEND);
+    let ideal = built.backends.iter().all(|b| b.plugin == IDEAL_BACKEND);
     timing(&scene, ideal, o)?;
     check_changes(&scene, &built.controller)?;
     make_input(&scene, None, true)?;
@@ -304,15 +354,25 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         tasks,
         start,
         optimizer,
-        backend,
-        backend_info,
+        backends,
         input,
         ..
     } = build(&scene, registry).map_err(|e| e.to_string())?;
-    let backend = backend.ok_or("the scene has no backend")?;
-    let (plugin, file) = backend_info.unwrap_or_default();
+    let ideal = backends.iter().all(|b| b.plugin == IDEAL_BACKEND);
+    let plugin = backends
+        .iter()
+        .map(|b| b.plugin.as_str())
+        .collect::<Vec<_>>()
+        .join("+");
+    let file = backends.first().map(|b| b.file.clone()).unwrap_or_default();
+    let joints: Vec<(String, Motion)> = controller
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| (j.name.clone(), j.motion))
+        .collect();
+    let (backend, parts) = backend_of(backends, &joints)?;
     let shape = backend.shape();
-    let ideal = plugin == IDEAL_BACKEND;
     let mut notes = Vec::new();
     // Real hardware is never driven by the virtual clock.
     let realtime = o.realtime || shape.hardware;
@@ -342,12 +402,6 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
     // Over the ideal backend the servo only forwards the optimizer's setpoints: one servo
     // cycle per tick keeps the simulation exact (and cheap), unless the scene asks.
     let (servo_dt, _) = timing(&scene, ideal, o)?;
-    let joints: Vec<(String, Motion)> = controller
-        .chain()
-        .joints()
-        .iter()
-        .map(|j| (j.name.clone(), j.motion))
-        .collect();
     let n = joints.len();
     let of = |m: Motion| -> &JointServoSpec {
         match m {
@@ -452,6 +506,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
             hardware: shape.hardware,
             ideal,
             from_scene,
+            parts,
         },
         joints,
         outputs,

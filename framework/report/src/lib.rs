@@ -659,10 +659,22 @@ pub fn summary(
         "backend": {
             "plugin": info.backend.plugin,
             "file": info.backend.file.display().to_string(),
-            "command_mode": format!("{:?}", info.backend.command_mode),
+            "command_mode": if info.backend.parts.iter().all(|p| p.command_mode == info.backend.command_mode) {
+                format!("{:?}", info.backend.command_mode)
+            } else {
+                "Mixed".to_string()
+            },
             "hardware": info.backend.hardware,
             "ideal": info.backend.ideal,
             "from_scene": info.backend.from_scene,
+            "parts": info.backend.parts.iter().map(|p| json!({
+                "name": p.name,
+                "plugin": p.plugin,
+                "file": p.file.display().to_string(),
+                "command_mode": format!("{:?}", p.command_mode),
+                "hardware": p.hardware,
+                "joints": p.joints,
+            })).collect::<Vec<_>>(),
         },
         "ended": ended.name(),
         "ended_reason": ended_reason(ended, fault, out, &report.deactivation),

@@ -152,7 +152,8 @@ pub struct ServoSample {
 pub struct Servo {
     backend: Box<dyn BackendModel>,
     config: ServoConfig,
-    mode: CommandMode,
+    /// Per channel: a group of backends may mix position drives and amplifiers.
+    modes: [CommandMode; MAX_DOF],
     n: usize,
     pos: [f64; MAX_DOF],
     vel: [f64; MAX_DOF],
@@ -214,8 +215,12 @@ impl Servo {
                 backend.name()
             ));
         }
+        let mut modes = [shape.command_mode; MAX_DOF];
+        for (j, m) in modes.iter_mut().enumerate().take(n) {
+            *m = backend.channel_mode(j);
+        }
         Ok(Servo {
-            mode: shape.command_mode,
+            modes,
             backend,
             config,
             n,
@@ -251,9 +256,9 @@ impl Servo {
     pub fn drives_hardware(&self) -> bool {
         self.backend.shape().hardware
     }
-    /// The command mode.
-    pub fn mode(&self) -> CommandMode {
-        self.mode
+    /// The command mode of joint `j`.
+    pub fn mode(&self, j: usize) -> CommandMode {
+        self.modes[j]
     }
     /// Operating state.
     pub fn state(&self) -> OperatingState {
@@ -321,10 +326,7 @@ impl Servo {
         self.silent_since = f64::NAN;
         self.last_fresh_t = t;
         self.setpoint = self.pos;
-        self.last_cmd = match self.mode {
-            CommandMode::Position => self.pos,
-            CommandMode::Effort => [0.0; MAX_DOF],
-        };
+        self.last_cmd = self.zero_motion_at(&self.pos);
         self.state = OperatingState::Enabled;
         Ok(())
     }
@@ -437,10 +439,36 @@ impl Servo {
     }
 
     fn zero_motion(&mut self) {
-        self.cmd = match self.mode {
-            CommandMode::Position => self.hold_pos,
-            CommandMode::Effort => [0.0; MAX_DOF],
-        };
+        self.cmd = self.zero_motion_at(&self.hold_pos);
+    }
+
+    /// The command of zero motion with the drives held at `pos`: those positions to a
+    /// position drive, zero effort to an amplifier.
+    fn zero_motion_at(&self, pos: &[f64; MAX_DOF]) -> [f64; MAX_DOF] {
+        let mut cmd = [0.0; MAX_DOF];
+        for j in 0..self.n {
+            if self.modes[j] == CommandMode::Position {
+                cmd[j] = pos[j];
+            }
+        }
+        cmd
+    }
+
+    /// The software PID of joint `j` towards its setpoint at reference rate `vref`.
+    fn pid(&mut self, j: usize, vref: f64, dt: f64) -> f64 {
+        let g = self.config.gains[j];
+        let e = self.setpoint[j] - self.pos[j];
+        let ed = vref - self.vel[j];
+        let lim = self.config.effort_limit[j];
+        let unsat = g.kp * e + g.ki * self.integ[j] + g.kd * ed + g.kff * vref;
+        // Anti-windup by conditional integration: the integrator stops while the output
+        // is saturated in the direction the error pushes.
+        let saturated = (unsat > lim && e > 0.0) || (unsat < -lim && e < 0.0);
+        if !saturated {
+            self.integ[j] += e * dt;
+        }
+        let u = g.kp * e + g.ki * self.integ[j] + g.kd * ed + g.kff * vref;
+        u.clamp(-lim, lim)
     }
 
     /// One servo cycle at time `t` following `segment`.
@@ -618,27 +646,11 @@ impl Servo {
                 return self.fault_cycle(t, msg, fresh);
             }
         }
-        match self.mode {
-            CommandMode::Position => {
-                self.cmd[..n].copy_from_slice(&self.setpoint[..n]);
-            }
-            CommandMode::Effort => {
-                for j in 0..n {
-                    let g = self.config.gains[j];
-                    let e = self.setpoint[j] - self.pos[j];
-                    let ed = vref[j] - self.vel[j];
-                    let lim = self.config.effort_limit[j];
-                    let unsat = g.kp * e + g.ki * self.integ[j] + g.kd * ed + g.kff * vref[j];
-                    // Anti-windup by conditional integration: the integrator stops while the
-                    // output is saturated in the direction the error pushes.
-                    let saturated = (unsat > lim && e > 0.0) || (unsat < -lim && e < 0.0);
-                    if !saturated {
-                        self.integ[j] += e * dt;
-                    }
-                    let u = g.kp * e + g.ki * self.integ[j] + g.kd * ed + g.kff * vref[j];
-                    self.cmd[j] = u.clamp(-lim, lim);
-                }
-            }
+        for j in 0..n {
+            self.cmd[j] = match self.modes[j] {
+                CommandMode::Position => self.setpoint[j],
+                CommandMode::Effort => self.pid(j, vref[j], dt),
+            };
         }
         if !finite(&self.cmd[..n]) {
             self.refused_cycles += 1;
