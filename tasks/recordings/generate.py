@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Writes channel_push.csv: an operator's recorded session for tasks/teleop_slu_recorded.toml.
+"""Writes the operators' recorded sessions: channel_push.csv for
+tasks/teleop_slu_recorded.toml and two_slu_push.csv for tasks/two_slu_teleop_recorded.toml.
 
 Columns t,vx,vy,vz,wx,wy,wz,clutch (s, m/s, rad/s, world frame; clutch 1 = open), one
 command every 20 ms (a 50 Hz master), in phases that exercise what a surgeon does and
@@ -12,6 +13,14 @@ what the runtime must hold against:
   6.5-9 s  a burst at 20 mm/s along +x, ten times the reach speed, into the lump
   9-9.1 s  NaN from a faulty master: refused, hold
   9.1-12 s +z at 2 mm/s (back out of the channel)
+
+two_slu_push.csv drives the right tool of two in one throat (the left one sutures):
+
+  0-2 s    reach -x at 2 mm/s, towards the left tool
+  2-4 s    a burst at 20 mm/s along -x, ten times the reach speed, into the left tool
+           (the clearance between the tools refuses it)
+  4-7 s    a burst at 20 mm/s along +x, through the channel wall (the throat refuses it)
+  7-8 s    nothing sent: hold
 
 Run it from this folder: python3 generate.py
 """
@@ -41,8 +50,20 @@ phase(6.5, 9.0, (20 * mm, 0, 0, 0, 0, 0))
 phase(9.0, 9.1, (float("nan"), 0, 0, 0, 0, 0))
 phase(9.1, 12.0, (0, 0, 2 * mm, 0, 0, 0))
 
-with open("channel_push.csv", "w") as f:
-    f.write("t,vx,vy,vz,wx,wy,wz,clutch\n")
-    for r in ROWS:
-        f.write(",".join(repr(x) if isinstance(x, float) else str(x) for x in r) + "\n")
-print(f"wrote channel_push.csv: {len(ROWS)} commands")
+
+
+def write(name):
+    with open(name, "w") as f:
+        f.write("t,vx,vy,vz,wx,wy,wz,clutch\n")
+        for r in ROWS:
+            f.write(",".join(repr(x) if isinstance(x, float) else str(x) for x in r) + "\n")
+    print(f"wrote {name}: {len(ROWS)} commands")
+    ROWS.clear()
+
+
+write("channel_push.csv")
+
+phase(0.0, 2.0, (-2 * mm, 0, 0, 0, 0, 0))
+phase(2.0, 4.0, (-20 * mm, 0, 0, 0, 0, 0))
+phase(4.0, 7.0, (20 * mm, 0, 0, 0, 0, 0))
+write("two_slu_push.csv")

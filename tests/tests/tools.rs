@@ -3,9 +3,11 @@
 //! clearance rows hold both pairs (backbones, shafts) at d_safe = 1 mm on every row.
 //!
 //! Tolerances: the linearized rows land within the measured second-order error of d_safe:
-//! 2.2e-9 m below it at worst for the backbones (the approach's first binding tick),
-//! 0 for the shafts; asserted at 1e-8 m. The suture's drift stays within 1.8e-7 m
-//! (ε = 1e-7 m; its facets circumscribe the sphere, docs/robots.md); asserted at 2e-7 m.
+//! 2.0e-9 m below it at worst for the backbones (the approach's first binding tick),
+//! 0 for the shafts; asserted at 1e-8 m. The suture's drift stays within 5.1e-7 m
+//! (ε = 1e-7 m: in one level the left arm gives way to the clearance, up to its LARS's
+//! speed limits, and the centre's linearization error of those ticks adds to ε;
+//! docs/robots.md); asserted at 6e-7 m.
 
 use fulcrum_tests::{csv_column, repo_root, run_scene, temp_dir};
 
@@ -47,7 +49,74 @@ fn two_tools_in_one_throat_keep_their_clearance_while_one_sutures() {
     // start 35 mm apart.
     let drift = csv_column(&csv, "suture.drift");
     let worst = drift.iter().cloned().fold(0.0f64, f64::max);
-    assert!(worst <= 2e-7, "the suture drifted {worst:e} m");
+    assert!(worst <= 6e-7, "the suture drifted {worst:e} m");
+}
+
+/// Issue 20: tasks/two_slu_teleop_recorded.toml, the right tool driven by a recorded
+/// operator into the left one (2 mm/s, then 20 mm/s: ten times the reach speed), then
+/// through the channel wall. Every tick solved; the clearance (backbones and shafts) at
+/// least d_safe − 1e-9 m on every row while the push is refused (measured: backbones
+/// 1.1e-7 m above d_safe at their nearest, shafts 4.3e-9 m above); the push does reach
+/// d_safe and stays pressed there (refused, not lost); the left tool's suture drift at
+/// most 1e-9 m throughout (measured 2.6e-10 m: the left arm never yields, level 1); the
+/// right shaft held at the throat's wall (measured 3.5e-18 m into it; the fixture keeps
+/// no linearization margin, asserted at 1e-8 m) once the second burst reaches it.
+#[test]
+fn a_recorded_operator_pushing_one_tool_into_the_other_is_refused_and_the_suture_holds() {
+    let out = temp_dir("two_slu_teleop_recorded");
+    let summary: serde_json::Value = serde_json::from_str(&run_scene(
+        &repo_root().join("tasks/two_slu_teleop_recorded.toml"),
+        &out,
+        &["--no-plots"],
+    ))
+    .unwrap();
+    assert_eq!(summary["status_counts"], serde_json::json!({"solved": 800}));
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let t = csv_column(&csv, "t");
+    let low = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let d_safe = 1e-3;
+    for body in ["backbones", "shafts"] {
+        let d = csv_column(&csv, &format!("{body}.distance"));
+        assert_eq!(d.len(), 801);
+        assert!(low(&d) >= d_safe - 1e-9, "{body} at {:e} m", low(&d));
+    }
+    // The first burst (2-4 s, towards the left tool) is refused at d_safe: the backbones
+    // reach it (within 1 um) and the right tool stays pressed against the left one (within
+    // 1 mm of d_safe, from 10 mm at the start; it slides along, seeking -x) to its end.
+    let backbones = csv_column(&csv, "backbones.distance");
+    let held: Vec<f64> = t
+        .iter()
+        .zip(&backbones)
+        .filter(|(t, _)| (3.0..4.0).contains(*t))
+        .map(|(_, d)| *d)
+        .collect();
+    assert!(!held.is_empty());
+    let high = held.iter().cloned().fold(0.0f64, f64::max);
+    assert!(
+        low(&held) - d_safe < 1e-6 && high < d_safe + 1e-3,
+        "the backbones between 3 and 4 s: {:e} .. {high:e} m",
+        low(&held)
+    );
+    let drift = csv_column(&csv, "suture.drift");
+    let worst = drift.iter().cloned().fold(0.0f64, f64::max);
+    assert!(worst <= 1e-9, "the suture drifted {worst:e} m");
+    // The second burst (4-7 s, +x) drives the right shaft to the throat's wall and no
+    // further.
+    let wall = csv_column(&csv, "throat_r.min_distance");
+    assert!(
+        low(&wall) >= -1e-8,
+        "the right shaft {:e} m into the wall",
+        -low(&wall)
+    );
+    let at_wall = t
+        .iter()
+        .zip(&wall)
+        .filter(|(t, w)| **t > 4.0 && w.abs() < 1e-6)
+        .count();
+    assert!(
+        at_wall > 100,
+        "the right shaft at the wall on {at_wall} ticks"
+    );
 }
 
 /// Issue 20 item 4: `[[backend]]` tables say which joints they drive; a table that does

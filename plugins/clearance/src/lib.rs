@@ -20,9 +20,14 @@
 //! The row is linear in the tick's motion, so the distance it lands on is off by the
 //! bodies' turn over the tick (second order in ΔT): the task measures that error (the
 //! distance reached against the previous row's prediction, `d_prev + g_prev (q − q_prev)`)
-//! and keeps twice the last shortfall from the gap, as the port does, so that d stays at
+//! and keeps `(1 + 1/η)` times the last shortfall from the gap, so that d stays at
 //! `d_safe` itself rather than `d_safe` minus that error (6.9e-8 m below it in
-//! two_slu_throat without it).
+//! two_slu_throat without it). Why that factor: a row that closes the fraction η of the gap
+//! `d − d_safe − k e` per tick and lands `e` short settles where `η (d − d_safe − k e) = −e`,
+//! i.e. at `d_safe + (k − 1/η) e`: `k = 1/η` settles on `d_safe` exactly and any growth of
+//! `e` from one tick to the next (an operator pressing harder) takes it below (2.3e-8 m in
+//! two_slu_teleop_recorded with `k = 2`, η = 0.5); `k = 1 + 1/η` settles `e` above it, room
+//! for `e` to double in a tick. (The port's disc, a gain of 1, keeps 2 e: the same rule.)
 //!
 //! Outputs: `distance` (m), d at the tick; `linearization_error` (m), the last shortfall.
 //! It does not model the bodies' radii (add them to `d_safe`).
@@ -185,7 +190,7 @@ impl Clearance {
             rows.g.set(r, j, g[0]);
             *gj = g[0];
         }
-        let gap = c.distance - self.d_safe - 2.0 * shortfall;
+        let gap = c.distance - self.d_safe - (1.0 + 1.0 / self.gain) * shortfall;
         rows.h[r] = -self.gain * gap / tick.dt();
         self.prev_d[r] = Some(c.distance);
         Ok((c.distance, shortfall))
