@@ -22,6 +22,13 @@ two_slu_push.csv drives the right tool of two in one throat (the left one suture
   4-7 s    a burst at 20 mm/s along +x, through the channel wall (the throat refuses it)
   7-8 s    nothing sent: hold
 
+two_operators.csv drives both tools of tasks/two_slu_two_operators.toml, a `tool` column
+naming each row's (the scene's `[input] tools`), each at 50 Hz:
+
+  slu_l  0-2 s +x at 5 mm/s (towards the right tool); 2-2.1 s NaN (a faulty master:
+         refused, the left tool holds, the right goes on); 2.1-4 s +y at 2 mm/s
+  slu_r  0-4 s -x at 5 mm/s (towards the left tool: the clearance stops both)
+
 Run it from this folder: python3 generate.py
 """
 
@@ -67,3 +74,19 @@ phase(0.0, 2.0, (-2 * mm, 0, 0, 0, 0, 0))
 phase(2.0, 4.0, (-20 * mm, 0, 0, 0, 0, 0))
 phase(4.0, 7.0, (20 * mm, 0, 0, 0, 0, 0))
 write("two_slu_push.csv")
+
+phase(0.0, 2.0, (5 * mm, 0, 0, 0, 0, 0))
+phase(2.0, 2.1, (float("nan"), 0, 0, 0, 0, 0))
+phase(2.1, 4.0, (0, 2 * mm, 0, 0, 0, 0))
+left = [r + ("slu_l",) for r in ROWS]
+ROWS.clear()
+phase(0.0, 4.0, (-5 * mm, 0, 0, 0, 0, 0))
+right = [r + ("slu_r",) for r in ROWS]
+ROWS.clear()
+ROWS.extend(sorted(left + right, key=lambda r: (r[0], r[-1])))
+with open("two_operators.csv", "w") as f:
+    f.write("t,vx,vy,vz,wx,wy,wz,clutch,tool\n")
+    for r in ROWS:
+        f.write(",".join(repr(x) if isinstance(x, float) else str(x) for x in r) + "\n")
+print(f"wrote two_operators.csv: {len(ROWS)} commands")
+ROWS.clear()

@@ -200,3 +200,114 @@ fn backend_tables_name_their_joints_or_are_refused_where_written() {
         "{out}"
     );
 }
+
+/// Issue 20 item 5: two operators, one tool each, from one input (tasks/
+/// two_slu_two_operators.toml: a recording whose `tool` column names each command's tool,
+/// `[input] tools = ["slu_l", "slu_r"]`). Each teleop task sees its own tool's stream: a
+/// NaN on the left stream holds the left tool (refused) while the right one stays active;
+/// both tools move (the backbones close faster than one tool alone could: 5 mm/s each);
+/// the clearance stops them at d_safe − 1e-9 m at worst (measured 7.1e-9 m above it); the
+/// summary counts each tool's stream; the run's log replays to the same trajectory, byte
+/// for byte, each command to its tool.
+#[test]
+fn two_operators_drive_two_tools_each_its_own_stream() {
+    let out = temp_dir("two_operators");
+    let scene = repo_root().join("tasks/two_slu_two_operators.toml");
+    let summary: serde_json::Value =
+        serde_json::from_str(&run_scene(&scene, &out.join("run"), &["--no-plots"])).unwrap();
+    assert_eq!(summary["status_counts"], serde_json::json!({"solved": 400}));
+    let tools = &summary["input"]["tools"];
+    assert_eq!(tools["slu_l"]["commands"], 200, "{tools}");
+    assert_eq!(tools["slu_l"]["refused"], 5, "{tools}");
+    assert_eq!(tools["slu_r"]["refused"], 0, "{tools}");
+    assert_eq!(tools["slu_r"]["ticks"]["active"], 400, "{tools}");
+    let csv = std::fs::read_to_string(out.join("run/trajectory.csv")).unwrap();
+    let t = csv_column(&csv, "t");
+    let left = csv_column(&csv, "teleop_l.state");
+    let right = csv_column(&csv, "teleop_r.state");
+    for ((t, l), r) in t.iter().zip(&left).zip(&right) {
+        if (2.0..2.095).contains(t) {
+            assert_eq!((*l, *r), (5.0, 1.0), "at {t} s: left {l}, right {r}");
+        }
+    }
+    let d = csv_column(&csv, "backbones.distance");
+    let at = |s: f64| d[t.iter().position(|x| (x - s).abs() < 1e-9).unwrap()];
+    let closing = (at(0.5) - at(1.0)) / 0.5;
+    assert!(closing > 6e-3, "the backbones closed at {closing} m/s");
+    for body in ["backbones", "shafts"] {
+        let d = csv_column(&csv, &format!("{body}.distance"));
+        let low = d.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(low >= 1e-3 - 1e-9, "{body} at {low:e} m");
+    }
+    // The log replays: each /input message names its tool.
+    let text = std::fs::read_to_string(&scene).unwrap().replace(
+        "file = \"recordings/two_operators.csv\"",
+        &format!("file = \"{}\"", out.join("run/run.mcap").display()),
+    );
+    let replay = out.join("replay.toml");
+    std::fs::write(&replay, text).unwrap();
+    run_scene(&replay, &out.join("replayed"), &["--no-plots"]);
+    let again = std::fs::read_to_string(out.join("replayed/trajectory.csv")).unwrap();
+    assert!(again == csv, "the replay differs from the run");
+}
+
+/// `[input] tools` names the scene's tools, each once; a recording's `tool` column names
+/// one of them, and a recording with one needs them: each refused where it is written.
+#[test]
+fn input_tools_are_the_scenes_and_a_recording_names_only_them() {
+    let scene = std::fs::read_to_string(repo_root().join("tasks/two_slu_two_operators.toml"))
+        .unwrap()
+        .replace(
+            "file = \"recordings/",
+            &format!(
+                "file = \"{}/",
+                repo_root().join("tasks/recordings").display()
+            ),
+        );
+    let dir = temp_dir("input_tools");
+    let check = |name: &str, text: &str| {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let o = std::process::Command::new(fulcrum_tests::fulcrum_bin())
+            .args(["run", "--no-plots", "--out"])
+            .arg(dir.join(format!("{name}-run")))
+            .arg(&path)
+            .output()
+            .unwrap();
+        let all = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        (o.status.code(), all)
+    };
+    let tools = "tools = [\"slu_l\", \"slu_r\"]";
+    let (code, out) = check(
+        "unknown",
+        &scene.replace(tools, "tools = [\"slu_l\", \"lars_r\"]"),
+    );
+    assert_eq!(code, Some(2), "{out}");
+    assert!(
+        out.contains("[input] tools: no tool `lars_r` in the scene")
+            && out.contains("slu_l, slu_r"),
+        "{out}"
+    );
+    let (code, out) = check(
+        "twice",
+        &scene.replace(tools, "tools = [\"slu_l\", \"slu_l\"]"),
+    );
+    assert_eq!(code, Some(2), "{out}");
+    assert!(out.contains("`slu_l` is named twice"), "{out}");
+    let (code, out) = check("none", &scene.replace(tools, ""));
+    assert_eq!(code, Some(2), "{out}");
+    assert!(
+        out.contains("two_operators.csv:1:") && out.contains("names no `tools`"),
+        "{out}"
+    );
+    let (code, out) = check("other", &scene.replace(tools, "tools = [\"slu_l\"]"));
+    assert_eq!(code, Some(2), "{out}");
+    assert!(
+        out.contains("two_operators.csv:3:") && out.contains("tool `slu_r` is not one of"),
+        "{out}"
+    );
+}

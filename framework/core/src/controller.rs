@@ -156,6 +156,10 @@ pub struct Controller {
     m_ineq: usize,
     cone_dims: Vec<usize>,
     has_bounds: bool,
+    /// The operator's input per tool ([`Controller::bind_tools`]; one by default).
+    inputs: Vec<crate::OperatorInput>,
+    /// Per task, the tool whose input it sees (`None`: silence).
+    task_tool: Vec<Option<usize>>,
 }
 
 impl Controller {
@@ -223,7 +227,10 @@ impl Controller {
             held += r;
         }
         let tick = TickData::new(&chain, config.dt);
+        let task_tool = vec![Some(0); tasks.len()];
         Ok(Controller {
+            inputs: vec![crate::OperatorInput::silent()],
+            task_tool,
             chain,
             tasks,
             rows,
@@ -390,9 +397,28 @@ impl Controller {
     }
 
     /// The operator's input for the next ticks (what a `teleop` task turns into rows),
-    /// until set again. The runtime sets it before every tick of a scene with `[input]`.
+    /// until set again: the first tool's. The runtime sets it before every tick of a
+    /// scene with `[input]`.
     pub fn set_operator(&mut self, input: crate::OperatorInput) {
-        self.tick.operator = input;
+        self.set_tool_input(0, input);
+    }
+
+    /// As [`Controller::set_operator`], for tool `k` of [`Controller::bind_tools`].
+    pub fn set_tool_input(&mut self, k: usize, input: crate::OperatorInput) {
+        if let Some(slot) = self.inputs.get_mut(k) {
+            *slot = input;
+        }
+        if k == 0 {
+            self.tick.operator = input;
+        }
+    }
+
+    /// An input of `tools` streams, and per task (in scene order) the tool whose input it
+    /// sees, `None` for silence. By default there is one, and every task sees it.
+    pub fn bind_tools(&mut self, tools: usize, task_tool: Vec<Option<usize>>) {
+        self.inputs = vec![crate::OperatorInput::silent(); tools.max(1)];
+        self.task_tool = task_tool;
+        self.task_tool.resize(self.tasks.len(), None);
     }
 
     /// One optimizer tick at state `q`, time `t`: writes ṡ (zero when the solve failed).
@@ -419,8 +445,11 @@ impl Controller {
             Err(e) => return Err(e),
         }
         let t1 = Instant::now();
-        for (slot, rows) in self.tasks.iter_mut().zip(&mut self.rows) {
+        for ((slot, rows), tool) in self.tasks.iter_mut().zip(&mut self.rows).zip(&self.task_tool) {
             rows.clear();
+            self.tick.operator = tool
+                .and_then(|k| self.inputs.get(k).copied())
+                .unwrap_or_else(crate::OperatorInput::silent);
             slot.model
                 .update(&self.tick, rows)
                 .map_err(|error| ControllerError::Task {

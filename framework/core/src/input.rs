@@ -14,4 +14,15 @@ pub trait InputSource: Send {
     /// The command that arrived since the last poll, at run time `t` (s), if any
     /// (`Ok(None)`: nothing fresh). An error is a failure of the source itself.
     fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, ModelError>;
+    /// The command for tool `tool` (an index into the scene's `[input] tools`) that
+    /// arrived since the last poll of that tool. A scene of several tools polls each one
+    /// once per tick; a source of one stream (a plugin, a recording without a `tool`
+    /// column) drives the first tool only, which is this default.
+    fn poll_tool(&mut self, t: f64, tool: usize) -> Result<Option<OperatorCommand>, ModelError> {
+        if tool == 0 {
+            self.poll(t)
+        } else {
+            Ok(None)
+        }
+    }
 }

@@ -810,6 +810,74 @@ fn build_backends(
     Ok(out)
 }
 
+/// The robot a frame belongs to (`gripper`: the last tool's), if any.
+fn frame_robot<'a>(chain: &'a Chain, frame: &'a str) -> Option<&'a str> {
+    if frame == "gripper" {
+        let last = chain.tools().last()?;
+        return frame_robot(chain, &chain.frames()[*last].name);
+    }
+    frame.split_once('.').map(|(robot, _)| robot)
+}
+
+/// How many tools an input drives, and per task (scene order) the tool whose stream it sees.
+type ToolBinding = (usize, Vec<Option<usize>>);
+
+/// The tools of `[input] tools` checked against the scene's (the robots that end a
+/// branch), and per task the tool whose stream it sees: the first tool one of its frame
+/// parameters belongs to, none when no frame does. `None` when the input names no tools
+/// (one stream, every task sees it).
+fn input_tools(
+    scene: &Scene,
+    chain: &Chain,
+    tasks: &[TaskInstance],
+) -> Result<Option<ToolBinding>, Diagnostic> {
+    let Some(spec) = scene.input.as_ref().filter(|i| !i.tools.is_empty()) else {
+        return Ok(None);
+    };
+    let src = &scene.source;
+    let names: Vec<&str> = chain
+        .tools()
+        .iter()
+        .filter_map(|&f| frame_robot(chain, &chain.frames()[f].name))
+        .collect();
+    for (k, (tool, span)) in spec.tools.iter().enumerate() {
+        if !names.contains(&tool.as_str()) {
+            return Err(src.error(
+                span.clone(),
+                format!("[input] tools: no tool `{tool}` in the scene"),
+                Some(format!(
+                    "the scene's tools (the robots that end a branch): {}",
+                    names.join(", ")
+                )),
+            ));
+        }
+        if spec.tools[..k].iter().any(|(t, _)| t == tool) {
+            return Err(src.error(
+                span.clone(),
+                format!("[input] tools: `{tool}` is named twice"),
+                Some("each tool once: its stream is its own".into()),
+            ));
+        }
+    }
+    let binding = tasks
+        .iter()
+        .map(|t| {
+            t.parameters.iter().find_map(|(_, v)| {
+                let frames: Vec<usize> = match v {
+                    ParamValue::Frame(i, _) => vec![*i],
+                    ParamValue::Frames(ix, _) => ix.iter().map(|i| *i as usize).collect(),
+                    _ => return None,
+                };
+                frames.iter().find_map(|&i| {
+                    let robot = frame_robot(chain, &chain.frames().get(i)?.name)?;
+                    spec.tools.iter().position(|(t, _)| t == robot)
+                })
+            })
+        })
+        .collect();
+    Ok(Some((spec.tools.len(), binding)))
+}
+
 /// Loads robots and tasks of `scene` and builds the controller.
 pub fn build(scene: &Scene, registry: &mut Registry) -> Result<Built, Diagnostic> {
     build_impl(scene, registry, true)
@@ -898,6 +966,7 @@ fn build_impl(
         });
     }
     let backends = build_backends(scene, registry, &mut a, opt.dt, &frames, create_backend)?;
+    let tools = input_tools(scene, &a.chain, &infos)?;
     let mut input = None;
     let mut input_info = None;
     if let Some(spec) = scene
@@ -990,6 +1059,9 @@ fn build_impl(
     );
     if let Some(e) = fallback_error {
         return Err(src.error(opt.fallback.1.clone(), e.to_string(), None));
+    }
+    if let Some((n, binding)) = tools {
+        controller.bind_tools(n, binding);
     }
     Ok(Built {
         controller,

@@ -172,6 +172,8 @@ pub struct TableReader<'a> {
     what: String,
     entries: &'a [(String, Range<usize>, Value)],
     allowed: Vec<&'static str>,
+    /// The table's own span (a `[[task]]` header's, for an array of tables).
+    span: Range<usize>,
 }
 
 impl<'a> TableReader<'a> {
@@ -190,6 +192,7 @@ impl<'a> TableReader<'a> {
                     what,
                     entries,
                     allowed: allowed.to_vec(),
+                    span: value.span.clone(),
                 };
                 r.check_unknown()?;
                 Ok(r)
@@ -223,9 +226,12 @@ impl<'a> TableReader<'a> {
             .map(|(_, _, v)| v)
     }
 
-    /// The span of the table's first key (for "missing key" errors), or 0..0.
+    /// The span of the table's first key (for "missing key" errors), or of the table
+    /// itself when it has none (an empty `[[task]]`: its header).
     pub fn anchor(&self) -> Range<usize> {
-        self.entries.first().map_or(0..0, |(_, s, _)| s.clone())
+        self.entries
+            .first()
+            .map_or_else(|| self.span.clone(), |(_, s, _)| s.clone())
     }
 
     /// The name given in messages.
@@ -695,7 +701,16 @@ pub struct InputSpec {
     pub max_speed: f64,
     /// The largest angular speed a command may ask for, rad/s.
     pub max_angular_speed: f64,
+    /// `tools = ["left", "right"]`: the tools (robots that end a branch) this input
+    /// drives, one stream each, in the order the source numbers them; empty: one stream
+    /// that every task sees, as in a scene of one tool.
+    pub tools: Vec<(String, Range<usize>)>,
+    /// Where `tools` is written (`0..0` when it is not).
+    pub tools_span: Range<usize>,
 }
+
+/// Most tools one `[input]` drives (the runtime's fixed-size records hold that many).
+pub const MAX_INPUT_TOOLS: usize = 4;
 
 /// One `[[change]]`: a live parameter change at a time of the run (a scripted operator;
 /// docs/teleop.md). It is applied by the same path as a console's, so a bad one is
@@ -1385,8 +1400,22 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         "burst",
         "max_speed",
         "max_angular_speed",
+        "tools",
     ];
     let t = TableReader::new(src, "[input]", v, keys)?;
+    let (tools, tools_span) = match t.get("tools") {
+        None => (Vec::new(), 0..0),
+        Some(v) => (string_list(src, v, "tools")?, v.span.clone()),
+    };
+    if tools.len() > MAX_INPUT_TOOLS {
+        return Err(src
+            .error(
+                tools_span,
+                format!("`tools`: {} tools, an input drives at most {MAX_INPUT_TOOLS}", tools.len()),
+                None,
+            )
+            .into());
+    }
     let (source, span) = t.string("source")?;
     let builtin = INPUT_SOURCES.contains(&source.as_str());
     let parameters = match t.get("parameters") {
@@ -1497,6 +1526,8 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         burst,
         max_speed,
         max_angular_speed,
+        tools,
+        tools_span,
     })
 }
 

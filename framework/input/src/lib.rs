@@ -60,12 +60,13 @@ impl InputSource for LatestSource {
     }
 }
 
-/// A recorded stream of operator commands.
+/// A recorded stream of operator commands: one per tool (a `tool` column names it, for a
+/// scene whose `[input]` drives several), the first for a recording without one.
 #[derive(Clone, Debug)]
 pub struct Recorded {
     name: String,
-    rows: Vec<(f64, OperatorCommand)>,
-    next: usize,
+    /// Per tool: the commands and the next one due.
+    streams: Vec<(Vec<(f64, OperatorCommand)>, usize)>,
 }
 
 /// A CSV that is not a recording, with where.
@@ -91,8 +92,9 @@ impl std::fmt::Display for RecordingError {
 
 impl std::error::Error for RecordingError {}
 
-/// The columns a recording has, in order (`clutch` optional).
-pub const COLUMNS: [&str; 8] = ["t", "vx", "vy", "vz", "wx", "wy", "wz", "clutch"];
+/// The columns a recording has, in order (`clutch` optional, then `tool` optional: the
+/// name of the tool of the scene's `[input] tools` the row is for).
+pub const COLUMNS: [&str; 9] = ["t", "vx", "vy", "vz", "wx", "wy", "wz", "clutch", "tool"];
 
 /// The latest time a recording may hold, s (the physical bound of a time).
 const MAX_TIME: f64 = fulcrum_types::Dimension::TIME.physical_limit();
@@ -106,6 +108,16 @@ const SPEED_LIMITS: [f64; 6] = {
 impl Recorded {
     /// Reads `path`; the commands are in `frame`.
     pub fn open(path: &Path, frame: CommandFrame) -> Result<Self, RecordingError> {
+        Self::open_for(path, frame, &[])
+    }
+
+    /// As [`Recorded::open`], for a scene whose input drives `tools` (a `tool` column
+    /// names each row's; empty: one stream).
+    pub fn open_for(
+        path: &Path,
+        frame: CommandFrame,
+        tools: &[String],
+    ) -> Result<Self, RecordingError> {
         let limit = fulcrum_types::file::RECORDING_LIMIT;
         let text = fulcrum_types::file::read_text(path, limit, "recording").map_err(|e| {
             RecordingError {
@@ -114,11 +126,21 @@ impl Recorded {
                 message: e.message,
             }
         })?;
-        Self::parse(path, &text, frame)
+        Self::parse_for(path, &text, frame, tools)
     }
 
     /// Parses the text of a recording (`path` names it in errors).
     pub fn parse(path: &Path, text: &str, frame: CommandFrame) -> Result<Self, RecordingError> {
+        Self::parse_for(path, text, frame, &[])
+    }
+
+    /// As [`Recorded::parse`], for an input that drives `tools`.
+    pub fn parse_for(
+        path: &Path,
+        text: &str,
+        frame: CommandFrame,
+        tools: &[String],
+    ) -> Result<Self, RecordingError> {
         let err = |line: usize, message: String| RecordingError {
             path: path.to_path_buf(),
             line,
@@ -129,16 +151,25 @@ impl Recorded {
             Some((_, h)) => h.split(',').map(str::trim).collect(),
             None => return Err(err(0, "empty file; expected a header line".into())),
         };
-        if header.len() < 7 || header.len() > 8 || header[..] != COLUMNS[..header.len()] {
+        if header.len() < 7 || header.len() > 9 || header[..] != COLUMNS[..header.len()] {
             return Err(err(
                 1,
                 format!(
-                    "header `{}`; expected `t,vx,vy,vz,wx,wy,wz` or `t,vx,vy,vz,wx,wy,wz,clutch` (SI: s, m/s, rad/s)",
+                    "header `{}`; expected `t,vx,vy,vz,wx,wy,wz`, `t,vx,vy,vz,wx,wy,wz,clutch` or `t,vx,vy,vz,wx,wy,wz,clutch,tool` (SI: s, m/s, rad/s)",
                     header.join(",")
                 ),
             ));
         }
-        let mut rows: Vec<(f64, OperatorCommand)> = Vec::new();
+        let tool_column = header.len() == 9;
+        if tool_column && tools.is_empty() {
+            return Err(err(
+                1,
+                "the recording has a `tool` column, but the scene's [input] names no `tools`"
+                    .into(),
+            ));
+        }
+        let mut streams: Vec<(Vec<(f64, OperatorCommand)>, usize)> =
+            vec![(Vec::new(), 0); tools.len().max(1)];
         for (i, line) in lines {
             let line_no = i + 1;
             if line.trim().is_empty() {
@@ -151,8 +182,20 @@ impl Recorded {
                     format!("{} values, the header has {}", cells.len(), header.len()),
                 ));
             }
+            let tool = if tool_column {
+                let name = cells[8];
+                tools.iter().position(|t| t == name).ok_or_else(|| {
+                    err(
+                        line_no,
+                        format!("tool `{name}` is not one of [input] tools: {}", tools.join(", ")),
+                    )
+                })?
+            } else {
+                0
+            };
+            let rows = &mut streams[tool].0;
             let mut v = [0.0f64; 8];
-            for (k, c) in cells.iter().enumerate() {
+            for (k, c) in cells.iter().take(8).enumerate() {
                 v[k] = c.parse::<f64>().map_err(|_| {
                     err(
                         line_no,
@@ -186,7 +229,7 @@ impl Recorded {
                     ));
                 }
             }
-            let clutch = if header.len() == 8 {
+            let clutch = if header.len() >= 8 {
                 match v[7] {
                     0.0 => false,
                     1.0 => true,
@@ -210,7 +253,7 @@ impl Recorded {
                 },
             ));
         }
-        if rows.is_empty() {
+        if streams.iter().all(|(rows, _)| rows.is_empty()) {
             return Err(err(0, "no commands after the header".into()));
         }
         Ok(Recorded {
@@ -221,8 +264,7 @@ impl Recorded {
                     |f| f.to_string_lossy().into_owned()
                 )
             ),
-            rows,
-            next: 0,
+            streams,
         })
     }
 
@@ -234,6 +276,12 @@ impl Recorded {
     /// session's log gives the commands at the ticks they arrived (the silence time-out is
     /// judged again on the replay's clock).
     pub fn open_log(path: &Path, dt: f64) -> Result<Self, RecordingError> {
+        Self::open_log_for(path, dt, &[])
+    }
+
+    /// As [`Recorded::open_log`], for an input that drives `tools`: each `/input` message
+    /// names its tool (`tool`; the first without one).
+    pub fn open_log_for(path: &Path, dt: f64, tools: &[String]) -> Result<Self, RecordingError> {
         let err = |message: String| RecordingError {
             path: path.to_path_buf(),
             line: 0,
@@ -256,8 +304,9 @@ impl Recorded {
                     .into(),
             ));
         }
-        let mut rows: Vec<(f64, OperatorCommand)> = Vec::new();
-        let mut last_tick: Option<u64> = None;
+        let mut streams: Vec<(Vec<(f64, OperatorCommand)>, usize)> =
+            vec![(Vec::new(), 0); tools.len().max(1)];
+        let mut last_tick: Vec<Option<u64>> = vec![None; streams.len()];
         for (i, m) in log
             .messages
             .iter()
@@ -267,10 +316,17 @@ impl Recorded {
             let v = &m.value;
             let bad = |what: &str| err(format!("/input message {}: {what}: {v}", i + 1));
             let tick = v["tick"].as_u64().ok_or_else(|| bad("no `tick`"))?;
-            if last_tick.is_some_and(|l| tick <= l) {
+            let tool = match v["tool"].as_str() {
+                None => 0,
+                Some(name) => tools
+                    .iter()
+                    .position(|t| t == name)
+                    .ok_or_else(|| bad("its `tool` is not one of the scene's [input] tools"))?,
+            };
+            if last_tick[tool].is_some_and(|l| tick <= l) {
                 return Err(bad("ticks must increase"));
             }
-            last_tick = Some(tick);
+            last_tick[tool] = Some(tick);
             let mut twist = [0.0; 6];
             for (k, key) in ["linear", "angular"].iter().enumerate() {
                 let a = v[key]
@@ -292,7 +348,7 @@ impl Recorded {
                 .find(|c| c.name() == name)
                 .ok_or_else(|| bad("`frame` is not world, tool or camera"))?;
             let flag = |key: &str| v[key].as_bool().ok_or_else(|| bad(&format!("no `{key}`")));
-            rows.push((
+            streams[tool].0.push((
                 tick as f64 * dt,
                 OperatorCommand {
                     twist,
@@ -302,7 +358,7 @@ impl Recorded {
                 },
             ));
         }
-        if rows.is_empty() {
+        if streams.iter().all(|(rows, _)| rows.is_empty()) {
             return Err(err(
                 "the log has no operator commands (`/input`): it is not the log of a run with an [input]".into(),
             ));
@@ -315,14 +371,13 @@ impl Recorded {
                     |f| f.to_string_lossy().into_owned()
                 )
             ),
-            rows,
-            next: 0,
+            streams,
         })
     }
 
-    /// The commands, with their times.
+    /// The commands of the first tool, with their times.
     pub fn rows(&self) -> &[(f64, OperatorCommand)] {
-        &self.rows
+        &self.streams[0].0
     }
 }
 
@@ -331,15 +386,21 @@ impl InputSource for Recorded {
         &self.name
     }
     fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, ModelError> {
+        self.poll_tool(t, 0)
+    }
+    fn poll_tool(&mut self, t: f64, tool: usize) -> Result<Option<OperatorCommand>, ModelError> {
+        let Some((rows, next)) = self.streams.get_mut(tool) else {
+            return Ok(None);
+        };
         // Every command due by `t`; the latest is the one in force. (At 100 Hz ticks and a
         // faster recording, the ones in between are skipped, as a sampled master's are.)
         let mut fresh = None;
         // A tick's time is k·ΔT in floating point: a command recorded at that instant is
         // due at that tick even when the product lands a few ulps below it.
         let due = t + 1e-9;
-        while self.next < self.rows.len() && self.rows[self.next].0 <= due {
-            fresh = Some(self.rows[self.next].1);
-            self.next += 1;
+        while *next < rows.len() && rows[*next].0 <= due {
+            fresh = Some(rows[*next].1);
+            *next += 1;
         }
         Ok(fresh)
     }

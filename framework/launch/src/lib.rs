@@ -104,6 +104,8 @@ pub struct Launch {
     pub notes: Vec<String>,
     /// The operator's input, in a scene with `[input]`.
     pub input: Option<fulcrum_runtime::Operator>,
+    /// The tools that input drives (`[input] tools`), empty for one stream.
+    pub input_tools: Vec<String>,
     /// Live parameter changes: the scene's `[[change]]` schedule, if it has one.
     pub changes: Option<Box<dyn fulcrum_runtime::ChangeSource>>,
 }
@@ -127,10 +129,11 @@ fn make_input(
                 .ok_or("[input] source = \"recorded\" needs a `file`")?;
             // A run's log (run.mcap) replays the commands that run received, tick for tick.
             let is_log = file.extension().is_some_and(|x| x == "mcap");
+            let tools: Vec<String> = spec.tools.iter().map(|(t, _)| t.clone()).collect();
             let rec = if is_log {
-                fulcrum_input::Recorded::open_log(file, scene.optimizer.dt)
+                fulcrum_input::Recorded::open_log_for(file, scene.optimizer.dt, &tools)
             } else {
-                fulcrum_input::Recorded::open(file, spec.frame)
+                fulcrum_input::Recorded::open_for(file, spec.frame, &tools)
             }
             .map_err(|e| {
                 scene
@@ -179,7 +182,9 @@ pub fn operator(
             angular: s.max_angular_speed,
         }
     });
-    fulcrum_runtime::Operator::new(source, timeout).with_bounds(bounds)
+    fulcrum_runtime::Operator::new(source, timeout)
+        .with_bounds(bounds)
+        .with_tools(spec.map_or(1, |s| s.tools.len()))
 }
 
 /// The scene's own backends, or the ideal one.
@@ -513,6 +518,11 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         realtime,
         notes,
         input: make_input(&scene, input, false)?,
+        input_tools: scene
+            .input
+            .as_ref()
+            .map(|i| i.tools.iter().map(|(t, _)| t.clone()).collect())
+            .unwrap_or_default(),
         changes: (!scene.changes.is_empty()).then(|| {
             Box::new(fulcrum_runtime::Schedule::repeating(
                 scene

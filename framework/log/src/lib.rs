@@ -148,6 +148,21 @@ fn numbers(n: usize) -> Value {
     json!({"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n})
 }
 
+/// An operator command as it arrived, for the log's `/input` channel.
+#[derive(Clone, Copy, Debug)]
+pub struct Command<'a> {
+    /// `[vx, vy, vz, wx, wy, wz]`, SI, in `frame`.
+    pub twist: &'a [f64; 6],
+    /// The command's frame name (`world`, `tool`, `camera`).
+    pub frame: &'a str,
+    /// Clutch open.
+    pub clutch: bool,
+    /// Deadman held.
+    pub deadman: bool,
+    /// Its tool, in a scene whose input drives several.
+    pub tool: Option<&'a str>,
+}
+
 impl RunLog {
     /// Creates `path`, declares the channels and hands that to the OS (so that a run
     /// killed at once leaves a log that [`repair`] completes).
@@ -430,21 +445,18 @@ impl RunLog {
         self.flush()
     }
 
-    /// Logs an operator command as it arrived at tick `tick` (non-finite values as null).
-    pub fn input(
-        &mut self,
-        t: f64,
-        tick: u64,
-        twist: &[f64; 6],
-        frame: &str,
-        clutch: bool,
-        deadman: bool,
-    ) -> Result<(), String> {
+    /// Logs an operator command as it arrived at tick `tick` (non-finite values as null),
+    /// naming its tool in a scene whose input drives several.
+    pub fn input(&mut self, t: f64, tick: u64, c: &Command<'_>) -> Result<(), String> {
         let num = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
-        let v = json!({"t": t, "tick": tick,
-            "linear": [num(twist[0]), num(twist[1]), num(twist[2])],
-            "angular": [num(twist[3]), num(twist[4]), num(twist[5])],
-            "frame": frame, "clutch": clutch, "deadman": deadman});
+        let w = c.twist;
+        let mut v = json!({"t": t, "tick": tick,
+            "linear": [num(w[0]), num(w[1]), num(w[2])],
+            "angular": [num(w[3]), num(w[4]), num(w[5])],
+            "frame": c.frame, "clutch": c.clutch, "deadman": c.deadman});
+        if let Some(tool) = c.tool {
+            v["tool"] = json!(tool);
+        }
         self.put(self.ids.input, t, &v)
     }
 

@@ -58,10 +58,13 @@ fn write_log(path: &Path, ticks: u64, measured: bool) {
             log.input(
                 i as f64 * 0.01,
                 i,
-                &[0.1, f64::NAN, 0.0, 0.0, 0.0, 1.0],
-                "world",
-                false,
-                true,
+                &crate::Command {
+                    twist: &[0.1, f64::NAN, 0.0, 0.0, 0.0, 1.0],
+                    frame: "world",
+                    clutch: false,
+                    deadman: true,
+                    tool: None,
+                },
             )
             .unwrap();
         }

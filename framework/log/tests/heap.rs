@@ -72,7 +72,18 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
         })
         .unwrap();
         if i % 1000 == 999 {
-            log.input(t, i, &[0.1; 6], "world", false, true).unwrap();
+            log.input(
+                t,
+                i,
+                &fulcrum_log::Command {
+                    twist: &[0.1; 6],
+                    frame: "world",
+                    clutch: false,
+                    deadman: true,
+                    tool: None,
+                },
+            )
+            .unwrap();
         }
         if marks.contains(&(i + 1)) {
             at.push(live() - before);

@@ -124,6 +124,9 @@ pub struct Layout {
     pub measured: bool,
     /// The run's optimizer ticks, for a progress bar on a terminal (`None`: no bar).
     pub progress: Option<u64>,
+    /// The tools of a scene whose `[input]` drives several (their commands are logged
+    /// each with its tool); empty for one stream.
+    pub input_tools: Vec<String>,
 }
 
 impl Layout {
@@ -136,6 +139,7 @@ impl Layout {
             outputs: launch.outputs.clone(),
             measured: !launch.backend.ideal,
             progress: std::io::stderr().is_terminal().then_some(ticks),
+            input_tools: launch.input_tools.clone(),
         }
     }
 }
@@ -292,6 +296,30 @@ impl Reporter {
         self.error.clone()
     }
 
+    /// Logs the operator's commands that arrived for this record: one stream's as it
+    /// arrived, or each tool's, named.
+    fn log_input(&mut self, r: &Record) -> Result<(), String> {
+        let mut put = |c: &fulcrum_core::OperatorCommand, tool: Option<&str>| {
+            let entry = fulcrum_log::Command {
+                twist: &c.twist,
+                frame: c.frame.name(),
+                clutch: c.clutch,
+                deadman: c.deadman,
+                tool,
+            };
+            self.log.input(r.t, r.tick, &entry)
+        };
+        if self.layout.input_tools.is_empty() {
+            return r.command.as_ref().map_or(Ok(()), |c| put(c, None));
+        }
+        for (k, tool) in self.layout.input_tools.iter().enumerate() {
+            if let Some(c) = r.tool_inputs.get(k).and_then(|(_, c)| c.as_ref()) {
+                put(c, Some(tool))?;
+            }
+        }
+        Ok(())
+    }
+
     fn fail(&mut self, name: &str, e: std::io::Error) {
         if self.error.is_none() {
             self.error = Some(format!("{}: {e}", self.out.join(name).display()));
@@ -390,12 +418,7 @@ impl Sink for Reporter {
                 outputs: &r.outputs[..k],
             })
         });
-        let logged = logged.and_then(|_| match &r.command {
-            Some(c) => self
-                .log
-                .input(r.t, r.tick, &c.twist, c.frame.name(), c.clutch, c.deadman),
-            None => Ok(()),
-        });
+        let logged = logged.and_then(|_| self.log_input(r));
         if let Err(e) = logged {
             self.error.get_or_insert(e);
         }
@@ -581,6 +604,8 @@ pub struct RunInfo {
     pub tasks: Value,
     /// The joints, name and kind, in state order.
     pub joints: Vec<(String, Motion)>,
+    /// The tools of an input that drives several (`[input] tools`).
+    pub input_tools: Vec<String>,
 }
 
 impl RunInfo {
@@ -592,6 +617,7 @@ impl RunInfo {
                 .collect::<Map<_, _>>()
         };
         RunInfo {
+            input_tools: launch.input_tools.clone(),
             scene: scene.to_string(),
             scene_file: scene_file.display().to_string(),
             backend: launch.backend.clone(),
@@ -618,6 +644,21 @@ impl RunInfo {
             joints: launch.joints.clone(),
         }
     }
+}
+
+/// One input stream's counts, as summary.json says them.
+fn input_counts(c: &fulcrum_runtime::InputCounts) -> Value {
+    json!({
+        "commands": c.commands,
+        "refused": c.refused,
+        "ticks": {
+            "active": c.active_ticks,
+            "clutched": c.clutched_ticks,
+            "released": c.released_ticks,
+            "silent": c.silent_ticks,
+            "refused": c.refused_ticks,
+        },
+    })
 }
 
 /// summary.json of a run: how it ended, its figures, its loops, what it ran.
@@ -736,18 +777,17 @@ pub fn summary(
             "refused": report.changes_refused,
             "first": f.changes,
         },
-        "input": report.input.as_ref().map(|(name, c)| json!({
-            "source": name,
-            "commands": c.commands,
-            "refused": c.refused,
-            "ticks": {
-                "active": c.active_ticks,
-                "clutched": c.clutched_ticks,
-                "released": c.released_ticks,
-                "silent": c.silent_ticks,
-                "refused": c.refused_ticks,
-            },
-        })),
+        "input": report.input.as_ref().map(|(name, c)| {
+            let mut v = input_counts(c);
+            v["source"] = json!(name);
+            if !report.input_tools.is_empty() {
+                v["tools"] = info.input_tools.iter().zip(&report.input_tools)
+                    .map(|(t, c)| (t.clone(), input_counts(c)))
+                    .collect::<Map<_, _>>()
+                    .into();
+            }
+            v
+        }),
         "stale_cycles": report.stale_cycles,
         "refused_cycles": report.refused_cycles,
         "warnings": report.warnings,

@@ -17,7 +17,7 @@ pub mod stats;
 pub use changes::{ChangeEvent, ChangeRequest, ChangeSource, Schedule, StepGuard};
 pub use clock::{Clock, LoopStats, VirtualClock, WallClock};
 pub use group::{BackendGroup, Member};
-pub use operator::{CommandBounds, InputCounts, Operator};
+pub use operator::{CommandBounds, InputCounts, Operator, MAX_TOOLS};
 pub use runner::{
     run, Ended, Inputs, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy,
     MAX_OUTPUTS, STOP_BY_OPERATOR,

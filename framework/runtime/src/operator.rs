@@ -11,6 +11,11 @@
 //!
 //! Holding means the teleop task asks for zero twist; the other tasks and every
 //! constraint go on as before. Nothing here blocks or allocates per tick.
+//!
+//! A scene of several tools (`[input] tools = ["left", "right"]`) has one stream per tool
+//! from its one source ([`InputSource::poll_tool`]: the keyboard's Tab, the Zenoh topics
+//! per tool, a recording's `tool` column), each checked on its own: a NaN for one tool
+//! holds that tool, not the other.
 
 use fulcrum_core::{InputSource, InputState, OperatorCommand, OperatorInput};
 
@@ -64,11 +69,9 @@ impl CommandBounds {
     }
 }
 
-/// An input source with its checks.
-pub struct Operator {
-    source: Box<dyn InputSource>,
-    timeout: f64,
-    bounds: CommandBounds,
+/// One tool's stream, as the checks left it.
+#[derive(Clone, Copy, Debug)]
+struct Stream {
     last: Option<OperatorCommand>,
     last_fresh_t: f64,
     /// The latest arrival was refused, at this time.
@@ -76,52 +79,29 @@ pub struct Operator {
     /// The command that arrived at the last `at`, as it arrived (for the log: a replay
     /// of the log is this sequence).
     arrived: Option<OperatorCommand>,
-    /// Counts so far.
-    pub counts: InputCounts,
+    /// What the tasks of this tool see.
+    input: OperatorInput,
+    counts: InputCounts,
 }
 
-impl Operator {
-    /// Checks `source`'s commands with a silence time-out of `timeout` s.
-    pub fn new(source: Box<dyn InputSource>, timeout: f64) -> Self {
-        Operator {
-            source,
-            timeout,
-            bounds: CommandBounds::default(),
+impl Stream {
+    fn new() -> Self {
+        Stream {
             last: None,
             last_fresh_t: f64::NEG_INFINITY,
             refused_at: None,
             arrived: None,
+            input: OperatorInput::silent(),
             counts: InputCounts::default(),
         }
     }
 
-    /// With these bounds on a command's speeds instead of the physical ones.
-    pub fn with_bounds(mut self, bounds: CommandBounds) -> Self {
-        self.bounds = bounds;
-        self
-    }
-
-    /// The command that arrived at the last [`Operator::at`], before the checks.
-    pub fn arrived(&self) -> Option<OperatorCommand> {
-        self.arrived
-    }
-
-    /// The source's name.
-    pub fn name(&self) -> &str {
-        self.source.name()
-    }
-
-    /// Polls the source at run time `t` and returns what the tasks see. A failing source
-    /// is a fault of the run.
-    pub fn at(&mut self, t: f64) -> Result<OperatorInput, Fault> {
-        let polled = self.source.poll(t).map_err(|e| Fault {
-            t,
-            message: format!("input source `{}` failed: {e}", self.source.name()),
-        })?;
+    /// Takes what arrived at `t` through the checks.
+    fn take(&mut self, polled: Option<OperatorCommand>, t: f64, bounds: &CommandBounds, timeout: f64) {
         self.arrived = polled;
         if let Some(c) = polled {
             self.counts.commands += 1;
-            if self.bounds.admit(&c) {
+            if bounds.admit(&c) {
                 self.last = Some(c);
                 self.last_fresh_t = t;
                 self.refused_at = None;
@@ -132,9 +112,9 @@ impl Operator {
         }
         let age = t - self.last_fresh_t;
         let state = match (self.refused_at, &self.last) {
-            (Some(r), _) if t - r <= self.timeout => InputState::Refused,
+            (Some(r), _) if t - r <= timeout => InputState::Refused,
             (_, None) => InputState::Silent,
-            _ if age > self.timeout => InputState::Silent,
+            _ if age > timeout => InputState::Silent,
             (_, Some(c)) if !c.deadman => InputState::Released,
             (_, Some(c)) if c.clutch => InputState::Clutched,
             _ => InputState::Active,
@@ -151,11 +131,97 @@ impl Operator {
         if state != InputState::Active {
             command.twist = [0.0; 6];
         }
-        Ok(OperatorInput {
+        self.input = OperatorInput {
             state,
             command,
             age: if age.is_finite() { age } else { f64::INFINITY },
-        })
+        };
+    }
+}
+
+/// Most tools one input source drives.
+pub const MAX_TOOLS: usize = 4;
+
+/// An input source with its checks, one stream per tool it drives.
+pub struct Operator {
+    source: Box<dyn InputSource>,
+    timeout: f64,
+    bounds: CommandBounds,
+    streams: Vec<Stream>,
+    /// Counts so far (the first tool's; [`Operator::counts_of`] for the others).
+    pub counts: InputCounts,
+}
+
+impl Operator {
+    /// Checks `source`'s commands with a silence time-out of `timeout` s.
+    pub fn new(source: Box<dyn InputSource>, timeout: f64) -> Self {
+        Operator {
+            source,
+            timeout,
+            bounds: CommandBounds::default(),
+            streams: vec![Stream::new()],
+            counts: InputCounts::default(),
+        }
+    }
+
+    /// With these bounds on a command's speeds instead of the physical ones.
+    pub fn with_bounds(mut self, bounds: CommandBounds) -> Self {
+        self.bounds = bounds;
+        self
+    }
+
+    /// Driving `n` tools (1 to [`MAX_TOOLS`]), each its own stream.
+    pub fn with_tools(mut self, n: usize) -> Self {
+        self.streams = vec![Stream::new(); n.clamp(1, MAX_TOOLS)];
+        self
+    }
+
+    /// The tools it drives.
+    pub fn tools(&self) -> usize {
+        self.streams.len()
+    }
+
+    /// The command that arrived at the last [`Operator::at`] for the first tool, before
+    /// the checks.
+    pub fn arrived(&self) -> Option<OperatorCommand> {
+        self.streams[0].arrived
+    }
+
+    /// As [`Operator::arrived`], for tool `k`.
+    pub fn arrived_of(&self, k: usize) -> Option<OperatorCommand> {
+        self.streams.get(k).and_then(|s| s.arrived)
+    }
+
+    /// What tool `k`'s tasks see after the last [`Operator::at`].
+    pub fn input_of(&self, k: usize) -> OperatorInput {
+        self.streams
+            .get(k)
+            .map_or(OperatorInput::silent(), |s| s.input)
+    }
+
+    /// Tool `k`'s counts.
+    pub fn counts_of(&self, k: usize) -> InputCounts {
+        self.streams.get(k).map_or_else(InputCounts::default, |s| s.counts)
+    }
+
+    /// The source's name.
+    pub fn name(&self) -> &str {
+        self.source.name()
+    }
+
+    /// Polls the source at run time `t`, every tool's stream, and returns what the first
+    /// tool's tasks see ([`Operator::input_of`] for the others). A failing source is a
+    /// fault of the run.
+    pub fn at(&mut self, t: f64) -> Result<OperatorInput, Fault> {
+        for k in 0..self.streams.len() {
+            let polled = self.source.poll_tool(t, k).map_err(|e| Fault {
+                t,
+                message: format!("input source `{}` failed: {e}", self.source.name()),
+            })?;
+            self.streams[k].take(polled, t, &self.bounds, self.timeout);
+        }
+        self.counts = self.streams[0].counts;
+        Ok(self.streams[0].input)
     }
 }
 

@@ -127,6 +127,9 @@ pub struct Record {
     /// The operator's command that arrived for this tick, as it arrived (before the
     /// checks; run.mcap `/input`, which a recorded source replays).
     pub command: Option<fulcrum_core::OperatorCommand>,
+    /// In a scene of several tools, each tool's input state and arrived command, by the
+    /// index of `[input] tools` (the first is `input_state` and `command` again).
+    pub tool_inputs: [(u32, Option<fulcrum_core::OperatorCommand>); crate::operator::MAX_TOOLS],
 }
 
 /// How a run ended. Every ending goes through the same stop sequence: zero motion
@@ -219,6 +222,9 @@ pub struct RunReport {
     pub ticks_run: u64,
     /// The input source's name and counts, in a run with one.
     pub input: Option<(String, InputCounts)>,
+    /// In a scene whose input drives several tools, each tool's counts (by the index of
+    /// `[input] tools`); empty otherwise.
+    pub input_tools: Vec<InputCounts>,
     /// Live parameter changes applied.
     pub changes_applied: u64,
     /// Live parameter changes refused (nothing changed).
@@ -343,6 +349,7 @@ impl Optimizer {
             assembly_us: 0.0,
             outputs: [0.0; MAX_OUTPUTS],
             input_state: 0,
+            tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
             command: None,
         };
         self.ticks_run = tick + 1;
@@ -390,6 +397,13 @@ impl Optimizer {
             rec.input_state = input.state.code();
             rec.command = op.arrived();
             self.controller.set_operator(input);
+            for k in 0..op.tools() {
+                let i = op.input_of(k);
+                rec.tool_inputs[k] = (i.state.code(), op.arrived_of(k));
+                if k > 0 {
+                    self.controller.set_tool_input(k, i);
+                }
+            }
         }
         let outcome = self.guarded_tick(t, tick).map_err(|e| {
             (
@@ -628,6 +642,7 @@ impl Optimizer {
             assembly_us: 0.0,
             outputs: self.last_outputs,
             input_state: 0,
+            tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
             command: None,
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
@@ -1231,6 +1246,13 @@ pub fn run(
             .input
             .as_ref()
             .map(|op| (op.name().to_string(), op.counts)),
+        input_tools: opt.input.as_ref().map_or_else(Vec::new, |op| {
+            if op.tools() > 1 {
+                (0..op.tools()).map(|k| op.counts_of(k)).collect()
+            } else {
+                Vec::new()
+            }
+        }),
         changes_applied: opt.changes_applied,
         changes_refused: opt.changes_refused,
     })
