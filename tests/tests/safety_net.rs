@@ -270,3 +270,52 @@ fn check_lists_tasks_levels_and_the_fallback() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("solver dense, fallback clarabel"), "{out}");
 }
+
+/// `fulcrum check` solves tick 0 from the start state as `run` would: a floor above a
+/// ceiling (two planes no state satisfies) is refused (exit 2, the refused-scene code), at
+/// the first conflicting task's `[[task]]`, naming the conflicting tasks and not the task
+/// that takes no part in the conflict; `run` of the same scene still starts and FAULTs
+/// (engine.rs). A feasible scene says that tick 0 solved.
+#[test]
+fn check_solves_tick_0_and_refuses_an_infeasible_start_naming_the_conflict() {
+    let dir = temp_dir("check_tick0");
+    let text = "# a floor above a ceiling\n\
+        [[robot]]\nplugin = \"lars\"\n[[robot]]\nplugin = \"rigid_tool\"\n\n\
+        [[task]]\nplugin = \"min_motion\"\n\n\
+        [[task]]\nname = \"floor\"\nplugin = \"virtual_fixture\"\n\
+        parameters = { shape = \"plane\", origin = [\"0 mm\", \"0 mm\", \"-100 mm\"], normal = [0, 0, 1] }\n\n\
+        [[task]]\nname = \"ceiling\"\nplugin = \"virtual_fixture\"\n\
+        parameters = { shape = \"plane\", origin = [\"0 mm\", \"0 mm\", \"-120 mm\"], normal = [0, 0, -1] }\n";
+    let file = write_scene(&dir, "floor_above_ceiling.toml", text);
+    let (code, out, err) = run_cli(&["check"], &file);
+    assert_eq!(code, 2, "check accepted an infeasible start:\n{out}\n{err}");
+    let line = text.lines().position(|l| l == "name = \"floor\"").unwrap() + 1;
+    assert!(
+        err.contains(&format!("floor_above_ceiling.toml:{line}:")),
+        "not located at the `floor` task (line {line}):\n{err}"
+    );
+    assert!(err.contains("tick 0"), "{err}");
+    assert!(
+        err.contains("conflicting tasks: `floor`, `ceiling`"),
+        "the conflict is not named:\n{err}"
+    );
+    assert!(!err.contains("min_motion`"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // The fixture of the engine's test too.
+    let (code, _, err) = run_cli(
+        &["check"],
+        &repo_root().join("tests/scenes/conflicting_fixtures.toml"),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("conflicting tasks: `beyond_20mm`, `below_10mm`"),
+        "{err}"
+    );
+    // A scene whose start is feasible: tick 0 solved, said.
+    let (code, out, err) = run_cli(&["check"], &repo_root().join("tasks/suture_slu.toml"));
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("tick 0 (from the scene's start state): solved"),
+        "{out}"
+    );
+}

@@ -53,7 +53,9 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         api: Option<PathBuf>,
     },
-    /// Validate a scene, load its plugins, print DoF, joints, limits and parameters.
+    /// Validate a scene, load its plugins, print DoF, joints, limits and parameters, and
+    /// solve its first tick from the start state: an infeasible start is refused (exit 2)
+    /// naming the conflicting tasks.
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -407,13 +409,18 @@ fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), Str
 /// `fulcrum check`: everything `run` does before its first tick (every robot and task
 /// created with its parameters validated, the controller and its solvers built, the
 /// backend's parameters validated without opening its device), so that a scene `check`
-/// accepts is one `run` accepts.
+/// accepts is one `run` accepts; then that first tick, so that a start `run` would hold
+/// and FAULT on (infeasible) is refused here.
 fn cmd_check(path: PathBuf) -> Result<(), String> {
     let scene = Scene::load(&path).map_err(|e| e.to_string())?;
     let mut reg = Registry::new();
     // The run's own check (the implicit ideal backend, the input source), so that check and
     // run refuse the same scenes; what it built is what is printed.
-    let b = fulcrum_launch::check(&scene, &mut reg, &fulcrum_launch::Overrides::default())?;
+    let mut b = fulcrum_launch::check(&scene, &mut reg, &fulcrum_launch::Overrides::default())?;
+    // Tick 0 as `run` solves it (from the start state): an infeasible start is refused here
+    // rather than held and faulted at run; what is only worth knowing is said after the
+    // listing.
+    let first = first_tick(&scene, &mut b)?;
     let print_params = |params: &[(
         fulcrum_host::loader::ParamSpec,
         fulcrum_host::loader::ParamValue,
@@ -520,6 +527,7 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             ),
         }
     );
+    outln!("tick 0 (from the scene's start state): {first}");
     // The scene's own backends only: the ideal one of a scene without `[backend]` is implied.
     for be in b.backends.iter().filter(|_| !scene.backends.is_empty()) {
         let names: Vec<&str> = be
@@ -540,6 +548,83 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// Tick 0 of the scene, solved as `run` solves it: the tasks latch their references at the
+/// start state and the controller ticks once there (no operator input, which holds a
+/// `teleop` task; a run over a real robot plans from where the robot is, which `check`
+/// cannot know). An infeasible tick is refused at the `[[task]]` of the first conflicting
+/// task, naming them all (the controller's minimal conflicting set); any other outcome is
+/// said in words, for the listing.
+fn first_tick(scene: &Scene, b: &mut fulcrum_host::assemble::Built) -> Result<String, String> {
+    let c = &mut b.controller;
+    let mut sdot = nalgebra::DVector::zeros(c.chain().dof());
+    c.start(&b.start)
+        .and_then(|()| c.tick(&b.start, 0.0, 0, &mut sdot))
+        .map_err(|e| format!("{}: tick 0, from the scene's start state: {e}", scene.source.path.display()))
+        .and_then(|o| {
+            use fulcrum_core::SolveStatus;
+            let rescued = match &o.fallback {
+                Some(f) if f.rescued => format!(
+                    " (by the fallback {}: the primary {})",
+                    f.solver, f.primary
+                ),
+                _ => String::new(),
+            };
+            match &o.status {
+                SolveStatus::Solved => Ok(format!(
+                    "solved{rescued}, {} row(s) active at the answer",
+                    o.active_rows
+                )),
+                SolveStatus::Infeasible => Err(infeasible_start(scene, &o)),
+                // A solver's own failure (a cap, a budget) is the run's to count and hold.
+                other => Ok(format!(
+                    "{} ({}): a run holds such ticks and FAULTs after [servo] qp_failures_to_fault in a row",
+                    other.name(),
+                    o.detail
+                )),
+            }
+        })
+}
+
+/// The refusal of an infeasible tick 0: located at the first conflicting task.
+fn infeasible_start(scene: &Scene, o: &fulcrum_core::TickOutcome) -> String {
+    let names: Vec<String> = o
+        .conflicting_tasks
+        .iter()
+        .map(|t| {
+            if scene.tasks.iter().any(|s| &s.name.0 == t) {
+                format!("`{t}`")
+            } else {
+                t.clone()
+            }
+        })
+        .collect();
+    let message = if names.is_empty() {
+        format!(
+            "tick 0 is infeasible from the scene's start state ({}); no smaller set of tasks \
+             reproduces the conflict",
+            o.detail
+        )
+    } else {
+        format!(
+            "tick 0 is infeasible from the scene's start state: conflicting tasks: {} (no \
+             joint rates satisfy their constraints together)",
+            names.join(", ")
+        )
+    };
+    let help = "constraints that some rates satisfy at the start state (a `run` would hold \
+                every tick and FAULT after [servo] qp_failures_to_fault in a row)"
+        .to_string();
+    let span = o
+        .conflicting_tasks
+        .iter()
+        .find_map(|t| scene.tasks.iter().find(|s| &s.name.0 == t))
+        .map(|s| s.name.1.clone());
+    match span {
+        Some(span) => scene.source.error(span, message, Some(help)).to_string(),
+        None => format!("{}: {message}", scene.source.path.display()),
+    }
 }
 
 /// What `fulcrum report` found in a log.
