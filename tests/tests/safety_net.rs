@@ -319,3 +319,38 @@ fn check_solves_tick_0_and_refuses_an_infeasible_start_naming_the_conflict() {
         "{out}"
     );
 }
+
+/// `fulcrum check` warns of a task that contributes no rows at all (exit still 0): here
+/// `joint_speed` on a chain whose actuators have no speed limits, which adds nothing to
+/// the QP, silently until now.
+#[test]
+fn check_warns_of_a_task_that_contributes_no_rows() {
+    let dir = temp_dir("check_idle_task");
+    let text = "[[robot]]\nplugin = \"lars\"\n[[robot]]\nplugin = \"rigid_tool\"\n\n\
+        [[task]]\nplugin = \"min_motion\"\n\n\
+        [[task]]\nname = \"speed\"\nplugin = \"joint_speed\"\n";
+    let file = write_scene(&dir, "idle_task.toml", text);
+    let (code, out, err) = run_cli(&["check"], &file);
+    assert_eq!(code, 0, "{out}\n{err}");
+    let said = format!("{out}{err}");
+    let warning = said
+        .lines()
+        .find(|l| l.contains("warning") && l.contains("task `speed`"))
+        .unwrap_or_else(|| panic!("no warning for `speed`:\n{said}"));
+    assert!(
+        warning.contains("contributes no rows")
+            && warning.contains("no objective rows, no inequality rows, no cones, no bounds"),
+        "{warning}"
+    );
+    assert!(
+        !said.contains("task `min_motion`: contributes"),
+        "min_motion has rows:\n{said}"
+    );
+    // With actuator limits (the SLU's backbones), joint_speed has rows: no warning.
+    let (code, out, err) = run_cli(&["check"], &repo_root().join("tasks/suture_slu.toml"));
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        !format!("{out}{err}").contains("contributes no rows"),
+        "{out}{err}"
+    );
+}

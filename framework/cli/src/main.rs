@@ -55,7 +55,7 @@ enum Command {
     },
     /// Validate a scene, load its plugins, print DoF, joints, limits and parameters, and
     /// solve its first tick from the start state: an infeasible start is refused (exit 2)
-    /// naming the conflicting tasks.
+    /// naming the conflicting tasks; a task that contributes no rows is warned of.
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -410,7 +410,7 @@ fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), Str
 /// created with its parameters validated, the controller and its solvers built, the
 /// backend's parameters validated without opening its device), so that a scene `check`
 /// accepts is one `run` accepts; then that first tick, so that a start `run` would hold
-/// and FAULT on (infeasible) is refused here.
+/// and FAULT on (infeasible) is refused here, and a task that adds nothing is said.
 fn cmd_check(path: PathBuf) -> Result<(), String> {
     let scene = Scene::load(&path).map_err(|e| e.to_string())?;
     let mut reg = Registry::new();
@@ -528,6 +528,9 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
         }
     );
     outln!("tick 0 (from the scene's start state): {first}");
+    for w in idle_tasks(&b) {
+        errln!("warning: {w}");
+    }
     // The scene's own backends only: the ideal one of a scene without `[backend]` is implied.
     for be in b.backends.iter().filter(|_| !scene.backends.is_empty()) {
         let names: Vec<&str> = be
@@ -625,6 +628,42 @@ fn infeasible_start(scene: &Scene, o: &fulcrum_core::TickOutcome) -> String {
         Some(span) => scene.source.error(span, message, Some(help)).to_string(),
         None => format!("{}: {message}", scene.source.path.display()),
     }
+}
+
+/// The tasks that contribute nothing to the QP (no objective rows, no inequality rows, no
+/// cones, no bounds), each said with its name: such a task changes nothing in a run, which
+/// is rarely what its scene means (`joint_speed` over actuators without speed limits).
+fn idle_tasks(b: &fulcrum_host::assemble::Built) -> Vec<String> {
+    b.controller
+        .tasks()
+        .iter()
+        .filter_map(|t| {
+            let s = t.model.shape();
+            let idle = s.objective_rows == 0
+                && s.inequality_rows == 0
+                && s.cone_dims.is_empty()
+                && !s.bounds;
+            idle.then(|| {
+                format!(
+                    "task `{}`: contributes no rows (no objective rows, no inequality rows, no \
+                     cones, no bounds): it changes nothing in a run{}{}",
+                    t.name,
+                    match b.tasks.iter().find(|i| i.name == t.name) {
+                        Some(i) if i.plugin == "joint_speed" => {
+                            "; none of its actuators has a speed limit (give them one in \
+                             [[robot]] actuator_limits)"
+                        }
+                        _ => "",
+                    },
+                    if s.outputs.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" (it only writes its outputs: {})", s.outputs.join(", "))
+                    }
+                )
+            })
+        })
+        .collect()
 }
 
 /// What `fulcrum report` found in a log.
