@@ -54,6 +54,8 @@ fn free_port() -> u16 {
 struct BridgedRun {
     child: Child,
     stderr: mpsc::Receiver<String>,
+    /// The bridge's line saying its topics.
+    banner: String,
 }
 
 impl BridgedRun {
@@ -79,14 +81,18 @@ impl BridgedRun {
             }
         });
         let mut seen = Vec::new();
-        loop {
+        let banner = loop {
             match rx.recv_timeout(Duration::from_secs(60)) {
-                Ok(l) if l.starts_with("zenoh: fulcrum/") => break,
+                Ok(l) if l.starts_with("zenoh: fulcrum/") => break l,
                 Ok(l) => seen.push(l),
                 Err(_) => panic!("the bridge never came up: {seen:?}"),
             }
+        };
+        BridgedRun {
+            child,
+            stderr: rx,
+            banner,
         }
-        BridgedRun { child, stderr: rx }
     }
 
     fn interrupt(&self) {
@@ -567,5 +573,76 @@ fn large_messages_cost_the_bridge_nothing() {
     assert!(
         rss < base + 16_000_000,
         "peak RSS {rss} bytes after the large messages, {base} without them"
+    );
+}
+
+/// Issue 20 item 5: a scene of two tools over Zenoh (tasks/two_slu_two_operators.toml with
+/// its `[input]` from the console): each tool has its own `servo_cv` and `measured_cp`
+/// under `fulcrum/<scene>/<tool>/`, held by its own console. The right console's 2 mm/s
+/// along -x for 1 s moves the right tool 2 mm (within the 10 % a Python timer and 10 ms
+/// ticks allow) and the left one not at all (its stream is silent: it holds); then the left
+/// console's 1 mm/s along +y moves only the left tool.
+#[test]
+fn two_consoles_drive_two_tools_each_on_its_own_topics() {
+    require_python_zenoh();
+    let port = free_port();
+    let dir = temp_dir("zenoh_two_tools");
+    let text = std::fs::read_to_string(repo_root().join("tasks/two_slu_two_operators.toml"))
+        .unwrap()
+        .replace(
+            "source = \"recorded\"\nfile = \"recordings/two_operators.csv\"",
+            "source = \"zenoh\"",
+        )
+        .replace("timeout = \"100 ms\"", "timeout = \"250 ms\"")
+        + "\n[zenoh]\nlisten = [\"tcp/127.0.0.1:7447\"]\n";
+    assert!(text.contains("source = \"zenoh\""));
+    let scene = write_scene(&dir, "two_tools_zenoh.toml", &text);
+    let out = dir.join("out");
+    let run = BridgedRun::start(&scene, port, &out, "120s");
+    let banner = run.banner.clone();
+    for topic in ["slu_l/servo_cv", "slu_r/servo_cv", "slu_r/measured_cp"] {
+        assert!(
+            banner.contains(&format!("fulcrum/two_slu_two_operators/{topic}")),
+            "the bridge did not say {topic}: {banner}"
+        );
+    }
+    let r = console(&run, port, "two_slu_two_operators", "two-tools", true);
+    let (code, stdout, stderr) = run.wait();
+    assert_eq!(code, 130, "{stdout}\n{stderr}");
+    let v = |k: &str, tool: &str| -> Vec<f64> {
+        r[k][tool]
+            .as_array()
+            .unwrap_or_else(|| panic!("{r}"))
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let norm3 = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let right = v("right_drives", "right");
+    assert!(
+        (right[0] + 2e-3).abs() < 2e-4,
+        "the right tool moved {right:?} m"
+    );
+    let left_still = v("right_drives", "left");
+    assert!(
+        norm3(&left_still) < 1e-6,
+        "the left tool moved {left_still:?} m"
+    );
+    let left = v("left_drives", "left");
+    assert!(
+        (left[1] - 1e-3).abs() < 1e-4,
+        "the left tool moved {left:?} m"
+    );
+    let right_still = v("left_drives", "right");
+    assert!(
+        norm3(&right_still) < 1e-6,
+        "the right tool moved {right_still:?} m"
+    );
+    let s = summary(&out);
+    assert_eq!(s["input"]["tools"]["slu_r"]["refused"], 0, "{}", s["input"]);
+    assert!(
+        s["input"]["tools"]["slu_l"]["commands"].as_u64().unwrap() >= 50,
+        "{}",
+        s["input"]
     );
 }

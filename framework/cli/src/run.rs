@@ -305,11 +305,13 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
         config,
         input,
         changes,
+        input_tool_frames,
         ..
     } = launch;
     let wall = Instant::now();
     let inputs = fulcrum_runtime::Inputs {
         operator: input,
+        tool_frames: input_tool_frames,
         changes,
     };
     let report = {

@@ -27,21 +27,26 @@ pub fn latest_cell() -> LatestCell {
     Arc::new(AtomicCell::new((0, OperatorCommand::world([0.0; 6]))))
 }
 
-/// A source fed through a [`LatestCell`]: `poll` only reads it (never blocks) and hands
-/// out a command once, when its sequence number is new.
+/// A source fed through a [`LatestCell`] per tool: a poll only reads its tool's cell
+/// (never blocks) and hands out a command once, when its sequence number is new.
 pub struct LatestSource {
     name: &'static str,
-    cell: LatestCell,
-    last: u64,
+    /// Per tool: the cell and the sequence number last handed out.
+    cells: Vec<(LatestCell, u64)>,
 }
 
 impl LatestSource {
-    /// The source `name` reading `cell`.
+    /// The source `name` reading `cell` (one tool).
     pub fn new(name: &'static str, cell: LatestCell) -> Self {
+        Self::tools(name, vec![cell])
+    }
+
+    /// The source `name` of several tools, one cell each, in the order of the scene's
+    /// `[input] tools`.
+    pub fn tools(name: &'static str, cells: Vec<LatestCell>) -> Self {
         LatestSource {
             name,
-            cell,
-            last: 0,
+            cells: cells.into_iter().map(|c| (c, 0)).collect(),
         }
     }
 }
@@ -50,12 +55,18 @@ impl InputSource for LatestSource {
     fn name(&self) -> &str {
         self.name
     }
-    fn poll(&mut self, _t: f64) -> Result<Option<OperatorCommand>, ModelError> {
-        let (seq, cmd) = self.cell.load();
-        if seq == self.last {
+    fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, ModelError> {
+        self.poll_tool(t, 0)
+    }
+    fn poll_tool(&mut self, _t: f64, tool: usize) -> Result<Option<OperatorCommand>, ModelError> {
+        let Some((cell, last)) = self.cells.get_mut(tool) else {
+            return Ok(None);
+        };
+        let (seq, cmd) = cell.load();
+        if seq == *last {
             return Ok(None);
         }
-        self.last = seq;
+        *last = seq;
         Ok(Some(cmd))
     }
 }

@@ -106,6 +106,8 @@ pub struct Launch {
     pub input: Option<fulcrum_runtime::Operator>,
     /// The tools that input drives (`[input] tools`), empty for one stream.
     pub input_tools: Vec<String>,
+    /// Their tool frames (chain indices), in the same order.
+    pub input_tool_frames: Vec<usize>,
     /// Live parameter changes: the scene's `[[change]]` schedule, if it has one.
     pub changes: Option<Box<dyn fulcrum_runtime::ChangeSource>>,
 }
@@ -468,6 +470,15 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
     } else {
         Mode::Lockstep
     };
+    let input_tools: Vec<String> = scene
+        .input
+        .as_ref()
+        .map(|i| i.tools.iter().map(|(t, _)| t.clone()).collect())
+        .unwrap_or_default();
+    let input_tool_frames: Vec<usize> = input_tools
+        .iter()
+        .filter_map(|t| controller.chain().frame_index(&format!("{t}.tool")))
+        .collect();
     let outputs: Vec<String> = controller
         .output_names()
         .into_iter()
@@ -518,11 +529,8 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         realtime,
         notes,
         input: make_input(&scene, input, false)?,
-        input_tools: scene
-            .input
-            .as_ref()
-            .map(|i| i.tools.iter().map(|(t, _)| t.clone()).collect())
-            .unwrap_or_default(),
+        input_tools: input_tools.clone(),
+        input_tool_frames,
         changes: (!scene.changes.is_empty()).then(|| {
             Box::new(fulcrum_runtime::Schedule::repeating(
                 scene

@@ -130,6 +130,10 @@ pub struct Record {
     /// In a scene of several tools, each tool's input state and arrived command, by the
     /// index of `[input] tools` (the first is `input_state` and `command` again).
     pub tool_inputs: [(u32, Option<fulcrum_core::OperatorCommand>); crate::operator::MAX_TOOLS],
+    /// In a scene of several tools, each input tool's pose from the measured state: its
+    /// position (world, m), then its rotation to the world, row-major (NaN where forward
+    /// kinematics could not give it).
+    pub tool_poses: [[f64; 12]; crate::operator::MAX_TOOLS],
 }
 
 /// How a run ended. Every ending goes through the same stop sequence: zero motion
@@ -292,6 +296,8 @@ struct Optimizer {
     last_outputs: [f64; MAX_OUTPUTS],
     /// The operator's input, checked before each tick.
     input: Option<Operator>,
+    /// The frames of its tools (see [`Inputs::tool_frames`]).
+    tool_frames: Vec<usize>,
     /// Live parameter changes, applied before each tick.
     changes: Option<Box<dyn ChangeSource>>,
     /// This tick's changes, answered once its first step is known.
@@ -350,6 +356,7 @@ impl Optimizer {
             outputs: [0.0; MAX_OUTPUTS],
             input_state: 0,
             tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
+            tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
             command: None,
         };
         self.ticks_run = tick + 1;
@@ -363,6 +370,11 @@ impl Optimizer {
             let pm = chain.pose(g).translation.vector;
             rec.gripper_meas = [pm.x, pm.y, pm.z];
             rec.rotation_meas = rotation_rows(chain.pose(g));
+            for (pose, &f) in rec.tool_poses.iter_mut().zip(&self.tool_frames) {
+                let p = chain.pose(f).translation.vector;
+                pose[..3].copy_from_slice(&[p.x, p.y, p.z]);
+                pose[3..].copy_from_slice(&rotation_rows(chain.pose(f)));
+            }
         } else {
             rec.gripper_meas = [f64::NAN; 3];
             rec.rotation_meas = [f64::NAN; 9];
@@ -521,6 +533,9 @@ impl Optimizer {
 pub struct Inputs {
     /// The operator's commands, checked before every tick.
     pub operator: Option<Operator>,
+    /// The frames (chain indices) of the tools the operator's streams drive, in stream
+    /// order, for their measured poses in the records (a scene of several tools).
+    pub tool_frames: Vec<usize>,
     /// Live parameter changes, applied between two ticks.
     pub changes: Option<Box<dyn ChangeSource>>,
 }
@@ -643,6 +658,7 @@ impl Optimizer {
             outputs: self.last_outputs,
             input_state: 0,
             tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
+            tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
             command: None,
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
@@ -855,10 +871,18 @@ pub fn run(
     servo.activate(0.0).map_err(|f| f.message)?;
     let mut warnings = Vec::new();
     let measured0: Vec<f64> = servo.measured().to_vec();
-    for (j, (m, s)) in measured0.iter().zip(start).enumerate() {
+    for (joint, (m, s)) in controller
+        .chain()
+        .joints()
+        .iter()
+        .zip(measured0.iter().zip(start))
+    {
         if (m - s).abs() > 1e-6 * (1.0 + s.abs()) && (m - s).abs() > 1e-3 {
             warnings.push(format!(
-                "joint {j}: measured {m} at activation, the scene's start is {s}; planning from the measured state"
+                "joint `{}`: measured {} at activation, the scene's start is {}; planning from the measured state",
+                joint.name,
+                joint.motion.show(*m),
+                joint.motion.show(*s)
             ));
         }
     }
@@ -883,6 +907,7 @@ pub fn run(
         ticks_run: 0,
         last_outputs: [0.0; MAX_OUTPUTS],
         input: inputs.operator,
+        tool_frames: inputs.tool_frames,
         changes: inputs.changes,
         pending: Vec::new(),
         guard: config.change_guard,

@@ -42,33 +42,38 @@ except ImportError:
 class Console:
     """The run as seen from the console: the latest telemetry, and the ways to drive it."""
 
-    def __init__(self, connect, scene, name=None):
+    def __init__(self, connect, scene, name=None, tool=None, session=None):
         # The name the bridge knows this console by: the first console to command holds
         # the robot; the others are refused until a `take`.
         self.name = name or f"console-{os.getpid()}"
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("connect/endpoints", json.dumps([connect]))
-        conf.insert_json5("listen/endpoints", "[]")
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("scouting/gossip/enabled", "false")
-        self.session = zenoh.open(conf)
+        self.owns_session = session is None
+        if session is None:
+            conf = zenoh.Config()
+            conf.insert_json5("mode", '"peer"')
+            conf.insert_json5("connect/endpoints", json.dumps([connect]))
+            conf.insert_json5("listen/endpoints", "[]")
+            conf.insert_json5("scouting/multicast/enabled", "false")
+            conf.insert_json5("scouting/gossip/enabled", "false")
+            session = zenoh.open(conf)
+        self.session = session
         self.connect, self.scene = connect, scene
         self.prefix = f"fulcrum/{scene}"
+        # In a scene of several tools, a tool's commands and pose are under its own key.
+        tool_key = self.prefix if tool is None else f"{self.prefix}/{tool}"
         self.lock = threading.Lock()
         self.cp = []  # (wall time, message)
         self.js = []
         self.states = []
         self.events = []
         self.subs = [
-            self.session.declare_subscriber(f"{self.prefix}/measured_cp", self._on(self.cp)),
+            self.session.declare_subscriber(f"{tool_key}/measured_cp", self._on(self.cp)),
             self.session.declare_subscriber(f"{self.prefix}/measured_js", self._on(self.js)),
             self.session.declare_subscriber(f"{self.prefix}/operating_state", self._on(self.states)),
             self.session.declare_subscriber(f"{self.prefix}/events", self._on(self.events)),
         ]
-        self.servo_cv = self.session.declare_publisher(f"{self.prefix}/servo_cv")
+        self.servo_cv = self.session.declare_publisher(f"{tool_key}/servo_cv")
         self.set_pub = self.session.declare_publisher(f"{self.prefix}/set")
-        self.take_pub = self.session.declare_publisher(f"{self.prefix}/take")
+        self.take_pub = self.session.declare_publisher(f"{tool_key}/take")
 
     def _on(self, into):
         def callback(sample):
@@ -126,7 +131,8 @@ class Console:
     def close(self):
         for s in self.subs:
             s.undeclare()
-        self.session.close()
+        if self.owns_session:
+            self.session.close()
 
 
 def position(console):
@@ -242,6 +248,31 @@ def check_big_messages(c, _timeout):
     return {"over_bound": c.set(None, None, None, raw=over), "after": c.set("lump", "radius", "6 mm")}
 
 
+def check_two_tools(c, timeout):
+    """Two operators, one tool each (the scene's [input] tools = ["slu_l", "slu_r"]): the
+    right one drives its tool, the left one is silent, then the other way round."""
+    left = Console(c.connect, c.scene, name="left", tool="slu_l", session=c.session)
+    right = Console(c.connect, c.scene, name="right", tool="slu_r", session=c.session)
+    try:
+        for k in (left, right):
+            if k.wait_for(k.cp, lambda m: True, 30.0) is None:
+                return {"error": "no measured_cp of a tool within 30 s"}
+        out = {}
+        l0, r0 = position(left), position(right)
+        right.drive([-2e-3, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0)
+        right.drive([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.5)
+        l1, r1 = position(left), position(right)
+        out["right_drives"] = {"left": delta(l0, l1), "right": delta(r0, r1)}
+        left.drive([0.0, 1e-3, 0.0], [0.0, 0.0, 0.0], 1.0)
+        left.drive([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.5)
+        l2, r2 = position(left), position(right)
+        out["left_drives"] = {"left": delta(l1, l2), "right": delta(r1, r2)}
+        return out
+    finally:
+        left.close()
+        right.close()
+
+
 def check_watch(c, _timeout):
     """Only watch: the states come with the end of the run."""
     if c.wait_for(c.cp, lambda m: True, 30.0) is None:
@@ -275,7 +306,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--connect", default="tcp/127.0.0.1:7447", help="the bridge's endpoint")
     ap.add_argument("--scene", required=True, help="the scene's [scene] name")
-    ap.add_argument("--check", choices=["teleop", "set-epsilon", "watch", "two-consoles", "big-messages"],
+    ap.add_argument("--check", choices=["teleop", "set-epsilon", "watch", "two-consoles", "big-messages", "two-tools"],
                     help="run the tests' checks")
     ap.add_argument("--timeout", type=float, default=0.25, help="the scene's [input] timeout, s")
     a = ap.parse_args()
@@ -285,7 +316,8 @@ def main():
             demo(c)
             return
         checks = {"teleop": check_teleop, "set-epsilon": check_set_epsilon, "watch": check_watch,
-                  "two-consoles": check_two_consoles, "big-messages": check_big_messages}[a.check]
+                  "two-consoles": check_two_consoles, "big-messages": check_big_messages,
+                  "two-tools": check_two_tools}[a.check]
         out = checks(c, a.timeout)
         # The test stops the run now; the console stays for the last operating states.
         print("checks done", flush=True)

@@ -12,6 +12,12 @@
 //! | `operating_state` | out | `{"state": "ENABLED"/"DISABLED"/"FAULT", "reason"}` on change, each 100 ticks, at the end |
 //! | `events`          | out | each `set`: applied (with its tick and the value in SI) or refused (why)  |
 //!
+//! In a scene whose `[input]` drives several tools (`tools = ["left", "right"]`), each tool
+//! has its own `servo_cv`, `take` and `measured_cp` under `fulcrum/<scene>/<tool>/` (its
+//! own console holds it; the events a tool's topics cause name it in `tool`); `set`,
+//! `measured_js`, `operating_state`, `events` and the gripper's `measured_cp` stay under
+//! `fulcrum/<scene>/`.
+//!
 //! What crosses into the control loops does so without blocking them: `servo_cv` is a
 //! latest-value cell the optimizer reads once per tick (through the runtime's operator
 //! checks: NaN refused, silence past the time-out holds, clutch holds), `set` a bounded
@@ -365,7 +371,8 @@ impl Holder {
 pub struct Bridge {
     session: zenoh::Session,
     prefix: String,
-    latest: Latest,
+    /// One latest-command cell per tool (one for a scene of one stream).
+    latest: Vec<Latest>,
     sets: Option<Receiver<ChangeRequest>>,
     counts: Arc<Counts>,
     _subscribers: Vec<Subscriber<()>>,
@@ -375,6 +382,8 @@ pub struct Bridge {
 /// The publishers.
 struct Outlets {
     measured_cp: Publisher<'static>,
+    /// Per tool of a scene of several: `<prefix>/<tool>/measured_cp`.
+    tool_cp: Vec<Publisher<'static>>,
     measured_js: Publisher<'static>,
     operating_state: Publisher<'static>,
     events: Publisher<'static>,
@@ -390,23 +399,145 @@ impl Outlets {
     }
 }
 
+/// What every command subscriber of a bridge shares.
+struct Context {
+    counts: Arc<Counts>,
+    out: Arc<Outlets>,
+    frame: CommandFrame,
+    silence: f64,
+    clock: std::time::Instant,
+}
+
+/// One stream's command topics under `key` (`<prefix>` or `<prefix>/<tool>`): `servo_cv`
+/// into `latest`, `take`, one holder for both. `tool` names it in the events it causes.
+fn command_topics(
+    session: &zenoh::Session,
+    key: &str,
+    tool: Option<&str>,
+    latest: &Latest,
+    ctx: &Arc<Context>,
+) -> Result<[Subscriber<()>; 2], String> {
+    let holder = Arc::new(std::sync::Mutex::new(Holder::default()));
+    let tool: Option<String> = tool.map(str::to_string);
+    let servo_cv = {
+        let (latest, ctx, holder, tool) = (
+            Arc::clone(latest),
+            Arc::clone(ctx),
+            Arc::clone(&holder),
+            tool.clone(),
+        );
+        let seq = AtomicU64::new(0);
+        session
+            .declare_subscriber(format!("{key}/servo_cv"))
+            .callback(move |sample| {
+                let counts = &ctx.counts;
+                counts.commands.fetch_add(1, Ordering::Relaxed);
+                let payload = sample.payload();
+                // Bounded before it is copied or read.
+                let read = if payload.len() > MAX_COMMAND_BYTES {
+                    Err(format!(
+                        "servo_cv: {} bytes, over {MAX_COMMAND_BYTES}",
+                        payload.len()
+                    ))
+                } else {
+                    parse_servo_cv(&payload.to_bytes(), ctx.frame)
+                };
+                let cmd = match read {
+                    Ok((console, cmd)) => {
+                        let lets_go = cmd.clutch || !cmd.deadman;
+                        let now = ctx.clock.elapsed().as_secs_f64();
+                        let held = holder
+                            .lock()
+                            .map_or(Ok(()), |mut h| h.command(&console, lets_go, now));
+                        if let Err((reason, tell)) = held {
+                            counts.other_consoles.fetch_add(1, Ordering::Relaxed);
+                            if tell {
+                                let holder = holder
+                                    .lock()
+                                    .ok()
+                                    .and_then(|h| h.console().map(str::to_string));
+                                let mut v = json!({"refused": "servo_cv", "console": console,
+                                    "holder": holder, "reason": reason});
+                                if let Some(t) = &tool {
+                                    v["tool"] = json!(t);
+                                }
+                                ctx.out.put(&ctx.out.events, &v);
+                            }
+                            return;
+                        }
+                        cmd
+                    }
+                    Err(_) => {
+                        counts.bad_commands.fetch_add(1, Ordering::Relaxed);
+                        // Unreadable: the runtime refuses a non-finite command and
+                        // holds, as it does for NaN.
+                        OperatorCommand::world([f64::NAN; 6])
+                    }
+                };
+                let n = seq.fetch_add(1, Ordering::Relaxed) + 1;
+                latest.store((n, cmd));
+            })
+            .wait()
+            .map_err(|e| format!("zenoh: cannot subscribe to {key}/servo_cv: {e}"))?
+    };
+    let take = {
+        let (holder, ctx) = (Arc::clone(&holder), Arc::clone(ctx));
+        session
+            .declare_subscriber(format!("{key}/take"))
+            .callback(move |sample| {
+                let payload = sample.payload();
+                let asked = if payload.len() > MAX_COMMAND_BYTES {
+                    Err(format!("take: {} bytes, over {MAX_COMMAND_BYTES}", payload.len()))
+                } else {
+                    parse_take(&payload.to_bytes())
+                };
+                let now = ctx.clock.elapsed().as_secs_f64();
+                let mut answer = match asked {
+                    Err(why) => json!({"take": null, "granted": false, "reason": why}),
+                    Ok(console) => match holder.lock() {
+                        Err(_) => json!({"take": console, "granted": false, "reason": "the bridge failed"}),
+                        Ok(mut h) => match h.take(&console, now, ctx.silence) {
+                            Ok(before) => {
+                                ctx.counts.handovers.fetch_add(1, Ordering::Relaxed);
+                                json!({"take": console, "granted": true, "from": before})
+                            }
+                            Err(why) => json!({"take": console, "granted": false, "reason": why}),
+                        },
+                    },
+                };
+                if let Some(t) = &tool {
+                    answer["tool"] = json!(t);
+                }
+                ctx.out.put(&ctx.out.events, &answer);
+            })
+            .wait()
+            .map_err(|e| format!("zenoh: cannot subscribe to {key}/take: {e}"))?
+    };
+    Ok([servo_cv, take])
+}
+
 impl Bridge {
     /// Opens a Zenoh session on `endpoints` and declares the scene's topics; `frame` is
     /// the frame of a `servo_cv` that names none, `silence` (s) the scene's input time-out,
-    /// after which a silent console is idle and another may `take` the robot.
+    /// after which a silent console is idle and another may `take` the robot. `tools`: the
+    /// scene's `[input] tools`, each with its own `servo_cv`, `take` and `measured_cp`
+    /// under `fulcrum/<scene>/<tool>/` (empty: one stream, under `fulcrum/<scene>/`).
     pub fn open(
         scene: &str,
         endpoints: &Endpoints,
         frame: CommandFrame,
         silence: f64,
+        tools: &[String],
     ) -> Result<Self, String> {
         for e in endpoints.listen.iter().chain(&endpoints.connect) {
             fulcrum_host::scene::check_endpoint(e)?;
         }
-        if scene.is_empty() || scene.contains(['/', '*', '$', '?', '#']) {
-            return Err(format!(
-                "scene name `{scene}` cannot be a Zenoh key (no `/`, `*`, `$`, `?`, `#`)"
-            ));
+        for name in std::iter::once(scene).chain(tools.iter().map(String::as_str)) {
+            if name.is_empty() || name.contains(['/', '*', '$', '?', '#']) {
+                return Err(format!(
+                    "name `{name}` cannot be part of a Zenoh key (no `/`, `*`, `$`, `?`, `#`)"
+                ));
+            }
         }
         let session = zenoh::open(config(endpoints)?).wait().map_err(|e| {
             format!(
@@ -425,100 +556,37 @@ impl Bridge {
         };
         let out = Arc::new(Outlets {
             measured_cp: publisher("measured_cp")?,
+            tool_cp: tools
+                .iter()
+                .map(|t| publisher(&format!("{t}/measured_cp")))
+                .collect::<Result<_, _>>()?,
             measured_js: publisher("measured_js")?,
             operating_state: publisher("operating_state")?,
             events: publisher("events")?,
             counts: Arc::clone(&counts),
         });
-        let latest: Latest = fulcrum_input::latest_cell();
-        let holder = Arc::new(std::sync::Mutex::new(Holder::default()));
-        let clock = std::time::Instant::now();
-        let servo_cv = {
-            let (latest, counts) = (Arc::clone(&latest), Arc::clone(&counts));
-            let (holder, out) = (Arc::clone(&holder), Arc::clone(&out));
-            let seq = AtomicU64::new(0);
-            session
-                .declare_subscriber(format!("{prefix}/servo_cv"))
-                .callback(move |sample| {
-                    counts.commands.fetch_add(1, Ordering::Relaxed);
-                    let payload = sample.payload();
-                    // Bounded before it is copied or read.
-                    let read = if payload.len() > MAX_COMMAND_BYTES {
-                        Err(format!(
-                            "servo_cv: {} bytes, over {MAX_COMMAND_BYTES}",
-                            payload.len()
-                        ))
-                    } else {
-                        parse_servo_cv(&payload.to_bytes(), frame)
-                    };
-                    let cmd = match read {
-                        Ok((console, cmd)) => {
-                            let lets_go = cmd.clutch || !cmd.deadman;
-                            let now = clock.elapsed().as_secs_f64();
-                            let held = holder
-                                .lock()
-                                .map_or(Ok(()), |mut h| h.command(&console, lets_go, now));
-                            if let Err((reason, tell)) = held {
-                                counts.other_consoles.fetch_add(1, Ordering::Relaxed);
-                                if tell {
-                                    let holder = holder
-                                        .lock()
-                                        .ok()
-                                        .and_then(|h| h.console().map(str::to_string));
-                                    out.put(
-                                        &out.events,
-                                        &json!({"refused": "servo_cv", "console": console,
-                                            "holder": holder, "reason": reason}),
-                                    );
-                                }
-                                return;
-                            }
-                            cmd
-                        }
-                        Err(_) => {
-                            counts.bad_commands.fetch_add(1, Ordering::Relaxed);
-                            // Unreadable: the runtime refuses a non-finite command and
-                            // holds, as it does for NaN.
-                            OperatorCommand::world([f64::NAN; 6])
-                        }
-                    };
-                    let n = seq.fetch_add(1, Ordering::Relaxed) + 1;
-                    latest.store((n, cmd));
-                })
-                .wait()
-                .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/servo_cv: {e}"))?
+        let ctx = Arc::new(Context {
+            counts: Arc::clone(&counts),
+            out: Arc::clone(&out),
+            frame,
+            silence,
+            clock: std::time::Instant::now(),
+        });
+        let streams: Vec<(String, Option<&str>)> = if tools.is_empty() {
+            vec![(prefix.clone(), None)]
+        } else {
+            tools
+                .iter()
+                .map(|t| (format!("{prefix}/{t}"), Some(t.as_str())))
+                .collect()
         };
-        let take = {
-            let (holder, counts, out) =
-                (Arc::clone(&holder), Arc::clone(&counts), Arc::clone(&out));
-            session
-                .declare_subscriber(format!("{prefix}/take"))
-                .callback(move |sample| {
-                    let payload = sample.payload();
-                    let asked = if payload.len() > MAX_COMMAND_BYTES {
-                        Err(format!("take: {} bytes, over {MAX_COMMAND_BYTES}", payload.len()))
-                    } else {
-                        parse_take(&payload.to_bytes())
-                    };
-                    let now = clock.elapsed().as_secs_f64();
-                    let answer = match asked {
-                        Err(why) => json!({"take": null, "granted": false, "reason": why}),
-                        Ok(console) => match holder.lock() {
-                            Err(_) => json!({"take": console, "granted": false, "reason": "the bridge failed"}),
-                            Ok(mut h) => match h.take(&console, now, silence) {
-                                Ok(before) => {
-                                    counts.handovers.fetch_add(1, Ordering::Relaxed);
-                                    json!({"take": console, "granted": true, "from": before})
-                                }
-                                Err(why) => json!({"take": console, "granted": false, "reason": why}),
-                            },
-                        },
-                    };
-                    out.put(&out.events, &answer);
-                })
-                .wait()
-                .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/take: {e}"))?
-        };
+        let mut latest = Vec::new();
+        let mut subscribers = Vec::new();
+        for (key, tool) in &streams {
+            let cell: Latest = fulcrum_input::latest_cell();
+            subscribers.extend(command_topics(&session, key, *tool, &cell, &ctx)?);
+            latest.push(cell);
+        }
         let (tx, rx): (Sender<ChangeRequest>, Receiver<ChangeRequest>) =
             crossbeam_channel::bounded(SET_QUEUE);
         let set = {
@@ -559,13 +627,14 @@ impl Bridge {
                 .wait()
                 .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/set: {e}"))?
         };
+        subscribers.push(set);
         Ok(Bridge {
             session,
             prefix,
             latest,
             sets: Some(rx),
             counts,
-            _subscribers: vec![servo_cv, take, set],
+            _subscribers: subscribers,
             out,
         })
     }
@@ -580,9 +649,9 @@ impl Bridge {
         &self.counts
     }
 
-    /// `servo_cv` as the run's input source.
+    /// `servo_cv` as the run's input source (one stream per tool).
     pub fn input(&self) -> ZenohInput {
-        ZenohInput::new("zenoh", Arc::clone(&self.latest))
+        ZenohInput::tools("zenoh", self.latest.iter().map(Arc::clone).collect())
     }
 
     /// `set` as the run's change source, after the scene's own schedule (`then`), if any.
@@ -683,6 +752,19 @@ impl Sink for ZenohSink<'_> {
                 "rotation": rows3(&r.rotation_meas).map(|row| row.map(num)),
             }),
         );
+        for (p, pose) in self.out.tool_cp.iter().zip(&r.tool_poses) {
+            let mut rotation = [0.0; 9];
+            rotation.copy_from_slice(&pose[3..]);
+            self.out.put(
+                p,
+                &json!({
+                    "t": r.t,
+                    "tick": r.tick,
+                    "position": [num(pose[0]), num(pose[1]), num(pose[2])],
+                    "rotation": rows3(&rotation).map(|row| row.map(num)),
+                }),
+            );
+        }
         self.out.put(
             &self.out.measured_js,
             &json!({

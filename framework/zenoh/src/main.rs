@@ -91,19 +91,39 @@ impl Remote for ZenohRemote {
             .input
             .as_ref()
             .map_or(fulcrum_host::scene::DEFAULT_INPUT_TIMEOUT, |i| i.timeout);
-        let bridge = Bridge::open(&scene.name, &endpoints, frame, silence)?;
+        let tools: Vec<String> = input
+            .map(|i| i.tools.iter().map(|(t, _)| t.clone()).collect())
+            .unwrap_or_default();
+        let bridge = Bridge::open(&scene.name, &endpoints, frame, silence, &tools)?;
+        let p = bridge.prefix();
+        let per_tool = |topic: &str| -> String {
+            if tools.is_empty() {
+                format!("{p}/{topic}")
+            } else {
+                tools
+                    .iter()
+                    .map(|t| format!("{p}/{t}/{topic}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        };
         fulcrum_cli::errln!(
-            "zenoh: {} on listen {:?} connect {:?}; in: {p}/servo_cv{}, {p}/set; out: {p}/measured_cp, \
+            "zenoh: {p} on listen {:?} connect {:?}; in: {}{}, {p}/set; out: {}{}, \
              {p}/measured_js, {p}/operating_state, {p}/events",
-            bridge.prefix(),
             endpoints.listen,
             endpoints.connect,
+            per_tool("servo_cv"),
             if self.drives {
                 " (the operator)"
             } else {
                 " (not read: the scene's [input] is not zenoh)"
             },
-            p = bridge.prefix()
+            per_tool("measured_cp"),
+            if tools.is_empty() {
+                String::new()
+            } else {
+                format!(", {p}/measured_cp (the gripper)")
+            },
         );
         self.bridge = Some(bridge);
         Ok(())
