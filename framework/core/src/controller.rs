@@ -445,7 +445,12 @@ impl Controller {
             Err(e) => return Err(e),
         }
         let t1 = Instant::now();
-        for ((slot, rows), tool) in self.tasks.iter_mut().zip(&mut self.rows).zip(&self.task_tool) {
+        for ((slot, rows), tool) in self
+            .tasks
+            .iter_mut()
+            .zip(&mut self.rows)
+            .zip(&self.task_tool)
+        {
             rows.clear();
             self.tick.operator = tool
                 .and_then(|k| self.inputs.get(k).copied())
