@@ -1411,7 +1411,10 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         return Err(src
             .error(
                 tools_span,
-                format!("`tools`: {} tools, an input drives at most {MAX_INPUT_TOOLS}", tools.len()),
+                format!(
+                    "`tools`: {} tools, an input drives at most {MAX_INPUT_TOOLS}",
+                    tools.len()
+                ),
                 None,
             )
             .into());

@@ -198,7 +198,10 @@ impl Recorded {
                 tools.iter().position(|t| t == name).ok_or_else(|| {
                     err(
                         line_no,
-                        format!("tool `{name}` is not one of [input] tools: {}", tools.join(", ")),
+                        format!(
+                            "tool `{name}` is not one of [input] tools: {}",
+                            tools.join(", ")
+                        ),
                     )
                 })?
             } else {

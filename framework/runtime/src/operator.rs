@@ -97,7 +97,13 @@ impl Stream {
     }
 
     /// Takes what arrived at `t` through the checks.
-    fn take(&mut self, polled: Option<OperatorCommand>, t: f64, bounds: &CommandBounds, timeout: f64) {
+    fn take(
+        &mut self,
+        polled: Option<OperatorCommand>,
+        t: f64,
+        bounds: &CommandBounds,
+        timeout: f64,
+    ) {
         self.arrived = polled;
         if let Some(c) = polled {
             self.counts.commands += 1;
@@ -201,7 +207,9 @@ impl Operator {
 
     /// Tool `k`'s counts.
     pub fn counts_of(&self, k: usize) -> InputCounts {
-        self.streams.get(k).map_or_else(InputCounts::default, |s| s.counts)
+        self.streams
+            .get(k)
+            .map_or_else(InputCounts::default, |s| s.counts)
     }
 
     /// The source's name.
