@@ -216,3 +216,54 @@ fn a_real_time_run_with_equal_periods_runs_its_last_tick() {
         assert_eq!(csv.lines().count(), 32, "run {i}: rows of trajectory.csv");
     }
 }
+
+/// A robot that is not where the scene starts it is planned from where it is, and the
+/// warning says so by joint name and in the scene's units (mm, deg) beside SI: here
+/// one-count-per-turn encoders read d1 (started at 3 mm) and theta_l (45 deg) as 0.
+#[test]
+fn the_measured_start_warning_names_the_joint_in_the_scenes_units() {
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_servo.toml")).unwrap();
+    let (from_motor, from_start) = (
+        "counts_per_rev = 2000, gear_ratio = 100",
+        "start = { d1 = \"0 mm\"",
+    );
+    assert!(
+        text.contains(from_motor) && text.contains(from_start),
+        "the scene changed"
+    );
+    let text = text
+        .replacen(
+            from_motor,
+            "counts_per_rev = 1, gear_ratio = 1, screw_ratio = \"1 rad/mm\"",
+            1,
+        )
+        .replacen(from_start, "start = { d1 = \"3 mm\"", 1);
+    let dir = temp_dir("measured_start");
+    let scene = fulcrum_tests::write_scene(&dir, "coarse_encoders.toml", &text);
+    let (summary, _) = fulcrum_tests::run_scene_printing(
+        &scene,
+        &dir.join("out"),
+        &["--no-plots", "--duration", "0.05s"],
+    );
+    let s: Value = serde_json::from_str(&summary).unwrap();
+    let warnings: Vec<&str> = s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    for want in [
+        "joint `d1`: measured 0 m (0 mm) at activation, the scene's start is 0.003 m (3 mm)",
+        "joint `theta_l`: measured 0 rad (0 deg) at activation, the scene's start is \
+         0.7853981633974483 rad (45 deg)",
+    ] {
+        assert!(
+            warnings.iter().any(|w| w.starts_with(want)),
+            "no `{want}` in {warnings:?}"
+        );
+    }
+    assert!(
+        !warnings.iter().any(|w| w.starts_with("joint 0:")),
+        "{warnings:?}"
+    );
+}

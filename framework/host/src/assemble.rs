@@ -48,19 +48,10 @@ pub struct Assembled {
     pub search_path: Vec<PathBuf>,
 }
 
-/// Formats a coordinate value in SI and, where it reads better, in mm or deg.
+/// Formats a coordinate value in SI and, where it reads better, in mm or deg
+/// ([`Motion::show`], which the runtime's messages use too).
 pub fn fmt_coord(v: f64, motion: Motion) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    match motion {
-        Motion::Linear => format!("{v} m ({} mm)", round(v * 1e3)),
-        Motion::Angular => format!("{v} rad ({} deg)", round(v.to_degrees())),
-    }
-}
-
-fn round(x: f64) -> f64 {
-    (x * 1e9).round() / 1e9
+    motion.show(v)
 }
 
 fn position_dim(m: Motion) -> Dimension {

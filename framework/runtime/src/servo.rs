@@ -595,14 +595,15 @@ impl Servo {
             for j in 0..n {
                 let jump = (self.pos[j] - self.prev_pos[j]).abs();
                 if jump > self.config.max_jump[j] {
+                    let m = self.config.motions[j];
                     let msg = format!(
-                        "joint `{}`: encoder jumped from {} to {} {} in one cycle (|Δ| = {:e} > {:e} allowed)",
+                        "joint `{}`: encoder jumped from {} to {} in one cycle (|Δ| = {:e} > {:e} {} allowed)",
                         self.config.names[j],
-                        self.prev_pos[j],
-                        self.pos[j],
-                        self.config.motions[j].unit(),
+                        m.show(self.prev_pos[j]),
+                        m.show(self.pos[j]),
                         jump,
-                        self.config.max_jump[j]
+                        self.config.max_jump[j],
+                        m.unit()
                     );
                     return self.fault_cycle(t, msg, fresh);
                 }
@@ -634,14 +635,15 @@ impl Servo {
             let e = self.setpoint[j] - self.pos[j];
             self.max_tracking_error[j] = self.max_tracking_error[j].max(e.abs());
             if e.abs() > self.config.tracking_tolerance[j] {
+                let m = self.config.motions[j];
                 let msg = format!(
-                    "joint `{}`: tracking error: setpoint {} {u}, measured {} {u} (|e| = {:e} > tolerance {:e})",
+                    "joint `{}`: tracking error: setpoint {}, measured {} (|e| = {:e} > tolerance {:e} {})",
                     self.config.names[j],
-                    self.setpoint[j],
-                    self.pos[j],
+                    m.show(self.setpoint[j]),
+                    m.show(self.pos[j]),
                     e.abs(),
                     self.config.tracking_tolerance[j],
-                    u = self.config.motions[j].unit()
+                    m.unit()
                 );
                 return self.fault_cycle(t, msg, fresh);
             }

@@ -257,7 +257,7 @@ fn an_encoder_jump_faults() {
     assert_eq!(s.state(), OperatingState::Fault);
     let m = &s.fault().unwrap().message;
     assert!(
-        m.contains("joint `a`: encoder jumped from 0.1 to 0.4"),
+        m.contains("joint `a`: encoder jumped from 0.1 rad (5.729577951 deg) to 0.4 rad"),
         "{m}"
     );
 }

@@ -103,6 +103,18 @@ impl Motion {
             Motion::Angular => "rad",
         }
     }
+    /// A position in SI and, beside it, in the unit scenes are written in (mm, deg),
+    /// rounded to 1e-9 of it: `0.0813 rad (4.658146874 deg)`, `0.003 m (3 mm)`.
+    pub fn show(self, v: f64) -> String {
+        if !v.is_finite() {
+            return format!("{v}");
+        }
+        let round = |x: f64| (x * 1e9).round() / 1e9;
+        match self {
+            Motion::Linear => format!("{v} m ({} mm)", round(v * 1e3)),
+            Motion::Angular => format!("{v} rad ({} deg)", round(v.to_degrees())),
+        }
+    }
     /// SI unit of speeds.
     pub const fn speed_unit(self) -> &'static str {
         match self {
