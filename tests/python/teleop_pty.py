@@ -1,12 +1,16 @@
 """Drives `fulcrum teleop` through a pseudo-terminal, as a person at a keyboard would.
 
-Usage: teleop_pty.py FULCRUM SCENE OUT
+Usage: teleop_pty.py FULCRUM SCENE OUT [tab]
 
 Waits for the screen, holds `d` (+x) for one second (a held key repeats every 30 ms),
 waits half a second, types two live changes at the `:` prompt (the lump's radius to 6 mm,
 then to 6 kg, which must be refused), presses `q`, and reads the screen until the program
 exits. Prints one JSON object: the exit code, whether each expected piece of screen text
 was seen, and the last frame.
+
+With `tab` (a scene whose [input] drives two tools): holds `d` for one second (the first
+tool), presses Tab, waits for the screen to show the second tool selected, holds `w` for
+one second (the second tool), presses `q`.
 """
 
 import json
@@ -17,6 +21,7 @@ import sys
 import time
 
 fulcrum, scene, out = sys.argv[1:4]
+tab = len(sys.argv) > 4 and sys.argv[4] == "tab"
 pid, fd = pty.fork()
 if pid == 0:
     os.execv(fulcrum, [fulcrum, "teleop", scene, "--out", out, "--no-plots", "--duration", "30s"])
@@ -43,11 +48,35 @@ def read_for(seconds, until=None):
 
 
 started = read_for(15, b"state ENABLED")
-t0 = time.time()
-while time.time() - t0 < 1.0:
-    os.write(fd, b"d")
-    read_for(0.03)
+
+
+def hold(key, seconds):
+    t0 = time.time()
+    while time.time() - t0 < seconds:
+        os.write(fd, key)
+        read_for(0.03)
+
+
+hold(b"d", 1.0)
 read_for(0.5)
+
+if tab:
+    saw_first = b"tool: [" in screen
+    os.write(fd, b"\t")
+    switched = read_for(3, b"(Tab: next tool)") and read_for(3, b" [slu_r]")
+    hold(b"w", 1.0)
+    read_for(0.5)
+    os.write(fd, b"q")
+    read_for(15)
+    _, status = os.waitpid(pid, 0)
+    print(json.dumps({
+        "exit": os.WEXITSTATUS(status) if os.WIFEXITED(status) else -os.WTERMSIG(status),
+        "started": started,
+        "saw_first_selected": saw_first,
+        "switched": switched,
+        "last_frame": screen.decode("utf-8", "replace").split("\x1b[H\x1b[2J")[-1][-3000:],
+    }))
+    sys.exit(0)
 
 
 def type_line(text):

@@ -656,3 +656,68 @@ fn a_gamepad_drives_the_gripper_through_the_joystick_interface() {
         "{err}"
     );
 }
+
+/// Issue 20 item 5: in `fulcrum teleop` of a scene whose input drives two tools
+/// (tasks/two_slu_two_operators.toml), Tab switches the tool the keys move: `d` held for
+/// 1 s drives the left tool (its teleop task sees the keyboard's 2 mm/s, the right one's
+/// zero), then Tab, and `w` held for 1 s drives the right one (and the left one holds).
+#[test]
+fn tab_switches_the_tool_the_keyboard_drives() {
+    let dir = temp_dir("teleop_tab");
+    let out = dir.join("out");
+    let o = std::process::Command::new(fulcrum_tests::python::python())
+        .arg(repo_root().join("tests/python/teleop_pty.py"))
+        .arg(fulcrum_tests::fulcrum_bin())
+        .arg(repo_root().join("tasks/two_slu_two_operators.toml"))
+        .arg(&out)
+        .arg("tab")
+        .output()
+        .expect("python3 (the pty driver needs it)");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let r: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert_eq!(r["exit"], 0, "{r}");
+    for k in ["started", "saw_first_selected", "switched"] {
+        assert_eq!(r[k], true, "{k}: {}", r["last_frame"]);
+    }
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let t = csv_column(&csv, "t");
+    let left = csv_column(&csv, "teleop_l.v_desired");
+    let right = csv_column(&csv, "teleop_r.v_desired");
+    // The ticks each tool was commanded to move, and when.
+    let moving = |v: &[f64]| -> Vec<f64> {
+        t.iter()
+            .zip(v)
+            .filter(|(_, x)| (**x - 2e-3).abs() < 1e-9)
+            .map(|(t, _)| *t)
+            .collect()
+    };
+    let (l, rr) = (moving(&left), moving(&right));
+    assert!(
+        l.len() > 50,
+        "the left tool was driven on {} ticks",
+        l.len()
+    );
+    assert!(
+        rr.len() > 50,
+        "the right tool was driven on {} ticks",
+        rr.len()
+    );
+    // One at a time: every tick of the left one's motion comes before the right one's.
+    assert!(
+        l.last().unwrap() < rr.first().unwrap(),
+        "left until {} s, right from {} s",
+        l.last().unwrap(),
+        rr.first().unwrap()
+    );
+    let both = left
+        .iter()
+        .zip(&right)
+        .filter(|(a, b)| **a > 0.0 && **b > 0.0)
+        .count();
+    assert_eq!(both, 0, "both tools driven on {both} ticks");
+}

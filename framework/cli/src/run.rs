@@ -276,6 +276,7 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
                 .map(|j| (j.name.clone(), j.motion, j.lower, j.upper))
                 .collect(),
             outputs: launch.outputs.clone(),
+            tools: launch.input_tools.clone(),
         };
         let spec = scene.input.as_ref();
         let (linear, angular) =

@@ -5,7 +5,9 @@
 //! in a controlled way (the same stop sequence as every ending: `ended` = `stopped`).
 //!
 //! Keys (world frame): `d`/`a` ±x, `w`/`s` ±y, `r`/`f` ±z, `z`/`x` ± rotation about z,
-//! space toggles the clutch, `q` (or Ctrl-C) stops. `:` opens a prompt for a live
+//! space toggles the clutch, Tab switches to the next tool in a scene whose `[input]`
+//! drives several (`tools = [...]`: the keys move the selected tool, the others are sent
+//! zero twist and hold), `q` (or Ctrl-C) stops. `:` opens a prompt for a live
 //! parameter change, `task.parameter = value` (the value as the scene writes it; a bare
 //! `6 mm` is read as the string `"6 mm"`), Enter sends it, Esc drops it; while the prompt
 //! is open the keys type and the gripper holds (the keyboard sends zero). The screen shows
@@ -19,7 +21,7 @@
 
 use crate::outln;
 use std::io::Write;
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -103,6 +105,8 @@ pub struct ScreenInfo {
     pub joints: Vec<(String, Motion, f64, f64)>,
     /// Task output names, in record order.
     pub outputs: Vec<String>,
+    /// The tools the keyboard drives, Tab to switch (`[input] tools`; empty: one).
+    pub tools: Vec<String>,
 }
 
 /// The telemetry sink of a teleoperated run: the run's reporter, and the latest record for
@@ -221,21 +225,26 @@ pub fn start(
 ) -> Result<(Console, KeyboardSource, PromptChanges), String> {
     let raw = RawTerminal::enter(0)?;
     let done = Arc::new(AtomicBool::new(false));
-    let cell: Latest = fulcrum_input::latest_cell();
+    let cells: Vec<Latest> = (0..info.tools.len().max(1))
+        .map(|_| fulcrum_input::latest_cell())
+        .collect();
+    let selected = Arc::new(AtomicUsize::new(0));
     let latest: Arc<AtomicCell<Option<Record>>> = Arc::new(AtomicCell::new(None));
     let last_change = Arc::new(std::sync::Mutex::new(String::new()));
     let prompt: Prompt = Arc::new(std::sync::Mutex::new(None));
     let (tx, rx) = crossbeam_channel::bounded(16);
     let keys = {
-        let (done, cell, prompt, last) = (
+        let (done, cells, prompt, last, selected) = (
             Arc::clone(&done),
-            Arc::clone(&cell),
+            cells.clone(),
             Arc::clone(&prompt),
             Arc::clone(&last_change),
+            Arc::clone(&selected),
         );
         std::thread::spawn(move || {
             let keys = Keys {
-                cell: &cell,
+                cells: &cells,
+                selected: &selected,
                 prompt: &prompt,
                 changes: &tx,
                 last_change: &last,
@@ -244,13 +253,14 @@ pub fn start(
         })
     };
     let screen = {
-        let (done, latest, prompt, last) = (
+        let (done, latest, prompt, last, selected) = (
             Arc::clone(&done),
             Arc::clone(&latest),
             Arc::clone(&prompt),
             Arc::clone(&last_change),
+            Arc::clone(&selected),
         );
-        std::thread::spawn(move || screen_loop(&done, &latest, &info, &prompt, &last))
+        std::thread::spawn(move || screen_loop(&done, &latest, &info, &prompt, &last, &selected))
     };
     Ok((
         Console {
@@ -261,14 +271,17 @@ pub fn start(
             last_change,
             _raw: raw,
         },
-        KeyboardSource::new("keyboard", cell),
+        KeyboardSource::tools("keyboard", cells),
         PromptChanges { rx, schedule: None },
     ))
 }
 
 /// What the key thread writes to.
 struct Keys<'a> {
-    cell: &'a Latest,
+    /// One cell per tool.
+    cells: &'a [Latest],
+    /// The tool the keys move (Tab: the next).
+    selected: &'a AtomicUsize,
     prompt: &'a Prompt,
     changes: &'a crossbeam_channel::Sender<ChangeRequest>,
     last_change: &'a std::sync::Mutex<String>,
@@ -343,6 +356,13 @@ fn key_loop(done: &AtomicBool, keys: &Keys<'_>, linear: f64, angular: f64, stop:
                     last = None;
                 }
                 b' ' => clutch = !clutch,
+                b'\t' => {
+                    let n = keys.cells.len();
+                    let next = (keys.selected.load(Ordering::Acquire) + 1) % n;
+                    keys.selected.store(next, Ordering::Release);
+                    // A switch stops the motion the last key started.
+                    last = None;
+                }
                 k => {
                     if let Some(d) = key_direction(k) {
                         last = Some((Instant::now(), d));
@@ -364,15 +384,19 @@ fn key_loop(done: &AtomicBool, keys: &Keys<'_>, linear: f64, angular: f64, stop:
             _ => [0.0; 6],
         };
         seq += 1;
-        keys.cell.store((
-            seq,
-            OperatorCommand {
-                twist,
-                frame: CommandFrame::World,
-                clutch,
-                deadman: true,
-            },
-        ));
+        let selected = keys.selected.load(Ordering::Acquire);
+        for (k, cell) in keys.cells.iter().enumerate() {
+            // The tools not selected are sent zero twist: their operator is there, holding.
+            cell.store((
+                seq,
+                OperatorCommand {
+                    twist: if k == selected { twist } else { [0.0; 6] },
+                    frame: CommandFrame::World,
+                    clutch,
+                    deadman: true,
+                },
+            ));
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -395,11 +419,12 @@ fn screen_loop(
     info: &ScreenInfo,
     prompt: &std::sync::Mutex<Option<String>>,
     last_change: &std::sync::Mutex<String>,
+    selected: &AtomicUsize,
 ) {
     let mut out = std::io::stdout();
     while !done.load(Ordering::Acquire) {
         if let Some(r) = latest.load() {
-            let mut frame = render(&r, info);
+            let mut frame = render(&r, info, selected.load(Ordering::Acquire));
             if let Ok(l) = last_change.lock() {
                 if !l.is_empty() {
                     frame.push_str(&format!("\r\n{l}\r\n"));
@@ -417,8 +442,8 @@ fn screen_loop(
     }
 }
 
-/// One frame of the screen.
-pub fn render(r: &Record, info: &ScreenInfo) -> String {
+/// One frame of the screen; `selected`: the tool the keys move.
+pub fn render(r: &Record, info: &ScreenInfo, selected: usize) -> String {
     let mut s = String::from("\x1b[H\x1b[2J");
     let input = fulcrum_core::InputState::try_from(r.input_state)
         .map(|i| i.name())
@@ -431,8 +456,24 @@ pub fn render(r: &Record, info: &ScreenInfo) -> String {
         input
     ));
     s.push_str(
-        "keys: d/a ±x  w/s ±y  r/f ±z  z/x ±rot z  space clutch  : change a parameter  q stop\r\n\r\n",
+        "keys: d/a ±x  w/s ±y  r/f ±z  z/x ±rot z  space clutch  : change a parameter  q stop\r\n",
     );
+    if info.tools.len() > 1 {
+        let names: Vec<String> = info
+            .tools
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                if k == selected {
+                    format!("[{t}]")
+                } else {
+                    t.clone()
+                }
+            })
+            .collect();
+        s.push_str(&format!("tool: {}   (Tab: next tool)\r\n", names.join(" ")));
+    }
+    s.push_str("\r\n");
     for (j, (name, motion, lo, hi)) in info.joints.iter().enumerate() {
         let (v, unit, k) = match motion {
             Motion::Linear => (r.setpoint[j], "mm", 1e3),
