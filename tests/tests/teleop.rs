@@ -258,7 +258,7 @@ fn a_bad_input_table_or_recording_is_refused_with_where() {
 /// violations beyond tolerance 0, lost log records 0, every tick solved.
 #[test]
 fn the_adversarial_soak_breaches_nothing_and_loses_nothing() {
-    soak("soak", None, 10_000);
+    soak(&ONE_TOOL, "soak", None, 10_000);
 }
 
 /// The hour of docs/teleop.md (360,000 ticks, 3.6 million servo cycles; about 25 s in a
@@ -266,11 +266,56 @@ fn the_adversarial_soak_breaches_nothing_and_loses_nothing() {
 #[test]
 #[ignore]
 fn the_adversarial_hour_breaches_nothing_and_loses_nothing() {
-    soak("soak_hour", Some("3600s"), 360_000);
+    soak(&ONE_TOOL, "soak_hour", Some("3600s"), 360_000);
 }
 
-fn soak(name: &str, duration: Option<&str>, expected_ticks: u64) {
-    let scene = repo_root().join("tasks/soak_slu_servo.toml");
+/// Issue 20: tasks/soak_two_slu_servo.toml, the soak with two tools (each arm on its own
+/// simulated motors, both operators adversarial, seeds 7 and 8), 10,000 ticks: every
+/// check of the one-tool soak, and the clearance between the shafts and between the
+/// backbones never below d_safe − 1e-9 m (measured: 7.1e-7 m above it at the shafts'
+/// nearest, bound on 994 rows within 2 um; the backbones 59 um above it), the throat
+/// around both shafts never breached beyond the fixture tolerance (measured 2.0e-14 m).
+#[test]
+fn the_two_tool_soak_breaches_nothing_and_loses_nothing() {
+    soak(&TWO_TOOLS, "soak_two", None, 10_000);
+}
+
+/// The two-tool hour (docs/teleop.md): `cargo test -p fulcrum-tests --test teleop --
+/// --ignored two_tool`.
+#[test]
+#[ignore]
+fn the_two_tool_hour_breaches_nothing_and_loses_nothing() {
+    soak(&TWO_TOOLS, "soak_two_hour", Some("3600s"), 360_000);
+}
+
+/// A soak scene and what its fixtures must hold.
+struct Soak {
+    /// The scene, under tasks/.
+    scene: &'static str,
+    /// Task outputs that are distances to a fixture's boundary: never below -FIXTURE_TOL.
+    fixtures: &'static [&'static str],
+    /// The one that must bind (|d| < 1 um) on more than 100 rows.
+    binds: &'static str,
+    /// Clearance distances and their d_safe: never below d_safe - 1e-9 m.
+    clearances: &'static [(&'static str, f64)],
+}
+
+const ONE_TOOL: Soak = Soak {
+    scene: "tasks/soak_slu_servo.toml",
+    fixtures: &["lump.min_distance", "throat.min_distance"],
+    binds: "throat.min_distance",
+    clearances: &[],
+};
+
+const TWO_TOOLS: Soak = Soak {
+    scene: "tasks/soak_two_slu_servo.toml",
+    fixtures: &["throat_l.min_distance", "throat_r.min_distance"],
+    binds: "throat_r.min_distance",
+    clearances: &[("shafts.distance", 1e-3), ("backbones.distance", 1e-3)],
+};
+
+fn soak(spec: &Soak, name: &str, duration: Option<&str>, expected_ticks: u64) {
+    let scene = repo_root().join(spec.scene);
     let out = temp_dir(name);
     let mut extra = vec!["--no-plots"];
     if let Some(d) = duration {
@@ -408,15 +453,29 @@ fn soak(name: &str, duration: Option<&str>, expected_ticks: u64) {
         "the operator never pushed a joint into a limit"
     );
     // The fixtures hold (commanded), whatever the operator pushes; the throat binds.
-    for name in ["lump.min_distance", "throat.min_distance"] {
+    for name in spec.fixtures {
         let d = csv_column(&csv, name);
         let low = d.iter().cloned().fold(f64::INFINITY, f64::min);
         let bound = d.iter().filter(|x| x.abs() < 1e-6).count();
         println!("soak: {name} down to {low:e} m, bound (|d| < 1 µm) on {bound} rows");
         assert!(low >= -FIXTURE_TOL, "{name} down to {low} m");
-        if name.starts_with("throat") {
-            assert!(bound > 100, "the throat bound on {bound} rows only");
+        if *name == spec.binds {
+            assert!(bound > 100, "{name} bound on {bound} rows only");
         }
+    }
+    for (name, d_safe) in spec.clearances {
+        let d = csv_column(&csv, name);
+        assert_eq!(d.len() as u64, ticks + 1, "{name}");
+        let low = d.iter().cloned().fold(f64::INFINITY, f64::min);
+        let bound = d.iter().filter(|x| (**x - d_safe).abs() < 2e-6).count();
+        println!(
+            "soak: {name} down to d_safe {:+e} m, within 2 µm of it on {bound} rows",
+            low - d_safe
+        );
+        assert!(
+            low >= d_safe - 1e-9,
+            "{name} down to {low:e} m (d_safe {d_safe})"
+        );
     }
 }
 

@@ -462,6 +462,40 @@ mod tests {
     }
 }
 
+/// One source per tool, as one input of several tools: tool k's commands are source k's
+/// (the soak's two adversarial operators, each seeded on its own).
+pub struct PerTool {
+    name: String,
+    sources: Vec<Box<dyn InputSource>>,
+}
+
+impl PerTool {
+    /// The sources, in the order of the scene's `[input] tools`.
+    pub fn new(sources: Vec<Box<dyn InputSource>>) -> Self {
+        let name = sources
+            .iter()
+            .map(|s| s.name())
+            .collect::<Vec<_>>()
+            .join(" + ");
+        PerTool { name, sources }
+    }
+}
+
+impl InputSource for PerTool {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn poll(&mut self, t: f64) -> Result<Option<OperatorCommand>, ModelError> {
+        self.poll_tool(t, 0)
+    }
+    fn poll_tool(&mut self, t: f64, tool: usize) -> Result<Option<OperatorCommand>, ModelError> {
+        match self.sources.get_mut(tool) {
+            Some(s) => s.poll(t),
+            None => Ok(None),
+        }
+    }
+}
+
 /// A seeded adversarial operator (the soak's, docs/teleop.md): phases of random length,
 /// each one of
 ///

@@ -145,16 +145,28 @@ fn make_input(
             })?;
             Box::new(rec)
         }
-        "adversarial" => Box::new(fulcrum_input::Adversarial::new(
-            fulcrum_input::AdversarialSpec {
-                seed: spec.seed,
-                rate: spec.rate,
-                linear: spec.speed,
-                angular: spec.angular_speed,
-                burst: spec.burst,
-                frame: spec.frame,
-            },
-        )),
+        // One adversary per tool, seeded `seed`, `seed + 1`, ...: independent operators.
+        "adversarial" => {
+            let adversary = |k: u64| -> Box<dyn fulcrum_core::InputSource> {
+                Box::new(fulcrum_input::Adversarial::new(
+                    fulcrum_input::AdversarialSpec {
+                        seed: spec.seed.wrapping_add(k),
+                        rate: spec.rate,
+                        linear: spec.speed,
+                        angular: spec.angular_speed,
+                        burst: spec.burst,
+                        frame: spec.frame,
+                    },
+                ))
+            };
+            if spec.tools.len() > 1 {
+                Box::new(fulcrum_input::PerTool::new(
+                    (0..spec.tools.len() as u64).map(adversary).collect(),
+                ))
+            } else {
+                adversary(0)
+            }
+        }
         // The console's commands come from the Zenoh bridge, which the front end that owns
         // the network (`fulcrum-zenoh`) attaches to the launch.
         "zenoh" => return Ok(None),

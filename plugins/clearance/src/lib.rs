@@ -29,6 +29,11 @@
 //! two_slu_teleop_recorded with `k = 2`, η = 0.5); `k = 1 + 1/η` settles `e` above it, room
 //! for `e` to double in a tick. (The port's disc, a gain of 1, keeps 2 e: the same rule.)
 //!
+//! The kept error is the last tick's: on the tick where it jumps (an operator's burst that
+//! starts against the other body) d can land below `d_safe` by that tick's error before
+//! it is measured (2.9e-7 m in the two-tool soak); `margin` is kept on every tick for it,
+//! as the port's is.
+//!
 //! Outputs: `distance` (m), d at the tick; `linearization_error` (m), the last shortfall.
 //! It does not model the bodies' radii (add them to `d_safe`).
 
@@ -60,6 +65,11 @@ pub struct Clearance {
     /// η: fraction of the gap to d_safe the bodies may close per tick
     #[param(default = 0.5, positive, max = 1.0)]
     gain: f64,
+    /// kept from the gap on every tick, besides the measured error: for the tick on
+    /// which that error jumps (a burst that starts against the other body) before it is
+    /// measured
+    #[param(unit = "m", default = 0.0, min = 0.0)]
+    margin: f64,
     /// Vertex positions this tick (world), kept to allocate nothing per tick.
     #[state]
     pa: Vec<Vec3>,
@@ -190,7 +200,7 @@ impl Clearance {
             rows.g.set(r, j, g[0]);
             *gj = g[0];
         }
-        let gap = c.distance - self.d_safe - (1.0 + 1.0 / self.gain) * shortfall;
+        let gap = c.distance - self.d_safe - self.margin - (1.0 + 1.0 / self.gain) * shortfall;
         rows.h[r] = -self.gain * gap / tick.dt();
         self.prev_d[r] = Some(c.distance);
         Ok((c.distance, shortfall))
