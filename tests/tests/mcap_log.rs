@@ -202,6 +202,79 @@ fn fulcrum_report_remakes_the_summary_from_the_log_alone() {
     }
 }
 
+/// The fields summary.json and report.json share (`fulcrum_report::common_fields`, the one
+/// function that writes them for both).
+const COMMON: [&str; 18] = [
+    "scene",
+    "ticks",
+    "ticks_run",
+    "dt_s",
+    "duration_s",
+    "status_counts",
+    "operating_state",
+    "max_drift_m",
+    "max_drift_m_source",
+    "commanded_max_drift_m",
+    "rotation_rad",
+    "rotation_deg",
+    "commanded_rotation_deg",
+    "joint_excursion",
+    "joint_units",
+    "solve_time_us",
+    "final_state",
+    "units",
+];
+
+/// One summary, one set of fields, from either path: a short run's summary.json and the
+/// report.json `fulcrum report` makes from its run.mcap alone have the same shared keys
+/// with the same values, over the ideal backend, over simulated motors, and for a run that
+/// FAULTs (report.json said `operating_state: DISABLED` where summary.json said `ENABLED`,
+/// and had no `rotation_*`).
+#[test]
+fn report_json_and_summary_json_agree_on_every_shared_field() {
+    for (scene, extra, code, state) in [
+        ("tasks/suture_slu.toml", "3s", 0, "ENABLED"),
+        ("tasks/suture_slu_servo.toml", "3s", 0, "ENABLED"),
+        ("tests/scenes/conflicting_fixtures.toml", "0.1s", 3, "FAULT"),
+    ] {
+        let out = temp_dir(&format!("agree_{code}_{}", scene.len()));
+        let (summary, _) = fulcrum_tests::run_scene_exiting(
+            &repo_root().join(scene),
+            &out,
+            &["--no-plots", "--duration", extra],
+            code,
+        );
+        let s: Value = serde_json::from_str(&summary).unwrap();
+        let rep = out.join("report");
+        let o = Command::new(fulcrum_bin())
+            .arg("report")
+            .arg(out.join("run.mcap"))
+            .args(["--no-plots", "--out"])
+            .arg(&rep)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: Value =
+            serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap())
+                .unwrap();
+        for key in COMMON {
+            assert!(s.get(key).is_some(), "{scene}: summary.json has no `{key}`");
+            assert!(r.get(key).is_some(), "{scene}: report.json has no `{key}`");
+            assert_eq!(r[key], s[key], "{scene}: `{key}` differs");
+        }
+        assert_eq!(s["operating_state"], state, "{scene}");
+        if code == 0 {
+            // 3 s at 1 deg/s about the suture axis (by the encoders over the motors, which
+            // lag the setpoint by about a servo cycle's motion: 2.9988 deg).
+            let deg = r["rotation_deg"].as_f64().unwrap();
+            assert!((deg - 3.0).abs() < 2e-3, "{scene}: rotation {deg} deg");
+        } else {
+            assert_eq!(r["ticks_run"], 3, "{scene}");
+            assert_eq!(r["status_counts"], serde_json::json!({"infeasible": 3}));
+        }
+    }
+}
+
 /// `fulcrum report ARGS`, which must end within `limit`: its exit code, stdout, stderr.
 fn report_within(args: &[&std::ffi::OsStr], limit: Duration) -> (Option<i32>, String, String) {
     let t0 = Instant::now();
@@ -278,8 +351,10 @@ fn a_killed_runs_log_reads_up_to_its_last_record_and_is_repaired() {
         serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
     assert_eq!(r["complete"], false);
     assert_eq!(r["damaged"], false);
-    let ticks = r["ticks"].as_u64().unwrap();
+    let ticks = r["ticks_run"].as_u64().unwrap();
     assert!(ticks >= 100, "{ticks} ticks read");
+    // The run was to have 1000 s of ticks: the log says so.
+    assert_eq!(r["ticks"], 100_000, "{r}");
     // The repaired file: the killed one's whole records byte for byte, then the summary.
     let repair = &r["repair"];
     assert_eq!(repair["repaired"], true, "{r}");
@@ -300,7 +375,7 @@ fn a_killed_runs_log_reads_up_to_its_last_record_and_is_repaired() {
     let r: Value =
         serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
     assert_eq!(
-        (r["complete"].clone(), r["ticks"].clone()),
+        (r["complete"].clone(), r["ticks_run"].clone()),
         (Value::Bool(true), ticks.into())
     );
     assert_eq!(r["repair"], Value::Null);

@@ -671,7 +671,7 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
     outln!(
         "log {}: {} ticks to t = {} s{}",
         r["log"].as_str().unwrap_or("?"),
-        r["ticks"],
+        r["ticks_run"],
         r["last_t"],
         if r["damaged"] == true {
             " (damaged: the report is made from the records around the damage, listed below)"

@@ -15,7 +15,8 @@
 //! Channels (all times `t` in s of the run's clock; every value SI):
 //! - `/joints/commanded`, `/joints/measured`: `{t, tick, name: [..], position: [..]}`
 //! - `/gripper/commanded`, `/gripper/measured`: `{t, position: [x, y, z], drift: [dx, dy, dz],
-//!   drift_norm}` in the world frame, drift from the start point (m)
+//!   drift_norm, rotation: [r11, r12, .., r33]}` in the world frame, drift from the start point
+//!   (m), rotation the gripper's orientation `R_world_gripper`, row-major
 //! - `/tasks/outputs`: `{t, <task>.<output>: value, ...}` (the suture's `drift`, ...)
 //! - `/solver`: `{t, tick, status, active_rows, solve_us}`
 //! - `/operating_state`: `{t, state, reason}`, on each change (CRTK: ENABLED, DISABLED, FAULT)
@@ -74,6 +75,10 @@ pub struct Layout {
     pub measured: bool,
     /// The scene's name (the log's metadata).
     pub scene: String,
+    /// The optimizer ticks the run is to have (the log's metadata `ticks`; 0: not said).
+    pub ticks: u64,
+    /// The optimizer period, s (the log's metadata `dt`; 0: not said).
+    pub dt: f64,
 }
 
 /// One optimizer tick.
@@ -91,8 +96,12 @@ pub struct TickLog<'a> {
     pub gripper: [f64; 3],
     /// Its drift from the start point, world, m.
     pub drift: [f64; 3],
+    /// The gripper's orientation from the commanded joints, `R_world_gripper` row-major.
+    pub rotation: [f64; 9],
     /// Gripper position from the measured joints and its drift, world, m.
     pub gripper_measured: Option<([f64; 3], [f64; 3])>,
+    /// The gripper's orientation from the measured joints, row-major.
+    pub rotation_measured: Option<[f64; 9]>,
     /// Solve status (`solved`, `infeasible`, `failed`, `over_budget`, `fault`, `final`).
     pub status: &'a str,
     /// Active rows at the answer.
@@ -253,9 +262,9 @@ impl RunLog {
         });
         let gripper_schema = json!({
             "type": "object", "title": "fulcrum.Gripper",
-            "description": "the gripper origin in the world frame and its drift from the start point, m",
+            "description": "the gripper origin in the world frame and its drift from the start point, m; its orientation R_world_gripper, row-major",
             "properties": {"t": {"type": "number"}, "position": numbers(3), "drift": numbers(3),
-                "drift_norm": {"type": "number"}},
+                "drift_norm": {"type": "number"}, "rotation": numbers(9)},
         });
         let commanded = self.channel("/joints/commanded", "fulcrum.JointState", &joints_schema)?;
         let measured_id = if measured {
@@ -343,6 +352,8 @@ impl RunLog {
             ("joint_units", l.joint_units.join(",")),
             ("units", "SI: m, rad, s".to_string()),
             ("measured", l.measured.to_string()),
+            ("ticks", l.ticks.to_string()),
+            ("dt", l.dt.to_string()),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -386,10 +397,12 @@ impl RunLog {
             let v = json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": m});
             self.put(ch, k.t, &v)?;
         }
-        let v = json!({"t": k.t, "position": k.gripper, "drift": k.drift, "drift_norm": norm(&k.drift)});
+        let v = json!({"t": k.t, "position": k.gripper, "drift": k.drift, "drift_norm": norm(&k.drift),
+            "rotation": k.rotation});
         self.put(self.ids.gripper, k.t, &v)?;
         if let (Some(ch), Some((p, d))) = (self.ids.gripper_measured, k.gripper_measured) {
-            let v = json!({"t": k.t, "position": p, "drift": d, "drift_norm": norm(&d)});
+            let v = json!({"t": k.t, "position": p, "drift": d, "drift_norm": norm(&d),
+                "rotation": k.rotation_measured.unwrap_or([f64::NAN; 9])});
             self.put(ch, k.t, &v)?;
         }
         let mut o = Map::new();

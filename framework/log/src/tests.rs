@@ -22,6 +22,8 @@ fn layout(measured: bool) -> Layout {
         joint_units: vec!["m".into(), "rad".into()],
         measured,
         scene: "unit".into(),
+        ticks: 0,
+        dt: 0.01,
     }
 }
 
@@ -35,7 +37,9 @@ fn tick(log: &mut RunLog, i: u64, measured: bool) {
         measured: measured.then_some(&q[..]),
         gripper: [t, 0.0, 1.0],
         drift: [1e-9 * t, 0.0, 0.0],
+        rotation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
         gripper_measured: measured.then_some(([t, 0.0, 1.0], [2e-9, 0.0, 0.0])),
+        rotation_measured: measured.then_some([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
         status: "solved",
         active_rows: 3,
         solve_us: 12.5,

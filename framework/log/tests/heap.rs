@@ -46,6 +46,8 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
         joint_units: vec!["m".into(); 8],
         measured: true,
         scene: "heap".into(),
+        ticks: 0,
+        dt: 0.01,
     };
     // (Allocated before the count starts.)
     let mut at = Vec::with_capacity(4);
@@ -64,7 +66,9 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
             measured: Some(&q),
             gripper: [t, 0.0, 1.0],
             drift: [1e-9, 0.0, 0.0],
+            rotation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             gripper_measured: Some(([t, 0.0, 1.0], [1e-9, 0.0, 0.0])),
+            rotation_measured: Some([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
             status: "solved",
             active_rows: 3,
             solve_us: 12.5,

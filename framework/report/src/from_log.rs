@@ -13,10 +13,9 @@ use std::path::{Path, PathBuf};
 
 use fulcrum_core::Motion;
 use fulcrum_log::{grouped, Logged, ReadBack, Repair};
-use fulcrum_runtime::Decimated;
 use serde_json::{json, Map, Value};
 
-use crate::{write_plots, PLOT_POINTS};
+use crate::{common_fields, write_plots, Counts, Figures, TickValues};
 
 /// The exit code of `fulcrum report` when the report was made from a damaged log (0: from
 /// a complete log or a killed run's; 2: refused, no report).
@@ -32,6 +31,18 @@ fn floats(v: &Value) -> Vec<f64> {
     v.as_array()
         .map(|a| a.iter().filter_map(Value::as_f64).collect())
         .unwrap_or_default()
+}
+
+/// `N` numbers as logged: a non-finite value (JSON null) or a missing one is NaN, as it
+/// was in the run.
+fn fixed<const N: usize>(v: &Value) -> [f64; N] {
+    let mut out = [f64::NAN; N];
+    if let Some(a) = v.as_array() {
+        for (o, x) in out.iter_mut().zip(a) {
+            *o = x.as_f64().unwrap_or(f64::NAN);
+        }
+    }
+    out
 }
 
 /// The log a path names: a run folder's run.mcap, or the file itself.
@@ -169,96 +180,108 @@ pub fn report(
         })
         .unwrap_or_else(|| vec![Motion::Angular; names.len()]);
     let n = names.len();
-    let mut lo = vec![f64::INFINITY; n];
-    let mut hi = vec![f64::NEG_INFINITY; n];
-    let mut series = Decimated::new(n + 3, PLOT_POINTS);
-    let (mut max_cmd, mut max_meas, mut measured) = (0.0f64, 0.0f64, false);
+    let joints: Vec<(String, Motion)> =
+        names.iter().cloned().zip(motions.iter().copied()).collect();
+    let meta = |key: &str| log.metadata.get(key).and_then(|v| v.parse::<f64>().ok());
+    // The run's figures by the function the run's summary uses, from the values it logged.
+    let mut figures = Figures::new(n);
     let mut statuses: Map<String, Value> = Map::new();
-    let mut ticks = 0u64;
-    let mut last_t = 0.0f64;
-    let mut state = Value::Null;
+    let (mut ticks_run, mut last_t) = (0u64, 0.0f64);
     let mut faults = Vec::new();
     let with_backend = log.metadata.get("measured").is_some_and(|m| m == "true");
-    // A tick's messages arrive in order: joints, gripper, outputs, then /solver, which
-    // closes the tick (the commanded drift counts on solved ticks only, as in the summary).
+    // A tick's messages arrive in order: the operating state when it changed, joints,
+    // gripper, outputs, then /solver, which closes the tick.
+    let mut state = "DISABLED".to_string();
     let mut q: Vec<f64> = Vec::new();
     let mut t_tick = 0.0;
-    let (mut cmd_drift, mut meas_drift) = (0.0f64, 0.0f64);
-    let (mut cmd_vec, mut meas_vec) = (Vec::new(), Vec::new());
-    let mut row = Vec::with_capacity(n + 3);
+    let (mut drift_cmd, mut drift_meas) = ([f64::NAN; 3], [f64::NAN; 3]);
+    let (mut rot_cmd, mut rot_meas) = ([f64::NAN; 9], [f64::NAN; 9]);
+    // The record of the state a FAULT left the robot in (status `fault`, written after
+    // the last tick and followed by the run's fault) is not a tick: the run's counts leave
+    // it out, and so does this reading.
+    let mut last_was_fault = false;
+    let count = |statuses: &mut Map<String, Value>, s: &str, by: i64| {
+        let c = statuses.get(s).and_then(Value::as_i64).unwrap_or(0) + by;
+        if c > 0 {
+            statuses.insert(s.to_string(), json!(c));
+        } else {
+            statuses.remove(s);
+        }
+    };
     for m in &log.messages {
         let v = &m.value;
         match m.topic.as_str() {
             "/joints/commanded" => {
                 q = floats(&v["position"]);
+                q.resize(n, f64::NAN);
                 t_tick = m.t;
             }
             "/gripper/commanded" => {
-                cmd_drift = v["drift_norm"].as_f64().unwrap_or(f64::NAN);
-                cmd_vec = floats(&v["drift"]);
+                drift_cmd = fixed(&v["drift"]);
+                rot_cmd = fixed(&v["rotation"]);
             }
             "/gripper/measured" => {
-                measured = true;
-                meas_drift = v["drift_norm"].as_f64().unwrap_or(f64::NAN);
-                meas_vec = floats(&v["drift"]);
+                drift_meas = fixed(&v["drift"]);
+                rot_meas = fixed(&v["rotation"]);
+            }
+            "/operating_state" => {
+                if let Some(s) = v["state"].as_str() {
+                    state = s.to_string();
+                }
             }
             "/solver" => {
                 last_t = m.t;
-                let s = v["status"].as_str().unwrap_or("?").to_string();
+                let s = v["status"].as_str().unwrap_or("?");
+                figures.observe(&TickValues {
+                    t: t_tick,
+                    setpoint: &q,
+                    drift_cmd,
+                    drift_meas: with_backend.then_some(drift_meas),
+                    rotation_cmd: rot_cmd,
+                    rotation_meas: with_backend.then_some(rot_meas),
+                    status: s,
+                    state: &state,
+                    solve_us: v["solve_us"].as_f64().unwrap_or(f64::NAN),
+                });
                 // The kinematic run's last row is the final state, not a solve.
-                let solve = s != "final";
-                ticks += u64::from(solve);
-                if s == "solved" || !with_backend {
-                    max_cmd = max_cmd.max(cmd_drift);
-                }
-                max_meas = max_meas.max(meas_drift);
-                for (j, x) in q.iter().enumerate().take(n) {
-                    lo[j] = lo[j].min(*x);
-                    hi[j] = hi[j].max(*x);
-                }
-                row.clear();
-                row.extend_from_slice(&q);
-                row.extend(if with_backend { &meas_vec } else { &cmd_vec });
-                row.resize(n + 3, f64::NAN);
-                series.push(t_tick, &row);
-                if solve {
-                    let c = statuses.get(&s).and_then(Value::as_u64).unwrap_or(0) + 1;
-                    statuses.insert(s, json!(c));
+                last_was_fault = s == "fault";
+                if s != "final" {
+                    ticks_run += 1;
+                    count(&mut statuses, s, 1);
                 }
             }
-            "/operating_state" => state = v.clone(),
-            "/faults" => faults.push(v.clone()),
+            "/faults" => {
+                faults.push(v.clone());
+                figures.faulted = true;
+                if std::mem::take(&mut last_was_fault) {
+                    ticks_run = ticks_run.saturating_sub(1);
+                    count(&mut statuses, "fault", -1);
+                }
+            }
             _ => {}
         }
     }
-    let excursion: Map<String, Value> = names
-        .iter()
-        .enumerate()
-        .map(|(j, name)| {
-            (
-                name.clone(),
-                json!(if lo[j].is_finite() {
-                    hi[j] - lo[j]
-                } else {
-                    0.0
-                }),
-            )
-        })
-        .collect();
-    let report = json!({
+    let common = common_fields(
+        Counts {
+            scene: log.metadata.get("scene").map_or("", String::as_str),
+            // A log that does not say how long its run was to be (before the metadata
+            // said it) has the ticks it holds.
+            ticks: meta("ticks")
+                .filter(|t| *t > 0.0)
+                .map_or(ticks_run, |t| t as u64),
+            ticks_run,
+            dt: meta("dt").unwrap_or(f64::NAN),
+            status_counts: statuses,
+        },
+        &figures,
+        &joints,
+        with_backend,
+    );
+    let mut report = json!({
         "log": file.display().to_string(),
-        "scene": log.metadata.get("scene"),
         "complete": !log.truncated,
-        "ticks": ticks,
         "last_t": last_t,
-        "max_drift_m": if measured { max_meas } else { max_cmd },
-        "max_drift_m_source": if measured { "encoder readings and forward kinematics (/gripper/measured)" } else { "commanded joints (/gripper/commanded)" },
-        "commanded_max_drift_m": max_cmd,
-        "joint_excursion": excursion,
-        "status_counts": statuses,
-        "operating_state": state,
         "faults": faults,
-        "units": "SI: m, rad, s",
         "messages_read": log.messages.len(),
         "damaged": !log.damage.is_empty() || log.crc_mismatch.is_some(),
         "damage_regions": log.damage.len(),
@@ -268,15 +291,17 @@ pub fn report(
         "tail_bytes": log.tail_bytes,
         "repair": repaired,
     });
+    if let Value::Object(r) = &mut report {
+        r.extend(common);
+    }
     let path = dir.join("report.json");
     std::fs::write(
         &path,
         serde_json::to_string_pretty(&report).unwrap_or_default(),
     )
     .map_err(|e| format!("{}: {e}", path.display()))?;
+    let series = &figures.series;
     if !no_plots && !series.t.is_empty() {
-        let joints: Vec<(String, Motion)> =
-            names.iter().cloned().zip(motions.iter().copied()).collect();
         write_plots(
             &dir,
             log.metadata.get("scene").map_or("run", String::as_str),
@@ -284,7 +309,7 @@ pub fn report(
             &joints,
             &series.values[..n],
             &series.values[n..],
-            if measured {
+            if with_backend {
                 ", from encoders and forward kinematics"
             } else {
                 ""

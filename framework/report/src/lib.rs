@@ -11,6 +11,7 @@
 //! and the headline drift is the measured one (encoders and forward kinematics, the
 //! paper's Fig. 11).
 
+pub mod figures;
 pub mod from_log;
 pub mod plots;
 pub mod rows;
@@ -22,11 +23,12 @@ use fulcrum_core::Motion;
 use fulcrum_host::loader::ParamValue;
 use fulcrum_launch::{BackendInfo, Launch};
 use fulcrum_log::{RunLog, TickLog};
-use fulcrum_runtime::runner::{STATUS_FAULT, STATUS_FINAL, STATUS_NAMES};
-use fulcrum_runtime::{Decimated, Ended, Histogram, Record, RunReport, Sink};
+use fulcrum_runtime::runner::{STATUS_FINAL, STATUS_NAMES};
+use fulcrum_runtime::{Ended, Record, RunReport, Sink};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde_json::{json, Map, Value};
 
+pub use figures::{common_fields, Counts, Figures, TickValues};
 pub use plots::write_plots;
 pub use rows::{write_atomically, OutDir, RowWriter};
 
@@ -71,45 +73,6 @@ pub fn twist_angle(r_rel: &Matrix3<f64>, axis: &Vector3<f64>) -> f64 {
     2.0 * axis.dot(&v).atan2(q.w)
 }
 
-fn matrix(r: &[f64; 9]) -> Matrix3<f64> {
-    Matrix3::new(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8])
-}
-
-/// The rotation of the gripper about its start z axis, unwrapped over the run.
-struct Rotation {
-    r0: Matrix3<f64>,
-    axis0: Vector3<f64>,
-    prev: f64,
-    angle: f64,
-}
-
-impl Rotation {
-    fn new(r0: Matrix3<f64>) -> Self {
-        Rotation {
-            r0,
-            axis0: r0.column(2).into_owned(),
-            prev: 0.0,
-            angle: 0.0,
-        }
-    }
-    fn add(&mut self, r: &Matrix3<f64>) {
-        // A pose the robot could not evaluate (NaN) adds nothing; `from_matrix` below
-        // iterates until it converges, which NaN never does.
-        if !r.iter().all(|x| x.is_finite()) {
-            return;
-        }
-        let tw = twist_angle(&(r * self.r0.transpose()), &self.axis0);
-        let mut d = tw - self.prev;
-        if d > std::f64::consts::PI {
-            d -= std::f64::consts::TAU;
-        } else if d < -std::f64::consts::PI {
-            d += std::f64::consts::TAU;
-        }
-        self.angle += d;
-        self.prev = tw;
-    }
-}
-
 /// What the outputs look like.
 #[derive(Clone, Debug)]
 pub struct Layout {
@@ -124,6 +87,10 @@ pub struct Layout {
     pub measured: bool,
     /// The run's optimizer ticks, for a progress bar on a terminal (`None`: no bar).
     pub progress: Option<u64>,
+    /// The optimizer ticks the run is to have (the log's metadata).
+    pub ticks: u64,
+    /// The optimizer period, s (the log's metadata).
+    pub dt: f64,
     /// The tools of a scene whose `[input]` drives several (their commands are logged
     /// each with its tool); empty for one stream.
     pub input_tools: Vec<String>,
@@ -139,44 +106,10 @@ impl Layout {
             outputs: launch.outputs.clone(),
             measured: !launch.backend.ideal,
             progress: std::io::stderr().is_terminal().then_some(ticks),
+            ticks,
+            dt: launch.config.optimizer_dt,
             input_tools: launch.input_tools.clone(),
         }
-    }
-}
-
-/// The run's figures, in fixed memory whatever its length.
-pub struct Figures {
-    /// Largest |drift| from the measured state, m.
-    pub max_drift_measured: f64,
-    /// Largest |drift| from the commanded state, m.
-    pub max_drift_commanded: f64,
-    /// Per joint, the lowest and highest setpoint (the excursion, exactly).
-    pub lo: Vec<f64>,
-    /// Highest setpoints.
-    pub hi: Vec<f64>,
-    rot_cmd: Option<Rotation>,
-    rot_meas: Option<Rotation>,
-    /// Decimated series for the plots: the setpoints, then the drift (measured, or
-    /// commanded over the ideal backend).
-    pub series: Decimated,
-    /// Solve times of the ticks solved (µs).
-    pub solve: Histogram,
-    /// The last record's setpoint (the run's final state when it completed).
-    pub last_setpoint: Vec<f64>,
-    /// Records seen.
-    pub records: u64,
-    /// The first live parameter changes (at most [`MAX_SUMMARY_CHANGES`]).
-    pub changes: Vec<Value>,
-}
-
-impl Figures {
-    /// Rotation of the gripper about its start z axis from the commanded state, rad.
-    pub fn rotation_commanded(&self) -> f64 {
-        self.rot_cmd.as_ref().map_or(0.0, |r| r.angle)
-    }
-    /// The same from the measured state, rad.
-    pub fn rotation_measured(&self) -> f64 {
-        self.rot_meas.as_ref().map_or(0.0, |r| r.angle)
     }
 }
 
@@ -190,7 +123,6 @@ pub struct Reporter {
     p0: Option<Vector3<f64>>,
     /// The figures so far.
     pub figures: Figures,
-    row: Vec<f64>,
     line: String,
     error: Option<String>,
 }
@@ -237,30 +169,19 @@ impl Reporter {
                 outputs: layout.outputs.clone(),
                 measured: layout.measured,
                 scene: layout.scene.clone(),
+                ticks: layout.ticks,
+                dt: layout.dt,
             },
         )?;
         let n = layout.joints.len();
         Ok(Reporter {
-            figures: Figures {
-                max_drift_measured: 0.0,
-                max_drift_commanded: 0.0,
-                lo: vec![f64::INFINITY; n],
-                hi: vec![f64::NEG_INFINITY; n],
-                rot_cmd: None,
-                rot_meas: None,
-                series: Decimated::new(n + 3, PLOT_POINTS),
-                solve: Histogram::new(),
-                last_setpoint: Vec::with_capacity(n),
-                records: 0,
-                changes: Vec::new(),
-            },
+            figures: Figures::new(n),
             layout,
             out: out.to_path_buf(),
             traj,
             timing,
             log,
             p0: None,
-            row: Vec::with_capacity(n + 3),
             line: String::with_capacity(1024),
             error: None,
         })
@@ -278,6 +199,9 @@ impl Reporter {
             // Never a panic: the terminal may be gone (SIGHUP) while the run stops.
             let _ = writeln!(std::io::stderr());
         }
+        // The log says a fault here (the run's, or drives not confirmed off): so do the
+        // figures, as `fulcrum report` reads it back.
+        self.figures.faulted |= report.fault.is_some() || report.deactivation.is_err();
         let closed = match &report.fault {
             Some(f) => self.log.fault(f.t, &f.message),
             None => self
@@ -340,21 +264,6 @@ impl Sink for Reporter {
         let p0 = self.p0.unwrap_or(gm);
         let dm = gm - p0;
         let dc = gc - p0;
-        let f = &mut self.figures;
-        f.records += 1;
-        f.max_drift_measured = f.max_drift_measured.max(dm.norm());
-        f.max_drift_commanded = f.max_drift_commanded.max(dc.norm());
-        let (rc, rm) = (matrix(&r.rotation_cmd), matrix(&r.rotation_meas));
-        if rm.iter().all(|x| x.is_finite()) {
-            f.rot_meas.get_or_insert_with(|| Rotation::new(rm));
-            f.rot_cmd.get_or_insert_with(|| Rotation::new(rm));
-        }
-        if let Some(x) = f.rot_cmd.as_mut() {
-            x.add(&rc);
-        }
-        if let Some(x) = f.rot_meas.as_mut() {
-            x.add(&rm);
-        }
         let status = STATUS_NAMES[r.status as usize];
         let line = &mut self.line;
         line.clear();
@@ -390,7 +299,6 @@ impl Sink for Reporter {
         if let Err(e) = self.traj.write_all(line.as_bytes()) {
             self.fail("trajectory.csv", e);
         }
-        let solved_or_held = r.status != STATUS_FINAL && r.status != STATUS_FAULT;
         if r.status != STATUS_FINAL {
             if let Err(e) = writeln!(
                 self.timing,
@@ -408,10 +316,12 @@ impl Sink for Reporter {
                 measured: self.layout.measured.then_some(&r.measured[..n]),
                 gripper: r.gripper_cmd,
                 drift: [dc.x, dc.y, dc.z],
+                rotation: r.rotation_cmd,
                 gripper_measured: self
                     .layout
                     .measured
                     .then_some((r.gripper_meas, [dm.x, dm.y, dm.z])),
+                rotation_measured: self.layout.measured.then_some(r.rotation_meas),
                 status,
                 active_rows: r.active_rows,
                 solve_us: r.solve_us,
@@ -422,21 +332,19 @@ impl Sink for Reporter {
         if let Err(e) = logged {
             self.error.get_or_insert(e);
         }
-        let f = &mut self.figures;
-        for j in 0..n {
-            f.lo[j] = f.lo[j].min(r.setpoint[j]);
-            f.hi[j] = f.hi[j].max(r.setpoint[j]);
-        }
-        f.last_setpoint.clear();
-        f.last_setpoint.extend_from_slice(&r.setpoint[..n]);
-        self.row.clear();
-        self.row.extend_from_slice(&r.setpoint[..n]);
-        let d = if self.layout.measured { dm } else { dc };
-        self.row.extend_from_slice(d.as_slice());
-        f.series.push(r.t, &self.row);
-        if solved_or_held {
-            f.solve.add(r.solve_us);
-        }
+        // The figures take what the log took (report.json reads the same values back).
+        let measured = self.layout.measured;
+        self.figures.observe(&TickValues {
+            t: r.t,
+            setpoint: &r.setpoint[..n],
+            drift_cmd: [dc.x, dc.y, dc.z],
+            drift_meas: measured.then_some([dm.x, dm.y, dm.z]),
+            rotation_cmd: r.rotation_cmd,
+            rotation_meas: measured.then_some(r.rotation_meas),
+            status,
+            state: r.state.name(),
+            solve_us: r.solve_us,
+        });
         if let Some(total) = self.layout.progress {
             if r.tick.is_multiple_of((total / 100).max(1)) || r.status == STATUS_FINAL {
                 let frac = (r.tick as f64 / total.max(1) as f64).min(1.0);
@@ -685,16 +593,7 @@ pub fn summary(
         })
         .collect();
     let primary = info.solvers.first().copied().unwrap_or("");
-    let (rot, rot_cmd) = (
-        if measured {
-            f.rotation_measured()
-        } else {
-            f.rotation_commanded()
-        },
-        f.rotation_commanded(),
-    );
     let mut head = json!({
-        "scene": info.scene,
         "scene_file": info.scene_file,
         "mode": if info.realtime { "realtime" } else { "lockstep" },
         "backend": {
@@ -725,34 +624,13 @@ pub fn summary(
             Ok(attempts) => json!({"ok": true, "attempts": attempts}),
             Err(e) => json!({"ok": false, "error": e}),
         },
-        "ticks": report.optimizer_ticks,
-        "ticks_run": report.ticks_run,
-        "dt_s": info.dt,
         "servo_dt_s": info.servo_dt,
-        "duration_s": report.optimizer_ticks as f64 * info.dt,
         "rows_per_tick": info.rows_per_tick,
         "levels": info.levels,
         "solver": if info.solvers.iter().all(|s| *s == primary) { json!(primary) } else { json!(info.solvers) },
-        "max_drift_m": if measured { f.max_drift_measured } else { f.max_drift_commanded },
-        "max_drift_m_source": if measured {
-            "encoder readings and forward kinematics, sampled at the optimizer ticks"
-        } else {
-            "the commanded joints (ideal backend: measured = commanded)"
-        },
-        "commanded_max_drift_m": f.max_drift_commanded,
-        "rotation_rad": rot,
-        "rotation_deg": rot.to_degrees(),
-        "commanded_rotation_deg": rot_cmd.to_degrees(),
-        "joint_excursion": info.joints.iter().enumerate().map(|(j, (name, _))| {
-            let (lo, hi) = (f.lo[j], f.hi[j]);
-            (name.clone(), json!(if lo.is_finite() { hi - lo } else { 0.0 }))
-        }).collect::<Map<_, _>>(),
-        "joint_units": info.joints.iter().map(|(j, m)| (j.clone(), json!(m.unit()))).collect::<Map<_, _>>(),
         "max_tracking_error": info.joints.iter().zip(&report.max_tracking_error).map(|((j, _), e)| (j.clone(), json!(e))).collect::<Map<_, _>>(),
-        "solve_time_us": { "median": f.solve.quantile(0.5), "p99": f.solve.quantile(0.99), "max": f.solve.max() },
     });
     let rest = json!({
-        "status_counts": STATUS_NAMES.iter().zip(report.status_counts).filter(|(_, c)| *c > 0).map(|(n, c)| (n.to_string(), json!(c))).collect::<Map<_, _>>(),
         "first_failure": report.first_failure.as_ref().map(|x| json!({
             "tick": x.tick, "t": x.t, "status": x.status, "detail": x.detail,
             "conflicting_tasks": x.conflicting_tasks,
@@ -768,7 +646,6 @@ pub fn summary(
             "tolerance": info.check_tolerance,
             "ticks_refused": report.check_refused,
         },
-        "operating_state": if report.fault.is_some() { "FAULT" } else { "ENABLED" },
         "fault": report.fault.as_ref().map(|x| json!({"t": x.t, "message": x.message})),
         "loops": loops,
         "telemetry_dropped": report.dropped,
@@ -791,15 +668,32 @@ pub fn summary(
         "stale_cycles": report.stale_cycles,
         "refused_cycles": report.refused_cycles,
         "warnings": report.warnings,
-        "final_state": f.last_setpoint,
         "wall_time_s": wall_time_s,
         "peak_rss_bytes": peak_rss_bytes(),
         "log": fulcrum_log::FILE_NAME,
         "robots": info.robots,
         "tasks": info.tasks,
-        "units": "SI: m, rad, s; drift is the gripper origin's displacement from its start point, in the world frame",
     });
+    // What report.json says too, made by the one function both use.
+    let common = common_fields(
+        Counts {
+            scene: &info.scene,
+            ticks: report.optimizer_ticks,
+            ticks_run: report.ticks_run,
+            dt: info.dt,
+            status_counts: STATUS_NAMES
+                .iter()
+                .zip(report.status_counts)
+                .filter(|(_, c)| *c > 0)
+                .map(|(n, c)| (n.to_string(), json!(c)))
+                .collect(),
+        },
+        f,
+        &info.joints,
+        measured,
+    );
     if let (Value::Object(h), Value::Object(r)) = (&mut head, rest) {
+        h.extend(common);
         h.extend(r);
     }
     head
