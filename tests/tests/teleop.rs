@@ -272,9 +272,10 @@ fn the_adversarial_hour_breaches_nothing_and_loses_nothing() {
 /// Issue 20: tasks/soak_two_slu_servo.toml, the soak with two tools (each arm on its own
 /// simulated motors, both operators adversarial, seeds 7 and 8), 10,000 ticks: every
 /// check of the one-tool soak, and the clearance between the shafts and between the
-/// backbones never below d_safe − 1e-9 m (measured: 7.1e-7 m above it at the shafts'
-/// nearest, bound on 994 rows within 2 um; the backbones 59 um above it), the throat
-/// around both shafts never breached beyond the fixture tolerance (measured 2.0e-14 m).
+/// backbones never below d_safe − 1e-9 m (measured: 2.7e-6 m above it at the shafts'
+/// nearest, the clearance's 3 um margin; the backbones 6.8e-5 m above it; the hour:
+/// 1.2e-6 and 3.0e-6 m), the throat around both shafts never breached beyond the fixture
+/// tolerance (measured 1.2e-14 m; the hour 2.2e-8 m).
 #[test]
 fn the_two_tool_soak_breaches_nothing_and_loses_nothing() {
     soak(&TWO_TOOLS, "soak_two", None, 10_000);
