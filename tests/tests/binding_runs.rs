@@ -229,7 +229,7 @@ fn the_long_runs_of_the_issue_solve_every_tick_with_the_dense_solver() {
 /// release build: suture_slu 450 s, 45,000 ticks solved, θ6 at its 360° limit with 0.0 past
 /// it, 37 s wall; channel_slu 400 s, 40,000 ticks solved, 44 s; no row-check refusal.
 #[test]
-#[ignore]
+#[ignore = "long: about 65 s per scene in a debug build; figures in the doc comment and docs/dense-qp.md"]
 fn the_long_runs_of_the_issue_solve_every_tick_with_clarabel() {
     long_runs("clarabel");
 }

@@ -472,7 +472,7 @@ fn the_servo_scenes_memory_does_not_grow_with_the_run() {
 /// One hour (3.6 million servo cycles, 360,000 solves) under 50 MB; 37 s of the test
 /// suite's time, so run on request: `cargo test --test safe_runtime -- --ignored`.
 #[test]
-#[ignore]
+#[ignore = "long: one hour of the servo scene, 37 s; its figure in docs/teleop.md"]
 fn an_hour_of_the_servo_scene_stays_under_50_mb() {
     let rss = servo_scene_peak_rss("one_hour", 3600);
     println!(

@@ -154,7 +154,7 @@ fn rigid_corpus_every_instance_within_1e6() {
 /// default equilibration and the Hessian form, SLU instances come back `Solved` but wrong by
 /// ~2e-3 relative. Only a record of Clarabel's behaviour, so not part of the normal run.
 #[test]
-#[ignore]
+#[ignore = "a record of clarabel's behaviour with equilibration on (the evidence for turning it off), not a property of Fulcrum"]
 fn equilibration_on_is_wrong_on_slu() {
     let insts = load("slu_instances.json");
     let mut st = ClarabelSolver::default_settings();

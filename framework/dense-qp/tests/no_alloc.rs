@@ -63,10 +63,11 @@ fn solve_performs_no_heap_allocation() {
     let (_, n) = counted(|| std::hint::black_box(vec![1u8; 10]));
     assert_eq!(n, 1, "the counting allocator does not count");
 
-    let mut files = 0;
+    // The corpus is part of the repository: `load_corpus` fails on a missing file, so
+    // this part always runs (it used to print "SKIP" and go on without the corpus).
     for file in ["slu_instances.json", "rigid_instances.json"] {
         let insts = load_corpus(file);
-        files += 1;
+        assert_eq!(insts.len(), 200, "{file}");
         let (n, m, r) = (insts[0].n, insts[0].m, insts[0].r_ls);
         for feed in FEEDS {
             let probs: Vec<Problem> = insts.iter().map(|i| i.problem(feed)).collect();
@@ -87,9 +88,6 @@ fn solve_performs_no_heap_allocation() {
             assert_eq!(ok, probs.len(), "{file} {feed:?}");
             assert_eq!(allocs, 0, "{file} {feed:?}: {allocs} allocations in solve");
         }
-    }
-    if files == 0 {
-        println!("SKIP: corpus missing; only the synthetic part ran");
     }
 
     // Error returns do not allocate either (an infeasible problem found
