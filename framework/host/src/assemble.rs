@@ -15,12 +15,12 @@ use crate::diag::Diagnostic;
 use crate::loader::{
     default_search_path, Library, ParamSpec, ParamType, ParamValue, PluginKind, Registry,
 };
-use crate::robot::{PluginRobot, RobotError};
+use crate::robot::PluginRobot;
 use crate::scene::{
     limit_override, quantity, quantity_list, OptimizerSpec, Scene, Source, Value, ValueKind,
 };
 use crate::solvers::{make_fallback, make_solver};
-use crate::task::{ChainDescription, PluginTask, TaskError};
+use crate::task::{ChainDescription, PluginTask};
 use crate::units;
 
 /// One robot instance of an assembled scene.
@@ -435,13 +435,8 @@ pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Dia
             r.plugin.1.clone(),
             None,
         )?;
-        let robot = PluginRobot::new(&lib, &values).map_err(|e| {
-            let msg = match e {
-                RobotError::Load(l) => l.to_string(),
-                RobotError::Call(c) => c.to_string(),
-            };
-            src.error(r.plugin.1.clone(), msg, None)
-        })?;
+        let robot = PluginRobot::new(&lib, &values)
+            .map_err(|e| src.error(r.plugin.1.clone(), e.to_string(), None))?;
         robots.push(RobotInstance {
             name: r.name.0.clone(),
             plugin: lib.info.name.clone(),
@@ -931,10 +926,7 @@ fn build_impl(
         )?;
         ask_frames(&mut a.chain, &values);
         let model = PluginTask::new(&lib, &values, &description).map_err(|e| {
-            let msg = match e {
-                TaskError::Load(l) => l.to_string(),
-                TaskError::Call(c) => c.to_string(),
-            };
+            let msg = e.to_string();
             src.error(
                 t.plugin.1.clone(),
                 format!("task `{}`: {msg}", t.name.0),

@@ -47,14 +47,9 @@ impl PluginBackend {
         values: &[ParamValue],
         chain: &ChainDescription,
     ) -> Result<Self, BackendError> {
-        if library.info.kind != PluginKind::Backend {
-            return Err(BackendError::Load(LoadError::WrongKind {
-                name: library.info.name.clone(),
-                path: library.info.path.clone(),
-                expected: PluginKind::Backend,
-                found: library.info.kind,
-            }));
-        }
+        library
+            .expect_kind(PluginKind::Backend)
+            .map_err(BackendError::Load)?;
         let mut instance = library.create(values).map_err(BackendError::Call)?;
         // SAFETY: kind checked; the library is never unloaded.
         let vtable: &'static BackendVTable =

@@ -279,6 +279,27 @@ impl std::fmt::Display for LoadError {
 
 impl std::error::Error for LoadError {}
 
+/// A failure to make a plugin instance: the library is not of the kind asked for, or a call
+/// into it (`create`, a set-up call) failed. Robots, tasks and sources share it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InstanceError {
+    /// Not a plugin of the kind asked for.
+    Load(LoadError),
+    /// A call into the plugin failed.
+    Call(CallError),
+}
+
+impl std::fmt::Display for InstanceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            InstanceError::Load(e) => e.fmt(f),
+            InstanceError::Call(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for InstanceError {}
+
 /// A failed call into a plugin.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CallError {
@@ -413,6 +434,31 @@ impl Library {
                 panicked: s == abi::STATUS_PANIC,
             }),
         }
+    }
+
+    /// Its kind, or the error of a library of another one (a scene naming a task plugin
+    /// as its backend).
+    pub fn expect_kind(&self, expected: PluginKind) -> Result<(), LoadError> {
+        if self.info.kind == expected {
+            return Ok(());
+        }
+        Err(LoadError::WrongKind {
+            name: self.info.name.clone(),
+            path: self.info.path.clone(),
+            expected,
+            found: self.info.kind,
+        })
+    }
+
+    /// An instance of a plugin of kind `kind` from validated values: the one way robots,
+    /// tasks and sources are made (backends add their shape's checks).
+    pub fn instantiate(
+        self: &Arc<Self>,
+        kind: PluginKind,
+        values: &[ParamValue],
+    ) -> Result<Instance, InstanceError> {
+        self.expect_kind(kind).map_err(InstanceError::Load)?;
+        self.create(values).map_err(InstanceError::Call)
     }
 
     /// Creates an instance from values in declaration order (already validated).

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use fulcrum_core::{Coord, ModelError, Motion, RobotEval, RobotModel};
 use fulcrum_plugin_api::abi::{self, CoordDesc, MatMutRaw, RobotEvalRaw, RobotShape, RobotVTable};
 
-use crate::loader::{CallError, Instance, Library, LoadError, ParamValue, PluginKind};
+use crate::loader::{CallError, Instance, Library, ParamValue, PluginKind};
 
 /// A robot living in a plugin library.
 pub struct PluginRobot {
@@ -32,37 +32,12 @@ fn coord(d: &CoordDesc) -> Result<Coord, String> {
 }
 
 /// Failure to make a robot from a plugin.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RobotError {
-    /// Not a robot plugin.
-    Load(LoadError),
-    /// A call into the plugin failed.
-    Call(CallError),
-}
-
-impl std::fmt::Display for RobotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RobotError::Load(e) => e.fmt(f),
-            RobotError::Call(e) => e.fmt(f),
-        }
-    }
-}
-
-impl std::error::Error for RobotError {}
+pub type RobotError = crate::loader::InstanceError;
 
 impl PluginRobot {
     /// Creates a robot instance from validated parameters.
     pub fn new(library: &Arc<Library>, values: &[ParamValue]) -> Result<Self, RobotError> {
-        if library.info.kind != PluginKind::Robot {
-            return Err(RobotError::Load(LoadError::WrongKind {
-                name: library.info.name.clone(),
-                path: library.info.path.clone(),
-                expected: PluginKind::Robot,
-                found: library.info.kind,
-            }));
-        }
-        let mut instance = library.create(values).map_err(RobotError::Call)?;
+        let mut instance = library.instantiate(PluginKind::Robot, values)?;
         // SAFETY: the kind was checked, so the vtable is a RobotVTable of a library that
         // is never unloaded.
         let vtable: &'static RobotVTable = unsafe { &*(instance.vtable() as *const RobotVTable) };

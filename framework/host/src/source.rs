@@ -8,7 +8,7 @@ use std::sync::Arc;
 use fulcrum_core::{CommandFrame, InputSource, ModelError, OperatorCommand};
 use fulcrum_plugin_api::abi::{OperatorRaw, SourceVTable};
 
-use crate::loader::{CallError, Instance, Library, LoadError, ParamValue, PluginKind};
+use crate::loader::{Instance, Library, ParamValue, PluginKind};
 
 /// An input source living in a plugin library.
 pub struct PluginSource {
@@ -18,37 +18,12 @@ pub struct PluginSource {
 }
 
 /// A failure to make a source from a plugin.
-#[derive(Debug, Clone, PartialEq)]
-pub enum SourceError {
-    /// Not a source plugin.
-    Load(LoadError),
-    /// Creating it failed.
-    Call(CallError),
-}
-
-impl std::fmt::Display for SourceError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SourceError::Load(e) => e.fmt(f),
-            SourceError::Call(e) => e.fmt(f),
-        }
-    }
-}
-
-impl std::error::Error for SourceError {}
+pub type SourceError = crate::loader::InstanceError;
 
 impl PluginSource {
     /// Creates the source from validated parameters.
     pub fn new(library: &Arc<Library>, values: &[ParamValue]) -> Result<Self, SourceError> {
-        if library.info.kind != PluginKind::Source {
-            return Err(SourceError::Load(LoadError::WrongKind {
-                name: library.info.name.clone(),
-                path: library.info.path.clone(),
-                expected: PluginKind::Source,
-                found: library.info.kind,
-            }));
-        }
-        let instance = library.create(values).map_err(SourceError::Call)?;
+        let instance = library.instantiate(PluginKind::Source, values)?;
         // SAFETY: kind checked; the library is never unloaded.
         let vtable: &'static SourceVTable = unsafe { &*(instance.vtable() as *const SourceVTable) };
         Ok(PluginSource {

@@ -8,7 +8,7 @@ use fulcrum_plugin_api::abi::{
     TaskShapeRaw, TaskVTable, TickInputRaw,
 };
 
-use crate::loader::{CallError, Instance, Library, LoadError, ParamValue, PluginKind};
+use crate::loader::{Instance, Library, ParamValue, PluginKind};
 
 /// The chain described in ABI terms; owns the strings the raw view points into.
 pub struct ChainDescription {
@@ -144,24 +144,7 @@ impl ChainDescription {
 }
 
 /// A failure to make a task from a plugin.
-#[derive(Debug, Clone, PartialEq)]
-pub enum TaskError {
-    /// Not a task plugin.
-    Load(LoadError),
-    /// A call into the plugin failed.
-    Call(CallError),
-}
-
-impl std::fmt::Display for TaskError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            TaskError::Load(e) => e.fmt(f),
-            TaskError::Call(e) => e.fmt(f),
-        }
-    }
-}
-
-impl std::error::Error for TaskError {}
+pub type TaskError = crate::loader::InstanceError;
 
 /// A task living in a plugin library.
 pub struct PluginTask {
@@ -212,15 +195,7 @@ impl PluginTask {
         values: &[ParamValue],
         chain: &Arc<ChainDescription>,
     ) -> Result<Self, TaskError> {
-        if library.info.kind != PluginKind::Task {
-            return Err(TaskError::Load(LoadError::WrongKind {
-                name: library.info.name.clone(),
-                path: library.info.path.clone(),
-                expected: PluginKind::Task,
-                found: library.info.kind,
-            }));
-        }
-        let mut instance = library.create(values).map_err(TaskError::Call)?;
+        let mut instance = library.instantiate(PluginKind::Task, values)?;
         // SAFETY: kind checked; the library is never unloaded.
         let vtable: &'static TaskVTable = unsafe { &*(instance.vtable() as *const TaskVTable) };
         let raw_chain = chain.raw();
