@@ -288,7 +288,7 @@ impl PluginTask {
                 ..s.clone()
             })
             .collect();
-        let validated = crate::assemble::validate_params(
+        let validated = crate::params::validate_params(
             &src,
             &info.name,
             &specs,
