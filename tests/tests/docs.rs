@@ -113,3 +113,73 @@ fn the_architecture_names_every_workspace_crate() {
     // Plugins and robots are named as a family (`robots/*, plugins/*`).
     assert!(doc.contains("robots/*") && doc.contains("plugins/*"));
 }
+
+/// Every `.rs` file under `dir`, recursively.
+fn rust_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(rust_files(&p));
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// A crate whose manifest turns its test harness off (`test = false`: no unit-test binary
+/// to build; `doctest = false`: no rustdoc run, which CI time asked for) has none to run:
+/// no `#[test]` or `#[cfg(test)]` in its src/, and no code fence in its doc comments. A
+/// test added there later fails here instead of never running.
+#[test]
+fn a_crate_without_its_test_harness_has_no_test_it_would_skip() {
+    let root = repo_root();
+    let manifest = std::fs::read_to_string(root.join("Cargo.toml")).unwrap();
+    let value: toml::Value = toml::from_str(&manifest).unwrap();
+    let mut off = 0;
+    for m in value["workspace"]["members"].as_array().unwrap() {
+        let dir = root.join(m.as_str().unwrap());
+        let crate_manifest: toml::Value =
+            toml::from_str(&std::fs::read_to_string(dir.join("Cargo.toml")).unwrap()).unwrap();
+        let lib = crate_manifest.get("lib");
+        let flag = |key: &str| {
+            lib.and_then(|l| l.get(key))
+                .and_then(|v| v.as_bool())
+                .is_some_and(|v| !v)
+        };
+        let (no_tests, no_doctests) = (flag("test"), flag("doctest"));
+        off += usize::from(no_tests) + usize::from(no_doctests);
+        for f in rust_files(&dir.join("src")) {
+            let text = std::fs::read_to_string(&f).unwrap();
+            if no_tests {
+                assert!(
+                    !text.contains("#[test]") && !text.contains("#[cfg(test)]"),
+                    "{}: unit tests, but {}/Cargo.toml says `test = false`",
+                    f.display(),
+                    m.as_str().unwrap()
+                );
+            }
+            if no_doctests {
+                let fence = text.lines().find(|l| {
+                    let t = l.trim_start();
+                    (t.starts_with("///") || t.starts_with("//!")) && t.contains("```")
+                });
+                assert!(
+                    fence.is_none(),
+                    "{}: a doc-comment code block ({}), but {}/Cargo.toml says `doctest = false`",
+                    f.display(),
+                    fence.unwrap_or_default().trim(),
+                    m.as_str().unwrap()
+                );
+            }
+        }
+    }
+    assert!(
+        off > 20,
+        "only {off} harnesses off: the check checks little"
+    );
+}
