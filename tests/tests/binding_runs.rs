@@ -139,7 +139,13 @@ fn every_scene_driven_into_each_joint_limit_with_both_solvers() {
         let units = free["joint_units"].as_object().expect("joint_units");
         let names: Vec<String> = units.keys().cloned().collect();
         let traj = joints(&free_out, &names);
-        let free_rotation = free["rotation_deg"].as_f64().unwrap_or(0.0);
+        // A summary without the rotation fails here: read as 0 it made the check below
+        // (`rotation < GOES_ON · free`) pass whatever the limited run did.
+        let free_rotation = num(&free["rotation_deg"], "rotation_deg");
+        assert!(
+            free_rotation > 1.0,
+            "{scene}: the free run turned the suture only {free_rotation}°"
+        );
         let bound = polytope_bound(&text);
         let mut driven = 0;
         for (k, name) in names.iter().enumerate() {
@@ -179,7 +185,7 @@ fn every_scene_driven_into_each_joint_limit_with_both_solvers() {
                     .iter()
                     .map(|v| (v - limit).abs())
                     .fold(f64::INFINITY, f64::min);
-                let rotation = s["rotation_deg"].as_f64().unwrap_or(0.0);
+                let rotation = num(&s["rotation_deg"], "rotation_deg");
                 let drift = num(&s["max_drift_m"], "max_drift_m");
                 let lin = joints(&out, &["suture.linearization_error".to_string()])[0]
                     .iter()

@@ -79,14 +79,21 @@ fn the_optimizer_tick_allocates_nothing_with_the_dense_solver() {
     assert_eq!(n, 0, "{n} allocations in 500 optimizer ticks");
 }
 
+/// Not a promise of zero (clarabel is a third-party interior-point solver), but the figure
+/// docs/engine.md gives: one allocation per optimizer tick, clarabel's own (its solve
+/// starts a timer, `Timers::start_as_current`, which allocates); everything of ours on
+/// that path allocates nothing, as on the dense path. A change either way fails here, to
+/// be measured and said in the docs (the test used to print the figure and assert nothing).
 #[test]
-fn clarabel_allocations_per_tick_are_reported() {
-    // Not a promise (clarabel is a third-party interior-point solver); measured and printed
-    // so that the figure is on record.
+fn clarabel_allocates_once_per_tick_its_timers() {
     let n = count_ticks("clarabel", 100);
     println!(
         "clarabel path: {} allocations per optimizer tick",
         n as f64 / 100.0
+    );
+    assert_eq!(
+        n, 100,
+        "{n} allocations in 100 clarabel ticks (docs/engine.md: one per tick)"
     );
 }
 

@@ -34,8 +34,18 @@ fn two_lockstep_servo_runs_are_byte_identical_and_reproduce_fig_11() {
     println!("servo run: suture-centre drift from encoders + FK {meas:e} m, commanded {cmd:e} m");
     assert!(meas > 1e-8 && meas < 2e-6, "encoder drift {meas}");
     assert!(cmd < 1e-12, "commanded drift {cmd}");
-    for l in sa["loops"].as_array().unwrap() {
-        assert_eq!(l["overruns"], 0, "{l}");
+    // Lockstep runs every cycle of both loops on the virtual clock: 9000 optimizer ticks
+    // and 90,000 servo cycles, none skipped, none late. (Overruns are not asserted: on the
+    // virtual clock no cycle can overrun, so 0 held by construction and proved nothing.)
+    let loops = sa["loops"].as_array().unwrap();
+    for (name, cycles) in [("optimizer", 9000), ("servo", 90_000)] {
+        let l = loops
+            .iter()
+            .find(|l| l["loop"] == name)
+            .unwrap_or_else(|| panic!("no {name} loop in {loops:?}"));
+        assert_eq!(l["cycles"], cycles, "{l}");
+        assert_eq!(l["missed"], 0, "{l}");
+        assert_eq!(l["lateness_us"]["max"], 0.0, "{l}");
     }
     assert_eq!(sa["telemetry_dropped"], 0);
     // The joints that should move did (the setpoints logged at the 9000 optimizer ticks

@@ -554,7 +554,11 @@ fn assert_whole_rows(path: &Path) -> bool {
 /// kill -9 at 24 moments (a kinematic and a servo run, from 30 ms to 1.2 s after the
 /// start): every complete row on disk is whole (a tail cut by the kernel, at a page
 /// boundary, is allowed and counted), and the run is marked incomplete (its summary says
-/// `incomplete`, or there is none yet). A reused --out is then refused, naming the run in it.
+/// `incomplete`, or there is none yet). The early moments may come before the run wrote
+/// anything, so the checks are counted: at least a third of the trials must have had rows
+/// and a summary to check (a loop whose every `if` found nothing used to pass). Then a run
+/// killed once it has written rows, always: its summary says `incomplete`, its rows are
+/// whole, and a new run in its folder is refused, naming the run in it.
 #[test]
 fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
     let mut seed: u64 = 0x5eed;
@@ -565,8 +569,9 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
         seed >> 33
     };
     let dir = temp_dir("kill_9");
-    let mut cut_tails = 0;
-    for trial in 0..24 {
+    let (mut cut_tails, mut with_rows, mut with_summary) = (0, 0, 0);
+    const TRIALS: usize = 24;
+    for trial in 0..TRIALS {
         let scene = if trial % 2 == 0 {
             "tasks/suture_slu.toml"
         } else {
@@ -578,12 +583,17 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
         std::thread::sleep(Duration::from_millis(wait));
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
+        let mut rows = false;
         for f in ["trajectory.csv", "timing.csv"] {
             let p = out.join(f);
-            if p.exists() && assert_whole_rows(&p) {
-                cut_tails += 1;
+            if p.exists() {
+                if assert_whole_rows(&p) {
+                    cut_tails += 1;
+                }
+                rows |= f == "trajectory.csv" && data_rows(&p) > 0;
             }
         }
+        with_rows += usize::from(rows);
         if let Ok(text) = std::fs::read_to_string(out.join("summary.json")) {
             let s: Value = serde_json::from_str(&text)
                 .unwrap_or_else(|e| panic!("trial {trial}: summary.json unreadable ({e}): {text}"));
@@ -591,17 +601,44 @@ fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
                 s["ended"], "incomplete",
                 "trial {trial} ({scene}, {wait} ms)"
             );
+            with_summary += 1;
         }
     }
-    println!("kill -9: {cut_tails} of 48 files ended in a row the kernel cut at a page boundary");
-    // The last trial's folder holds its (incomplete) run: a new run there is refused.
-    let out = dir.join("run23");
-    if out.join("summary.json").exists() {
-        let child = spawn_run(&repo_root().join("tasks/suture_slu.toml"), &out, "1s", &[]);
-        let (c, text, _) = finish(child, Duration::from_secs(20));
-        assert_eq!(c, Some(2), "{text}");
-        assert!(text.contains("it holds another run"), "{text}");
-    }
+    println!(
+        "kill -9: {with_rows} of {TRIALS} trials had rows, {with_summary} a summary; \
+         {cut_tails} files ended in a row the kernel cut at a page boundary"
+    );
+    assert!(
+        with_rows >= TRIALS / 3 && with_summary >= TRIALS / 3,
+        "too few trials had anything to check: {with_rows} with rows, {with_summary} with a summary"
+    );
+    // A run killed once it has written rows: marked incomplete, its folder not reused.
+    let out = dir.join("late");
+    let mut child = spawn_run(
+        &repo_root().join("tasks/suture_slu_servo.toml"),
+        &out,
+        "1000s",
+        &[],
+    );
+    wait_for_bytes(&out.join("trajectory.csv"), 20_000, Duration::from_secs(30));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(data_rows(&out.join("trajectory.csv")) > 0);
+    assert_whole_rows(&out.join("trajectory.csv"));
+    assert_eq!(summary(&out)["ended"], "incomplete");
+    let child = spawn_run(&repo_root().join("tasks/suture_slu.toml"), &out, "1s", &[]);
+    let (c, text, _) = finish(child, Duration::from_secs(20));
+    assert_eq!(c, Some(2), "{text}");
+    assert!(text.contains("it holds another run"), "{text}");
+}
+
+/// The complete data rows of a CSV (lines after the header that end in a newline).
+fn data_rows(path: &Path) -> usize {
+    let text = std::fs::read(path).unwrap();
+    text.iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        .saturating_sub(1)
 }
 
 /// Reliability row 20: the servo overruns N times in a row → FAULT. Here the bus goes

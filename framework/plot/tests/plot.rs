@@ -308,8 +308,67 @@ fn degenerate_data_renders_without_panicking() {
     decode_png(&png);
 }
 
+/// The elements of an SVG drawn in `colour` (`#RRGGBB`, as plotters writes it).
+fn in_colour<'a>(svg: &'a str, colour: &str) -> Vec<&'a str> {
+    svg.lines()
+        .filter(|l| {
+            l.contains(&format!("stroke=\"{colour}\"")) || l.contains(&format!("fill=\"{colour}\""))
+        })
+        .collect()
+}
+
+/// The number after `key="` in an SVG element.
+fn attr(el: &str, key: &str) -> f64 {
+    let at = el
+        .find(&format!(" {key}=\""))
+        .unwrap_or_else(|| panic!("no {key} in {el}"))
+        + key.len()
+        + 3;
+    el[at..].split('"').next().unwrap().parse().unwrap()
+}
+
+/// The points of a polyline element.
+fn points(el: &str) -> Vec<(f64, f64)> {
+    let at = el.find("points=\"").expect("points") + 8;
+    el[at..]
+        .split('"')
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect()
+}
+
+/// The panel frame of a one-panel SVG: (x0, y0, x1, y1).
+fn frame(svg: &str) -> (f64, f64, f64, f64) {
+    let el = svg
+        .lines()
+        .find(|l| l.starts_with("<rect") && l.contains("stroke=\"#303030\""))
+        .expect("a panel frame");
+    let (x, y) = (attr(el, "x"), attr(el, "y"));
+    (x, y, x + attr(el, "width"), y + attr(el, "height"))
+}
+
+/// Pixels of the first series colour (#1f77b4, anti-aliasing towards white allowed).
+fn series_pixels(png: &[u8]) -> usize {
+    let (_, _, rgb) = decode_png(png);
+    rgb.chunks_exact(3)
+        .filter(|p| {
+            let (r, g, b) = (p[0] as i32, p[1] as i32, p[2] as i32);
+            b > r + 40 && b > g + 20
+        })
+        .count()
+}
+
+const SERIES: &str = "#1F77B4";
+
 #[test]
 fn one_point_figures_and_constant_time_render() {
+    // One point: drawn as a marker at the centre of its panel (its x and y ranges are
+    // widened around it), in the SVG and the PNG.
     let single = Figure::new(
         "",
         "t",
@@ -319,8 +378,22 @@ fn one_point_figures_and_constant_time_render() {
             vec![Series::new("p", vec![5.0], vec![1e-12])],
         )],
     );
-    render_svg(&single).unwrap();
-    render_png(&single).unwrap();
+    let svg = render_svg(&single).unwrap();
+    let drawn = in_colour(&svg, SERIES);
+    assert_eq!(drawn.len(), 1, "{drawn:?}");
+    assert!(drawn[0].starts_with("<circle"), "{}", drawn[0]);
+    let (x0, y0, x1, y1) = frame(&svg);
+    let (cx, cy) = (attr(drawn[0], "cx"), attr(drawn[0], "cy"));
+    assert!(
+        (cx - 0.5 * (x0 + x1)).abs() <= 1.0 && (cy - 0.5 * (y0 + y1)).abs() <= 1.0,
+        "the point at ({cx}, {cy}), the panel ({x0}, {y0})-({x1}, {y1})"
+    );
+    assert!(
+        series_pixels(&render_png(&single).unwrap()) > 0,
+        "no point in the PNG"
+    );
+
+    // Nothing finite to draw: the panel and its axes, no series, no error.
     let all_nan = Figure::new(
         "",
         "t",
@@ -330,7 +403,13 @@ fn one_point_figures_and_constant_time_render() {
             vec![Series::new("p", vec![f64::NAN; 3], vec![1.0; 3])],
         )],
     );
-    render_svg(&all_nan).unwrap();
+    let svg = render_svg(&all_nan).unwrap();
+    assert!(in_colour(&svg, SERIES).is_empty(), "a NaN series was drawn");
+    frame(&svg);
+    assert_eq!(series_pixels(&render_png(&all_nan).unwrap()), 0);
+
+    // Every sample at one time: a vertical line at the panel's centre, from the lowest to
+    // the highest value, inside the panel.
     let same_time = Figure::new(
         "",
         "t",
@@ -340,7 +419,37 @@ fn one_point_figures_and_constant_time_render() {
             vec![Series::new("p", vec![1.0; 4], vec![1.0, 2.0, 3.0, 4.0])],
         )],
     );
-    render_png(&same_time).unwrap();
+    let svg = render_svg(&same_time).unwrap();
+    let drawn = in_colour(&svg, SERIES);
+    assert_eq!(drawn.len(), 1, "{drawn:?}");
+    let pts = points(drawn[0]);
+    let (x0, y0, x1, y1) = frame(&svg);
+    assert_eq!(pts.len(), 4, "{pts:?}");
+    for &(x, y) in &pts {
+        assert!((x - 0.5 * (x0 + x1)).abs() <= 1.0, "{pts:?}");
+        assert!(y > y0 && y < y1, "{pts:?} outside ({y0}, {y1})");
+    }
+    // Higher values higher up (SVG y grows downwards), and the line spans most of the panel.
+    assert!(pts.windows(2).all(|w| w[1].1 < w[0].1), "{pts:?}");
+    assert!(pts[0].1 - pts[3].1 > 0.5 * (y1 - y0), "{pts:?}");
+    assert!(series_pixels(&render_png(&same_time).unwrap()) > 0);
+}
+
+/// The text elements of an SVG: (attributes, text).
+fn texts(svg: &str) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut rest = svg;
+    while let Some(i) = rest.find("<text") {
+        rest = &rest[i..];
+        let open_end = rest.find('>').unwrap();
+        let close = rest.find("</text>").unwrap();
+        out.push((
+            rest[..open_end].to_string(),
+            rest[open_end + 1..close].trim().to_string(),
+        ));
+        rest = &rest[close..];
+    }
+    out
 }
 
 #[test]
@@ -370,8 +479,53 @@ fn crowded_legends_and_long_labels_fit() {
     );
     fig.width_px = 500;
     fig.height_px = 400;
-    render_svg(&fig).unwrap();
-    render_png(&fig).unwrap();
+    let svg = render_svg(&fig).unwrap();
+    let texts = texts(&svg);
+    let size = |a: &str| attr(a, "font-size");
+    let label_em = size(&texts.iter().find(|(_, t)| t == "time [s]").unwrap().0);
+    // Every series has its legend entry, shortened with an ellipsis to fit the legend's
+    // share of the width, in columns that start inside the figure.
+    let legend: Vec<&(String, String)> = texts
+        .iter()
+        .filter(|(_, t)| t.starts_with("series"))
+        .collect();
+    assert_eq!(legend.len(), 14, "{legend:?}");
+    for (a, t) in &legend {
+        assert!(t.ends_with('…'), "legend entry {t:?} not shortened");
+        assert!(attr(a, "x") < 0.95 * fig.width_px as f64, "{a}");
+    }
+    // The long y label is shrunk (to 0.6 of the label size at most) and cut to the panel.
+    let (a, y) = texts
+        .iter()
+        .find(|(_, t)| t.starts_with("a very long"))
+        .unwrap();
+    assert!(y.ends_with('…') && y.len() < long.len(), "{y:?}");
+    let em = size(a);
+    assert!(
+        em < label_em && em >= 0.6 * label_em - 1e-9,
+        "y label at {em} px"
+    );
+    // The plot keeps most of the width beside the legend (at most ~30 % for the legend).
+    let (x0, _, x1, _) = frame(&svg);
+    assert!(x1 - x0 > 0.5 * fig.width_px as f64, "plot area {x0}..{x1}");
+    // In the PNG, nothing is drawn in the outer margin: every label and legend entry fits
+    // inside the figure.
+    let (w, h, rgb) = decode_png(&render_png(&fig).unwrap());
+    assert_eq!((w, h), (fig.width_px, fig.height_px));
+    let ink = |x: u32, y: u32| {
+        let i = 3 * (y * w + x) as usize;
+        u32::from(rgb[i]) + u32::from(rgb[i + 1]) + u32::from(rgb[i + 2]) < 600
+    };
+    let margin = 4;
+    let outside = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| x < margin || x >= w - margin || y < margin || y >= h - margin)
+        .filter(|&(x, y)| ink(x, y))
+        .count();
+    assert_eq!(
+        outside, 0,
+        "{outside} pixels drawn in the figure's outer {margin} px"
+    );
 }
 
 #[test]
