@@ -574,16 +574,16 @@ fn ask_frames(chain: &mut Chain, values: &[ParamValue]) {
     }
 }
 
-fn build_impl(
+/// Every `[[task]]` resolved, validated and created, in scene order: the controller's slots
+/// and what the report says of each.
+fn build_tasks(
     scene: &Scene,
     registry: &mut Registry,
-    create_backend: bool,
-) -> Result<Built, Diagnostic> {
+    a: &mut Assembled,
+    description: &Arc<ChainDescription>,
+    frames: &[String],
+) -> Result<(Vec<TaskSlot>, Vec<TaskInstance>), Diagnostic> {
     let src = &scene.source;
-    let mut a = assemble(scene, registry)?;
-    let opt = scene.optimizer.clone();
-    let description = std::sync::Arc::new(ChainDescription::new(&a.chain, opt.dt, &a.start));
-    let frames: Vec<String> = a.chain.frames().iter().map(|f| f.name.clone()).collect();
     let mut slots = Vec::new();
     let mut infos = Vec::new();
     for t in &scene.tasks {
@@ -601,10 +601,10 @@ fn build_impl(
             &lib.info.params,
             &t.parameters,
             t.plugin.1.clone(),
-            Some(&frames),
+            Some(frames),
         )?;
         ask_frames(&mut a.chain, &values);
-        let model = PluginTask::new(&lib, &values, &description).map_err(|e| {
+        let model = PluginTask::new(&lib, &values, description).map_err(|e| {
             let msg = e.to_string();
             src.error(
                 t.plugin.1.clone(),
@@ -627,8 +627,24 @@ fn build_impl(
             model: Box::new(model),
         });
     }
-    let backends = build_backends(scene, registry, &mut a, opt.dt, &frames, create_backend)?;
-    let tools = input_tools(scene, &a.chain, &infos)?;
+    Ok((slots, infos))
+}
+
+/// An input source plugin (when created) and its name and file.
+type BuiltSource = (
+    Option<Box<dyn fulcrum_core::InputSource>>,
+    Option<(String, PathBuf)>,
+);
+
+/// The input source plugin `[input] source` names, if it is not a built-in one: resolved
+/// and validated, and created when `create` (a source may open a device, as a backend does).
+fn build_input_source(
+    scene: &Scene,
+    registry: &mut Registry,
+    a: &Assembled,
+    create: bool,
+) -> Result<BuiltSource, Diagnostic> {
+    let src = &scene.source;
     let mut input = None;
     let mut input_info = None;
     if let Some(spec) = scene
@@ -665,13 +681,25 @@ fn build_impl(
             None,
         )?;
         input_info = Some((lib.info.name.clone(), lib.info.path.clone()));
-        if create_backend {
+        if create {
             let s = crate::source::PluginSource::new(&lib, &values).map_err(|e| {
                 src.error(span.clone(), format!("input source `{name}`: {e}"), None)
             })?;
             input = Some(Box::new(s) as Box<dyn fulcrum_core::InputSource>);
         }
     }
+    Ok((input, input_info))
+}
+
+/// The controller over `chain` and the tasks' slots, with the scene's solver per level and
+/// its fallback; an unknown solver or fallback is refused where the scene names it.
+fn build_controller(
+    scene: &Scene,
+    chain: Chain,
+    slots: Vec<TaskSlot>,
+) -> Result<Controller, Diagnostic> {
+    let src = &scene.source;
+    let opt = &scene.optimizer;
     let config = ControllerConfig {
         dt: opt.dt,
         priority_tolerance: opt.priority_tolerance,
@@ -682,7 +710,7 @@ fn build_impl(
     };
     let mut solver_error = None;
     let solver_name = opt.solver.0.clone();
-    let mut controller = Controller::new(a.chain, slots, config, |qp| {
+    let mut controller = Controller::new(chain, slots, config, |qp| {
         match make_solver(&solver_name, qp) {
             Ok(mut s) => {
                 if let Some(k) = opt.max_iterations {
@@ -722,6 +750,23 @@ fn build_impl(
     if let Some(e) = fallback_error {
         return Err(src.error(opt.fallback.1.clone(), e.to_string(), None));
     }
+    Ok(controller)
+}
+
+fn build_impl(
+    scene: &Scene,
+    registry: &mut Registry,
+    create_backend: bool,
+) -> Result<Built, Diagnostic> {
+    let mut a = assemble(scene, registry)?;
+    let opt = scene.optimizer.clone();
+    let description = std::sync::Arc::new(ChainDescription::new(&a.chain, opt.dt, &a.start));
+    let frames: Vec<String> = a.chain.frames().iter().map(|f| f.name.clone()).collect();
+    let (slots, infos) = build_tasks(scene, registry, &mut a, &description, &frames)?;
+    let backends = build_backends(scene, registry, &mut a, opt.dt, &frames, create_backend)?;
+    let tools = input_tools(scene, &a.chain, &infos)?;
+    let (input, input_info) = build_input_source(scene, registry, &a, create_backend)?;
+    let mut controller = build_controller(scene, a.chain, slots)?;
     if let Some((n, binding)) = tools {
         controller.bind_tools(n, binding);
     }
