@@ -123,6 +123,7 @@ parameters = {{ frame = "gripper", origin = ["20 mm", "0 mm", "0 mm"], normal = 
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let (gx, active) = (col("gx"), col("active_rows"));
+    let task_active = col("libfulcrum_task_plane_fixture.active");
     let rows: Vec<Vec<&str>> = csv
         .lines()
         .skip(1)
@@ -140,9 +141,10 @@ parameters = {{ frame = "gripper", origin = ["20 mm", "0 mm", "0 mm"], normal = 
             "tick {k}: gripper x {xk} not on the plane x = 20 mm"
         );
     }
-    // The row is active at every solved tick.
+    // The row is active at every solved tick, and counted as the fixture's.
     for r in &rows[..rows.len() - 1] {
         assert_eq!(r[active], "1", "{r:?}");
+        assert_eq!(r[task_active], "1", "{r:?}");
     }
 }
 

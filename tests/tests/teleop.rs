@@ -131,6 +131,145 @@ fn pushing_past_the_sphere_and_the_throat_the_fixtures_hold() {
     );
 }
 
+/// The `TASK.active` columns of a trajectory, by task name.
+fn active_columns(csv: &str) -> Vec<(String, Vec<f64>)> {
+    let header = csv.lines().next().expect("a header");
+    header
+        .split(',')
+        .filter_map(|h| h.strip_suffix(".active"))
+        .map(|t| (t.to_string(), csv_column(csv, &format!("{t}.active"))))
+        .collect()
+}
+
+/// Every row: `active_rows` counts at least the rows the tasks count (it adds the held
+/// rows of higher levels), and the log's `/solver` `active` says what the CSV says.
+fn active_rows_add_up(csv: &str, log: &Path) {
+    let total = csv_column(csv, "active_rows");
+    let per_task = active_columns(csv);
+    assert!(!per_task.is_empty(), "no TASK.active column");
+    for (k, t) in total.iter().enumerate() {
+        let sum: f64 = per_task.iter().map(|(_, v)| v[k]).sum();
+        assert!(
+            *t >= sum,
+            "row {k}: active_rows {t} < {sum}, the tasks' sum"
+        );
+    }
+    let read = fulcrum_log::read(log).unwrap();
+    let solver: Vec<&Value> = read
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/solver")
+        .map(|m| &m.value)
+        .collect();
+    assert_eq!(solver.len(), total.len(), "one /solver message per row");
+    for (name, col) in &per_task {
+        for (k, (m, v)) in solver.iter().zip(col).enumerate() {
+            assert_eq!(
+                m["active"][name].as_f64(),
+                Some(*v),
+                "tick {k}, task {name}"
+            );
+        }
+    }
+}
+
+/// The issue's finding: a plane fixture holds the gripper on its plane against an
+/// operator who pushes into it, and `active_rows` said 0. The answer is rounding-sized
+/// there (ṡ ≈ 4e-12, a slack of 5e-19 = ε × the push), which against the answer's own
+/// size read as a slack of 1e-7 and was not counted; the activity test now also scales by
+/// the rate the objective asks for (the push, 5 mm/s).
+#[test]
+fn a_plane_that_stops_the_operators_push_is_active_while_it_holds() {
+    let dir = temp_dir("teleop_plane");
+    // 5 mm/s along world +x for 3 s; the gripper starts at x = 16.8 mm, the plane is at 20.
+    let mut rec = String::from("t,vx,vy,vz,wx,wy,wz\n");
+    for k in 0..300 {
+        rec.push_str(&format!("{},0.005,0,0,0,0,0\n", k as f64 * DT));
+    }
+    std::fs::write(dir.join("push.csv"), rec).unwrap();
+    let scene = write_scene(
+        &dir,
+        "plane.toml",
+        r#"
+[[robot]]
+name = "lars"
+plugin = "lars"
+[[robot]]
+name = "tool"
+plugin = "rigid_tool"
+[optimizer]
+duration = "3 s"
+[input]
+source = "recorded"
+file = "push.csv"
+frame = "world"
+timeout = "100 ms"
+[[task]]
+name = "teleop"
+plugin = "teleop"
+parameters = { weight_linear = "1000 s/mm", weight_angular = "100 s/rad" }
+[[task]]
+name = "motion"
+plugin = "min_motion"
+[[task]]
+name = "wall"
+plugin = "virtual_fixture"
+parameters = { shape = "plane", origin = ["20 mm", "0 mm", "0 mm"], normal = [-1, 0, 0], frame = "gripper" }
+"#,
+    );
+    let out = dir.join("run");
+    let (s, csv) = run(&scene, &out);
+    assert_eq!(s["status_counts"]["solved"], 300, "{}", s["status_counts"]);
+    let d = csv_column(&csv, "wall.min_distance");
+    let wall = csv_column(&csv, "wall.active");
+    let total = csv_column(&csv, "active_rows");
+    let mut held = 0;
+    for k in 0..d.len() - 1 {
+        if d[k] > 1e-4 {
+            // Farther than one tick of the push (50 µm): the plane is not active.
+            assert_eq!(wall[k], 0.0, "row {k}: d = {} m, yet active", d[k]);
+        }
+        // On the plane over the whole tick: the fixture held the gripper there.
+        if d[k].abs() < 1e-12 && d[k + 1].abs() < 1e-12 {
+            held += 1;
+            assert_eq!(
+                wall[k], 1.0,
+                "row {k}: the plane holds the gripper, wall.active 0"
+            );
+            assert!(total[k] >= 1.0, "row {k}: active_rows {}", total[k]);
+        }
+    }
+    // The push reaches the plane at 0.64 s: about 230 rows on it.
+    assert!(
+        held > 200,
+        "the gripper sat on the plane for {held} rows only"
+    );
+    active_rows_add_up(&csv, &out.join("run.mcap"));
+}
+
+/// On the recorded scene the throat binds on 905 rows (its `min_distance` within 1e-12
+/// of 0 on a row and the next): `throat.active` counts its rows there, and every row's
+/// `active_rows` is at least the tasks' sum (in the log too).
+#[test]
+fn the_throat_is_active_where_it_binds_and_active_rows_add_up() {
+    let dir = temp_dir("teleop_active");
+    let (_, csv) = run(&scene(), &dir);
+    let d = csv_column(&csv, "throat.min_distance");
+    let throat = csv_column(&csv, "throat.active");
+    let mut bound = 0;
+    for k in 0..d.len() - 1 {
+        if d[k].abs() < 1e-12 && d[k + 1].abs() < 1e-12 {
+            bound += 1;
+            assert!(
+                throat[k] >= 1.0,
+                "row {k}: the throat binds, throat.active 0"
+            );
+        }
+    }
+    assert!(bound > 800, "the throat bound on {bound} rows only");
+    active_rows_add_up(&csv, &dir.join("run.mcap"));
+}
+
 #[test]
 fn an_operator_pushing_into_a_joint_limit_stops_the_joint_there_and_the_rest_goes_on() {
     // The SLU's bending θL limited to ≥ 35° (it starts at 45°; unlimited, the recording

@@ -116,7 +116,10 @@ pub struct TickOutcome {
     pub assembly_us: f64,
     /// Solver calls (all levels), µs.
     pub solve_us: f64,
-    /// Inequality rows, bounds and cones active at the answer (last level).
+    /// Rows active at the answer sent (0 when the tick holds): every inequality row,
+    /// bound and cone of the tasks that holds with equality (see [`ACTIVE_TOLERANCE`]),
+    /// and the held rows of the levels above (the last level's QP). Per task:
+    /// [`Controller::task_active`].
     pub active_rows: usize,
     /// Largest scaled violation of any row by the answer, independent of units:
     /// general rows `(h − g·x)/(|h| + ‖g‖₁‖x‖∞)`, bounds `(lb − x)/max(|lb|, |x|)`, cones
@@ -156,6 +159,12 @@ pub struct Controller {
     m_ineq: usize,
     cone_dims: Vec<usize>,
     has_bounds: bool,
+    /// Per general row of the tasks (the first `m_ineq` rows of every level), its task.
+    row_task: Vec<usize>,
+    /// Per cone, its task.
+    cone_task: Vec<usize>,
+    /// Per task, its rows, bounds and cones active at the last answer.
+    task_active: Vec<usize>,
     /// The operator's input per tool ([`Controller::bind_tools`]; one by default).
     inputs: Vec<crate::OperatorInput>,
     /// Per task, the tool whose input it sees (`None`: silence).
@@ -187,6 +196,17 @@ impl Controller {
             .flat_map(|t| t.model.shape().cone_dims.clone())
             .collect();
         let has_bounds = tasks.iter().any(|t| t.model.shape().bounds);
+        let row_task: Vec<usize> = tasks
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| std::iter::repeat_n(i, t.model.shape().inequality_rows))
+            .collect();
+        let cone_task: Vec<usize> = tasks
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| std::iter::repeat_n(i, t.model.shape().cone_dims.len()))
+            .collect();
+        let task_active = vec![0; tasks.len()];
         let mut level_ids: Vec<usize> = tasks
             .iter()
             .filter(|t| t.model.shape().objective_rows > 0)
@@ -240,6 +260,9 @@ impl Controller {
             m_ineq,
             cone_dims,
             has_bounds,
+            row_task,
+            cone_task,
+            task_active,
         })
     }
 
@@ -304,6 +327,18 @@ impl Controller {
     /// The latest rows each task wrote (outputs included), in task order.
     pub fn task_rows(&self) -> &[TaskRows] {
         &self.rows
+    }
+    /// Per task (in task order), its inequality rows, bounds and cones active at the last
+    /// tick's answer (all 0 when the tick held): what [`TickOutcome::active_rows`] counts,
+    /// less the held rows of higher levels. A bound that several tasks set to the same
+    /// value counts for the first of them.
+    pub fn task_active(&self) -> &[usize] {
+        &self.task_active
+    }
+    /// Whether task `i` can be active: it writes inequality rows, cones or bounds.
+    pub fn constrains(&self, i: usize) -> bool {
+        let s = self.tasks[i].model.shape();
+        s.inequality_rows > 0 || !s.cone_dims.is_empty() || s.bounds
     }
     /// The configuration.
     pub fn config(&self) -> &ControllerConfig {
@@ -432,7 +467,7 @@ impl Controller {
         let t0 = Instant::now();
         if !q.iter().all(|v| v.is_finite()) {
             sdot.fill(0.0);
-            return Ok(Self::refused("the state has a non-finite value".into()));
+            return Ok(self.refused("the state has a non-finite value".into()));
         }
         match self.eval(q, t, tick) {
             Ok(()) => {}
@@ -440,7 +475,7 @@ impl Controller {
             // the joints hold; it is not a reason to stop the program.
             Err(ControllerError::Chain(e @ ChainError::NonFinite { .. })) => {
                 sdot.fill(0.0);
-                return Ok(Self::refused(e.to_string()));
+                return Ok(self.refused(e.to_string()));
             }
             Err(e) => return Err(e),
         }
@@ -526,6 +561,7 @@ impl Controller {
             self.check(sdot)
         } else {
             sdot.fill(0.0);
+            self.task_active.fill(0);
             (0, 0.0)
         };
         if status == SolveStatus::Solved && max_violation > self.config.check_tolerance {
@@ -582,6 +618,11 @@ impl Controller {
             detail = msg.clone();
             status = SolveStatus::OverBudget(msg);
             sdot.fill(0.0);
+        }
+        if status != SolveStatus::Solved {
+            // Nothing of the answer is sent: no row is active at what is.
+            active_rows = 0;
+            self.task_active.fill(0);
         }
         let conflicting_tasks = match (&status, failed_level) {
             (SolveStatus::Infeasible, Some(k)) => self.conflicting_tasks(k),
@@ -744,7 +785,8 @@ impl Controller {
             .collect()
     }
 
-    fn refused(why: String) -> TickOutcome {
+    fn refused(&mut self, why: String) -> TickOutcome {
+        self.task_active.fill(0);
         TickOutcome {
             status: SolveStatus::Failed(why.clone()),
             detail: format!("tick refused: {why}"),
@@ -845,32 +887,52 @@ impl Controller {
     }
 
     /// Independent check of the last level's answer against every row of its QP:
-    /// (active rows, largest scaled violation). Each row is judged against its own scale
+    /// (active rows, largest scaled violation), and per task its active rows in
+    /// [`Controller::task_active`]. Each row is judged against its own scale
     /// (`|h| + ‖g‖₁‖x‖∞`); only when that refuses is the rounding floor added (see
     /// [`ROUNDING_FLOOR`]), so the common path costs one pass.
-    fn check(&self, x: &DVector<f64>) -> (usize, f64) {
-        let first = self.check_with(x, 0.0);
-        if first.1 <= self.config.check_tolerance {
-            return first;
-        }
+    fn check(&mut self, x: &DVector<f64>) -> (usize, f64) {
+        let mut per_task = std::mem::take(&mut self.task_active);
         let qp = &self.levels.last().expect("at least one level").qp;
-        self.check_with(x, ROUNDING_FLOOR * requested_rate(qp))
+        let rate = requested_rate(qp);
+        let mut result = self.check_with(x, 0.0, rate, &mut per_task);
+        if result.1 > self.config.check_tolerance {
+            result = self.check_with(x, ROUNDING_FLOOR * rate, rate, &mut per_task);
+        }
+        self.task_active = per_task;
+        result
     }
 
     /// [`Controller::check`] with `floor` added to the answer's size in every row's and
-    /// bound's scale.
-    fn check_with(&self, x: &DVector<f64>, floor: f64) -> (usize, f64) {
+    /// bound's scale; `rate` is the objective's [`requested_rate`], the scale below which
+    /// a row's slack is rounding (see [`ACTIVE_TOLERANCE`]). Fills `per_task`.
+    fn check_with(
+        &self,
+        x: &DVector<f64>,
+        floor: f64,
+        rate: f64,
+        per_task: &mut [usize],
+    ) -> (usize, f64) {
         let qp = &self.levels.last().expect("at least one level").qp;
+        per_task.fill(0);
         let xmax = x.amax() + floor;
+        // The answer's size for the activity test: the rates in play, the answer's or
+        // the objective's, whichever is larger (a row that holds the answer at zero
+        // against a requested rate is active up to that rate's rounding).
+        let xact = x.amax().max(rate);
         let mut worst = f64::NEG_INFINITY;
         let mut active = 0;
-        let act_tol = 1e-9;
-        let mut row = |i: usize, gx: f64, gabs: f64| {
+        let m_tasks = self.m_ineq;
+        let row_task = &self.row_task;
+        let mut row = |i: usize, gx: f64, gabs: f64, per_task: &mut [usize]| {
             let scale = nonzero(qp.h[i].abs() + gabs * xmax);
-            let v = (qp.h[i] - gx) / scale;
-            worst = worst.max(v);
-            if v.abs() <= act_tol {
+            let slack = qp.h[i] - gx;
+            worst = worst.max(slack / scale);
+            if slack.abs() <= ACTIVE_TOLERANCE * (qp.h[i].abs() + gabs * xact) {
                 active += 1;
+                if i < m_tasks {
+                    per_task[row_task[i]] += 1;
+                }
             }
         };
         // g·x and ‖g‖₁ of the rows, four rows at a time over G's contiguous columns (a
@@ -886,31 +948,42 @@ impl Controller {
             while i + 4 <= m {
                 let (sx, sa) = row_sums::<4>(g, ldg, i, x.as_slice());
                 for t in 0..4 {
-                    row(i + t, sx[t], sa[t]);
+                    row(i + t, sx[t], sa[t], per_task);
                 }
                 i += 4;
             }
             while i < m {
                 let (sx, sa) = row_sums::<1>(g, ldg, i, x.as_slice());
-                row(i, sx[0], sa[0]);
+                row(i, sx[0], sa[0], per_task);
                 i += 1;
             }
         }
         for j in 0..x.len() {
-            for (bound, sign) in [(qp.lb[j], 1.0), (qp.ub[j], -1.0)] {
+            for (bound, sign, lower) in [(qp.lb[j], 1.0, true), (qp.ub[j], -1.0, false)] {
                 if bound.is_finite() {
                     let v = sign * (bound - x[j]) / nonzero(bound.abs().max(x[j].abs()) + floor);
                     worst = worst.max(v);
-                    if v.abs() <= act_tol {
+                    let size = bound.abs().max(x[j].abs()).max(rate);
+                    if (bound - x[j]).abs() <= ACTIVE_TOLERANCE * size {
                         active += 1;
+                        // The bound is the tightest of the tasks' (assemble_shared): it
+                        // is the first task's that set exactly this value.
+                        let owner = self.rows.iter().position(|r| {
+                            let b = if lower { r.lower[j] } else { r.upper[j] };
+                            b.to_bits() == bound.to_bits()
+                        });
+                        if let Some(t) = owner {
+                            per_task[t] += 1;
+                        }
                     }
                 }
             }
         }
         let mut r0 = 0;
-        for &k in &qp.cone_dims {
+        for (c, &k) in qp.cone_dims.iter().enumerate() {
             let mut t = qp.d[r0];
             let mut vv = 0.0;
+            let mut c0 = 0.0;
             for i in 0..k {
                 let val: f64 =
                     qp.c.row(r0 + i)
@@ -921,6 +994,7 @@ impl Controller {
                         + qp.d[r0 + i];
                 if i == 0 {
                     t = val;
+                    c0 = qp.c.row(r0).iter().map(|a| a.abs()).sum::<f64>();
                 } else {
                     vv += val * val;
                 }
@@ -928,14 +1002,25 @@ impl Controller {
             let norm = vv.sqrt();
             let v = (norm - t) / nonzero(t.abs() + norm);
             worst = worst.max(v);
-            if v.abs() <= act_tol {
+            if (norm - t).abs() <= ACTIVE_TOLERANCE * (t.abs() + norm + c0 * xact) {
                 active += 1;
+                per_task[self.cone_task[c]] += 1;
             }
             r0 += k;
         }
         (active, if worst.is_finite() { worst } else { 0.0 })
     }
 }
+
+/// When a row counts as active at an answer x: its slack `|h − g·x|` is at most this
+/// fraction of `|h| + ‖g‖₁·max(‖x‖∞, r)`, with r the rate the objective asks for
+/// ([`requested_rate`]); a bound's `|b − xⱼ|` of `max(|b|, |xⱼ|, r)`; a cone's
+/// `|‖v‖ − t|` of `|t| + ‖v‖ + ‖c₀‖₁·max(‖x‖∞, r)`. With r in the scale a row that holds the
+/// answer at (rounding-sized) zero against a requested rate counts: a fixture that stops
+/// an operator's push leaves ṡ ≈ 10⁻¹² with a slack of 10⁻¹⁹ (ε × the push), which
+/// against `‖g‖₁‖x‖∞` alone read as 10⁻⁷ and was not counted (`active_rows` 0 while the
+/// plane held the gripper on it).
+pub const ACTIVE_TOLERANCE: f64 = 1e-9;
 
 /// The row check's floor, relative to the rates the objective asks for
 /// ([`requested_rate`]): a row `g·x ≥ h` is judged against `|h| + ‖g‖₁(‖x‖∞ + floor)`.

@@ -98,6 +98,10 @@ pub struct Launch {
     pub joints: Vec<(String, Motion)>,
     /// The task outputs the records carry (at most [`fulcrum_runtime::MAX_OUTPUTS`]).
     pub outputs: Vec<String>,
+    /// The tasks whose active rows the records carry, in their order
+    /// ([`fulcrum_runtime::runner::active_task_indices`]): those with inequality rows,
+    /// cones or bounds.
+    pub active_tasks: Vec<String>,
     /// Real time (true) or lockstep.
     pub realtime: bool,
     /// Things the user should know before the run starts (e.g. real time forced).
@@ -496,6 +500,10 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         .into_iter()
         .take(fulcrum_runtime::MAX_OUTPUTS)
         .collect();
+    let active_tasks: Vec<String> = fulcrum_runtime::runner::active_task_indices(&controller)
+        .into_iter()
+        .map(|i| controller.tasks()[i].name.clone())
+        .collect();
     let duration = o.duration.unwrap_or(optimizer.duration);
     let config = RunConfig {
         optimizer_dt: optimizer.dt,
@@ -538,6 +546,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         },
         joints,
         outputs,
+        active_tasks,
         realtime,
         notes,
         input: make_input(&scene, input, false)?,

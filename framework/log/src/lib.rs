@@ -18,7 +18,9 @@
 //!   drift_norm, rotation: [r11, r12, .., r33]}` in the world frame, drift from the start point
 //!   (m), rotation the gripper's orientation `R_world_gripper`, row-major
 //! - `/tasks/outputs`: `{t, <task>.<output>: value, ...}` (the suture's `drift`, ...)
-//! - `/solver`: `{t, tick, status, active_rows, solve_us}`
+//! - `/solver`: `{t, tick, status, active_rows, active: {<task>: rows, ...}, solve_us}`
+//!   (`active`: per task with inequality rows, cones or bounds, its rows active at the
+//!   answer)
 //! - `/operating_state`: `{t, state, reason}`, on each change (CRTK: ENABLED, DISABLED, FAULT)
 //! - `/faults`: `{t, message}`
 //! - `/events`: live parameter changes; `/input`: operator commands as they arrived
@@ -69,6 +71,9 @@ pub struct Layout {
     pub joints: Vec<String>,
     /// Task output names (`task.output`), in the order of [`TickLog::outputs`].
     pub outputs: Vec<String>,
+    /// The tasks with inequality rows, cones or bounds, in the order of
+    /// [`TickLog::task_active`].
+    pub active_tasks: Vec<String>,
     /// The SI unit of each joint (`m` or `rad`).
     pub joint_units: Vec<String>,
     /// Whether there are measured joints (a run with a backend).
@@ -106,6 +111,8 @@ pub struct TickLog<'a> {
     pub status: &'a str,
     /// Active rows at the answer.
     pub active_rows: usize,
+    /// Per task of [`Layout::active_tasks`], its rows active at the answer.
+    pub task_active: &'a [u32],
     /// Solver wall time, µs.
     pub solve_us: f64,
     /// Task outputs, in [`Layout::outputs`] order.
@@ -289,12 +296,17 @@ impl RunLog {
             &json!({"type": "object", "title": "fulcrum.TaskOutputs",
                 "description": "task telemetry outputs, SI", "properties": props}),
         )?;
+        let mut active = Map::new();
+        for t in &self.layout.active_tasks {
+            active.insert(t.clone(), json!({"type": "integer"}));
+        }
         let solver = self.channel(
             "/solver",
             "fulcrum.Solve",
             &json!({"type": "object", "title": "fulcrum.Solve", "properties": {
                 "t": {"type": "number"}, "tick": {"type": "integer"},
                 "status": {"type": "string"}, "active_rows": {"type": "integer"},
+                "active": {"type": "object", "description": "per task with inequality rows, cones or bounds, its rows active at the answer", "properties": active},
                 "solve_us": {"type": "number"}}}),
         )?;
         let state = self.channel(
@@ -411,8 +423,12 @@ impl RunLog {
             o.insert(name.clone(), json!(x));
         }
         self.put(self.ids.outputs, k.t, &Value::Object(o))?;
+        let mut active = Map::new();
+        for (name, a) in self.layout.active_tasks.iter().zip(k.task_active) {
+            active.insert(name.clone(), json!(a));
+        }
         let v = json!({"t": k.t, "tick": k.tick, "status": k.status,
-            "active_rows": k.active_rows, "solve_us": k.solve_us});
+            "active_rows": k.active_rows, "active": active, "solve_us": k.solve_us});
         self.put(self.ids.solver, k.t, &v)?;
         self.ticks += 1;
         if self.ticks.is_multiple_of(FLUSH_EVERY) {

@@ -19,6 +19,7 @@ fn layout(measured: bool) -> Layout {
     Layout {
         joints: vec!["d1".into(), "theta4".into()],
         outputs: vec!["suture.drift".into()],
+        active_tasks: vec!["suture".into()],
         joint_units: vec!["m".into(), "rad".into()],
         measured,
         scene: "unit".into(),
@@ -42,6 +43,7 @@ fn tick(log: &mut RunLog, i: u64, measured: bool) {
         rotation_measured: measured.then_some([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
         status: "solved",
         active_rows: 3,
+        task_active: &[3],
         solve_us: 12.5,
         outputs: &[1e-9 * t],
     })

@@ -43,6 +43,7 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
     let layout = Layout {
         joints: (0..8).map(|j| format!("q{j}")).collect(),
         outputs: vec!["suture.drift".into(), "suture.angle".into()],
+        active_tasks: vec!["suture".into()],
         joint_units: vec!["m".into(); 8],
         measured: true,
         scene: "heap".into(),
@@ -71,6 +72,7 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
             rotation_measured: Some([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
             status: "solved",
             active_rows: 3,
+            task_active: &[3],
             solve_us: 12.5,
             outputs: &[1e-9, 0.5],
         })

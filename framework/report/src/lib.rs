@@ -36,9 +36,10 @@ pub use rows::{write_atomically, OutDir, RowWriter};
 /// (a 90 s run at 100 Hz keeps all of its 9001 rows).
 pub const PLOT_POINTS: usize = 10_000;
 
-/// The trajectory.csv header: `t`, the joints, the gripper position and drift,
-/// `active_rows`, `status`, then `extra` columns (e.g. the operating state), then the task
-/// outputs as `TASK.OUTPUT`.
+/// The trajectory.csv header up to the task outputs: `t`, the joints, the gripper
+/// position and drift, `active_rows`, `status`, then `extra` columns (e.g. the operating
+/// state), then the task outputs as `TASK.OUTPUT`. [`Reporter::create`] adds the measured
+/// columns (a run with a backend) and, last, each constraining task's `TASK.active`.
 pub fn trajectory_header(
     joints: &[(String, Motion)],
     extra: &[&str],
@@ -82,6 +83,9 @@ pub struct Layout {
     pub joints: Vec<(String, Motion)>,
     /// The task outputs the records carry.
     pub outputs: Vec<String>,
+    /// The tasks whose active rows the records carry (those with inequality rows, cones
+    /// or bounds): trajectory.csv's `TASK.active` columns, the log's `/solver` `active`.
+    pub active_tasks: Vec<String>,
     /// Whether the measured columns and channels are written (false over the ideal
     /// backend, where they equal the commanded ones).
     pub measured: bool,
@@ -104,6 +108,7 @@ impl Layout {
             scene: scene.to_string(),
             joints: launch.joints.clone(),
             outputs: launch.outputs.clone(),
+            active_tasks: launch.active_tasks.clone(),
             measured: !launch.backend.ideal,
             progress: std::io::stderr().is_terminal().then_some(ticks),
             ticks,
@@ -151,6 +156,8 @@ impl Reporter {
                 .map(String::from),
             );
         }
+        // Last, so that every other column keeps its place.
+        header.extend(layout.active_tasks.iter().map(|t| format!("{t}.active")));
         let io = |name: &str, e: std::io::Error| format!("{}: {e}", out.join(name).display());
         writeln!(traj, "{}", header.join(",")).map_err(|e| io("trajectory.csv", e))?;
         // Wall-clock times go to their own file: trajectory.csv holds only what the run
@@ -167,6 +174,7 @@ impl Reporter {
                     .map(|(_, m)| m.unit().to_string())
                     .collect(),
                 outputs: layout.outputs.clone(),
+                active_tasks: layout.active_tasks.clone(),
                 measured: layout.measured,
                 scene: layout.scene.clone(),
                 ticks: layout.ticks,
@@ -295,6 +303,10 @@ impl Sink for Reporter {
             }
             let _ = write!(line, ",{},{},{},{}", dm.x, dm.y, dm.z, dm.norm());
         }
+        let active = &r.task_active[..self.layout.active_tasks.len()];
+        for v in active {
+            let _ = write!(line, ",{v}");
+        }
         line.push('\n');
         if let Err(e) = self.traj.write_all(line.as_bytes()) {
             self.fail("trajectory.csv", e);
@@ -324,6 +336,7 @@ impl Sink for Reporter {
                 rotation_measured: self.layout.measured.then_some(r.rotation_meas),
                 status,
                 active_rows: r.active_rows,
+                task_active: active,
                 solve_us: r.solve_us,
                 outputs: &r.outputs[..k],
             })

@@ -29,6 +29,10 @@ use crate::servo::{Fault, OperatingState, Segment, Servo, MAX_DOF};
 /// Most task outputs a telemetry record carries.
 pub const MAX_OUTPUTS: usize = 16;
 
+/// Most tasks whose active rows a telemetry record carries (the tasks with inequality
+/// rows, cones or bounds, in task order).
+pub const MAX_ACTIVE_TASKS: usize = 32;
+
 /// Where the optimizer plans from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PlanBasis {
@@ -113,6 +117,9 @@ pub struct Record {
     pub state: OperatingState,
     /// Active rows at the answer.
     pub active_rows: usize,
+    /// Per task with inequality rows, cones or bounds (in task order, the first
+    /// [`MAX_ACTIVE_TASKS`]), its rows active at the answer.
+    pub task_active: [u32; MAX_ACTIVE_TASKS],
     /// Solver time, µs (wall clock: not deterministic).
     pub solve_us: f64,
     /// Chain evaluation and tick buffers, µs (wall clock).
@@ -281,6 +288,8 @@ struct Optimizer {
     max_failures: u32,
     basis: PlanBasis,
     n_outputs: usize,
+    /// The tasks whose active rows the records carry (see [`Record::task_active`]).
+    active_tasks: Vec<usize>,
     status_counts: [u64; 5],
     primary_failures: u64,
     fallback_successes: u64,
@@ -350,6 +359,7 @@ impl Optimizer {
             status: 0,
             state: servo_state,
             active_rows: 0,
+            task_active: [0; MAX_ACTIVE_TASKS],
             solve_us: 0.0,
             kinematics_us: 0.0,
             assembly_us: 0.0,
@@ -433,6 +443,10 @@ impl Optimizer {
         rec.gripper_cmd = [pc.x, pc.y, pc.z];
         rec.rotation_cmd = rotation_rows(pose);
         rec.active_rows = outcome.active_rows;
+        let per_task = self.controller.task_active();
+        for (slot, &i) in rec.task_active.iter_mut().zip(&self.active_tasks) {
+            *slot = per_task[i] as u32;
+        }
         rec.solve_us = outcome.solve_us;
         rec.kinematics_us = outcome.kinematics_us;
         rec.assembly_us = outcome.assembly_us;
@@ -652,6 +666,7 @@ impl Optimizer {
             status,
             state,
             active_rows: 0,
+            task_active: [0; MAX_ACTIVE_TASKS],
             solve_us: 0.0,
             kinematics_us: 0.0,
             assembly_us: 0.0,
@@ -679,6 +694,15 @@ impl Optimizer {
         }
         rec
     }
+}
+
+/// The tasks (indices, in task order) whose active rows the records carry: those with
+/// inequality rows, cones or bounds, at most [`MAX_ACTIVE_TASKS`].
+pub fn active_task_indices(controller: &Controller) -> Vec<usize> {
+    (0..controller.tasks().len())
+        .filter(|&i| controller.constrains(i))
+        .take(MAX_ACTIVE_TASKS)
+        .collect()
 }
 
 /// Receives telemetry records off the real-time path (CSV writers and the like).
@@ -866,6 +890,7 @@ pub fn run(
         .map(|t| t.model.shape().outputs.len())
         .sum::<usize>()
         .min(MAX_OUTPUTS);
+    let active_tasks = active_task_indices(&controller);
     // The robot starts where it is: the plan is seeded from the first measurement (a
     // simulated backend starts at the scene's start state; a real robot may not be there).
     servo.activate(0.0).map_err(|f| f.message)?;
@@ -895,6 +920,7 @@ pub fn run(
         max_failures: config.max_qp_failures.max(1),
         basis: config.basis,
         n_outputs,
+        active_tasks,
         status_counts: [0; 5],
         primary_failures: 0,
         fallback_successes: 0,
