@@ -92,16 +92,21 @@ pub fn resolve_plugin(
 }
 
 /// Loads the robots of `scene` and composes the chain.
-pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Diagnostic> {
+/// Every `[[robot]]` resolved, validated and created, as the chain's links (mounted as the
+/// scene says) and what the report says of each.
+fn build_robots(
+    scene: &Scene,
+    registry: &mut Registry,
+    search: &[PathBuf],
+) -> Result<(Vec<Link>, Vec<RobotInstance>), Diagnostic> {
     let src = &scene.source;
-    let search = default_search_path(&scene.plugin_path);
     let mut links = Vec::new();
     let mut robots = Vec::new();
     for r in &scene.robots {
         let lib = resolve_plugin(
             scene,
             registry,
-            &search,
+            search,
             &r.plugin.0,
             r.plugin.1.clone(),
             PluginKind::Robot,
@@ -129,20 +134,12 @@ pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Dia
             on: r.mount.on.as_ref().map(|(name, _)| name.clone()),
         });
     }
-    let mut chain = Chain::new(links).map_err(|e| {
-        // Located at the robot's `on` when the mount is at fault.
-        let span = match &e {
-            fulcrum_core::ChainError::UnknownMount { robot, .. } => scene
-                .robots
-                .iter()
-                .find(|r| &r.name.0 == robot)
-                .and_then(|r| r.mount.on.as_ref().map(|(_, s)| s.clone())),
-            _ => None,
-        };
-        src.error(span.unwrap_or(0..0), e.to_string(), None)
-    })?;
+    Ok((links, robots))
+}
 
-    // Limit overrides, per robot, by the robot's own coordinate names.
+/// The scene's limit overrides, per robot, by the robot's own coordinate names.
+fn apply_limits(scene: &Scene, chain: &mut Chain) -> Result<(), Diagnostic> {
+    let src = &scene.source;
     for (li, r) in scene.robots.iter().enumerate() {
         let jr = chain.link_joint_range(li);
         let ar = chain.link_actuator_range(li);
@@ -196,7 +193,13 @@ pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Dia
         }
     }
 
-    // Start state.
+    Ok(())
+}
+
+/// The start state, every joint within its limits (a joint the scene does not name starts
+/// at 0).
+fn start_state(scene: &Scene, chain: &Chain) -> Result<Vec<f64>, Diagnostic> {
+    let src = &scene.source;
     let mut start = vec![0.0; chain.dof()];
 
     for (li, r) in scene.robots.iter().enumerate() {
@@ -244,6 +247,28 @@ pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Dia
             }
         }
     }
+    Ok(start)
+}
+
+pub fn assemble(scene: &Scene, registry: &mut Registry) -> Result<Assembled, Diagnostic> {
+    let src = &scene.source;
+    let search = default_search_path(&scene.plugin_path);
+    let (links, robots) = build_robots(scene, registry, &search)?;
+    let mut chain = Chain::new(links).map_err(|e| {
+        // Located at the robot's `on` when the mount is at fault.
+        let span = match &e {
+            fulcrum_core::ChainError::UnknownMount { robot, .. } => scene
+                .robots
+                .iter()
+                .find(|r| &r.name.0 == robot)
+                .and_then(|r| r.mount.on.as_ref().map(|(_, s)| s.clone())),
+            _ => None,
+        };
+        src.error(span.unwrap_or(0..0), e.to_string(), None)
+    })?;
+
+    apply_limits(scene, &mut chain)?;
+    let start = start_state(scene, &chain)?;
     Ok(Assembled {
         chain,
         robots,
