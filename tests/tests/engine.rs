@@ -18,6 +18,67 @@ fn excursion(s: &Value, j: &str) -> f64 {
     s["joint_excursion"][j].as_f64().unwrap()
 }
 
+/// Every tolerance below is this many times the figure docs/engine.md ("Results") gives
+/// for it (issue 21 item 9: a test asserts what the docs claim, with a stated margin).
+/// The runs are deterministic; the margin is for a change of rounding, not of behaviour.
+const MARGIN: f64 = 10.0;
+
+/// `measured ≤ MARGIN · documented`, printing both.
+fn within(what: &str, measured: f64, documented: f64) {
+    println!("{what}: {measured:e} (docs/engine.md: {documented:e})");
+    assert!(
+        measured <= MARGIN * documented,
+        "{what}: {measured:e}, more than {MARGIN} × the documented {documented:e}"
+    );
+}
+
+/// Fig. 7's figures per solver as docs/engine.md gives them: the largest drift, m; the
+/// error of the 90° rotation, and of θ6's and δ's 90°, deg; the largest excursion of the
+/// joints that should not move, m and rad.
+struct Fig7 {
+    drift: f64,
+    rotation_deg: f64,
+    joints_deg: f64,
+    still_m: f64,
+    still_rad: f64,
+}
+
+const FIG7_DENSE: Fig7 = Fig7 {
+    drift: 1.4e-15,
+    rotation_deg: 2.8e-10,
+    joints_deg: 1.2e-8,
+    still_m: 1.8e-11,
+    still_rad: 1.4e-10,
+};
+
+const FIG7_CLARABEL: Fig7 = Fig7 {
+    drift: 3.7e-15,
+    rotation_deg: 2.9e-10,
+    joints_deg: 3.6e-8,
+    still_m: 5.5e-11,
+    still_rad: 4.4e-10,
+};
+
+/// The independent row check of a run: no tick refused, and its largest scaled violation
+/// within [`MARGIN`] of the documented figure (negative: every row held with room).
+fn row_check(s: &Value, what: &str, documented: f64) {
+    let rc = &s["row_check"];
+    assert_eq!(rc["ticks_refused"], 0, "{what}: {rc}");
+    let v = rc["max_scaled_violation"].as_f64().unwrap();
+    println!("{what}: row check's largest scaled violation {v:e} (docs/engine.md: {documented:e})");
+    if documented < 0.0 {
+        assert!(
+            v <= documented / MARGIN,
+            "{what}: {v:e}, documented {documented:e}"
+        );
+    } else {
+        assert!(
+            v <= MARGIN * documented,
+            "{what}: {v:e}, documented {documented:e}"
+        );
+    }
+}
+
 #[test]
 fn suture_slu_reproduces_fig_7_with_the_dense_solver() {
     suture_slu_fig_7("dense");
@@ -29,6 +90,11 @@ fn suture_slu_reproduces_fig_7_with_clarabel() {
 }
 
 fn suture_slu_fig_7(solver: &str) {
+    let fig = if solver == "dense" {
+        FIG7_DENSE
+    } else {
+        FIG7_CLARABEL
+    };
     let (out, s) = run_scene(
         &repo_root().join("tasks/suture_slu.toml"),
         &format!("slu_{solver}"),
@@ -38,25 +104,41 @@ fn suture_slu_fig_7(solver: &str) {
     assert_eq!(s["ticks"], 9000);
     assert_eq!(s["rows_per_tick"], 86);
     assert_eq!(s["status_counts"]["solved"], 9000, "{}", s["status_counts"]);
-    // The paper: the centre stays within 1e-9 mm.
-    let drift = s["max_drift_m"].as_f64().unwrap();
-    assert!(drift <= 1e-12, "max drift {drift} m");
-    // 90° about the suture axis, within 1e-6°.
+    // The paper: the centre stays within 1e-9 mm; here within a few 1e-15 m.
+    within(
+        &format!("{solver}: drift, m"),
+        s["max_drift_m"].as_f64().unwrap(),
+        fig.drift,
+    );
+    // 90° about the suture axis.
     let rot = s["rotation_rad"].as_f64().unwrap().to_degrees();
-    assert!((rot - 90.0).abs() <= 1e-6, "rotation {rot} deg");
+    within(
+        &format!("{solver}: rotation − 90°, deg"),
+        (rot - 90.0).abs(),
+        fig.rotation_deg,
+    );
     for j in ["theta6", "delta"] {
         let e = excursion(&s, j).to_degrees();
-        assert!((e - 90.0).abs() <= 1e-6, "{j} moved {e} deg");
-    }
-    for j in ["d1", "d2", "d3", "theta4", "theta5", "theta_l"] {
-        let e = excursion(&s, j);
-        assert!(
-            e < 1e-6 * if j.starts_with('d') { 1e-3 } else { 1.0 },
-            "{j} moved {e} (SI)"
+        within(
+            &format!("{solver}: {j} − 90°, deg"),
+            (e - 90.0).abs(),
+            fig.joints_deg,
         );
     }
-    // The independent check: every tick's answer satisfies every row.
-    assert!(s["row_check"]["max_scaled_violation"].as_f64().unwrap() <= 1e-6);
+    for j in ["d1", "d2", "d3", "theta4", "theta5", "theta_l"] {
+        let (limit, unit) = if j.starts_with('d') {
+            (fig.still_m, "m")
+        } else {
+            (fig.still_rad, "rad")
+        };
+        within(
+            &format!("{solver}: {j} moved, {unit}"),
+            excursion(&s, j),
+            limit,
+        );
+    }
+    // The independent check: every tick's answer satisfies every row, with room.
+    row_check(&s, solver, -3.0e-4);
     for f in [
         "trajectory.csv",
         "joints.png",
@@ -98,8 +180,10 @@ fn the_same_scene_in_mm_and_in_m_gives_the_same_motion() {
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
+    // To the bit (docs/engine.md: "the same motion"; measured 0 difference): the scene's
+    // units are converted to SI once, at load, into the same doubles.
     for (i, (x, y)) in qa.iter().zip(&qb).enumerate() {
-        assert!((x - y).abs() <= 1e-12, "joint {i}: {x} vs {y}");
+        assert_eq!(x.to_bits(), y.to_bits(), "joint {i}: {x} vs {y}");
     }
     assert_eq!(a["rows_per_tick"], b["rows_per_tick"]);
 }
@@ -112,7 +196,16 @@ fn the_same_scene_in_mm_and_in_m_gives_the_same_motion() {
 /// weighted objective rows have the same values in both (W·r is unit-free), so
 /// P_SI = D⁻¹ P_mm D⁻¹ and q_SI = D⁻¹ q_mm; the general rows are linear velocities (mm/s vs
 /// m/s), so G_SI = 10⁻³ G_mm D⁻¹ and h_SI = 10⁻³ h_mm; bounds lb_SI = D lb_mm.
-fn reproduces_corpus(scene: &str, corpus: &str, name: &str, solver: &str) {
+/// How far our run's QPs are from the corpus, as docs/engine.md gives it per scene and
+/// solver: the state (SI), P and G (relative), the answer (relative).
+struct CorpusFigures {
+    s: f64,
+    p: f64,
+    g: f64,
+    x: f64,
+}
+
+fn reproduces_corpus(scene: &str, corpus: &str, name: &str, solver: &str, fig: CorpusFigures) {
     let corpus = repo_root().join("tests/qp-corpus").join(corpus);
     assert!(
         corpus.is_file(),
@@ -196,11 +289,10 @@ fn reproduces_corpus(scene: &str, corpus: &str, name: &str, solver: &str) {
             .collect();
         worst_x = worst_x.max(fulcrum_core::qpfile::relative_error(x, &xr));
     }
-    println!("{name}: worst |Δs| {worst_s:e} (SI), P rel {worst_p:e}, G rel {worst_g:e}, x rel {worst_x:e}");
-    assert!(worst_s <= 1e-9, "state differs by {worst_s:e}");
-    assert!(worst_p <= 1e-9, "P differs by {worst_p:e} relative");
-    assert!(worst_g <= 1e-9, "G differs by {worst_g:e} relative");
-    assert!(worst_x <= 1e-6, "answers differ by {worst_x:e} relative");
+    within(&format!("{name}: worst |Δs| (SI)"), worst_s, fig.s);
+    within(&format!("{name}: P, relative"), worst_p, fig.p);
+    within(&format!("{name}: G, relative"), worst_g, fig.g);
+    within(&format!("{name}: x, relative"), worst_x, fig.x);
 }
 
 #[test]
@@ -210,12 +302,24 @@ fn slu_run_reproduces_the_reference_corpus() {
         "slu_instances.json",
         "corpus_slu_dense",
         "dense",
+        CorpusFigures {
+            s: 2.5e-12,
+            p: 2.5e-13,
+            g: 1.3e-11,
+            x: 4.4e-11,
+        },
     );
     reproduces_corpus(
         "tasks/suture_slu.toml",
         "slu_instances.json",
         "corpus_slu_clarabel",
         "clarabel",
+        CorpusFigures {
+            s: 2.2e-11,
+            p: 2.2e-12,
+            g: 1.2e-10,
+            x: 1.1e-10,
+        },
     );
 }
 
@@ -294,24 +398,29 @@ fn the_channel_scene_makes_its_fixtures_bind() {
         s["status_counts"]
     );
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    for fixture in ["throat.min_distance", "lump.min_distance"] {
+    // docs/engine.md: the throat is active on 903 of 1500 ticks, the sphere on 461 (a
+    // count of ticks: ±2 % for a change of rounding at the edge of |d| < 1 µm); neither is
+    // crossed (closest 2.0·10⁻¹⁵ m and 6.1·10⁻⁹ m; 10⁻¹⁴ m allowed, ten times the first:
+    // rounding of a distance at the 0.1 m scale of the scene, not a crossing).
+    for (fixture, ticks_bound) in [("throat.min_distance", 903), ("lump.min_distance", 461)] {
         let d = column(&csv, fixture);
         let bound = d.iter().filter(|v| v.abs() < 1e-6).count();
         let worst = d.iter().copied().fold(f64::INFINITY, f64::min);
-        println!("{fixture}: active (|d| < 1 µm) on {bound} ticks, min {worst:e} m");
-        // Binds for a good part of the run…
-        assert!(bound > 100, "{fixture} bound on only {bound} ticks");
-        // …and is never crossed by more than the linearization error of one tick.
-        assert!(worst > -1e-5, "{fixture} violated by {worst} m");
+        println!("{fixture}: active (|d| < 1 µm) on {bound} ticks (docs: {ticks_bound}), min {worst:e} m");
+        assert!(
+            bound.abs_diff(ticks_bound) * 50 <= ticks_bound,
+            "{fixture} bound on {bound} ticks, the docs say {ticks_bound}"
+        );
+        assert!(worst >= -1e-14, "{fixture} crossed by {worst} m");
     }
-    // The SLU does the reaching the shaft may not: it bends a lot, the shaft barely moves.
-    assert!(
-        s["joint_excursion"]["theta_l"]
-            .as_f64()
-            .unwrap()
-            .to_degrees()
-            > 20.0
-    );
+    // The SLU does the reaching the shaft may not: it bends 34.92° (docs/engine.md; to
+    // 0.05°, ten times the last digit's rounding), the shaft barely moves.
+    let theta_l = s["joint_excursion"]["theta_l"]
+        .as_f64()
+        .unwrap()
+        .to_degrees();
+    println!("channel: theta_l bends {theta_l}°");
+    assert!((theta_l - 34.92).abs() <= 0.05, "theta_l bent {theta_l}°");
 }
 
 #[test]
@@ -321,12 +430,24 @@ fn rigid_run_reproduces_the_reference_corpus() {
         "rigid_instances.json",
         "corpus_rigid_dense",
         "dense",
+        CorpusFigures {
+            s: 3.2e-13,
+            p: 8.1e-14,
+            g: 2.5e-12,
+            x: 1.2e-11,
+        },
     );
     reproduces_corpus(
         "tasks/suture_rigid.toml",
         "rigid_instances.json",
         "corpus_rigid_clarabel",
         "clarabel",
+        CorpusFigures {
+            s: 6.6e-13,
+            p: 1.7e-13,
+            g: 5.1e-12,
+            x: 2.5e-11,
+        },
     );
 }
 
@@ -352,23 +473,41 @@ fn suture_rigid_reproduces_fig_8_with_facets_and_with_the_cone() {
 fn fig_8(s: &Value, eps: f64) {
     assert_eq!(s["rows_per_tick"], 76);
     assert_eq!(s["status_counts"]["solved"], 9000, "{}", s["status_counts"]);
-    // The LARS must move a lot (Fig. 8): tens of mm and tens of degrees.
-    for j in ["d1", "d2", "d3"] {
-        let e = excursion(s, j) * 1e3;
-        assert!(e > 10.0, "{j} moved only {e} mm");
+    let solver = s["solver"].as_str().unwrap();
+    // The LARS must move a lot (Fig. 8): the excursions docs/engine.md gives (both solvers
+    // agree to 10⁻⁸), to 0.05 mm or 0.05° (ten times the rounding of their last digit).
+    for (j, mm_or_deg) in [
+        ("d1", 59.95),
+        ("d2", 87.46),
+        ("d3", 59.96),
+        ("theta4", 43.47),
+        ("theta5", 44.98),
+        ("theta6", 89.04),
+    ] {
+        let e = if j.starts_with('d') {
+            excursion(s, j) * 1e3
+        } else {
+            excursion(s, j).to_degrees()
+        };
+        println!("{solver}: {j} moved {e} (docs/engine.md: {mm_or_deg})");
+        assert!(
+            (e - mm_or_deg).abs() <= 0.05,
+            "{solver}: {j} moved {e}, docs/engine.md says {mm_or_deg}"
+        );
     }
-    for j in ["theta4", "theta5"] {
-        let e = excursion(s, j).to_degrees();
-        assert!(e > 10.0, "{j} moved only {e} deg");
-    }
-    // The facet polytope overshoots the sphere: up to ε/cos(π/8) ≈ 1.08 ε.
-    let drift = s["max_drift_m"].as_f64().unwrap();
-    assert!(drift <= 1.1 * eps, "facets: drift {drift}");
+    // The facet polytope overshoots the sphere: ε/cos(π/8) = 1.0824 ε plus one tick's
+    // linearization error; measured 1.0918 ε (to 5·10⁻⁴ ε, ten times its last digit's
+    // rounding).
+    let drift = s["max_drift_m"].as_f64().unwrap() / eps;
     assert!(
-        drift > eps,
-        "facets: drift {drift} never reached ε, the sphere never bound"
+        (drift - 1.0918).abs() <= 5e-4,
+        "{solver}, facets: drift {drift} ε, docs/engine.md says 1.0918 ε"
     );
-    assert!(s["row_check"]["max_scaled_violation"].as_f64().unwrap() <= 1e-6);
+    row_check(
+        s,
+        &format!("rigid, {solver}"),
+        if solver == "dense" { 3.6e-11 } else { 4.7e-12 },
+    );
 }
 
 fn cone_run(drift: f64, eps: f64) {
@@ -394,10 +533,19 @@ fn cone_run(drift: f64, eps: f64) {
         drift / eps,
         drift_c / eps
     );
-    assert!(lin > 0.0 && lin < 0.05 * eps, "linearization error {lin}");
+    // docs/engine.md: 1.35·10⁻⁹ m and 1.0135 ε (to ten times their last digit's rounding).
+    assert!(
+        (lin - 1.35e-9).abs() <= 5e-11,
+        "linearization error {lin}, docs/engine.md says 1.35e-9 m"
+    );
     assert!(
         drift_c <= eps + lin + 1e-15,
         "cone: drift {drift_c} > ε + {lin}"
+    );
+    assert!(
+        (drift_c / eps - 1.0135).abs() <= 5e-4,
+        "cone: drift {} ε, docs/engine.md says 1.0135 ε",
+        drift_c / eps
     );
 }
 
@@ -434,6 +582,7 @@ fn dumped_qps_replay_with_fulcrum_qp() {
     assert_eq!(v["solver"], "clarabel");
     let list = v["instances"].as_array().unwrap();
     assert_eq!(list.len(), 20);
+    let mut worst = 0.0f64;
     for (k, (r, i)) in list.iter().zip(&inst).enumerate() {
         assert_eq!(r["status"], "solved");
         assert!(r["solve_us"].as_f64().unwrap() > 0.0);
@@ -443,10 +592,14 @@ fn dumped_qps_replay_with_fulcrum_qp() {
             .iter()
             .map(|v| v.as_f64().unwrap())
             .collect();
+        // Replayed with clarabel against the run's dense answers: docs/engine.md gives
+        // the worst, 1.3·10⁻¹¹ relative.
         let e = fulcrum_core::qpfile::relative_error(&x, i.x.as_ref().unwrap());
+        worst = worst.max(e);
         assert!(
-            e < 1e-6,
+            e <= MARGIN * 1.3e-11,
             "instance {k}: replay differs from the run's answer by {e:e}"
         );
     }
+    println!("replay with clarabel: worst relative difference {worst:e} (docs/engine.md: 1.3e-11)");
 }

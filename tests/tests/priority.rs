@@ -66,22 +66,36 @@ fn a_lower_level_cannot_trade_away_a_higher_levels_optimum_with_the_dense_solver
     lower_level_cannot_trade("dense");
 }
 
+/// docs/engine.md ("Priorities"), per solver: the twist error relative to ω with two
+/// levels, and level 1's answer against the closed form, relative. The dense solver
+/// regularizes the singular level 0 (λ = 10⁻¹⁰), which costs it accuracy; clarabel holds
+/// the level as equalities. Each is asserted to ten times its figure.
+fn documented(solver: &str) -> (f64, f64) {
+    if solver == "dense" {
+        (6.1e-8, 9.2e-8)
+    } else {
+        (2.0e-16, 2.5e-16)
+    }
+}
+
 fn lower_level_cannot_trade(solver: &str) {
     let (err_sum, _, _, _) = one_tick(0, solver);
     let (err_prio, sdot, j, want) = one_tick(1, solver);
+    let (twist_doc, closed_doc) = documented(solver);
     println!(
-        "{solver}: twist error relative to ω: weighted sum {err_sum:e}, two levels {err_prio:e}"
+        "{solver}: twist error relative to ω: weighted sum {err_sum:e}, two levels {err_prio:e} (docs/engine.md: {twist_doc:e})"
     );
-    // One level: the heavy minimal-motion weight wins over the twist.
+    // One level: the heavy minimal-motion weight wins over the twist: 71 % of it is lost
+    // (docs/engine.md; 70.71 % measured with both solvers, held to half a percent).
     assert!(
-        err_sum > 0.1,
-        "weighted sum kept the twist (error {err_sum:e})"
+        (err_sum - 0.71).abs() <= 0.005,
+        "weighted sum: the twist error is {err_sum:e} of ω, docs/engine.md says 71 %"
     );
     // Two levels: the twist is held to the priority tolerance (1e-8 relative to the
     // level's task values, here ~1e3·ω) and the solver's accuracy.
     assert!(
-        err_prio < 1e-6,
-        "priority degraded the twist (error {err_prio:e})"
+        err_prio <= 10.0 * twist_doc,
+        "priority degraded the twist (error {err_prio:e}, documented {twist_doc:e})"
     );
     // And level 1 picked the minimal-motion exact solution: with W = diag(1e3 for the
     // prismatic joints (1 s/mm), 1 for the angles), ṡ* = W⁻² Jᵀ (J W⁻² Jᵀ)⁻¹ ẋ_d (no
@@ -90,9 +104,9 @@ fn lower_level_cannot_trade(solver: &str) {
     let jw = &j * &w2inv * j.transpose();
     let best = &w2inv * j.transpose() * jw.lu().solve(&want).unwrap();
     let rel = (&sdot - &best).amax() / best.amax();
-    println!("{solver}: level-1 answer vs closed form: {rel:e}");
+    println!("{solver}: level-1 answer vs closed form: {rel:e} (docs/engine.md: {closed_doc:e})");
     assert!(
-        rel < 1e-5,
-        "level 1 is not the minimal-motion solution: {rel:e}\n{sdot}\n{best}"
+        rel <= 10.0 * closed_doc,
+        "level 1 is not the minimal-motion solution: {rel:e} (documented {closed_doc:e})\n{sdot}\n{best}"
     );
 }

@@ -13,7 +13,20 @@ use fulcrum_core::qpfile::{self, Instance};
 use fulcrum_core::{SolveStatus, Solver};
 use nalgebra::DVector;
 
+/// The corpus's acceptance: every instance within 1e-6 of its certified optimum.
 const TOL: f64 = 1e-6;
+
+/// The worst relative error over a file as docs/engine.md gives it, per objective form;
+/// each run is held to ten times its figure (and every instance to [`TOL`]).
+fn documented(file: &str, objective: Objective) -> f64 {
+    match (file, objective) {
+        ("slu_instances.json", Objective::LiftedLeastSquares) => 9.3e-9,
+        ("rigid_instances.json", Objective::LiftedLeastSquares) => 1.3e-10,
+        ("slu_instances.json", Objective::Hessian) => 5.3e-7,
+        ("rigid_instances.json", Objective::Hessian) => 1.3e-8,
+        _ => panic!("no documented figure for {file} {objective:?}"),
+    }
+}
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/qp-corpus/");
 
 /// The corpus file's instances: it is part of the repository, so a missing file fails.
@@ -102,10 +115,17 @@ fn check_file(file: &str) {
             median(run.update_times.clone()),
             run.iterations as f64 / insts.len() as f64,
         );
+        let doc = documented(file, objective);
+        assert!(
+            run.worst <= (10.0 * doc).min(TOL),
+            "{file} {objective:?}: worst relative error {:.3e}, docs/engine.md says {doc:e}",
+            run.worst
+        );
         // Set-up cost: a fresh solver per instance. Its answers must be those of the updated
         // solver (Clarabel starts every solve from its default point, so in-place data is all
         // that could differ).
         let (mut setup, mut cold) = (Vec::new(), Vec::new());
+        let mut worst_fresh = 0.0f64;
         for (t, inst) in insts.iter().enumerate() {
             let mut qp = inst.qp.clone();
             if objective == Objective::Hessian {
@@ -124,11 +144,14 @@ fn check_file(file: &str) {
                 "{file} {objective:?} fresh {t}"
             );
             let d = qpfile::relative_error(x.as_slice(), run.xs[t].as_slice());
+            worst_fresh = worst_fresh.max(d);
+            // To the bit (measured: 0): the same data in place as in a fresh set-up.
             assert!(
-                d <= 1e-12,
+                d == 0.0,
                 "{file} {objective:?} instance {t}: fresh and updated differ by {d:.1e}"
             );
         }
+        println!("{file} {objective:?}: fresh vs updated, worst {worst_fresh:e}");
         println!(
             "{file} {objective:?}: median set-up {:?} vs update {:?}; median cold solve (set-up \
              included) {:?} vs updated solve {:?}",

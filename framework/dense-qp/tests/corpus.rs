@@ -1,12 +1,37 @@
 //! The suturing-scene corpus (`tests/qp-corpus/`): every instance, solved
 //! warm along each file's sequence, must agree with the certified optimum
-//! `x_ref` to 1e-6 relative, in every way of feeding it to the solver.
+//! `x_ref` to 1e-6 relative, in every way of feeding it to the solver, and the
+//! worst over a file to ten times the figure docs/dense-qp.md gives for it.
 mod common;
 
-use common::{load_corpus, FEEDS};
+use common::{load_corpus, Feed, FEEDS};
 use fulcrum_dense_qp::DenseQp;
 
+/// The corpus's acceptance, per instance.
 const TOL: f64 = 1e-6;
+
+/// The worst relative error over `file` fed as `feed`, as docs/dense-qp.md ("Accuracy on
+/// the corpus") gives it: the same warm and cold, and whether the bounds come as rows or
+/// as lb/ub. The least-squares form on the SLU file is 4.2e-10 from `x_ref`, the distance
+/// between the two problems (fl(AᵀA) is not AᵀA), not an error of the solve.
+fn documented(file: &str, feed: Feed) -> f64 {
+    match (file, feed.least_squares) {
+        ("slu_instances.json", false) => 1.3e-12,
+        ("slu_instances.json", true) => 4.2e-10,
+        ("rigid_instances.json", false) => 7.2e-12,
+        ("rigid_instances.json", true) => 7.7e-12,
+        _ => panic!("no documented figure for {file}"),
+    }
+}
+
+/// The worst of a file and feed against its documented figure.
+fn within_documented(file: &str, feed: Feed, worst: f64, how: &str) {
+    let doc = documented(file, feed);
+    assert!(
+        worst <= 10.0 * doc,
+        "{file} {feed:?} {how}: worst relative error {worst:.3e}, docs/dense-qp.md says {doc:e}"
+    );
+}
 
 fn check_file(file: &str) {
     let insts = load_corpus(file);
@@ -50,6 +75,7 @@ fn check_file(file: &str) {
              cold fallbacks {fallbacks}, worst stationarity {worst_stat:.1e}"
         );
         assert_eq!(fallbacks, 0, "{file} {feed:?}: warm attempts failed");
+        within_documented(file, feed, worst, "warm");
     }
 }
 
@@ -83,6 +109,7 @@ fn corpus_cold_solves_match_x_ref() {
                 assert!(e <= TOL, "{file} {feed:?} cold instance {t}: {e:.3e}");
             }
             println!("{file} {feed:?} cold: worst rel err {worst:.3e}");
+            within_documented(file, feed, worst, "cold");
         }
     }
 }
