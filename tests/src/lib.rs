@@ -345,6 +345,19 @@ pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// Column `name` of a CSV with a header line, as text (trajectory.csv's `status`).
+pub fn csv_text_column(csv: &str, name: &str) -> Vec<String> {
+    let header: Vec<&str> = csv.lines().next().expect("a header").split(',').collect();
+    let c = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(c).unwrap().to_string())
+        .collect()
+}
+
 /// Waits until `path` holds at least `bytes` bytes (a run under way has written that
 /// much), failing after `limit`.
 pub fn wait_for_bytes(path: &Path, bytes: u64, limit: std::time::Duration) {

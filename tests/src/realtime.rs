@@ -203,3 +203,46 @@ pub fn assert_every_tick_ran(s: &serde_json::Value, ticks: u64) {
     assert_eq!(n("solved") + n("over_budget"), ticks, "{c}");
     assert!(n("solved") >= ticks / 2, "{c}");
 }
+
+/// [`assert_every_tick_ran`], and the run's trajectory (`csv`, trajectory.csv) agrees with
+/// its summary: one row per tick run and the final state, no tick lost or logged twice,
+/// and each status counted in the rows as in `status_counts` (an over-budget tick is a
+/// held row that says `over_budget`, never a missing one).
+pub fn assert_every_tick_logged(s: &serde_json::Value, csv: &str, ticks: u64) {
+    assert_every_tick_ran(s, ticks);
+    assert_rows_match_the_summary(s, csv, ticks);
+}
+
+/// The trajectory of a run that ran `ticks` ticks agrees with its summary (as in
+/// [`assert_every_tick_logged`], whatever the statuses).
+pub fn assert_rows_match_the_summary(s: &serde_json::Value, csv: &str, ticks: u64) {
+    assert_eq!(s["ticks_run"], ticks, "{}", s["status_counts"]);
+    let statuses = crate::csv_text_column(csv, "status");
+    let (last, rows) = statuses.split_last().expect("trajectory.csv has no rows");
+    assert_eq!(last, "final", "the last row is not the final state");
+    assert_eq!(rows.len() as u64, ticks, "rows of trajectory.csv");
+    let mut counted = std::collections::BTreeMap::<&str, u64>::new();
+    for r in rows {
+        *counted.entry(r.as_str()).or_default() += 1;
+    }
+    let c = s["status_counts"].as_object().expect("status_counts");
+    for (k, v) in c {
+        let n = v.as_u64().unwrap_or(0);
+        assert_eq!(
+            counted.get(k.as_str()).copied().unwrap_or(0),
+            n,
+            "`{k}`: {n} in status_counts, rows {counted:?}"
+        );
+    }
+    for (k, n) in &counted {
+        assert_eq!(
+            c.get(*k).and_then(serde_json::Value::as_u64).unwrap_or(0),
+            *n,
+            "`{k}`: {n} rows, status_counts {}",
+            s["status_counts"]
+        );
+    }
+    // Wall-clock times, one per row, never going back.
+    let t = crate::csv_column(csv, "t");
+    assert!(t.windows(2).all(|w| w[1] >= w[0]), "t goes back");
+}

@@ -7,7 +7,9 @@ use std::process::Command;
 use std::time::Duration;
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
-use fulcrum_tests::realtime::{assert_every_tick_ran, is_timing_fault, run_sized, with_timeouts};
+use fulcrum_tests::realtime::{
+    assert_every_tick_logged, is_timing_fault, run_sized, with_timeouts,
+};
 use fulcrum_tests::{csv_column as column, fulcrum_bin, repo_root, temp_dir};
 use serde_json::Value;
 
@@ -72,7 +74,7 @@ fn the_dynamixel_scene_runs_against_an_emulated_bus() {
     assert_eq!(s["backend"]["plugin"], "dynamixel");
     assert_eq!(s["backend"]["command_mode"], "Position");
     assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
-    assert_every_tick_ran(&s, 200);
+    assert_every_tick_logged(&s, &csv, 200);
     // One sync read and one sync write per servo cycle went over the bus, and a cycle
     // ran in every 1 ms period but those a stall of the machine made it skip (counted as
     // `missed`, never run late in a burst).
@@ -122,7 +124,7 @@ fn the_dynamixel_scene_started_at_the_lower_theta_l_limit_runs_with_the_dense_so
     });
     assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
     assert_eq!(s["solver"], "dense");
-    assert_every_tick_ran(&s, 200);
+    assert_every_tick_logged(&s, &csv, 200);
     let lowest = column(&csv, "theta_l")
         .into_iter()
         .fold(f64::INFINITY, f64::min);

@@ -220,10 +220,48 @@ fn a_real_time_run_with_equal_periods_runs_its_last_tick() {
         let s = run(&scene, &out, &["--realtime", "--duration", "0.3s"]);
         assert_eq!(s["ended"], "completed", "run {i}: {}", s["ended_reason"]);
         assert_eq!(s["ticks"], 30, "run {i}: {}", s["status_counts"]);
-        fulcrum_tests::realtime::assert_every_tick_ran(&s, 30);
         let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-        // Header, 30 ticks, the final state.
+        // Header, 30 ticks, the final state; over-budget ticks (a preempted solve on a
+        // busy machine) held, counted and logged, never lost.
         assert_eq!(csv.lines().count(), 32, "run {i}: rows of trajectory.csv");
+        fulcrum_tests::realtime::assert_every_tick_logged(&s, &csv, 30);
+    }
+}
+
+/// The real-time contract where every solve overruns its budget (1 ns): each tick is held,
+/// counted `over_budget` in the summary and logged as such, none is lost, nothing moves;
+/// with `qp_failures_to_fault` raised the run goes on to its end. (What a busy machine does
+/// to a few ticks, done to all of them, so that the count is exact on any machine.)
+#[test]
+fn a_real_time_run_counts_every_over_budget_tick_and_loses_none() {
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml")).unwrap();
+    let text = fulcrum_tests::with_optimizer_lines(
+        &text,
+        "max_solve_time = \"1 ns\"\nfallback = \"none\"",
+    );
+    let dir = temp_dir("rt_over_budget");
+    let scene = fulcrum_tests::write_scene(
+        &dir,
+        "over_budget.toml",
+        &format!("{text}\n[servo]\nqp_failures_to_fault = 1000000\n"),
+    );
+    let out = dir.join("out");
+    let s = run(
+        &scene,
+        &out,
+        &["--realtime", "--duration", "0.3s", "--no-plots"],
+    );
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["ended"], "completed", "{}", s["ended_reason"]);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    fulcrum_tests::realtime::assert_rows_match_the_summary(&s, &csv, 30);
+    assert_eq!(
+        s["status_counts"]["over_budget"], 30,
+        "{}",
+        s["status_counts"]
+    );
+    for (j, e) in s["joint_excursion"].as_object().unwrap() {
+        assert_eq!(e.as_f64().unwrap(), 0.0, "{j} moved on over-budget ticks");
     }
 }
 

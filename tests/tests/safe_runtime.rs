@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
 use fulcrum_tests::realtime::{
-    assert_every_tick_ran, is_timing_fault, measure_jitter, run_sized, with_default_timeouts,
+    assert_every_tick_logged, is_timing_fault, measure_jitter, run_sized, with_default_timeouts,
     Jitter, Timeouts,
 };
 use fulcrum_tests::{fulcrum_bin, repo_root, temp_dir, wait_for_bytes};
@@ -285,6 +285,7 @@ fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
 /// first run goes on unharmed.
 #[test]
 fn a_second_run_on_the_same_port_is_refused_and_the_first_is_unharmed() {
+    let mut first_out = PathBuf::new();
     let (s, _) = run_sized(|timeouts| {
         let (bus, scene) = bus_and_scene_with("port_lock", |t| t, timeouts);
         let dir = scene.parent().unwrap().to_path_buf();
@@ -301,11 +302,13 @@ fn a_second_run_on_the_same_port_is_refused_and_the_first_is_unharmed() {
         let (c1, text1, _) = finish(first, Duration::from_secs(20));
         let s = summary(&dir.join("first"));
         assert!(c1 == Some(0) || is_timing_fault(&s), "{text1}");
+        first_out = dir.join("first");
         (s, bus.max_stall().as_secs_f64())
     });
     assert_eq!(s["ended"], "completed");
     assert_eq!(s["operating_state"], "ENABLED", "{}", s["fault"]);
-    assert_every_tick_ran(&s, 300);
+    let csv = std::fs::read_to_string(first_out.join("trajectory.csv")).unwrap();
+    assert_every_tick_logged(&s, &csv, 300);
 }
 
 /// A kinematic run stops on SIGINT the same way: summary with `ended: signal` and the
@@ -669,6 +672,47 @@ fn five_servo_overruns_in_a_row_fault() {
     // Cycles are counted (a stall of the machine is one late cycle), so exactly the fifth.
     assert!(
         msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
+        "{msg}"
+    );
+    for id in 1..=8 {
+        bus.set_silent(id, false);
+    }
+    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
+}
+
+/// The overrun watchdog's default, 25 cycles in a row (reliability row 20), where the scene
+/// does not set it: every emulated-bus test sets `overruns_to_fault` (sized from the
+/// machine's jitter), so without this one the default was never run. The scene's line is
+/// removed; the bus goes silent with the silence watchdog far away (10 s), each read blocks
+/// for its 5 ms time-out and every cycle overruns: the 25th in a row faults.
+#[test]
+fn the_overrun_watchdog_faults_at_its_default_of_25_cycles() {
+    let (bus, scene) = bus_and_scene("overruns_default", |t| {
+        let line = t
+            .lines()
+            .find(|l| l.starts_with("overruns_to_fault = 25 "))
+            .expect("the scene's overruns_to_fault line")
+            .to_string();
+        let t = t
+            .replace(&format!("{line}\n"), "")
+            .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"");
+        assert!(!t.contains("overruns_to_fault") && t.contains("\"10 s\""));
+        t
+    });
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(&scene, &out, "30s", &[]);
+    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+    std::thread::sleep(Duration::from_millis(300));
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    let (c, text, took) = finish(child, Duration::from_secs(10));
+    assert_eq!(c, Some(5), "{text}");
+    assert!(took < Duration::from_secs(4), "{took:?}");
+    let s = summary(&out);
+    let msg = s["fault"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("the servo loop overran its 1.0 ms period 25 cycles in a row"),
         "{msg}"
     );
     for id in 1..=8 {
