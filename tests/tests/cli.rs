@@ -202,3 +202,99 @@ fn run_help_says_it_runs_over_the_scenes_backend() {
     );
     assert!(!out.contains("Run a scene in simulation"), "{out}");
 }
+
+/// The figures of one solver in `fulcrum bench --json`: each part's median and p99 (µs).
+fn bench_parts(v: &Value, solver: &str) -> Vec<(&'static str, f64, f64)> {
+    let s = &v["solvers"][solver];
+    ["kinematics_us", "assembly_us", "solve_us", "tick_us"]
+        .iter()
+        .map(|k| {
+            let m = s[k]["median"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{solver} {k}: {s}"));
+            let p = s[k]["p99"].as_f64().unwrap();
+            (*k, m, p)
+        })
+        .collect()
+}
+
+/// `fulcrum bench` (README "Commands"): the optimizer tick per solver that can take the
+/// scene, split into kinematics, assembly and solve, median and p99 in µs over the ticks
+/// after the first ten. What its figures must satisfy on any machine: every solver of a
+/// scene without cones is timed (dense and clarabel), one with a cone by clarabel only; the
+/// ticks are `--ticks` less the ten of warm-up, at most the scene's duration; no solve
+/// failed; each part is positive, its median at most its p99 and at most the tick's (a
+/// part of each tick: the order statistics keep the order), and together the parts are
+/// most of the tick (the medians sum to at least half the tick's); the dense solve is the
+/// faster (0.4-3 µs against clarabel's milliseconds); the text table shows the same
+/// solvers.
+#[test]
+fn bench_times_each_solver_and_splits_the_tick_into_its_parts() {
+    let dir = fulcrum_tests::temp_dir("bench");
+    let scene = fulcrum_tests::repo_root().join("tasks/suture_slu.toml");
+    let s = scene.to_str().unwrap();
+    let (code, out, err) = run_fulcrum(["bench", s, "--ticks", "60", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"));
+    assert_eq!(v["scene"], "suture_slu");
+    let solvers: Vec<&String> = v["solvers"].as_object().unwrap().keys().collect();
+    assert_eq!(solvers, ["clarabel", "dense"], "{v}");
+    for solver in ["dense", "clarabel"] {
+        let s = &v["solvers"][solver];
+        assert_eq!(s["ticks"], 50, "{solver}: 60 ticks less the 10 of warm-up");
+        assert_eq!(s["failed_solves"], 0, "{solver}");
+        let parts = bench_parts(&v, solver);
+        let (_, tick_median, tick_p99) = parts[3];
+        for &(k, median, p99) in &parts {
+            assert!(
+                median > 0.0 && median <= p99,
+                "{solver} {k}: {median} / {p99}"
+            );
+            assert!(
+                median <= tick_median && p99 <= tick_p99,
+                "{solver} {k}: {median} / {p99} µs, more than the tick's {tick_median} / {tick_p99}"
+            );
+        }
+        let sum: f64 = parts[..3].iter().map(|p| p.1).sum();
+        assert!(
+            sum >= 0.5 * tick_median,
+            "{solver}: the parts' medians sum to {sum} µs of a {tick_median} µs tick"
+        );
+    }
+    let solve = |solver: &str| bench_parts(&v, solver)[2].1;
+    assert!(
+        solve("dense") < solve("clarabel"),
+        "dense {} µs, clarabel {} µs",
+        solve("dense"),
+        solve("clarabel")
+    );
+
+    // A cone: clarabel only. A scene of 30 ticks: 20 timed, whatever --ticks asks.
+    let text = std::fs::read_to_string(fulcrum_tests::repo_root().join("tasks/suture_rigid.toml"))
+        .unwrap()
+        .replace("sphere = \"facets\"", "sphere = \"cone\"");
+    let text = text.replacen("duration = \"90 s\"", "duration = \"0.3 s\"", 1);
+    assert!(text.contains("duration = \"0.3 s\""), "the scene changed");
+    let cone = fulcrum_tests::write_scene(&dir, "cone.toml", &text);
+    let (code, out, err) = run_fulcrum(["bench", cone.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let solvers: Vec<&String> = v["solvers"].as_object().unwrap().keys().collect();
+    assert_eq!(solvers, ["clarabel"], "{v}");
+    assert_eq!(v["solvers"]["clarabel"]["ticks"], 20, "{v}");
+
+    // The table: a header and one row per solver, with its four median / p99 cells.
+    let (code, out, err) = run_fulcrum(["bench", s, "--ticks", "20"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.starts_with("scene suture_slu: optimizer tick, µs"),
+        "{out}"
+    );
+    for solver in ["dense", "clarabel"] {
+        let row = out
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(solver))
+            .unwrap_or_else(|| panic!("no {solver} row:\n{out}"));
+        assert_eq!(row.matches(" / ").count(), 4, "{row}");
+    }
+}

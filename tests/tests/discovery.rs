@@ -250,3 +250,78 @@ fn the_plugin_vocabulary_is_defined_once() {
         );
     }
 }
+
+/// The search path's order (docs/plugin-abi.md, README "Plugins"): the scene's
+/// `plugin_path`, then `$FULCRUM_PLUGIN_PATH` in its order, then the folder of the `fulcrum`
+/// executable; a plugin found in an earlier folder is the one used. Copies of `rigid_tool`
+/// in a scene folder `a` and in `b` and `c` (on the variable as `b:c`) are taken away one by
+/// one: `check` names the file it loaded, each time from the first folder that still holds
+/// one; `lars`, only beside the executable, is found there throughout. `fulcrum plugins
+/// --path a` prints the folders in the same order.
+#[test]
+fn the_search_path_is_the_scenes_folders_then_the_variables_then_the_executables() {
+    let dir = temp_dir("search_order");
+    let file = lib_name("fulcrum_robot_rigid_tool");
+    let folders: Vec<PathBuf> = ["a", "b", "c"].iter().map(|f| dir.join(f)).collect();
+    for f in &folders {
+        std::fs::create_dir_all(f).unwrap();
+        copy(&build_dir().join(&file), &f.join(&file));
+    }
+    std::fs::write(
+        dir.join("scene.toml"),
+        format!("[scene]\nplugin_path = [\"a\"]\n{SCENE}"),
+    )
+    .unwrap();
+    let var = PathBuf::from(format!("{}:{}", folders[1].display(), folders[2].display()));
+    let env = [("FULCRUM_PLUGIN_PATH", var.as_path())];
+    // The file `check` names for a robot, made absolute (a scene folder's path is printed
+    // relative to the scene, whose folder is the current one here).
+    let loaded = |text: &str, robot: &str| -> PathBuf {
+        let line = text
+            .lines()
+            .find(|l| l.contains(&format!("plugin `{robot}` (")))
+            .unwrap_or_else(|| panic!("no {robot} in:\n{text}"));
+        let p = PathBuf::from(line.rsplit_once('(').unwrap().1.trim_end_matches(')'));
+        std::fs::canonicalize(dir.join(&p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    };
+    let exe_dir = std::fs::canonicalize(build_dir()).unwrap();
+    for (k, expected) in folders
+        .iter()
+        .map(|f| f.join(&file))
+        .chain([exe_dir.join(&file)])
+        .enumerate()
+    {
+        let (code, text) = fulcrum_in(&dir, &env, &["check", "scene.toml"]);
+        assert_eq!(code, 0, "{text}");
+        let got = loaded(&text, "rigid_tool");
+        assert_eq!(
+            got,
+            std::fs::canonicalize(&expected).unwrap(),
+            "with copies in {:?}, rigid_tool came from {}",
+            &folders[k.min(3)..],
+            got.display()
+        );
+        let lars = loaded(&text, "lars");
+        assert_eq!(lars, exe_dir.join(lib_name("fulcrum_robot_lars")));
+        if k < 3 {
+            std::fs::remove_file(folders[k].join(&file)).unwrap();
+        }
+    }
+    // The order as `plugins` prints it: --path first, then the variable's, then the
+    // executable's folder.
+    let a = folders[0].display().to_string();
+    let (code, text) = fulcrum_in(&dir, &env, &["plugins", "--path", &a]);
+    assert_eq!(code, 0, "{text}");
+    let listed: Vec<String> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("search path"))
+        .skip(1)
+        .map(|l| l.trim().to_string())
+        .collect();
+    let want: Vec<String> = folders
+        .iter()
+        .map(|f| f.display().to_string())
+        .chain([build_dir().display().to_string()])
+        .collect();
+    assert_eq!(listed, want, "{text}");
+}

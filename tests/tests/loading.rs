@@ -209,3 +209,89 @@ fn an_unknown_name_lists_the_plugins_found() {
         assert!(msg.contains(n), "{n} not listed: {msg}");
     }
 }
+
+/// A copy of a real plugin (`rigid_tool`) in `dir` named `name`, its descriptor header (the
+/// magic, the ABI version, the descriptor's size: 16 bytes found once in the file) changed
+/// by `patch`. The loader reads these before anything else of the descriptor.
+fn patched_plugin(dir: &std::path::Path, name: &str, patch: impl Fn(&mut [u8])) -> PathBuf {
+    use fulcrum_plugin_api::abi::{PluginDescriptor, ABI_VERSION, MAGIC};
+    let mut header = MAGIC.to_vec();
+    header.extend_from_slice(&ABI_VERSION.to_le_bytes());
+    header.extend_from_slice(&(std::mem::size_of::<PluginDescriptor>() as u32).to_le_bytes());
+    let mut bytes = std::fs::read(plugin("rigid_tool")).unwrap();
+    let at: Vec<usize> = bytes
+        .windows(header.len())
+        .enumerate()
+        .filter(|(_, w)| *w == header.as_slice())
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(at.len(), 1, "the descriptor header is not once in the file");
+    patch(&mut bytes[at[0]..at[0] + header.len()]);
+    let path = dir.join(lib_name(&format!("fulcrum_robot_{name}")));
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+/// The two guards of the header besides the version: a descriptor that does not start with
+/// the magic, and one whose size is not this host's, are refused naming the file (and the
+/// sizes), before any other field is read; the same file unpatched loads (so it is the
+/// patch that is refused). In a scene, the refusal is located at the plugin's key.
+#[test]
+fn a_wrong_magic_or_descriptor_size_is_refused_naming_the_file() {
+    let dir = temp_dir("bad_header");
+    let intact = patched_plugin(&dir, "intact", |_| {});
+    let lib = Registry::new()
+        .load(&intact)
+        .expect("the unpatched copy loads");
+    assert_eq!(lib.info.name, "rigid_tool");
+
+    let bad_magic = patched_plugin(&dir, "bad_magic", |h| h[0..8].copy_from_slice(b"FULCRUX\0"));
+    let err = Registry::new()
+        .load(&bad_magic)
+        .err()
+        .expect("a wrong magic is refused");
+    assert_eq!(
+        err,
+        LoadError::BadMagic {
+            path: bad_magic.clone()
+        }
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains(&bad_magic.display().to_string()) && msg.contains("Fulcrum magic"),
+        "{msg}"
+    );
+
+    let size = std::mem::size_of::<fulcrum_plugin_api::abi::PluginDescriptor>();
+    let bad_size = patched_plugin(&dir, "bad_size", |h| {
+        h[12..16].copy_from_slice(&(size as u32 + 8).to_le_bytes())
+    });
+    let err = Registry::new()
+        .load(&bad_size)
+        .err()
+        .expect("a wrong size is refused");
+    let msg = err.to_string();
+    assert!(
+        matches!(&err, LoadError::BadDescriptor { path, .. } if *path == bad_size),
+        "{err:?}"
+    );
+    assert!(
+        msg.contains(&bad_size.display().to_string())
+            && msg.contains(&format!(
+                "descriptor size {} bytes, expected {size}",
+                size + 8
+            )),
+        "{msg}"
+    );
+
+    // Through a scene: refused at the plugin's key, with the loader's words.
+    let scene = format!(
+        "[[robot]]\nplugin = \"lars\"\n[[robot]]\nplugin = \"{}\"\n",
+        bad_size.display()
+    );
+    let err = assemble_text("bad_size_scene", &scene).err().unwrap();
+    assert!(
+        err.contains("bad_size_scene.toml:4:10") && err.contains("descriptor size"),
+        "{err}"
+    );
+}

@@ -110,3 +110,82 @@ fn lower_level_cannot_trade(solver: &str) {
         "level 1 is not the minimal-motion solution: {rel:e} (documented {closed_doc:e})\n{sdot}\n{best}"
     );
 }
+
+/// `[optimizer] priority_tolerance` (τ, docs/engine.md "Priorities"): level 1 holds each of
+/// level 0's weighted task values y* within the band `|A₀ ṡ − y*| ≤ τ·max(1, ‖y*‖∞)`. Read
+/// back from level 1's QP (its last rows are the band pairs `A₀ ṡ ≥ y* − b`,
+/// `−A₀ ṡ ≥ −(y* + b)`), the band is the scene's τ times the scale; and since the heavy
+/// minimal-motion task pulls the answer as far from the twist as it may, the answer sits on
+/// the band's edge: its largest deviation from y* is the band, so the twist degrades in
+/// proportion to τ. A τ the controller ignored (or applied to the wrong scale) fails both.
+/// The dense solver: it takes the pairs as inequalities (clarabel holds their centre).
+#[test]
+fn the_priority_tolerance_is_the_band_level_1_may_use() {
+    let mut twist_errors = Vec::new();
+    for tau in [1e-3, 1e-5, 1e-8] {
+        let text = scene(1, "dense").replacen(
+            "[optimizer]\n",
+            &format!("[optimizer]\npriority_tolerance = {tau:e}\n"),
+            1,
+        );
+        let mut b = build_text(&format!("prio_tol_{tau:e}"), &text).unwrap();
+        let q = b.start.clone();
+        b.controller.start(&q).unwrap();
+        let mut sdot = DVector::zeros(q.len());
+        let o = b.controller.tick(&q, 0.0, 0, &mut sdot).unwrap();
+        assert_eq!(o.status, fulcrum_core::SolveStatus::Solved, "{}", o.detail);
+        let qps = b.controller.level_qps();
+        assert_eq!(qps.len(), 2);
+        let level1 = qps[1];
+        let pairs = level1.held_pairs;
+        let m = level1.g.nrows();
+        assert!(pairs > 0, "level 1 holds no row of level 0");
+        let mut y = Vec::new();
+        let mut band = Vec::new();
+        let mut deviation = 0.0f64;
+        for i in 0..pairs {
+            let (ra, rb) = (m - 2 * pairs + 2 * i, m - 2 * pairs + 2 * i + 1);
+            let (ha, hb) = (level1.h[ra], level1.h[rb]);
+            let yi = 0.5 * (ha - hb);
+            y.push(yi);
+            band.push(-0.5 * (ha + hb));
+            let value = (level1.g.row(ra) * &sdot)[0];
+            deviation = deviation.max((value - yi).abs());
+        }
+        let scale = y.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        let want = tau * scale;
+        // The band read back as the difference of two right-hand sides of size ‖y*‖∞: to
+        // their rounding.
+        let rounding = 16.0 * f64::EPSILON * scale;
+        for (i, bi) in band.iter().enumerate() {
+            assert!(
+                (bi - want).abs() <= rounding,
+                "τ = {tau:e}: held row {i}'s band is {bi:e}, τ·max(1, ‖y*‖∞) = {want:e}"
+            );
+        }
+        // On the band's edge (to the solver's accuracy), never past it.
+        println!("τ = {tau:e}: band {want:e} (‖y*‖∞ = {scale:e}), largest deviation {deviation:e}");
+        assert!(
+            deviation <= want + rounding && deviation >= want * (1.0 - 1e-3),
+            "τ = {tau:e}: the answer deviates {deviation:e} from level 0's values, the band is {want:e}"
+        );
+        // The twist itself, relative to ω.
+        let chain = b.controller.chain();
+        let g = chain.gripper_index();
+        let z = chain.pose(g).rotation.matrix().column(2).into_owned();
+        let omega = 1f64.to_radians();
+        let want_twist =
+            DVector::from_vec(vec![0.0, 0.0, 0.0, omega * z.x, omega * z.y, omega * z.z]);
+        twist_errors.push((chain.jacobian(g) * &sdot - want_twist).amax() / omega);
+    }
+    println!("twist error relative to ω for τ = 1e-3, 1e-5, 1e-8: {twist_errors:?}");
+    // With τ: measured 7.1e-4, 7.1e-6, 6.1e-8 of ω; at least 30 times smaller for each
+    // step of τ (100 and 1000 times smaller; at the default 1e-8 the dense solver's
+    // regularization of level 0 is of the same order as the band).
+    for w in twist_errors.windows(2) {
+        assert!(
+            w[1] < w[0] / 30.0,
+            "the twist did not improve with a smaller τ: {twist_errors:?}"
+        );
+    }
+}

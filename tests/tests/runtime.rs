@@ -315,3 +315,67 @@ fn the_measured_start_warning_names_the_joint_in_the_scenes_units() {
         "{warnings:?}"
     );
 }
+
+/// `[servo] plan_from` (docs/runtime.md, "Loops"): with `"measured"` each optimizer tick
+/// plans from the latest measurement, so every tick's setpoint row starts from the measured
+/// state, joint by joint and to the bit; with `"setpoint"` (the default) it plans from its
+/// own previous setpoint, which the encoders' quantization and the motors' lag keep apart
+/// from the measurement. Both runs of the servo scene (1 s, lockstep over sim_motor) solve
+/// every tick and keep the suture centre within a few µm.
+#[test]
+fn plan_from_measured_starts_each_tick_at_the_measured_state() {
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_servo.toml")).unwrap();
+    assert!(
+        text.contains("plan_from = \"setpoint\""),
+        "the scene changed"
+    );
+    let dir = temp_dir("plan_from");
+    let mut gaps = Vec::new();
+    for basis in ["measured", "setpoint"] {
+        let scene = fulcrum_tests::write_scene(
+            &dir,
+            &format!("{basis}.toml"),
+            &text.replace(
+                "plan_from = \"setpoint\"",
+                &format!("plan_from = \"{basis}\""),
+            ),
+        );
+        let out = dir.join(basis);
+        let s = run(&scene, &out, &["--no-plots", "--duration", "1s"]);
+        assert_eq!(
+            s["status_counts"]["solved"], 100,
+            "{basis}: {}",
+            s["status_counts"]
+        );
+        let drift = s["max_drift_m"].as_f64().unwrap();
+        assert!(drift < 2e-6, "{basis}: drift {drift} m");
+        let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+        let status = fulcrum_tests::csv_text_column(&csv, "status");
+        let mut gap = 0.0f64;
+        for j in [
+            "d1", "d2", "d3", "theta4", "theta5", "theta6", "theta_l", "delta",
+        ] {
+            let planned = fulcrum_tests::csv_column(&csv, j);
+            let measured = fulcrum_tests::csv_column(&csv, &format!("measured_{j}"));
+            for k in 0..planned.len() {
+                if status[k] == "solved" {
+                    gap = gap.max((planned[k] - measured[k]).abs());
+                }
+            }
+        }
+        gaps.push(gap);
+    }
+    println!(
+        "largest |setpoint − measured| at a tick: measured {:e}, setpoint {:e}",
+        gaps[0], gaps[1]
+    );
+    assert_eq!(
+        gaps[0], 0.0,
+        "plan_from = \"measured\" planned from elsewhere"
+    );
+    // The default's plan runs ahead of the encoders (a count is 3.1e-5 rad of θ6 and δ).
+    assert!(
+        gaps[1] > 1e-6,
+        "plan_from = \"setpoint\" planned from the measurement"
+    );
+}
