@@ -403,7 +403,7 @@ fn the_adversarial_soak_breaches_nothing_and_loses_nothing() {
 /// The hour of docs/teleop.md (360,000 ticks, 3.6 million servo cycles; about 25 s in a
 /// debug build): `cargo test -p fulcrum-tests --test teleop -- --ignored`.
 #[test]
-#[ignore]
+#[ignore = "long: the adversarial hour, about 25 s in a debug build; its figures in docs/teleop.md"]
 fn the_adversarial_hour_breaches_nothing_and_loses_nothing() {
     soak(&ONE_TOOL, "soak_hour", Some("3600s"), 360_000);
 }
@@ -423,7 +423,7 @@ fn the_two_tool_soak_breaches_nothing_and_loses_nothing() {
 /// The two-tool hour (docs/teleop.md): `cargo test -p fulcrum-tests --test teleop --
 /// --ignored two_tool`.
 #[test]
-#[ignore]
+#[ignore = "long: the two-tool hour; its figures in docs/teleop.md"]
 fn the_two_tool_hour_breaches_nothing_and_loses_nothing() {
     soak(&TWO_TOOLS, "soak_two_hour", Some("3600s"), 360_000);
 }
