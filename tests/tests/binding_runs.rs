@@ -369,7 +369,14 @@ fn channel_slu_driven_into_each_joint_limit_with_both_solvers() {
     let units = free["joint_units"].as_object().expect("joint_units");
     let names: Vec<String> = units.keys().cloned().collect();
     let traj = joints(&dir.join("free"), &names);
-    let free_reach = num(&free["max_drift_m"], "max_drift_m");
+    // The reach: how far the gripper got from its start (the trajectory's `drift`; the
+    // summary's suture figures are null in a scene without a suture task).
+    let reach_of = |out: &Path| {
+        joints(out, &["drift".to_string()])[0]
+            .iter()
+            .fold(0.0f64, |a, &v| a.max(v))
+    };
+    let free_reach = reach_of(&dir.join("free"));
     let (mut report, mut failures, mut driven) = (Vec::new(), Vec::new(), 0);
     for (k, name) in names.iter().enumerate() {
         let (first, last) = (traj[k][0], *traj[k].last().unwrap());
@@ -410,7 +417,7 @@ fn channel_slu_driven_into_each_joint_limit_with_both_solvers() {
                 .iter()
                 .map(|v| (v - limit).abs())
                 .fold(f64::INFINITY, f64::min);
-            let reach = num(&s["max_drift_m"], "max_drift_m");
+            let reach = reach_of(&out);
             let fixtures = joints(
                 &out,
                 &[

@@ -204,7 +204,7 @@ fn fulcrum_report_remakes_the_summary_from_the_log_alone() {
 
 /// The fields summary.json and report.json share (`fulcrum_report::common_fields`, the one
 /// function that writes them for both).
-const COMMON: [&str; 18] = [
+const COMMON: [&str; 20] = [
     "scene",
     "ticks",
     "ticks_run",
@@ -212,6 +212,7 @@ const COMMON: [&str; 18] = [
     "duration_s",
     "status_counts",
     "operating_state",
+    "suture",
     "max_drift_m",
     "max_drift_m_source",
     "commanded_max_drift_m",
@@ -222,6 +223,7 @@ const COMMON: [&str; 18] = [
     "joint_units",
     "solve_time_us",
     "final_state",
+    "task_outputs",
     "units",
 ];
 
@@ -229,13 +231,17 @@ const COMMON: [&str; 18] = [
 /// report.json `fulcrum report` makes from its run.mcap alone have the same shared keys
 /// with the same values, over the ideal backend, over simulated motors, and for a run that
 /// FAULTs (report.json said `operating_state: DISABLED` where summary.json said `ENABLED`,
-/// and had no `rotation_*`).
+/// and had no `rotation_*`); in a scene without a suture task (its suture figures null in
+/// both) and in one whose suture is about another tool than the gripper (its pose logged on
+/// `/suture/*`).
 #[test]
 fn report_json_and_summary_json_agree_on_every_shared_field() {
     for (scene, extra, code, state) in [
         ("tasks/suture_slu.toml", "3s", 0, "ENABLED"),
         ("tasks/suture_slu_servo.toml", "3s", 0, "ENABLED"),
         ("tests/scenes/conflicting_fixtures.toml", "0.1s", 3, "FAULT"),
+        ("tasks/channel_slu.toml", "3s", 0, "ENABLED"),
+        ("tasks/two_slu_teleop_recorded.toml", "3s", 0, "ENABLED"),
     ] {
         let out = temp_dir(&format!("agree_{code}_{}", scene.len()));
         let (summary, _) = fulcrum_tests::run_scene_exiting(
@@ -263,7 +269,15 @@ fn report_json_and_summary_json_agree_on_every_shared_field() {
             assert_eq!(r[key], s[key], "{scene}: `{key}` differs");
         }
         assert_eq!(s["operating_state"], state, "{scene}");
-        if code == 0 {
+        if s["suture"].is_null() {
+            for key in ["max_drift_m", "rotation_rad", "rotation_deg"] {
+                assert!(
+                    r[key].is_null(),
+                    "{scene}: `{key}` {} without a suture",
+                    r[key]
+                );
+            }
+        } else if code == 0 {
             // 3 s at 1 deg/s about the suture axis (by the encoders over the motors, which
             // lag the setpoint by about a servo cycle's motion: 2.9988 deg).
             let deg = r["rotation_deg"].as_f64().unwrap();
@@ -273,6 +287,79 @@ fn report_json_and_summary_json_agree_on_every_shared_field() {
             assert_eq!(r["status_counts"], serde_json::json!({"infeasible": 3}));
         }
     }
+}
+
+/// Issue 21 item 5: a scene without a suture task (the channel: fixtures, no suture)
+/// prints, plots and summarizes what its tasks measure, not a suture's figures. Before,
+/// every run printed "max drift of the gripper origin" and "rotation about the start z
+/// axis", drew a "suture-centre drift" figure and wrote the numbers in summary.json.
+#[test]
+fn a_scene_without_a_suture_prints_and_plots_its_tasks_outputs_and_no_suture() {
+    let out = temp_dir("channel_outputs");
+    let (summary, stdout) = fulcrum_tests::run_scene_printing(
+        &repo_root().join("tasks/channel_slu.toml"),
+        &out,
+        &["--duration", "5s"],
+    );
+    let s: Value = serde_json::from_str(&summary).unwrap();
+    let report = Command::new(fulcrum_bin())
+        .arg("report")
+        .arg(&out)
+        .arg("--out")
+        .arg(out.join("report"))
+        .output()
+        .unwrap();
+    assert!(report.status.success());
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report/report.json")).unwrap())
+            .unwrap();
+    let report_stdout = String::from_utf8_lossy(&report.stdout).into_owned();
+    for (what, printed, v, dir) in [
+        ("run", &stdout, &s, out.clone()),
+        ("report", &report_stdout, &r, out.join("report")),
+    ] {
+        for word in ["suture", "drift", "rotation"] {
+            assert!(
+                !printed.to_lowercase().contains(word),
+                "{what} printed `{word}`:\n{printed}"
+            );
+        }
+        for o in ["throat.min_distance", "lump.min_distance"] {
+            assert!(printed.contains(o), "{what} did not print {o}:\n{printed}");
+        }
+        for key in [
+            "suture",
+            "max_drift_m",
+            "max_drift_m_source",
+            "commanded_max_drift_m",
+            "rotation_rad",
+            "rotation_deg",
+            "commanded_rotation_deg",
+        ] {
+            assert!(v[key].is_null(), "{what}: `{key}` is {}", v[key]);
+        }
+        // The throat binds from 4 s (its closest distance 0 to rounding); the sphere is
+        // 2 mm off at 5 s, its start 5.8 mm.
+        let throat = &v["task_outputs"]["throat.min_distance"];
+        assert!(
+            throat["min"].as_f64().unwrap().abs() < 1e-12,
+            "{what}: {throat}"
+        );
+        assert!(
+            (throat["max"].as_f64().unwrap() - 3.6955e-3).abs() < 1e-6,
+            "{what}: {throat}"
+        );
+        let lump = &v["task_outputs"]["lump.min_distance"];
+        let low = lump["min"].as_f64().unwrap();
+        assert!(low > 1e-3 && low < 3e-3, "{what}: {lump}");
+        assert!(dir.join("outputs.png").is_file() && dir.join("outputs.svg").is_file());
+        assert!(
+            !dir.join("drift.png").exists(),
+            "{what} drew a drift figure"
+        );
+    }
+    assert!(stdout.contains("outputs.png/svg"), "{stdout}");
+    assert!(!stdout.contains("drift.png"), "{stdout}");
 }
 
 /// `fulcrum report ARGS`, which must end within `limit`: its exit code, stdout, stderr.

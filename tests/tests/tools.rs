@@ -119,6 +119,58 @@ fn a_recorded_operator_pushing_one_tool_into_the_other_is_refused_and_the_suture
     );
 }
 
+/// Issue 21 item 5: in a scene of several tools the suture figures are the suturing
+/// tool's. The gripper is the last tool, the right one the operator pushes about; the
+/// suture turns the left one. summary.json, report.json and the printout said the right
+/// tool's 31 mm of "drift" and its "rotation"; they now say the left suture's: its centre
+/// within 1e-9 m of its start (the same figure as the suture task's own `drift` output,
+/// to 1e-15 m), 8 s at 1 deg/s about its start z axis (to 1e-5 deg; measured 7.99999976).
+#[test]
+fn the_suture_figures_of_a_two_tool_scene_are_the_suturing_tools() {
+    let out = temp_dir("two_slu_suture_figures");
+    let (summary, stdout) = fulcrum_tests::run_scene_printing(
+        &repo_root().join("tasks/two_slu_teleop_recorded.toml"),
+        &out,
+        &[],
+    );
+    let s: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(
+        s["suture"],
+        serde_json::json!({"task": "suture", "frame": "slu_l.tool"})
+    );
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let own = csv_column(&csv, "suture.drift")
+        .into_iter()
+        .fold(0.0f64, f64::max);
+    let drift = s["max_drift_m"].as_f64().unwrap();
+    assert!(drift <= 1e-9, "the suture drift is {drift:e} m");
+    assert!(
+        (drift - own).abs() <= 1e-15,
+        "{drift:e} m, the task says {own:e} m"
+    );
+    let deg = s["rotation_deg"].as_f64().unwrap();
+    assert!((deg - 8.0).abs() < 1e-5, "rotation {deg} deg");
+    assert!(
+        stdout.contains("suture `suture` (frame slu_l.tool): max drift of its centre"),
+        "{stdout}"
+    );
+    assert!(out.join("drift.png").is_file(), "no drift figure");
+    // The log has the left tool's pose on its own channels: the report says the same.
+    let o = std::process::Command::new(fulcrum_tests::fulcrum_bin())
+        .args(["report", "--no-plots", "--out"])
+        .arg(out.join("report"))
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report/report.json")).unwrap())
+            .unwrap();
+    for key in ["suture", "max_drift_m", "rotation_deg"] {
+        assert_eq!(r[key], s[key], "{key}");
+    }
+}
+
 /// Issue 20 item 4: `[[backend]]` tables say which joints they drive; a table that does
 /// not, a robot or joint the scene lacks, or a joint two tables claim is refused by
 /// `fulcrum check` (exit 2) at the `line:col` where it is written, naming what would be

@@ -681,15 +681,9 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
             ""
         }
     );
-    let measured = r["max_drift_m_source"]
-        .as_str()
-        .is_some_and(|s| s.starts_with("encoder"));
-    outln!(
-        "  max drift {:.3e} m ({}); commanded {:.3e} m",
-        r["max_drift_m"].as_f64().unwrap_or(f64::NAN),
-        if measured { "measured" } else { "commanded" },
-        r["commanded_max_drift_m"].as_f64().unwrap_or(f64::NAN)
-    );
+    for line in run::figure_lines(r) {
+        outln!("{line}");
+    }
     outln!("  statuses: {}", r["status_counts"]);
     outln!("  wrote {}", path.display());
 }

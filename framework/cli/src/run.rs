@@ -297,8 +297,11 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
         errln!("note: {n}");
     }
     let info = RunInfo::of(&scene.name, &opts.scene, &launch);
+    let suture_frame = launch.suture.as_ref().map(|s| s.index);
     out_dir.mark_started()?;
-    let mut reporter = Reporter::create(&out, Layout::of(&scene.name, &launch))?;
+    let mut layout = Layout::of(&scene.name, &launch);
+    layout.plots = !opts.no_plots;
+    let mut reporter = Reporter::create(&out, layout)?;
     let Launch {
         controller,
         servo,
@@ -313,6 +316,7 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
     let inputs = fulcrum_runtime::Inputs {
         operator: input,
         tool_frames: input_tool_frames,
+        suture_frame,
         changes,
     };
     let report = {
@@ -387,24 +391,23 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
         }
     }
     let figures = &reporter.figures;
+    let mut plot_files = Vec::new();
     if !opts.no_plots && !figures.series.t.is_empty() {
         if let Ended::IoError(e) = &ended {
             not_written.push(format!("the plots (not drawn after the I/O error: {e})"));
         } else {
-            let n = info.joints.len();
-            let drawn = fulcrum_report::write_plots(
-                &out,
+            let plots = fulcrum_report::PlotData::of(
                 &scene.name,
-                &figures.series.t,
+                figures,
                 &info.joints,
-                &figures.series.values[..n],
-                &figures.series.values[n..],
-                if info.backend.ideal {
-                    ""
-                } else {
-                    ", from encoders and forward kinematics"
-                },
+                &info.outputs,
+                info.suture
+                    .as_ref()
+                    .map(|s| (s.task.as_str(), s.frame.as_str())),
+                !info.backend.ideal,
             );
+            plot_files = plots.files();
+            let drawn = fulcrum_report::write_plots(&out, &plots);
             if let Err(msg) = drawn {
                 not_written.push(format!("the plots ({msg})"));
                 fail_io(&mut ended, msg);
@@ -414,7 +417,7 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
     for w in &report.warnings {
         errln!("warning: {w}");
     }
-    print_report(&info, &report, &summary, &out, opts.no_plots);
+    print_report(&info, &report, &summary, &out, &plot_files);
     if let Some(r) = remote {
         for line in r.report() {
             outln!("  {line}");
@@ -520,7 +523,7 @@ fn print_report(
     report: &RunReport,
     summary: &Value,
     out: &std::path::Path,
-    no_plots: bool,
+    plot_files: &[&str],
 ) {
     let backend = if info.backend.from_scene {
         format!(", backend {}", info.backend.plugin)
@@ -540,25 +543,9 @@ fn print_report(
         info.rows_per_tick,
         info.solvers.join(" / ")
     );
-    let f = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
-    if info.backend.ideal {
-        outln!(
-            "  max drift of the gripper origin: {:.3e} m ({:.3e} mm)",
-            f("max_drift_m"),
-            f("max_drift_m") * 1e3
-        );
-    } else {
-        outln!(
-            "  suture-centre drift from encoders + FK: {:.3e} m ({:.3} µm); commanded: {:.3e} m",
-            f("max_drift_m"),
-            f("max_drift_m") * 1e6,
-            f("commanded_max_drift_m")
-        );
+    for line in figure_lines(summary) {
+        outln!("{line}");
     }
-    outln!(
-        "  rotation about the start z axis: {:.9} deg",
-        f("rotation_deg")
-    );
     for (j, m) in &info.joints {
         let ex = summary["joint_excursion"][j].as_f64().unwrap_or(f64::NAN);
         let shown = match m {
@@ -646,11 +633,11 @@ fn print_report(
         outln!(
             "  wrote {} (run.mcap, trajectory.csv, timing.csv, summary.json{})",
             out.display(),
-            if no_plots {
-                ""
-            } else {
-                ", joints.png/svg, drift.png/svg"
-            }
+            plot_files
+                .iter()
+                .filter_map(|f| f.strip_suffix(".png"))
+                .map(|f| format!(", {f}.png/svg"))
+                .collect::<String>()
         );
     }
     if ended != "completed" {
@@ -665,6 +652,56 @@ fn print_report(
             }
         );
     }
+}
+
+/// What a run's summary (or a log's report) says its scene's tasks measured: the suture
+/// figures, about the suture task's frame, in a scene with a suture task (the drift of its
+/// centre from its start point, its rotation about its start z axis); every task output's
+/// smallest and largest value over the run.
+pub fn figure_lines(summary: &Value) -> Vec<String> {
+    let mut lines = Vec::new();
+    let f = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
+    if let Some(s) = summary["suture"].as_object() {
+        let task = s.get("task").and_then(Value::as_str).unwrap_or("?");
+        let frame = s.get("frame").and_then(Value::as_str).unwrap_or("?");
+        let measured = summary["max_drift_m_source"]
+            .as_str()
+            .is_some_and(|s| s.starts_with("encoder"));
+        if measured {
+            lines.push(format!(
+                "  suture `{task}` (frame {frame}): centre drift from encoders + FK {:.3e} m ({:.3} µm); commanded {:.3e} m",
+                f("max_drift_m"),
+                f("max_drift_m") * 1e6,
+                f("commanded_max_drift_m")
+            ));
+        } else {
+            lines.push(format!(
+                "  suture `{task}` (frame {frame}): max drift of its centre {:.3e} m ({:.3e} mm)",
+                f("max_drift_m"),
+                f("max_drift_m") * 1e3
+            ));
+        }
+        lines.push(format!(
+            "  suture `{task}`: rotation about its start z axis {:.9} deg",
+            f("rotation_deg")
+        ));
+    }
+    if let Some(outputs) = summary["task_outputs"]
+        .as_object()
+        .filter(|o| !o.is_empty())
+    {
+        lines.push("  task outputs over the run (min .. max, SI):".to_string());
+        let width = outputs.keys().map(String::len).max().unwrap_or(0);
+        let num = |v: &Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.4e}"));
+        for (name, v) in outputs {
+            lines.push(format!(
+                "    {name:<width$}  {} .. {}",
+                num(&v["min"]),
+                num(&v["max"])
+            ));
+        }
+    }
+    lines
 }
 
 /// Prints what went wrong in a run, from its summary: fallbacks (a finding even when

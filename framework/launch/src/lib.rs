@@ -76,6 +76,38 @@ pub struct BackendInfo {
     pub parts: Vec<BackendPart>,
 }
 
+/// A scene's suture task: the suture figures (the drift of its centre, the rotation about
+/// its start z axis) are about its frame, whichever tool that is.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Suture {
+    /// The task's name.
+    pub task: String,
+    /// Its `frame` parameter: the frame's name as the scene gives it.
+    pub frame: String,
+    /// The frame's chain index.
+    pub index: usize,
+    /// Whether it is the chain's gripper (the last tool's tool frame), whose pose the
+    /// records carry anyway.
+    pub is_gripper: bool,
+}
+
+/// The first task of plugin `suture` and its frame.
+pub fn suture_of(tasks: &[TaskInstance], controller: &Controller) -> Option<Suture> {
+    let task = tasks.iter().find(|t| t.plugin == "suture")?;
+    let (index, frame) = task.parameters.iter().find_map(|(spec, v)| match v {
+        fulcrum_host::loader::ParamValue::Frame(i, name) if spec.name == "frame" => {
+            Some((*i, name.clone()))
+        }
+        _ => None,
+    })?;
+    Some(Suture {
+        task: task.name.clone(),
+        frame,
+        index,
+        is_gripper: index == controller.chain().gripper_index(),
+    })
+}
+
 /// A run ready to start.
 pub struct Launch {
     /// The optimizer tick.
@@ -102,6 +134,9 @@ pub struct Launch {
     /// ([`fulcrum_runtime::runner::active_task_indices`]): those with inequality rows,
     /// cones or bounds.
     pub active_tasks: Vec<String>,
+    /// The scene's (first) suture task, which the suture figures are about; `None` in a
+    /// scene without one.
+    pub suture: Option<Suture>,
     /// Real time (true) or lockstep.
     pub realtime: bool,
     /// Things the user should know before the run starts (e.g. real time forced).
@@ -504,6 +539,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         .into_iter()
         .map(|i| controller.tasks()[i].name.clone())
         .collect();
+    let suture = suture_of(&tasks, &controller);
     let duration = o.duration.unwrap_or(optimizer.duration);
     let config = RunConfig {
         optimizer_dt: optimizer.dt,
@@ -547,6 +583,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         joints,
         outputs,
         active_tasks,
+        suture,
         realtime,
         notes,
         input: make_input(&scene, input, false)?,

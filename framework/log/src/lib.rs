@@ -17,6 +17,9 @@
 //! - `/gripper/commanded`, `/gripper/measured`: `{t, position: [x, y, z], drift: [dx, dy, dz],
 //!   drift_norm, rotation: [r11, r12, .., r33]}` in the world frame, drift from the start point
 //!   (m), rotation the gripper's orientation `R_world_gripper`, row-major
+//! - `/suture/commanded`, `/suture/measured`: as `/gripper/*`, of the suture task's frame,
+//!   in a scene whose suture task is about another frame than the gripper (the metadata's
+//!   `suture_topic` says which channels hold it: `/gripper` or `/suture`)
 //! - `/tasks/outputs`: `{t, <task>.<output>: value, ...}` (the suture's `drift`, ...)
 //! - `/solver`: `{t, tick, status, active_rows, active: {<task>: rows, ...}, solve_us}`
 //!   (`active`: per task with inequality rows, cones or bounds, its rows active at the
@@ -84,6 +87,33 @@ pub struct Layout {
     pub ticks: u64,
     /// The optimizer period, s (the log's metadata `dt`; 0: not said).
     pub dt: f64,
+    /// The scene's suture task, if it has one (the log's metadata `suture_task`,
+    /// `suture_frame`, `suture_topic`).
+    pub suture: Option<SutureLayout>,
+}
+
+/// A scene's suture task as the log says it.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SutureLayout {
+    /// The task's name.
+    pub task: String,
+    /// Its frame's name.
+    pub frame: String,
+    /// Whether its frame is another than the gripper: its pose then has channels of its
+    /// own (`/suture/commanded`, `/suture/measured`); else `/gripper/*` are its.
+    pub own_channels: bool,
+}
+
+/// A frame's pose at one tick, as `/gripper/*` and `/suture/*` log it: its origin (world,
+/// m), its drift from its start point (m), its orientation (row-major, to the world).
+#[derive(Clone, Copy, Debug)]
+pub struct PoseLog {
+    /// Origin, world, m.
+    pub position: [f64; 3],
+    /// Drift from the start point, m.
+    pub drift: [f64; 3],
+    /// Orientation, row-major.
+    pub rotation: [f64; 9],
 }
 
 /// One optimizer tick.
@@ -117,6 +147,11 @@ pub struct TickLog<'a> {
     pub solve_us: f64,
     /// Task outputs, in [`Layout::outputs`] order.
     pub outputs: &'a [f64],
+    /// The suture frame's pose from the commanded joints (written when
+    /// [`SutureLayout::own_channels`]).
+    pub suture: Option<PoseLog>,
+    /// The same from the measured joints (a run with a backend).
+    pub suture_measured: Option<PoseLog>,
 }
 
 /// The channel ids of the streams.
@@ -125,6 +160,8 @@ struct Ids {
     measured: Option<u16>,
     gripper: u16,
     gripper_measured: Option<u16>,
+    suture: Option<u16>,
+    suture_measured: Option<u16>,
     outputs: u16,
     solver: u16,
     state: u16,
@@ -197,6 +234,8 @@ impl RunLog {
                 measured: None,
                 gripper: 0,
                 gripper_measured: None,
+                suture: None,
+                suture_measured: None,
                 outputs: 0,
                 solver: 0,
                 state: 0,
@@ -285,6 +324,17 @@ impl RunLog {
         } else {
             None
         };
+        let own = self.layout.suture.as_ref().is_some_and(|s| s.own_channels);
+        let suture = if own {
+            Some(self.channel("/suture/commanded", "fulcrum.Gripper", &gripper_schema)?)
+        } else {
+            None
+        };
+        let suture_measured = if own && measured {
+            Some(self.channel("/suture/measured", "fulcrum.Gripper", &gripper_schema)?)
+        } else {
+            None
+        };
         let mut props = Map::new();
         props.insert("t".into(), json!({"type": "number"}));
         for o in &self.layout.outputs {
@@ -346,6 +396,8 @@ impl RunLog {
             measured: measured_id,
             gripper,
             gripper_measured,
+            suture,
+            suture_measured,
             outputs,
             solver,
             state,
@@ -366,8 +418,24 @@ impl RunLog {
             ("measured", l.measured.to_string()),
             ("ticks", l.ticks.to_string()),
             ("dt", l.dt.to_string()),
+            ("outputs", l.outputs.join(",")),
         ]
         .into_iter()
+        .chain(l.suture.iter().flat_map(|s| {
+            [
+                ("suture_task", s.task.clone()),
+                ("suture_frame", s.frame.clone()),
+                (
+                    "suture_topic",
+                    if s.own_channels {
+                        "/suture"
+                    } else {
+                        "/gripper"
+                    }
+                    .to_string(),
+                ),
+            ]
+        }))
         .map(|(k, v)| (k.to_string(), v))
         .collect();
         let mut buf = Vec::new();
@@ -416,6 +484,16 @@ impl RunLog {
             let v = json!({"t": k.t, "position": p, "drift": d, "drift_norm": norm(&d),
                 "rotation": k.rotation_measured.unwrap_or([f64::NAN; 9])});
             self.put(ch, k.t, &v)?;
+        }
+        let pose = |p: &PoseLog| {
+            json!({"t": k.t, "position": p.position, "drift": p.drift, "drift_norm": norm(&p.drift),
+                "rotation": p.rotation})
+        };
+        if let (Some(ch), Some(p)) = (self.ids.suture, &k.suture) {
+            self.put(ch, k.t, &pose(p))?;
+        }
+        if let (Some(ch), Some(p)) = (self.ids.suture_measured, &k.suture_measured) {
+            self.put(ch, k.t, &pose(p))?;
         }
         let mut o = Map::new();
         o.insert("t".into(), json!(k.t));

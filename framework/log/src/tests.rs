@@ -25,6 +25,7 @@ fn layout(measured: bool) -> Layout {
         scene: "unit".into(),
         ticks: 0,
         dt: 0.01,
+        suture: None,
     }
 }
 
@@ -46,6 +47,8 @@ fn tick(log: &mut RunLog, i: u64, measured: bool) {
         task_active: &[3],
         solve_us: 12.5,
         outputs: &[1e-9 * t],
+        suture: None,
+        suture_measured: None,
     })
     .unwrap();
 }

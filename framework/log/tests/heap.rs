@@ -49,6 +49,7 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
         scene: "heap".into(),
         ticks: 0,
         dt: 0.01,
+        suture: None,
     };
     // (Allocated before the count starts.)
     let mut at = Vec::with_capacity(4);
@@ -75,6 +76,8 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
             task_active: &[3],
             solve_us: 12.5,
             outputs: &[1e-9, 0.5],
+            suture: None,
+            suture_measured: None,
         })
         .unwrap();
         if i % 1000 == 999 {

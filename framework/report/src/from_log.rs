@@ -15,7 +15,7 @@ use fulcrum_core::Motion;
 use fulcrum_log::{grouped, Logged, ReadBack, Repair};
 use serde_json::{json, Map, Value};
 
-use crate::{common_fields, write_plots, Counts, Figures, TickValues};
+use crate::{common_fields, write_plots, Counts, Figures, PlotData, SutureTick, TickValues};
 
 /// The exit code of `fulcrum report` when the report was made from a damaged log (0: from
 /// a complete log or a killed run's; 2: refused, no report).
@@ -183,8 +183,31 @@ pub fn report(
     let joints: Vec<(String, Motion)> =
         names.iter().cloned().zip(motions.iter().copied()).collect();
     let meta = |key: &str| log.metadata.get(key).and_then(|v| v.parse::<f64>().ok());
+    let outputs: Vec<String> = log
+        .metadata
+        .get("outputs")
+        .filter(|o| !o.is_empty())
+        .map(|o| o.split(',').map(str::to_string).collect())
+        .unwrap_or_default();
+    // The suture task, and the channels that hold its frame's pose.
+    let suture_task = log.metadata.get("suture_task").cloned();
+    let suture_frame = log
+        .metadata
+        .get("suture_frame")
+        .cloned()
+        .unwrap_or_default();
+    let suture_topic = log
+        .metadata
+        .get("suture_topic")
+        .map_or("/gripper", String::as_str);
+    let (suture_cmd_topic, suture_meas_topic) = if suture_topic == "/suture" {
+        ("/suture/commanded", "/suture/measured")
+    } else {
+        ("/gripper/commanded", "/gripper/measured")
+    };
     // The run's figures by the function the run's summary uses, from the values it logged.
-    let mut figures = Figures::new(n);
+    let mut figures = Figures::new(n, outputs.len(), suture_task.is_some(), !no_plots);
+    let mut out_values = vec![f64::NAN; outputs.len()];
     let mut statuses: Map<String, Value> = Map::new();
     let (mut ticks_run, mut last_t) = (0u64, 0.0f64);
     let mut faults = Vec::new();
@@ -216,13 +239,18 @@ pub fn report(
                 q.resize(n, f64::NAN);
                 t_tick = m.t;
             }
-            "/gripper/commanded" => {
+            topic if topic == suture_cmd_topic => {
                 drift_cmd = fixed(&v["drift"]);
                 rot_cmd = fixed(&v["rotation"]);
             }
-            "/gripper/measured" => {
+            topic if topic == suture_meas_topic => {
                 drift_meas = fixed(&v["drift"]);
                 rot_meas = fixed(&v["rotation"]);
+            }
+            "/tasks/outputs" => {
+                for (o, name) in out_values.iter_mut().zip(&outputs) {
+                    *o = v[name.as_str()].as_f64().unwrap_or(f64::NAN);
+                }
             }
             "/operating_state" => {
                 if let Some(s) = v["state"].as_str() {
@@ -235,10 +263,13 @@ pub fn report(
                 figures.observe(&TickValues {
                     t: t_tick,
                     setpoint: &q,
-                    drift_cmd,
-                    drift_meas: with_backend.then_some(drift_meas),
-                    rotation_cmd: rot_cmd,
-                    rotation_meas: with_backend.then_some(rot_meas),
+                    suture: suture_task.is_some().then_some(SutureTick {
+                        drift_cmd,
+                        drift_meas: with_backend.then_some(drift_meas),
+                        rotation_cmd: rot_cmd,
+                        rotation_meas: with_backend.then_some(rot_meas),
+                    }),
+                    outputs: &out_values,
                     status: s,
                     state: &state,
                     solve_us: v["solve_us"].as_f64().unwrap_or(f64::NAN),
@@ -272,6 +303,8 @@ pub fn report(
             ticks_run,
             dt: meta("dt").unwrap_or(f64::NAN),
             status_counts: statuses,
+            outputs: &outputs,
+            suture: suture_task.as_deref().map(|t| (t, suture_frame.as_str())),
         },
         &figures,
         &joints,
@@ -300,20 +333,17 @@ pub fn report(
         serde_json::to_string_pretty(&report).unwrap_or_default(),
     )
     .map_err(|e| format!("{}: {e}", path.display()))?;
-    let series = &figures.series;
-    if !no_plots && !series.t.is_empty() {
+    if !no_plots && !figures.series.t.is_empty() {
         write_plots(
             &dir,
-            log.metadata.get("scene").map_or("run", String::as_str),
-            &series.t,
-            &joints,
-            &series.values[..n],
-            &series.values[n..],
-            if with_backend {
-                ", from encoders and forward kinematics"
-            } else {
-                ""
-            },
+            &PlotData::of(
+                log.metadata.get("scene").map_or("run", String::as_str),
+                &figures,
+                &joints,
+                &outputs,
+                suture_task.as_deref().map(|t| (t, suture_frame.as_str())),
+                with_backend,
+            ),
         )?;
     }
     Ok((path, report))

@@ -28,8 +28,8 @@ use fulcrum_runtime::{Ended, Record, RunReport, Sink};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde_json::{json, Map, Value};
 
-pub use figures::{common_fields, Counts, Figures, TickValues};
-pub use plots::write_plots;
+pub use figures::{common_fields, Counts, Figures, SutureTick, TickValues};
+pub use plots::{write_plots, PlotData};
 pub use rows::{write_atomically, OutDir, RowWriter};
 
 /// Points kept for the plots: between this and twice this, evenly spaced over the run
@@ -98,6 +98,10 @@ pub struct Layout {
     /// The tools of a scene whose `[input]` drives several (their commands are logged
     /// each with its tool); empty for one stream.
     pub input_tools: Vec<String>,
+    /// The scene's suture task, if it has one: the suture figures are about its frame.
+    pub suture: Option<fulcrum_launch::Suture>,
+    /// Whether the plots will be drawn (their series are kept only then).
+    pub plots: bool,
 }
 
 impl Layout {
@@ -114,6 +118,8 @@ impl Layout {
             ticks,
             dt: launch.config.optimizer_dt,
             input_tools: launch.input_tools.clone(),
+            suture: launch.suture.clone(),
+            plots: true,
         }
     }
 }
@@ -126,6 +132,8 @@ pub struct Reporter {
     timing: RowWriter,
     log: RunLog,
     p0: Option<Vector3<f64>>,
+    /// The suture frame's start point (its first finite measured position).
+    s0: Option<Vector3<f64>>,
     /// The figures so far.
     pub figures: Figures,
     line: String,
@@ -179,17 +187,28 @@ impl Reporter {
                 scene: layout.scene.clone(),
                 ticks: layout.ticks,
                 dt: layout.dt,
+                suture: layout.suture.as_ref().map(|s| fulcrum_log::SutureLayout {
+                    task: s.task.clone(),
+                    frame: s.frame.clone(),
+                    own_channels: !s.is_gripper,
+                }),
             },
         )?;
         let n = layout.joints.len();
         Ok(Reporter {
-            figures: Figures::new(n),
+            figures: Figures::new(
+                n,
+                layout.outputs.len(),
+                layout.suture.is_some(),
+                layout.plots,
+            ),
             layout,
             out: out.to_path_buf(),
             traj,
             timing,
             log,
             p0: None,
+            s0: None,
             line: String::with_capacity(1024),
             error: None,
         })
@@ -320,6 +339,27 @@ impl Sink for Reporter {
                 self.fail("timing.csv", e);
             }
         }
+        // The suture frame: its drift from its first measured position, as the gripper's.
+        let sm = Vector3::new(r.suture_meas[0], r.suture_meas[1], r.suture_meas[2]);
+        let sc = Vector3::new(r.suture_cmd[0], r.suture_cmd[1], r.suture_cmd[2]);
+        if self.s0.is_none() && sm.iter().all(|x| x.is_finite()) {
+            self.s0 = Some(sm);
+        }
+        let s0 = self.s0.unwrap_or(sm);
+        let (sdm, sdc) = (sm - s0, sc - s0);
+        let rows = |p: &[f64; 12]| -> [f64; 9] { p[3..].try_into().unwrap_or([f64::NAN; 9]) };
+        let suture_pose = |p: Vector3<f64>, d: Vector3<f64>, r: [f64; 9]| fulcrum_log::PoseLog {
+            position: [p.x, p.y, p.z],
+            drift: [d.x, d.y, d.z],
+            rotation: r,
+        };
+        let suture = self.layout.suture.as_ref().map(|_| SutureTick {
+            drift_cmd: [sdc.x, sdc.y, sdc.z],
+            drift_meas: self.layout.measured.then_some([sdm.x, sdm.y, sdm.z]),
+            rotation_cmd: rows(&r.suture_cmd),
+            rotation_meas: self.layout.measured.then_some(rows(&r.suture_meas)),
+        });
+        let own = self.layout.suture.as_ref().is_some_and(|s| !s.is_gripper);
         let logged = self.log.state(r.t, r.state.name(), "").and_then(|_| {
             self.log.tick(&TickLog {
                 t: r.t,
@@ -339,6 +379,9 @@ impl Sink for Reporter {
                 task_active: active,
                 solve_us: r.solve_us,
                 outputs: &r.outputs[..k],
+                suture: own.then(|| suture_pose(sc, sdc, rows(&r.suture_cmd))),
+                suture_measured: (own && self.layout.measured)
+                    .then(|| suture_pose(sm, sdm, rows(&r.suture_meas))),
             })
         });
         let logged = logged.and_then(|_| self.log_input(r));
@@ -346,14 +389,11 @@ impl Sink for Reporter {
             self.error.get_or_insert(e);
         }
         // The figures take what the log took (report.json reads the same values back).
-        let measured = self.layout.measured;
         self.figures.observe(&TickValues {
             t: r.t,
             setpoint: &r.setpoint[..n],
-            drift_cmd: [dc.x, dc.y, dc.z],
-            drift_meas: measured.then_some([dm.x, dm.y, dm.z]),
-            rotation_cmd: r.rotation_cmd,
-            rotation_meas: measured.then_some(r.rotation_meas),
+            suture,
+            outputs: &r.outputs[..k],
             status,
             state: r.state.name(),
             solve_us: r.solve_us,
@@ -527,6 +567,10 @@ pub struct RunInfo {
     pub joints: Vec<(String, Motion)>,
     /// The tools of an input that drives several (`[input] tools`).
     pub input_tools: Vec<String>,
+    /// The task outputs the records carry, in their order.
+    pub outputs: Vec<String>,
+    /// The scene's suture task, if it has one.
+    pub suture: Option<fulcrum_launch::Suture>,
 }
 
 impl RunInfo {
@@ -563,6 +607,8 @@ impl RunInfo {
                 })
                 .collect(),
             joints: launch.joints.clone(),
+            outputs: launch.outputs.clone(),
+            suture: launch.suture.clone(),
         }
     }
 }
@@ -700,6 +746,11 @@ pub fn summary(
                 .filter(|(_, c)| *c > 0)
                 .map(|(n, c)| (n.to_string(), json!(c)))
                 .collect(),
+            outputs: &info.outputs,
+            suture: info
+                .suture
+                .as_ref()
+                .map(|s| (s.task.as_str(), s.frame.as_str())),
         },
         f,
         &info.joints,

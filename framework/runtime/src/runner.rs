@@ -141,6 +141,12 @@ pub struct Record {
     /// position (world, m), then its rotation to the world, row-major (NaN where forward
     /// kinematics could not give it).
     pub tool_poses: [[f64; 12]; crate::operator::MAX_TOOLS],
+    /// The pose of [`Inputs::suture_frame`] (the suture task's frame) from the setpoint:
+    /// its position (world, m), then its rotation to the world, row-major; NaN in a run
+    /// without one (or where forward kinematics could not give it).
+    pub suture_cmd: [f64; 12],
+    /// The same from the measured state.
+    pub suture_meas: [f64; 12],
 }
 
 /// How a run ended. Every ending goes through the same stop sequence: zero motion
@@ -307,6 +313,8 @@ struct Optimizer {
     input: Option<Operator>,
     /// The frames of its tools (see [`Inputs::tool_frames`]).
     tool_frames: Vec<usize>,
+    /// The suture task's frame (see [`Inputs::suture_frame`]).
+    suture_frame: Option<usize>,
     /// Live parameter changes, applied before each tick.
     changes: Option<Box<dyn ChangeSource>>,
     /// This tick's changes, answered once its first step is known.
@@ -318,6 +326,16 @@ struct Optimizer {
     changes_applied: u64,
     changes_refused: u64,
     dt: f64,
+}
+
+/// A pose as the records carry it: position (world, m), then the rotation to the world,
+/// row-major.
+fn pose_row(pose: &nalgebra::IsometryMatrix3<f64>) -> [f64; 12] {
+    let p = pose.translation.vector;
+    let mut out = [0.0; 12];
+    out[..3].copy_from_slice(&[p.x, p.y, p.z]);
+    out[3..].copy_from_slice(&rotation_rows(pose));
+    out
 }
 
 /// Row-major rotation matrix of a pose.
@@ -367,6 +385,8 @@ impl Optimizer {
             input_state: 0,
             tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
             tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
+            suture_cmd: [f64::NAN; 12],
+            suture_meas: [f64::NAN; 12],
             command: None,
         };
         self.ticks_run = tick + 1;
@@ -381,9 +401,10 @@ impl Optimizer {
             rec.gripper_meas = [pm.x, pm.y, pm.z];
             rec.rotation_meas = rotation_rows(chain.pose(g));
             for (pose, &f) in rec.tool_poses.iter_mut().zip(&self.tool_frames) {
-                let p = chain.pose(f).translation.vector;
-                pose[..3].copy_from_slice(&[p.x, p.y, p.z]);
-                pose[3..].copy_from_slice(&rotation_rows(chain.pose(f)));
+                *pose = pose_row(chain.pose(f));
+            }
+            if let Some(f) = self.suture_frame {
+                rec.suture_meas = pose_row(chain.pose(f));
             }
         } else {
             rec.gripper_meas = [f64::NAN; 3];
@@ -400,6 +421,9 @@ impl Optimizer {
                 let pc = pose.translation.vector;
                 rec.gripper_cmd = [pc.x, pc.y, pc.z];
                 rec.rotation_cmd = rotation_rows(pose);
+                if let Some(f) = self.suture_frame {
+                    rec.suture_cmd = pose_row(chain.pose(f));
+                }
             } else {
                 rec.gripper_cmd = [f64::NAN; 3];
                 rec.rotation_cmd = [f64::NAN; 9];
@@ -442,6 +466,9 @@ impl Optimizer {
         let pc = pose.translation.vector;
         rec.gripper_cmd = [pc.x, pc.y, pc.z];
         rec.rotation_cmd = rotation_rows(pose);
+        if let Some(f) = self.suture_frame {
+            rec.suture_cmd = pose_row(chain.pose(f));
+        }
         rec.active_rows = outcome.active_rows;
         let per_task = self.controller.task_active();
         for (slot, &i) in rec.task_active.iter_mut().zip(&self.active_tasks) {
@@ -550,6 +577,10 @@ pub struct Inputs {
     /// The frames (chain indices) of the tools the operator's streams drive, in stream
     /// order, for their measured poses in the records (a scene of several tools).
     pub tool_frames: Vec<usize>,
+    /// The frame (chain index) of the scene's suture task, whose pose the records carry
+    /// beside the gripper's ([`Record::suture_cmd`]): the report's suture figures are
+    /// about it. `None`: a scene without a suture task.
+    pub suture_frame: Option<usize>,
     /// Live parameter changes, applied between two ticks.
     pub changes: Option<Box<dyn ChangeSource>>,
 }
@@ -674,6 +705,8 @@ impl Optimizer {
             input_state: 0,
             tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
             tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
+            suture_cmd: [f64::NAN; 12],
+            suture_meas: [f64::NAN; 12],
             command: None,
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
@@ -685,12 +718,18 @@ impl Optimizer {
             let p = pose.translation.vector;
             rec.gripper_meas = [p.x, p.y, p.z];
             rec.rotation_meas = rotation_rows(pose);
+            if let Some(f) = self.suture_frame {
+                rec.suture_meas = pose_row(chain.pose(f));
+            }
         }
         if chain.evaluate(&self.plan).is_ok() {
             let pose = chain.pose(chain.gripper_index());
             let p = pose.translation.vector;
             rec.gripper_cmd = [p.x, p.y, p.z];
             rec.rotation_cmd = rotation_rows(pose);
+            if let Some(f) = self.suture_frame {
+                rec.suture_cmd = pose_row(chain.pose(f));
+            }
         }
         rec
     }
@@ -934,6 +973,7 @@ pub fn run(
         last_outputs: [0.0; MAX_OUTPUTS],
         input: inputs.operator,
         tool_frames: inputs.tool_frames,
+        suture_frame: inputs.suture_frame,
         changes: inputs.changes,
         pending: Vec::new(),
         guard: config.change_guard,

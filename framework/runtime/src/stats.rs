@@ -142,9 +142,14 @@ impl Decimated {
             s.push(*x);
         }
         if self.t.len() >= 2 * self.cap {
+            // In place: every other point kept, the buffer (sized once) reused, so that
+            // halving allocates nothing and the memory stays what `new` reserved.
             let halve = |s: &mut Vec<f64>| {
-                let kept: Vec<f64> = s.iter().step_by(2).copied().collect();
-                *s = kept;
+                let kept = s.len().div_ceil(2);
+                for i in 0..kept {
+                    s[i] = s[2 * i];
+                }
+                s.truncate(kept);
             };
             halve(&mut self.t);
             for s in &mut self.values {
