@@ -298,3 +298,62 @@ fn bench_times_each_solver_and_splits_the_tick_into_its_parts() {
         assert_eq!(row.matches(" / ").count(), 4, "{row}");
     }
 }
+
+/// Issue 21 item 5: `max_tracking_error` over the ideal backend reported one tick of the
+/// setpoint's own motion as an error (theta6 and delta 1.745e-4 rad: 1 deg/s for 10 ms on
+/// tasks/suture_slu.toml). Over the ideal backend measured = commanded: the joints it drives
+/// are left out of `max_tracking_error`, and `max_tracking_error_note` says why; over a
+/// servo backend every joint's figure is there, and in a scene of both only the servo's.
+#[test]
+fn max_tracking_error_leaves_out_the_joints_over_the_ideal_backend_and_says_why() {
+    use fulcrum_tests::{repo_root, run_scene, temp_dir, write_scene};
+    let dir = temp_dir("tracking_error");
+    let summary = |scene: &std::path::Path, name: &str| -> Value {
+        let text = run_scene(
+            scene,
+            &dir.join(name),
+            &["--no-plots", "--duration", "0.5s"],
+        );
+        serde_json::from_str(&text).unwrap()
+    };
+    let lars = ["d1", "d2", "d3", "theta4", "theta5", "theta6"];
+    // The kinematic run: no figure, a note.
+    let s = summary(&repo_root().join("tasks/suture_slu.toml"), "ideal");
+    assert!(
+        s.get("max_tracking_error").is_none(),
+        "{}",
+        s["max_tracking_error"]
+    );
+    assert_eq!(s["max_tracking_error_note"], fulcrum_report_note(), "{s}");
+    // Over simulated motors: every joint, no note.
+    let s = summary(&repo_root().join("tasks/suture_slu_servo.toml"), "servo");
+    let e = s["max_tracking_error"]
+        .as_object()
+        .expect("max_tracking_error");
+    assert_eq!(e.len(), 8, "{e:?}");
+    assert!(s.get("max_tracking_error_note").is_none(), "{s}");
+    // The motors on the LARS only, the SLU over the ideal backend: the LARS's figures.
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_servo.toml")).unwrap();
+    let mixed = text.replacen(
+        "[backend]\nname = \"motors\"",
+        "[[backend]]\nname = \"motors\"\nrobots = [\"lars\"]",
+        1,
+    );
+    assert_ne!(mixed, text, "the servo scene's [backend] table changed");
+    let s = summary(&write_scene(&dir, "mixed.toml", &mixed), "mixed");
+    let e = s["max_tracking_error"]
+        .as_object()
+        .expect("max_tracking_error");
+    let mut joints: Vec<&str> = e.keys().map(String::as_str).collect();
+    joints.sort();
+    let mut want = lars.to_vec();
+    want.sort();
+    assert_eq!(joints, want, "{e:?}");
+    assert_eq!(s["max_tracking_error_note"], fulcrum_report_note(), "{s}");
+}
+
+/// The note summary.json gives (`fulcrum_report::TRACKING_NOTE`).
+fn fulcrum_report_note() -> &'static str {
+    "no max_tracking_error for the joints over the ideal backend: measured = commanded there, \
+     and what the servo would call tracking error is one cycle of the setpoint's own motion"
+}

@@ -450,6 +450,11 @@ impl Sink for Reporter {
     }
 }
 
+/// summary.json's `max_tracking_error_note`, in a run with joints over the ideal backend.
+pub const TRACKING_NOTE: &str = "no max_tracking_error for the joints over the ideal backend: \
+    measured = commanded there, and what the servo would call tracking error is one cycle of \
+    the setpoint's own motion";
+
 /// Changes listed in summary.json (all are in run.mcap's `/events`).
 pub const MAX_SUMMARY_CHANGES: usize = 100;
 
@@ -687,8 +692,34 @@ pub fn summary(
         "rows_per_tick": info.rows_per_tick,
         "levels": info.levels,
         "solver": if info.solvers.iter().all(|s| *s == primary) { json!(primary) } else { json!(info.solvers) },
-        "max_tracking_error": info.joints.iter().zip(&report.max_tracking_error).map(|((j, _), e)| (j.clone(), json!(e))).collect::<Map<_, _>>(),
     });
+    // Tracking error is measured against a drive: over the ideal backend measured =
+    // commanded, and what the servo computes (its new setpoint against the position it
+    // commanded a cycle before) is one cycle of the setpoint's own motion, not an error.
+    // Those joints are left out, and the summary says why.
+    let ideal: Vec<&str> = info
+        .backend
+        .parts
+        .iter()
+        .filter(|p| p.plugin == fulcrum_launch::IDEAL_BACKEND)
+        .flat_map(|p| p.joints.iter().map(String::as_str))
+        .collect();
+    let over_ideal = |j: &str| info.backend.ideal || ideal.contains(&j);
+    let tracked: Map<String, Value> = info
+        .joints
+        .iter()
+        .zip(&report.max_tracking_error)
+        .filter(|((j, _), _)| !over_ideal(j))
+        .map(|((j, _), e)| (j.clone(), json!(e)))
+        .collect();
+    if let Value::Object(h) = &mut head {
+        if !tracked.is_empty() {
+            h.insert("max_tracking_error".into(), Value::Object(tracked));
+        }
+        if info.joints.iter().any(|(j, _)| over_ideal(j)) {
+            h.insert("max_tracking_error_note".into(), json!(TRACKING_NOTE));
+        }
+    }
     let rest = json!({
         "first_failure": report.first_failure.as_ref().map(|x| json!({
             "tick": x.tick, "t": x.t, "status": x.status, "detail": x.detail,
