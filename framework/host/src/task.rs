@@ -288,18 +288,12 @@ impl PluginTask {
                 ..s.clone()
             })
             .collect();
-        let validated = crate::params::validate_params(
-            &src,
-            &info.name,
-            &specs,
-            &entries,
-            0..0,
-            Some(&frames),
-        )
-        .map_err(|d| match &d.help {
-            Some(h) => format!("{} ({h})", d.message),
-            None => d.message.clone(),
-        })?;
+        let validated =
+            crate::params::validate_params(&src, &info.name, &specs, &entries, 0..0, Some(&frames))
+                .map_err(|d| match &d.help {
+                    Some(h) => format!("{} ({h})", d.message),
+                    None => d.message.clone(),
+                })?;
         let mut values = self.values.clone();
         values[index] = validated[index].clone();
         // A change may not change the QP's shape under a running controller: a scratch
