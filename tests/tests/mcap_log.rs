@@ -362,6 +362,138 @@ fn a_scene_without_a_suture_prints_and_plots_its_tasks_outputs_and_no_suture() {
     assert!(!stdout.contains("drift.png"), "{stdout}");
 }
 
+/// Issue 21 item 5: a run can be made again from its log alone. The log holds the
+/// commanded joint rates ṡ of every tick (`/joints/commanded` `velocity`: each tick's
+/// position is the last one's plus ṡ·ΔT, to the bit), the scene's text and file, its
+/// robots' and tasks' parameters as validated (SI, equal to summary.json's), each task's
+/// rows per tick, the optimizer's settings in force and the start state (the log's
+/// `fulcrum.run` metadata). The scene's text taken from the log, its operator replayed from
+/// the same log (`[input] file` = the log), runs the same trajectory, byte for byte.
+#[test]
+fn a_log_holds_what_remakes_its_run_and_remakes_it() {
+    let dir = temp_dir("remake");
+    let scene = repo_root().join("tasks/teleop_slu_recorded.toml");
+    let out = dir.join("first");
+    let s: Value = serde_json::from_str(&run_scene(
+        &scene,
+        &out,
+        &["--no-plots", "--duration", "3s"],
+    ))
+    .unwrap();
+    let log = fulcrum_log::read(&out.join("run.mcap")).unwrap();
+    let meta = &log.metadata;
+    let json = |key: &str| -> Value {
+        serde_json::from_str(
+            meta.get(key)
+                .unwrap_or_else(|| panic!("no metadata `{key}`")),
+        )
+        .unwrap_or_else(|e| panic!("metadata `{key}`: {e}"))
+    };
+    // The scene as given.
+    assert_eq!(
+        meta["scene_text"],
+        std::fs::read_to_string(&scene).unwrap(),
+        "scene_text"
+    );
+    assert!(meta["scene_file"].ends_with("teleop_slu_recorded.toml"));
+    // Its parameters as validated (SI), as summary.json says them.
+    let (robots, tasks) = (json("robots"), json("tasks"));
+    assert_eq!(robots, s["robots"]);
+    let names: Vec<&str> = tasks
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "teleop",
+            "lars_motion",
+            "slu_motion",
+            "backbone_speed",
+            "limits",
+            "throat",
+            "lump"
+        ]
+    );
+    for (t, st) in tasks
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(s["tasks"].as_array().unwrap())
+    {
+        assert_eq!(t["parameters"], st["parameters"], "{}", t["name"]);
+        assert_eq!(t["level"], st["level"], "{}", t["name"]);
+    }
+    // The rows per task: the throat's 5 samples of an 8-facet cylinder, the lump's one
+    // tangent plane, the limits' bounds, the teleop's twist (6 rows).
+    let rows = |name: &str| {
+        &tasks.as_array().unwrap()[names.iter().position(|n| *n == name).unwrap()]["rows"]
+    };
+    assert_eq!(rows("throat")["inequality"], 40, "{}", rows("throat"));
+    assert_eq!(rows("lump")["inequality"], 1);
+    assert_eq!(rows("limits")["bounds"], true);
+    assert_eq!(rows("teleop")["objective"], 6);
+    let optimizer = json("optimizer");
+    assert_eq!(optimizer["duration"], 3.0, "{optimizer}");
+    assert_eq!(
+        optimizer["rows_per_tick"], s["rows_per_tick"],
+        "{optimizer}"
+    );
+    // The rates: every tick's position is the previous one's plus ṡ·ΔT, to the bit.
+    let dt: f64 = meta["dt"].parse().unwrap();
+    let commanded: Vec<&Value> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/joints/commanded")
+        .map(|m| &m.value)
+        .collect();
+    let floats = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(json("start"), commanded[0]["position"], "the start state");
+    assert_eq!(commanded.len(), 301);
+    let mut moving = 0;
+    for k in 0..commanded.len() - 1 {
+        let (q, v) = (
+            floats(&commanded[k]["position"]),
+            floats(&commanded[k]["velocity"]),
+        );
+        let next = floats(&commanded[k + 1]["position"]);
+        for j in 0..q.len() {
+            assert_eq!(
+                next[j].to_bits(),
+                (q[j] + v[j] * dt).to_bits(),
+                "tick {k}, joint {j}"
+            );
+        }
+        moving += usize::from(v.iter().any(|x| *x != 0.0));
+    }
+    assert!(moving > 250, "ṡ is zero on all but {moving} ticks");
+    // Made again from the log: the scene's text, the operator from the same log.
+    let text = meta["scene_text"].replace(
+        "recordings/channel_push.csv",
+        &out.join("run.mcap").display().to_string(),
+    );
+    let again = fulcrum_tests::write_scene(&dir, "again.toml", &text);
+    let duration = format!("{}s", optimizer["duration"]);
+    run_scene(
+        &again,
+        &dir.join("again"),
+        &["--no-plots", "--duration", &duration],
+    );
+    let csv = |d: &str| std::fs::read_to_string(dir.join(d).join("trajectory.csv")).unwrap();
+    assert!(
+        csv("first") == csv("again"),
+        "the run made from its log differs"
+    );
+}
+
 /// `fulcrum report ARGS`, which must end within `limit`: its exit code, stdout, stderr.
 fn report_within(args: &[&std::ffi::OsStr], limit: Duration) -> (Option<i32>, String, String) {
     let t0 = Instant::now();

@@ -301,6 +301,7 @@ pub fn run_with(opts: &RunOptions, mut remote: Option<&mut dyn Remote>) -> Resul
     out_dir.mark_started()?;
     let mut layout = Layout::of(&scene.name, &launch);
     layout.plots = !opts.no_plots;
+    layout.setup = fulcrum_report::setup_metadata(&opts.scene, &scene.source.text, &info, &launch);
     let mut reporter = Reporter::create(&out, layout)?;
     let Launch {
         controller,

@@ -13,7 +13,9 @@
 //! offsets, the footer with its CRC, the closing magic.
 //!
 //! Channels (all times `t` in s of the run's clock; every value SI):
-//! - `/joints/commanded`, `/joints/measured`: `{t, tick, name: [..], position: [..]}`
+//! - `/joints/commanded`, `/joints/measured`: `{t, tick, name: [..], position: [..]}`; the
+//!   commanded ones with `velocity: [..]`, the joint rates ṡ the tick commanded (the next
+//!   tick's position is `position + velocity · dt`)
 //! - `/gripper/commanded`, `/gripper/measured`: `{t, position: [x, y, z], drift: [dx, dy, dz],
 //!   drift_norm, rotation: [r11, r12, .., r33]}` in the world frame, drift from the start point
 //!   (m), rotation the gripper's orientation `R_world_gripper`, row-major
@@ -90,6 +92,9 @@ pub struct Layout {
     /// The scene's suture task, if it has one (the log's metadata `suture_task`,
     /// `suture_frame`, `suture_topic`).
     pub suture: Option<SutureLayout>,
+    /// More of the run's metadata (the scene's text, its validated parameters, the
+    /// tasks' rows), written into the `fulcrum.run` record beside the keys above.
+    pub setup: BTreeMap<String, String>,
 }
 
 /// A scene's suture task as the log says it.
@@ -125,6 +130,8 @@ pub struct TickLog<'a> {
     pub tick: u64,
     /// Commanded (planned) joint positions, SI.
     pub commanded: &'a [f64],
+    /// The joint rates the tick commanded, SI (m/s, rad/s).
+    pub rates: &'a [f64],
     /// Measured joint positions, SI (runs with a backend).
     pub measured: Option<&'a [f64]>,
     /// Gripper position from the commanded joints, world, m.
@@ -302,9 +309,10 @@ impl RunLog {
         let measured = self.layout.measured;
         let joints_schema = json!({
             "type": "object", "title": "fulcrum.JointState",
-            "description": "joint positions, SI (m, rad), in state order",
+            "description": "joint positions, SI (m, rad), in state order; velocity (commanded only): the joint rates the tick commanded, SI (m/s, rad/s): the next tick's position is position + velocity * dt",
             "properties": {"t": {"type": "number"}, "tick": {"type": "integer"},
-                "name": {"type": "array", "items": {"type": "string"}}, "position": numbers(n)},
+                "name": {"type": "array", "items": {"type": "string"}}, "position": numbers(n),
+                "velocity": numbers(n)},
         });
         let gripper_schema = json!({
             "type": "object", "title": "fulcrum.Gripper",
@@ -437,6 +445,7 @@ impl RunLog {
             ]
         }))
         .map(|(k, v)| (k.to_string(), v))
+        .chain(l.setup.iter().map(|(k, v)| (k.clone(), v.clone())))
         .collect();
         let mut buf = Vec::new();
         format::metadata(&mut buf, "fulcrum.run", &meta);
@@ -470,8 +479,8 @@ impl RunLog {
     /// ticks.
     pub fn tick(&mut self, k: &TickLog<'_>) -> Result<(), String> {
         let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let v =
-            json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": k.commanded});
+        let v = json!({"t": k.t, "tick": k.tick, "name": self.layout.joints,
+            "position": k.commanded, "velocity": k.rates});
         self.put(self.ids.commanded, k.t, &v)?;
         if let (Some(ch), Some(m)) = (self.ids.measured, k.measured) {
             let v = json!({"t": k.t, "tick": k.tick, "name": self.layout.joints, "position": m});

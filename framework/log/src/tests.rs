@@ -26,6 +26,7 @@ fn layout(measured: bool) -> Layout {
         ticks: 0,
         dt: 0.01,
         suture: None,
+        setup: Default::default(),
     }
 }
 
@@ -36,6 +37,7 @@ fn tick(log: &mut RunLog, i: u64, measured: bool) {
         t,
         tick: i,
         commanded: &q,
+        rates: &q,
         measured: measured.then_some(&q[..]),
         gripper: [t, 0.0, 1.0],
         drift: [1e-9 * t, 0.0, 0.0],

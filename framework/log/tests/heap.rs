@@ -50,6 +50,7 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
         ticks: 0,
         dt: 0.01,
         suture: None,
+        setup: Default::default(),
     };
     // (Allocated before the count starts.)
     let mut at = Vec::with_capacity(4);
@@ -65,6 +66,7 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
             t,
             tick: i,
             commanded: &q,
+            rates: &q,
             measured: Some(&q),
             gripper: [t, 0.0, 1.0],
             drift: [1e-9, 0.0, 0.0],

@@ -102,6 +102,9 @@ pub struct Layout {
     pub suture: Option<fulcrum_launch::Suture>,
     /// Whether the plots will be drawn (their series are kept only then).
     pub plots: bool,
+    /// What the log's metadata says of the run besides its layout ([`setup_metadata`]:
+    /// the scene's text, its validated parameters, the tasks' rows); empty by default.
+    pub setup: std::collections::BTreeMap<String, String>,
 }
 
 impl Layout {
@@ -120,8 +123,96 @@ impl Layout {
             input_tools: launch.input_tools.clone(),
             suture: launch.suture.clone(),
             plots: true,
+            setup: Default::default(),
         }
     }
+}
+
+/// A number for JSON: `null` where it is not finite (a joint without a limit).
+fn finite_json(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        Value::Null
+    }
+}
+
+/// What the log's `fulcrum.run` metadata says of the run, so that it can be made again
+/// from the log alone: `scene_file` and `scene_text` (the scene as given), `robots` and
+/// `tasks` (JSON: each with its parameters as validated, SI; each task with its level,
+/// weight and rows per tick: `objective`, `inequality`, `cones` (their dimensions),
+/// `bounds`, and its outputs), `optimizer` (JSON: the settings in force, the command
+/// line's overrides applied), `start` (the scene's start state, SI) and `joint_limits`
+/// (JSON: per joint its unit, lower and upper limit and speed limit, `null` for none).
+pub fn setup_metadata(
+    scene_file: &Path,
+    scene_text: &str,
+    info: &RunInfo,
+    launch: &Launch,
+) -> std::collections::BTreeMap<String, String> {
+    let c = &launch.controller;
+    let tasks: Vec<Value> = info
+        .tasks
+        .as_array()
+        .map(|t| t.as_slice())
+        .unwrap_or_default()
+        .iter()
+        .zip(c.tasks())
+        .map(|(t, slot)| {
+            let shape = slot.model.shape();
+            let mut t = t.clone();
+            t["rows"] = json!({
+                "objective": shape.objective_rows,
+                "inequality": shape.inequality_rows,
+                "cones": shape.cone_dims,
+                "bounds": shape.bounds,
+            });
+            t["outputs"] = json!(shape.outputs);
+            t
+        })
+        .collect();
+    let cfg = c.config();
+    let optimizer = json!({
+        "dt": launch.config.optimizer_dt,
+        "duration": launch.config.duration,
+        "servo_dt": launch.config.servo_dt,
+        "mode": if launch.realtime { "realtime" } else { "lockstep" },
+        "plan_from": match launch.config.basis {
+            fulcrum_runtime::PlanBasis::Setpoint => "setpoint",
+            fulcrum_runtime::PlanBasis::Measured => "measured",
+        },
+        "solver": launch.optimizer.solver.0,
+        "solvers": c.solver_names(),
+        "fallbacks": c.fallback_names(),
+        "levels": c.levels(),
+        "rows_per_tick": c.rows_per_tick(),
+        "priority_tolerance": cfg.priority_tolerance,
+        "check_tolerance": cfg.check_tolerance,
+        "max_solve_time": finite_json(cfg.max_solve_time),
+        "max_iterations": launch.optimizer.max_iterations,
+        "qp_failures_to_fault": launch.config.max_qp_failures,
+    });
+    let limits: Vec<Value> = c
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| {
+            json!({"name": j.name, "unit": j.motion.unit(), "lower": finite_json(j.lower),
+                "upper": finite_json(j.upper), "max_speed": finite_json(j.max_speed)})
+        })
+        .collect();
+    [
+        ("scene_file", scene_file.display().to_string()),
+        ("scene_text", scene_text.to_string()),
+        ("robots", info.robots.to_string()),
+        ("tasks", Value::Array(tasks).to_string()),
+        ("optimizer", optimizer.to_string()),
+        ("start", json!(launch.start).to_string()),
+        ("joint_limits", Value::Array(limits).to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 /// The telemetry sink of a run: the log, the CSV exports, the figures.
@@ -192,6 +283,7 @@ impl Reporter {
                     frame: s.frame.clone(),
                     own_channels: !s.is_gripper,
                 }),
+                setup: layout.setup.clone(),
             },
         )?;
         let n = layout.joints.len();
@@ -365,6 +457,7 @@ impl Sink for Reporter {
                 t: r.t,
                 tick: r.tick,
                 commanded: &r.setpoint[..n],
+                rates: &r.sdot[..n],
                 measured: self.layout.measured.then_some(&r.measured[..n]),
                 gripper: r.gripper_cmd,
                 drift: [dc.x, dc.y, dc.z],

@@ -100,6 +100,9 @@ pub struct Record {
     pub tick: u64,
     /// Setpoint the tick planned from (SI).
     pub setpoint: [f64; MAX_DOF],
+    /// The joint rates ṡ the tick commanded (SI: m/s, rad/s; zero when it held): the next
+    /// tick's setpoint is `setpoint + sdot · ΔT` (planning from the setpoint).
+    pub sdot: [f64; MAX_DOF],
     /// Measured joint positions (encoders) at the tick (SI).
     pub measured: [f64; MAX_DOF],
     /// Gripper position from the setpoint (world, m).
@@ -369,6 +372,7 @@ impl Optimizer {
             t,
             tick,
             setpoint: [0.0; MAX_DOF],
+            sdot: [0.0; MAX_DOF],
             measured: [0.0; MAX_DOF],
             gripper_cmd: [0.0; 3],
             gripper_meas: [0.0; 3],
@@ -461,6 +465,7 @@ impl Optimizer {
             )
         })?;
         self.answer_changes();
+        rec.sdot[..n].copy_from_slice(self.sdot.as_slice());
         let chain = self.controller.chain();
         let pose = chain.pose(chain.gripper_index());
         let pc = pose.translation.vector;
@@ -689,6 +694,7 @@ impl Optimizer {
             t,
             tick,
             setpoint: [0.0; MAX_DOF],
+            sdot: [0.0; MAX_DOF],
             measured: [0.0; MAX_DOF],
             gripper_cmd: [f64::NAN; 3],
             gripper_meas: [f64::NAN; 3],
