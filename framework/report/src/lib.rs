@@ -1,15 +1,16 @@
 //! The outputs of a run, all made from one stream: the telemetry records the runtime
 //! hands its [`Sink`]. [`Reporter`] is that sink: it writes the primary log (run.mcap),
 //! exports the trajectory and the solve times as CSV in whole rows, and keeps the run's
-//! figures in fixed memory (drift, rotation, joint excursions, decimated series for the
-//! plots, a solve-time histogram). When the run has ended, [`Reporter::finish`] closes the
+//! figures in fixed memory (with a suture task its frame's drift and rotation, every task
+//! output's extremes, joint excursions, decimated series for the plots, a solve-time
+//! histogram). When the run has ended, [`Reporter::finish`] closes the
 //! log and [`summary`] turns the figures and the runtime's [`RunReport`] into
 //! summary.json; [`plots::write_plots`] draws them.
 //!
 //! Over the ideal backend (a kinematic simulation) measured = commanded by construction,
-//! so the outputs show the commanded figures only; over any other backend they show both,
-//! and the headline drift is the measured one (encoders and forward kinematics, the
-//! paper's Fig. 11).
+//! so the outputs show the commanded figures only (and no tracking error: there is no
+//! drive to lag); over any other backend they show both, and the headline drift is the
+//! measured one (encoders and forward kinematics, the paper's Fig. 11).
 
 pub mod figures;
 pub mod from_log;
