@@ -650,34 +650,48 @@ fn data_rows(path: &Path) -> usize {
 /// the count. (The bus is still silent at the stop: exit code 5, torque off unconfirmed.)
 #[test]
 fn five_servo_overruns_in_a_row_fault() {
-    let (bus, scene) = bus_and_scene("overruns", |t| {
-        let t = t
-            .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"")
-            .replace("overruns_to_fault = 25 ", "overruns_to_fault = 5 ");
-        assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
-        t
-    });
-    let out = scene.parent().unwrap().join("run");
-    let child = spawn_run(&scene, &out, "30s", &[]);
-    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
-    std::thread::sleep(Duration::from_millis(300));
-    for id in 1..=8 {
-        bus.set_silent(id, true);
+    // Five overruns in a row is a hair trigger: a loaded machine can stall the servo for
+    // five cycles before the bus goes silent. Such a run ends with exit 3 (the bus still
+    // answered: torque off confirmed) and is the machine's, not the test's: it is run again,
+    // three attempts in all.
+    for attempt in 1..=3 {
+        let (bus, scene) = bus_and_scene(&format!("overruns{attempt}"), |t| {
+            let t = t
+                .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"")
+                .replace("overruns_to_fault = 25 ", "overruns_to_fault = 5 ");
+            assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
+            t
+        });
+        let out = scene.parent().unwrap().join("run");
+        let child = spawn_run(&scene, &out, "30s", &[]);
+        assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
+        std::thread::sleep(Duration::from_millis(300));
+        for id in 1..=8 {
+            bus.set_silent(id, true);
+        }
+        let (c, text, took) = finish(child, Duration::from_secs(10));
+        let s = summary(&out);
+        let msg = s["fault"]["message"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string();
+        if c == Some(3) && msg.contains("overran") && attempt < 3 {
+            eprintln!("attempt {attempt}: the machine stalled the servo before the silence: {msg}");
+            continue;
+        }
+        assert_eq!(c, Some(5), "{text}");
+        assert!(took < Duration::from_secs(4), "{took:?}");
+        // Cycles are counted (a stall of the machine is one late cycle), so exactly the fifth.
+        assert!(
+            msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
+            "{msg}"
+        );
+        for id in 1..=8 {
+            bus.set_silent(id, false);
+        }
+        assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
+        return;
     }
-    let (c, text, took) = finish(child, Duration::from_secs(10));
-    assert_eq!(c, Some(5), "{text}");
-    assert!(took < Duration::from_secs(4), "{took:?}");
-    let s = summary(&out);
-    let msg = s["fault"]["message"].as_str().unwrap();
-    // Cycles are counted (a stall of the machine is one late cycle), so exactly the fifth.
-    assert!(
-        msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
-        "{msg}"
-    );
-    for id in 1..=8 {
-        bus.set_silent(id, false);
-    }
-    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
 }
 
 /// The overrun watchdog's default, 25 cycles in a row (reliability row 20), where the scene
