@@ -146,6 +146,11 @@ struct Level {
     rows: usize,
     x: DVector<f64>,
     y: DVector<f64>,
+    /// Squared norms of its weighted least-squares rows (assembly).
+    row_sq: Vec<f64>,
+    /// The rate its objective asks for, [`requested_rate`] of its QP as assembled (the
+    /// row norms summed in the assembly's pass over the rows, in another order).
+    rate: f64,
 }
 
 /// The optimizer of one chain and its tasks.
@@ -165,8 +170,6 @@ pub struct Controller {
     cone_task: Vec<usize>,
     /// Per task, its rows, bounds and cones active at the last answer.
     task_active: Vec<usize>,
-    /// Squared row norms for [`objective_rate`] (sized once).
-    rate_scratch: Vec<f64>,
     /// The operator's input per tool ([`Controller::bind_tools`]; one by default).
     inputs: Vec<crate::OperatorInput>,
     /// Per task, the tool whose input it sees (`None`: silence).
@@ -245,13 +248,13 @@ impl Controller {
                 rows: r,
                 x: DVector::zeros(n),
                 y: DVector::zeros(r),
+                row_sq: vec![0.0; r],
+                rate: 0.0,
             });
             held += r;
         }
         let tick = TickData::new(&chain, config.dt);
         let task_tool = vec![Some(0); tasks.len()];
-        let rate_scratch =
-            Vec::with_capacity(levels.last().map_or(0, |l| l.rows.max(2 * l.qp.held_pairs)));
         Ok(Controller {
             inputs: vec![crate::OperatorInput::silent()],
             task_tool,
@@ -267,7 +270,6 @@ impl Controller {
             row_task,
             cone_task,
             task_active,
-            rate_scratch,
         })
     }
 
@@ -843,10 +845,21 @@ impl Controller {
     fn assemble_level(&mut self, k: usize) {
         let (above, here) = self.levels.split_at_mut(k);
         let level = &mut here[0];
+        // The rate the objective asks for (`requested_rate`, for the row check's activity
+        // test), from the squared row norms summed in this pass.
+        let mut rate = 0.0f64;
+        let implied = |b: f64, sq: f64| {
+            if sq > 0.0 && b.is_finite() {
+                b.abs() / sq.sqrt()
+            } else {
+                0.0
+            }
+        };
         if let Some((a, b)) = &mut level.qp.ls {
             // Column by column over contiguous slices (column-major storage).
             let lda = a.nrows();
             let a = a.as_mut_slice();
+            level.row_sq.fill(0.0);
             for &(ti, r0) in &level.tasks {
                 let rows = &self.rows[ti];
                 let wt = self.tasks[ti].weight;
@@ -854,14 +867,18 @@ impl Controller {
                 if nr == 0 {
                     continue;
                 }
+                let sq = &mut level.row_sq[r0..r0 + nr];
                 for (c, src) in rows.a.as_slice().chunks_exact(nr).enumerate() {
                     let dst = &mut a[c * lda + r0..c * lda + r0 + nr];
                     for i in 0..nr {
-                        dst[i] = (rows.w[i] * wt) * src[i];
+                        let v = (rows.w[i] * wt) * src[i];
+                        dst[i] = v;
+                        sq[i] += v * v;
                     }
                 }
                 for i in 0..nr {
                     b[r0 + i] = (rows.w[i] * wt) * rows.b[i];
+                    rate = rate.max(implied(b[r0 + i], sq[i]));
                 }
             }
         }
@@ -886,9 +903,14 @@ impl Controller {
             for i in 0..nr {
                 level.qp.h[r] = upper.y[i] - tol;
                 level.qp.h[r + 1] = -(upper.y[i] + tol);
+                let sq = upper.row_sq[i];
+                rate = rate
+                    .max(implied(level.qp.h[r], sq))
+                    .max(implied(level.qp.h[r + 1], sq));
                 r += 2;
             }
         }
+        level.rate = rate;
     }
 
     /// Independent check of the last level's answer against every row of its QP:
@@ -898,8 +920,13 @@ impl Controller {
     /// [`ROUNDING_FLOOR`]), so the common path costs one pass.
     fn check(&mut self, x: &DVector<f64>) -> (usize, f64) {
         let mut per_task = std::mem::take(&mut self.task_active);
-        let qp = &self.levels.last().expect("at least one level").qp;
-        let rate = objective_rate(qp, &mut self.rate_scratch);
+        let last = self.levels.last().expect("at least one level");
+        let (qp, rate) = (&last.qp, last.rate);
+        debug_assert!(
+            (rate - requested_rate(qp)).abs() <= 1e-12 * rate,
+            "the assembly's rate {rate:e} against {:e}",
+            requested_rate(qp)
+        );
         let mut result = self.check_with(x, 0.0, rate, &mut per_task);
         if result.1 > self.config.check_tolerance {
             let floor = ROUNDING_FLOOR * requested_rate(qp);
@@ -910,9 +937,9 @@ impl Controller {
     }
 
     /// [`Controller::check`] with `floor` added to the answer's size in every row's and
-    /// bound's scale; `rate` is the rate the objective asks for ([`objective_rate`]), the
-    /// scale below which a row's slack is rounding (see [`ACTIVE_TOLERANCE`]). Fills
-    /// `per_task`.
+    /// bound's scale; `rate` is the rate the objective asks for ([`requested_rate`], as
+    /// the assembly computed it), the scale below which a row's slack is rounding (see
+    /// [`ACTIVE_TOLERANCE`]). Fills `per_task`.
     fn check_with(
         &self,
         x: &DVector<f64>,
@@ -1078,51 +1105,6 @@ fn requested_rate(qp: &Qp) -> f64 {
     rate
 }
 
-/// [`requested_rate`] for the activity test, every tick: the rows' squared norms summed
-/// column by column over the contiguous column-major storage into `sq` (a row is strided),
-/// the same figure up to the rounding of the sums' order, at a fraction of the cost. The
-/// row check's refusal floor keeps [`requested_rate`] itself.
-fn objective_rate(qp: &Qp, sq: &mut Vec<f64>) -> f64 {
-    // max |bᵢ| / ‖rowᵢ‖₂ over rows `from..to` of `m`, `b` their right-hand sides.
-    fn rows(m: &DMatrix<f64>, from: usize, to: usize, b: &[f64], sq: &mut Vec<f64>) -> f64 {
-        let ld = m.nrows();
-        if to <= from || ld == 0 {
-            return 0.0;
-        }
-        sq.clear();
-        sq.resize(to - from, 0.0);
-        for col in m.as_slice().chunks_exact(ld) {
-            for (s, v) in sq.iter_mut().zip(&col[from..to]) {
-                *s += v * v;
-            }
-        }
-        let mut rate = 0.0f64;
-        for (s, bi) in sq.iter().zip(b) {
-            if *s > 0.0 && bi.is_finite() {
-                rate = rate.max(bi.abs() / s.sqrt());
-            }
-        }
-        rate
-    }
-    let mut rate = match &qp.ls {
-        Some((a, b)) => rows(a, 0, a.nrows(), b.as_slice(), sq),
-        None => {
-            let mut rate = 0.0f64;
-            for j in 0..qp.q.len() {
-                let pjj = qp.p[(j, j)];
-                if pjj > 0.0 && qp.q[j].is_finite() {
-                    rate = rate.max(qp.q[j].abs() / pjj);
-                }
-            }
-            rate
-        }
-    };
-    let m = qp.g.nrows();
-    let from = m.saturating_sub(2 * qp.held_pairs);
-    rate = rate.max(rows(&qp.g, from, m, &qp.h.as_slice()[from..m], sq));
-    rate
-}
-
 /// Why the row check refused an answer (after the solver's name).
 fn row_refusal(violation: f64, tol: f64) -> String {
     format!("answered, but a row is violated by {violation:e} (scaled), above the check tolerance {tol:e}")
@@ -1246,31 +1228,6 @@ mod tests {
                 _ => {
                     let u = (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
                     u * 10f64.powi((z % 13) as i32 - 6)
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn the_activity_rate_is_the_requested_rate_up_to_rounding() {
-        let mut rng = Rng(11);
-        let mut sq = Vec::new();
-        for r in 1..30 {
-            for n in 1..12 {
-                for held in [0, 1, 3] {
-                    let mut qp = Qp::zeros(n, 4 + 2 * held, r, vec![]);
-                    qp.held_pairs = held;
-                    if let Some((a, b)) = &mut qp.ls {
-                        a.iter_mut().for_each(|v| *v = rng.next());
-                        b.iter_mut().for_each(|v| *v = rng.next());
-                    }
-                    qp.g.iter_mut().for_each(|v| *v = rng.next());
-                    qp.h.iter_mut().for_each(|v| *v = rng.next());
-                    let (fast, exact) = (objective_rate(&qp, &mut sq), requested_rate(&qp));
-                    assert!(
-                        (fast - exact).abs() <= 1e-14 * exact,
-                        "r = {r}, n = {n}, held {held}: {fast:e} against {exact:e}"
-                    );
                 }
             }
         }
