@@ -445,7 +445,7 @@ fn screen_loop(
 /// One frame of the screen; `selected`: the tool the keys move.
 pub fn render(r: &Record, info: &ScreenInfo, selected: usize) -> String {
     let mut s = String::from("\x1b[H\x1b[2J");
-    let input = fulcrum_core::InputState::try_from(r.input_state)
+    let input = fulcrum_core::InputState::try_from(r.tool_inputs[0].0)
         .map(|i| i.name())
         .unwrap_or("none");
     s.push_str(&format!(

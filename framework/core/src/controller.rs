@@ -450,9 +450,6 @@ impl Controller {
         if let Some(slot) = self.inputs.get_mut(k) {
             *slot = input;
         }
-        if k == 0 {
-            self.tick.operator = input;
-        }
     }
 
     /// An input of `tools` streams, and per task (in scene order) the tool whose input it

@@ -27,7 +27,7 @@ pub use controller::{
 };
 pub use fulcrum_types::{
     BackendShape, CommandFrame, CommandMode, Coord, Dimension, InputState, Motion, OperatorCommand,
-    OperatorInput, Space, TaskShape,
+    OperatorInput, Space, TaskShape, MAX_INPUT_TOOLS,
 };
 pub use input::InputSource;
 pub use model::{ModelError, RobotEval, RobotModel};

@@ -710,7 +710,7 @@ pub struct InputSpec {
 }
 
 /// Most tools one `[input]` drives (the runtime's fixed-size records hold that many).
-pub const MAX_INPUT_TOOLS: usize = 4;
+pub use fulcrum_types::MAX_INPUT_TOOLS;
 
 /// One `[[change]]`: a live parameter change at a time of the run (a scripted operator;
 /// docs/teleop.md). It is applied by the same path as a console's, so a bad one is

@@ -354,7 +354,7 @@ impl Reporter {
             self.log.input(r.t, r.tick, &entry)
         };
         if self.layout.input_tools.is_empty() {
-            return r.command.as_ref().map_or(Ok(()), |c| put(c, None));
+            return r.tool_inputs[0].1.as_ref().map_or(Ok(()), |c| put(c, None));
         }
         for (k, tool) in self.layout.input_tools.iter().enumerate() {
             if let Some(c) = r.tool_inputs.get(k).and_then(|(_, c)| c.as_ref()) {

@@ -145,8 +145,8 @@ impl Stream {
     }
 }
 
-/// Most tools one input source drives.
-pub const MAX_TOOLS: usize = 4;
+/// Most tools one input source drives (the scene's bound, [`fulcrum_core::MAX_INPUT_TOOLS`]).
+pub const MAX_TOOLS: usize = fulcrum_core::MAX_INPUT_TOOLS;
 
 /// An input source with its checks, one stream per tool it drives.
 pub struct Operator {
@@ -154,8 +154,6 @@ pub struct Operator {
     timeout: f64,
     bounds: CommandBounds,
     streams: Vec<Stream>,
-    /// Counts so far (the first tool's; [`Operator::counts_of`] for the others).
-    pub counts: InputCounts,
 }
 
 impl Operator {
@@ -166,7 +164,6 @@ impl Operator {
             timeout,
             bounds: CommandBounds::default(),
             streams: vec![Stream::new()],
-            counts: InputCounts::default(),
         }
     }
 
@@ -187,13 +184,8 @@ impl Operator {
         self.streams.len()
     }
 
-    /// The command that arrived at the last [`Operator::at`] for the first tool, before
-    /// the checks.
-    pub fn arrived(&self) -> Option<OperatorCommand> {
-        self.streams[0].arrived
-    }
-
-    /// As [`Operator::arrived`], for tool `k`.
+    /// The command that arrived for tool `k` at the last [`Operator::at`], before the
+    /// checks.
     pub fn arrived_of(&self, k: usize) -> Option<OperatorCommand> {
         self.streams.get(k).and_then(|s| s.arrived)
     }
@@ -228,7 +220,6 @@ impl Operator {
             })?;
             self.streams[k].take(polled, t, &self.bounds, self.timeout);
         }
-        self.counts = self.streams[0].counts;
         Ok(self.streams[0].input)
     }
 }
@@ -296,14 +287,14 @@ mod tests {
         assert_eq!(at(0.40).2, 0.0);
         assert_eq!(at(0.50).1, InputState::Released);
         assert_eq!(at(0.60).1, InputState::Active);
-        assert_eq!(op.counts.commands, 6);
-        assert_eq!(op.counts.refused, 1);
-        assert_eq!(op.counts.refused_ticks, 5);
-        let total = op.counts.active_ticks
-            + op.counts.clutched_ticks
-            + op.counts.released_ticks
-            + op.counts.silent_ticks
-            + op.counts.refused_ticks;
+        assert_eq!(op.counts_of(0).commands, 6);
+        assert_eq!(op.counts_of(0).refused, 1);
+        assert_eq!(op.counts_of(0).refused_ticks, 5);
+        let total = op.counts_of(0).active_ticks
+            + op.counts_of(0).clutched_ticks
+            + op.counts_of(0).released_ticks
+            + op.counts_of(0).silent_ticks
+            + op.counts_of(0).refused_ticks;
         assert_eq!(total, 70);
     }
 }

@@ -131,14 +131,11 @@ pub struct Record {
     pub assembly_us: f64,
     /// Task outputs, in task order.
     pub outputs: [f64; MAX_OUTPUTS],
-    /// The operator's input state at the tick ([`fulcrum_core::InputState`] code; 0 in a
-    /// run without an input source).
-    pub input_state: u32,
-    /// The operator's command that arrived for this tick, as it arrived (before the
-    /// checks; run.mcap `/input`, which a recorded source replays).
-    pub command: Option<fulcrum_core::OperatorCommand>,
-    /// In a scene of several tools, each tool's input state and arrived command, by the
-    /// index of `[input] tools` (the first is `input_state` and `command` again).
+    /// Per input stream (by the index of `[input] tools`; only the first in a scene of
+    /// one stream): the operator's input state at the tick ([`fulcrum_core::InputState`]
+    /// code; 0 in a run without an input source) and the command that arrived for this
+    /// tick, as it arrived (before the checks; run.mcap `/input`, which a recorded source
+    /// replays).
     pub tool_inputs: [(u32, Option<fulcrum_core::OperatorCommand>); crate::operator::MAX_TOOLS],
     /// In a scene of several tools, each input tool's pose from the measured state: its
     /// position (world, m), then its rotation to the world, row-major (NaN where forward
@@ -386,12 +383,10 @@ impl Optimizer {
             kinematics_us: 0.0,
             assembly_us: 0.0,
             outputs: [0.0; MAX_OUTPUTS],
-            input_state: 0,
             tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
             tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
             suture_cmd: [f64::NAN; 12],
             suture_meas: [f64::NAN; 12],
-            command: None,
         };
         self.ticks_run = tick + 1;
         rec.measured[..n].copy_from_slice(measured);
@@ -443,16 +438,11 @@ impl Optimizer {
             crate::changes::apply_due(src, &mut self.controller, tick, t, &mut self.pending);
         }
         if let Some(op) = &mut self.input {
-            let input = op.at(t).map_err(|f| (f, None))?;
-            rec.input_state = input.state.code();
-            rec.command = op.arrived();
-            self.controller.set_operator(input);
+            op.at(t).map_err(|f| (f, None))?;
             for k in 0..op.tools() {
                 let i = op.input_of(k);
                 rec.tool_inputs[k] = (i.state.code(), op.arrived_of(k));
-                if k > 0 {
-                    self.controller.set_tool_input(k, i);
-                }
+                self.controller.set_tool_input(k, i);
             }
         }
         let outcome = self.guarded_tick(t, tick).map_err(|e| {
@@ -708,12 +698,10 @@ impl Optimizer {
             kinematics_us: 0.0,
             assembly_us: 0.0,
             outputs: self.last_outputs,
-            input_state: 0,
             tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
             tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
             suture_cmd: [f64::NAN; 12],
             suture_meas: [f64::NAN; 12],
-            command: None,
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
         rec.measured[..n].copy_from_slice(measured);
@@ -1342,7 +1330,7 @@ pub fn run(
         input: opt
             .input
             .as_ref()
-            .map(|op| (op.name().to_string(), op.counts)),
+            .map(|op| (op.name().to_string(), op.counts_of(0))),
         input_tools: opt.input.as_ref().map_or_else(Vec::new, |op| {
             if op.tools() > 1 {
                 (0..op.tools()).map(|k| op.counts_of(k)).collect()

@@ -370,6 +370,10 @@ impl OperatorCommand {
     }
 }
 
+/// Most tools one operator input drives (`[input] tools`): the scene refuses more, and
+/// the runtime's fixed-size records hold that many streams.
+pub const MAX_INPUT_TOOLS: usize = 4;
+
 /// What a task sees of the operator at a tick: the state, and the command that is in
 /// force (zero unless the state is `Active`).
 #[derive(Clone, Copy, Debug, PartialEq)]
