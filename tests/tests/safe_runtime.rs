@@ -33,14 +33,33 @@ fn bus_and_scene_with(
     let servos: Vec<ServoConfig> = (1..=8u8)
         .map(|id| ServoConfig::xl430(id).position(if id == 7 { 2560 } else { 2048 }))
         .collect();
+    bus_and_scene_of(
+        name,
+        ("suture_slu_dynamixel", "dxl.toml"),
+        servos,
+        edit,
+        timeouts,
+    )
+}
+
+/// `servos` on a fresh emulated bus and the scene `tasks/SCENE.toml` pointed at it, edited
+/// by `edit`, with the servo's time-outs the edit leaves at the scene's values set to
+/// `timeouts`, written as `file` in a fresh folder.
+fn bus_and_scene_of(
+    name: &str,
+    (scene, file): (&str, &str),
+    servos: Vec<ServoConfig>,
+    edit: impl Fn(String) -> String,
+    timeouts: Timeouts,
+) -> (EmulatorHandle, PathBuf) {
     let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
-    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu_dynamixel.toml"))
+    let text = std::fs::read_to_string(repo_root().join(format!("tasks/{scene}.toml")))
         .unwrap()
         .replace("/dev/ttyUSB0", &port.display().to_string());
     let dir = temp_dir(name);
-    let scene = dir.join("dxl.toml");
-    std::fs::write(&scene, with_default_timeouts(&edit(text), timeouts)).unwrap();
-    (bus, scene)
+    let path = dir.join(file);
+    std::fs::write(&path, with_default_timeouts(&edit(text), timeouts)).unwrap();
+    (bus, path)
 }
 
 /// This machine's jitter, probed once per test binary.
@@ -104,6 +123,27 @@ fn kill(child: &Child, signal: &str) {
         .unwrap()
         .success();
     assert!(ok, "kill {signal} failed");
+}
+
+/// Runs `scene` (30 s), waits for the servos' torque (at most `enable_within`) and `settle`
+/// more, then makes every servo of `bus` silent and waits for the run's end (at most
+/// `limit`): its folder, exit code, output and the wall time from the silence to its end.
+fn run_into_silence(
+    bus: &EmulatorHandle,
+    scene: &Path,
+    enable_within: Duration,
+    settle: Duration,
+    limit: Duration,
+) -> (PathBuf, Option<i32>, String, Duration) {
+    let out = scene.parent().unwrap().join("run");
+    let child = spawn_run(scene, &out, "30s", &[]);
+    assert!(bus.wait_until(enable_within, |b| all_torque(b, true)));
+    std::thread::sleep(settle);
+    for id in 1..=8 {
+        bus.set_silent(id, true);
+    }
+    let (c, text, took) = finish(child, limit);
+    (out, c, text, took)
 }
 
 /// Every signal that would end the process, sent during a run (SIGINT twice: a second
@@ -186,14 +226,13 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_stops_at_once()
     let (bus, scene) = bus_and_scene("silent_bus", |t| {
         t.replace("silent_timeout = \"20 ms\"", "silent_timeout = \"50 ms\"")
     });
-    let out = scene.parent().unwrap().join("run");
-    let child = spawn_run(&scene, &out, "30s", &[]);
-    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
-    std::thread::sleep(Duration::from_millis(300));
-    for id in 1..=8 {
-        bus.set_silent(id, true);
-    }
-    let (c, text, took) = finish(child, Duration::from_secs(10));
+    let (out, c, text, took) = run_into_silence(
+        &bus,
+        &scene,
+        Duration::from_secs(20),
+        Duration::from_millis(300),
+        Duration::from_secs(10),
+    );
     assert_eq!(c, Some(5), "{text}");
     assert!(
         took < Duration::from_secs(4),
@@ -662,14 +701,13 @@ fn five_servo_overruns_in_a_row_fault() {
             assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
             t
         });
-        let out = scene.parent().unwrap().join("run");
-        let child = spawn_run(&scene, &out, "30s", &[]);
-        assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
-        std::thread::sleep(Duration::from_millis(300));
-        for id in 1..=8 {
-            bus.set_silent(id, true);
-        }
-        let (c, text, took) = finish(child, Duration::from_secs(10));
+        let (out, c, text, took) = run_into_silence(
+            &bus,
+            &scene,
+            Duration::from_secs(20),
+            Duration::from_millis(300),
+            Duration::from_secs(10),
+        );
         let s = summary(&out);
         let msg = s["fault"]["message"]
             .as_str()
@@ -713,14 +751,13 @@ fn the_overrun_watchdog_faults_at_its_default_of_25_cycles() {
         assert!(!t.contains("overruns_to_fault") && t.contains("\"10 s\""));
         t
     });
-    let out = scene.parent().unwrap().join("run");
-    let child = spawn_run(&scene, &out, "30s", &[]);
-    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
-    std::thread::sleep(Duration::from_millis(300));
-    for id in 1..=8 {
-        bus.set_silent(id, true);
-    }
-    let (c, text, took) = finish(child, Duration::from_secs(10));
+    let (out, c, text, took) = run_into_silence(
+        &bus,
+        &scene,
+        Duration::from_secs(20),
+        Duration::from_millis(300),
+        Duration::from_secs(10),
+    );
     assert_eq!(c, Some(5), "{text}");
     assert!(took < Duration::from_secs(4), "{took:?}");
     let s = summary(&out);
@@ -744,14 +781,13 @@ fn the_overrun_watchdog_faults_at_its_default_of_25_cycles() {
 #[test]
 fn a_failed_torque_off_is_reported_with_exit_code_5() {
     let (bus, scene) = bus_and_scene("torque_off_fails", |t| t);
-    let out = scene.parent().unwrap().join("run");
-    let child = spawn_run(&scene, &out, "30s", &[]);
-    assert!(bus.wait_until(Duration::from_secs(20), |b| all_torque(b, true)));
-    std::thread::sleep(Duration::from_millis(200));
-    for id in 1..=8 {
-        bus.set_silent(id, true);
-    }
-    let (c, text, took) = finish(child, Duration::from_secs(20));
+    let (out, c, text, took) = run_into_silence(
+        &bus,
+        &scene,
+        Duration::from_secs(20),
+        Duration::from_millis(200),
+        Duration::from_secs(20),
+    );
     assert_eq!(c, Some(5), "{text}");
     assert!(took < Duration::from_secs(4), "the stop took {took:?}");
     assert!(
@@ -908,14 +944,13 @@ fn a_closed_stdout_never_ends_a_run() {
 /// (θL 60°, δ 180°) there.
 fn two_arm_bus_and_scene(name: &str, timeouts: Timeouts) -> (EmulatorHandle, PathBuf) {
     let servos: Vec<ServoConfig> = (1..=8u8).map(ServoConfig::xl430).collect();
-    let (bus, port) = Emulator::spawn(servos).expect("emulated bus on a pty");
-    let text = std::fs::read_to_string(repo_root().join("tasks/two_slu_servo.toml"))
-        .unwrap()
-        .replace("/dev/ttyUSB0", &port.display().to_string());
-    let dir = temp_dir(name);
-    let scene = dir.join("two_arms.toml");
-    std::fs::write(&scene, with_default_timeouts(&text, timeouts)).unwrap();
-    (bus, scene)
+    bus_and_scene_of(
+        name,
+        ("two_slu_servo", "two_arms.toml"),
+        servos,
+        |t| t,
+        timeouts,
+    )
 }
 
 /// The summary's backend parts: (name, plugin) each.
@@ -999,14 +1034,13 @@ fn sigint_stops_both_arms_of_a_two_backend_run() {
 fn a_silent_arm_faults_the_run_and_both_arms_stop() {
     let timeouts = jitter().timeouts();
     let (bus, scene) = two_arm_bus_and_scene("two_arms_silent", timeouts);
-    let out = scene.parent().unwrap().join("run");
-    let child = spawn_run(&scene, &out, "30s", &[]);
-    assert!(bus.wait_until(Duration::from_secs(30), |b| all_torque(b, true)));
-    std::thread::sleep(Duration::from_millis(500));
-    for id in 1..=8 {
-        bus.set_silent(id, true);
-    }
-    let (c, text, took) = finish(child, Duration::from_secs(10));
+    let (out, c, text, took) = run_into_silence(
+        &bus,
+        &scene,
+        Duration::from_secs(30),
+        Duration::from_millis(500),
+        Duration::from_secs(10),
+    );
     assert_eq!(c, Some(5), "{text}");
     assert!(took < Duration::from_secs(4), "the stop took {took:?}");
     let s = summary(&out);
