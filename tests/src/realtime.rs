@@ -143,6 +143,14 @@ pub fn servo_lateness_max(summary: &serde_json::Value) -> Option<f64> {
     Some(late.max(behind) * 1e-6)
 }
 
+/// The overrun watchdog's streak at its fault ("... overran its 1.0 ms period 25 cycles
+/// in a row ..."), if that is the run's fault.
+pub fn overrun_streak(summary: &serde_json::Value) -> Option<u64> {
+    let msg = summary["fault"]["message"].as_str()?;
+    let before = msg.split(" cycles in a row").next().filter(|b| b.len() < msg.len())?;
+    before.rsplit(' ').next()?.parse().ok()
+}
+
 /// Whether a run's fault is one of the two timing watchdogs (silence, overruns).
 pub fn is_timing_fault(summary: &serde_json::Value) -> bool {
     let msg = summary["fault"]["message"].as_str().unwrap_or("");
@@ -168,7 +176,12 @@ pub fn run_sized(
             return (s, t);
         }
         let stall = servo_lateness_max(&s).unwrap_or(0.0).max(outside);
-        let needed = timeouts_for(stall);
+        let mut needed = timeouts_for(stall);
+        // A run of slow cycles (another process on the cores) re-aligns each missed
+        // deadline, so no single lateness shows it; the streak the watchdog counted does.
+        if let Some(streak) = overrun_streak(&s) {
+            needed.overruns_to_fault = needed.overruns_to_fault.max(2 * streak);
+        }
         if needed.silent_timeout <= t.silent_timeout
             && needed.overruns_to_fault <= t.overruns_to_fault
         {
@@ -245,4 +258,19 @@ pub fn assert_rows_match_the_summary(s: &serde_json::Value, csv: &str, ticks: u6
     // Wall-clock times, one per row, never going back.
     let t = crate::csv_column(csv, "t");
     assert!(t.windows(2).all(|w| w[1] >= w[0]), "t goes back");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_overrun_streak_is_read_from_the_fault_message() {
+        let s = serde_json::json!({"fault": {"message": "the servo loop overran its 1.0 ms \
+            period 25 cycles in a row (the last ended 2.44 ms after its start)"}});
+        assert_eq!(overrun_streak(&s), Some(25));
+        let silent = serde_json::json!({"fault": {"message": "joint 3 silent for 23.8 ms"}});
+        assert_eq!(overrun_streak(&silent), None);
+        assert_eq!(overrun_streak(&serde_json::json!({})), None);
+    }
 }
