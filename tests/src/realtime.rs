@@ -105,13 +105,13 @@ fn set_fifo(priority: i32) -> bool {
 }
 
 const SILENT_LINE: &str = "silent_timeout = \"20 ms\"";
-const OVERRUNS_LINE: &str = "overruns_to_fault = 25 ";
+const OVERRUNS_LINE: &str = "overruns_to_fault = 25";
 
 /// The shipped scene's servo time-outs replaced by `t` (the scene must hold both lines
 /// exactly as tasks/suture_slu_dynamixel.toml has them).
 pub fn with_timeouts(scene: &str, t: Timeouts) -> String {
     assert!(
-        scene.contains(SILENT_LINE) && scene.contains(OVERRUNS_LINE),
+        has_setting(scene, SILENT_LINE) && has_setting(scene, OVERRUNS_LINE),
         "the scene's servo time-outs changed"
     );
     with_default_timeouts(scene, t)
@@ -120,15 +120,37 @@ pub fn with_timeouts(scene: &str, t: Timeouts) -> String {
 /// As [`with_timeouts`] for the lines still at the shipped values: a test that sets a
 /// time-out of its own (the silence or overrun test) keeps it.
 pub fn with_default_timeouts(scene: &str, t: Timeouts) -> String {
-    scene
-        .replace(
-            SILENT_LINE,
-            &format!("silent_timeout = \"{} ms\"", t.silent_timeout * 1e3),
-        )
-        .replace(
-            OVERRUNS_LINE,
-            &format!("overruns_to_fault = {} ", t.overruns_to_fault),
-        )
+    let silent = format!("silent_timeout = \"{} ms\"", t.silent_timeout * 1e3);
+    let overruns = format!("overruns_to_fault = {}", t.overruns_to_fault);
+    let lines: Vec<String> = scene
+        .lines()
+        .map(|line| {
+            let (setting, comment) = split_comment(line);
+            match setting.trim() {
+                SILENT_LINE => format!("{silent}{comment}"),
+                OVERRUNS_LINE => format!("{overruns}{comment}"),
+                _ => line.to_string(),
+            }
+        })
+        .collect();
+    lines.join("\n") + "\n"
+}
+
+/// Whether a line of `scene` is `setting`, whatever its comment.
+fn has_setting(scene: &str, setting: &str) -> bool {
+    scene.lines().any(|l| split_comment(l).0.trim() == setting)
+}
+
+/// A TOML line's setting and its comment (` # ...`, with the spaces before it; empty when
+/// none). Only the servo's time-out lines are asked, whose values hold no `#`.
+fn split_comment(line: &str) -> (&str, &str) {
+    match line.find('#') {
+        Some(i) => {
+            let start = line[..i].trim_end().len();
+            (&line[..start], &line[start..])
+        }
+        None => (line, ""),
+    }
 }
 
 /// The worst stall of the servo a run reports in its summary.json (`loops`), s: the
@@ -147,7 +169,10 @@ pub fn servo_lateness_max(summary: &serde_json::Value) -> Option<f64> {
 /// in a row ..."), if that is the run's fault.
 pub fn overrun_streak(summary: &serde_json::Value) -> Option<u64> {
     let msg = summary["fault"]["message"].as_str()?;
-    let before = msg.split(" cycles in a row").next().filter(|b| b.len() < msg.len())?;
+    let before = msg
+        .split(" cycles in a row")
+        .next()
+        .filter(|b| b.len() < msg.len())?;
     before.rsplit(' ').next()?.parse().ok()
 }
 
@@ -272,5 +297,24 @@ mod tests {
         let silent = serde_json::json!({"fault": {"message": "joint 3 silent for 23.8 ms"}});
         assert_eq!(overrun_streak(&silent), None);
         assert_eq!(overrun_streak(&serde_json::json!({})), None);
+    }
+
+    #[test]
+    fn the_time_outs_are_set_with_or_without_a_comment_and_only_at_the_defaults() {
+        let t = Timeouts {
+            silent_timeout: 0.05,
+            overruns_to_fault: 60,
+        };
+        let scene = "[servo]\nsilent_timeout = \"20 ms\"\noverruns_to_fault = 25      # in a row\n";
+        let out = with_timeouts(scene, t);
+        assert!(out.contains("silent_timeout = \"50 ms\"\n"), "{out}");
+        assert!(
+            out.contains("overruns_to_fault = 60      # in a row\n"),
+            "{out}"
+        );
+        let bare = with_timeouts("silent_timeout = \"20 ms\"\noverruns_to_fault = 25", t);
+        assert!(bare.contains("overruns_to_fault = 60\n"), "{bare}");
+        let own = with_default_timeouts("overruns_to_fault = 250\n", t);
+        assert_eq!(own, "overruns_to_fault = 250\n");
     }
 }

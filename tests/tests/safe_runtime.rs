@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::OnceLock;
+use std::sync::{OnceLock, RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::{Duration, Instant};
 
 use fulcrum_dxl_emulator::{Emulator, EmulatorHandle, ServoConfig};
@@ -60,6 +60,20 @@ fn bus_and_scene_of(
     let path = dir.join(file);
     std::fs::write(&path, with_default_timeouts(&edit(text), timeouts)).unwrap();
     (bus, path)
+}
+
+/// The machine's two cores, shared by this binary's tests, which run in parallel: the
+/// tests whose watchdog counts a few cycles in a row take them [`alone`] (another run's
+/// servo beside theirs stalls five cycles before their bus goes silent, measured: three
+/// attempts in a row failed so), every other test takes them [`beside_others`].
+static MACHINE: RwLock<()> = RwLock::new(());
+
+fn alone() -> RwLockWriteGuard<'static, ()> {
+    MACHINE.write().unwrap_or_else(|e| e.into_inner())
+}
+
+fn beside_others() -> RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(|e| e.into_inner())
 }
 
 /// This machine's jitter, probed once per test binary.
@@ -153,6 +167,7 @@ fn run_into_silence(
 /// kernel's SIGPIPE on a closed stdout is `a_closed_stdout_never_ends_a_run`.)
 #[test]
 fn every_stop_signal_stops_a_dynamixel_run_with_torque_off_and_its_exit_code() {
+    let _machine = beside_others();
     for (signal, number, twice) in [
         ("INT", libc::SIGINT, true),
         ("TERM", libc::SIGTERM, false),
@@ -223,6 +238,7 @@ fn every_stop_signal_stops_a_dynamixel_run_with_torque_off_and_its_exit_code() {
 /// whose drives were confirmed off exits 3: `a_torque_off_that_fails_once_is_retried`).
 #[test]
 fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_stops_at_once() {
+    let _machine = beside_others();
     let (bus, scene) = bus_and_scene("silent_bus", |t| {
         t.replace("silent_timeout = \"20 ms\"", "silent_timeout = \"50 ms\"")
     });
@@ -295,6 +311,7 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_stops_at_once()
 /// a 2 s run takes at least 2 s of wall time.
 #[test]
 fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
+    let _machine = beside_others();
     let mut took = Duration::ZERO;
     let mut text = String::new();
     let (s, _) = run_sized(|timeouts| {
@@ -324,6 +341,7 @@ fn a_hardware_backend_is_never_driven_by_the_virtual_clock() {
 /// first run goes on unharmed.
 #[test]
 fn a_second_run_on_the_same_port_is_refused_and_the_first_is_unharmed() {
+    let _machine = beside_others();
     let mut first_out = PathBuf::new();
     let (s, _) = run_sized(|timeouts| {
         let (bus, scene) = bus_and_scene_with("port_lock", |t| t, timeouts);
@@ -354,6 +372,7 @@ fn a_second_run_on_the_same_port_is_refused_and_the_first_is_unharmed() {
 /// ticks it ran, exit code 130.
 #[test]
 fn sigint_stops_a_kinematic_run_with_its_summary_and_code_130() {
+    let _machine = beside_others();
     let dir = temp_dir("kinematic_sigint");
     let out = dir.join("run");
     // 1000 s of suturing: far longer than the test waits.
@@ -398,6 +417,7 @@ fn sigint_stops_a_kinematic_run_with_its_summary_and_code_130() {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_full_disk_stops_the_run_with_io_error_and_code_4() {
+    let _machine = beside_others();
     for scene in ["tasks/suture_slu.toml", "tasks/suture_slu_servo.toml"] {
         let dir = temp_dir(&format!("full_disk_{}", scene.len()));
         let disk = dir.join("disk");
@@ -498,6 +518,7 @@ fn servo_scene_peak_rss(name: &str, secs: u64) -> u64 {
 /// test below (16.7 MB peak, docs/teleop.md).
 #[test]
 fn the_servo_scenes_memory_does_not_grow_with_the_run() {
+    let _machine = beside_others();
     let short = servo_scene_peak_rss("rss_60s", 60);
     let long = servo_scene_peak_rss("rss_600s", 600);
     println!(
@@ -516,6 +537,7 @@ fn the_servo_scenes_memory_does_not_grow_with_the_run() {
 #[test]
 #[ignore = "long: one hour of the servo scene, 37 s; its figure in docs/teleop.md"]
 fn an_hour_of_the_servo_scene_stays_under_50_mb() {
+    let _machine = beside_others();
     let rss = servo_scene_peak_rss("one_hour", 3600);
     println!(
         "1 h of suture_slu_servo: peak RSS {:.1} MB",
@@ -528,6 +550,7 @@ fn an_hour_of_the_servo_scene_stays_under_50_mb() {
 /// after activating the motors): it runs until stopped.
 #[test]
 fn a_ten_million_second_duration_runs_until_stopped() {
+    let _machine = beside_others();
     let dir = temp_dir("long_duration");
     let out = dir.join("run");
     let child = spawn_run(
@@ -603,6 +626,7 @@ fn assert_whole_rows(path: &Path) -> bool {
 /// whole, and a new run in its folder is refused, naming the run in it.
 #[test]
 fn kill_9_at_any_moment_leaves_whole_rows_and_a_run_marked_incomplete() {
+    let _machine = beside_others();
     let mut seed: u64 = 0x5eed;
     let mut next = || {
         seed = seed
@@ -689,16 +713,50 @@ fn data_rows(path: &Path) -> usize {
 /// the count. (The bus is still silent at the stop: exit code 5, torque off unconfirmed.)
 #[test]
 fn five_servo_overruns_in_a_row_fault() {
-    // Five overruns in a row is a hair trigger: a loaded machine can stall the servo for
-    // five cycles before the bus goes silent. Such a run ends with exit 3 (the bus still
-    // answered: torque off confirmed) and is the machine's, not the test's: it is run again,
-    // three attempts in all.
-    for attempt in 1..=3 {
-        let (bus, scene) = bus_and_scene(&format!("overruns{attempt}"), |t| {
-            let t = t
-                .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"")
-                .replace("overruns_to_fault = 25 ", "overruns_to_fault = 5 ");
-            assert!(t.contains("overruns_to_fault = 5") && t.contains("\"10 s\""));
+    let _machine = alone();
+    overruns_into_silence_fault("overruns", 5, |t| {
+        let t = t.replace("overruns_to_fault = 25 ", "overruns_to_fault = 5 ");
+        assert!(t.contains("overruns_to_fault = 5 "));
+        t
+    });
+}
+
+/// The overrun watchdog's default, 25 cycles in a row (reliability row 20), where the scene
+/// does not set it: every emulated-bus test sets `overruns_to_fault` (sized from the
+/// machine's jitter), so without this one the default was never run. The scene's line is
+/// removed; the bus goes silent with the silence watchdog far away (10 s), each read blocks
+/// for its 5 ms time-out and every cycle overruns: the 25th in a row faults.
+#[test]
+fn the_overrun_watchdog_faults_at_its_default_of_25_cycles() {
+    let _machine = alone();
+    overruns_into_silence_fault("overruns_default", 25, |t| {
+        let line = t
+            .lines()
+            .find(|l| l.starts_with("overruns_to_fault = 25 "))
+            .expect("the scene's overruns_to_fault line")
+            .to_string();
+        let t = t.replace(&format!("{line}\n"), "");
+        assert!(!t.contains("overruns_to_fault"));
+        t
+    });
+}
+
+/// The Dynamixel scene edited by `edit`, with the silence watchdog 10 s away, run until
+/// its servos are enabled; then the bus goes silent and every cycle overruns: the run must
+/// fault at the `count`th in a row, exit 5 (torque off unconfirmed on the silent bus)
+/// within 4 s, and the servos read torque off once they answer again. A watchdog of a few
+/// cycles is a hair trigger: a loaded machine can stall the servo that long before the
+/// bus goes silent: measured, the first 40 ms of a run (the servo's first transactions,
+/// the emulator's thread beside the optimizer's first ticks on two cores) took 2-7 ms a
+/// cycle in about one attempt of three. Such a run ends with exit 3 (the bus still
+/// answered: torque off confirmed) and is the machine's, not the test's: it is run again,
+/// after a pause, six attempts in all.
+fn overruns_into_silence_fault(name: &str, count: u32, edit: impl Fn(String) -> String) {
+    const ATTEMPTS: u32 = 6;
+    for attempt in 1..=ATTEMPTS {
+        let (bus, scene) = bus_and_scene(&format!("{name}{attempt}"), |t| {
+            let t = edit(t).replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"");
+            assert!(t.contains("\"10 s\""));
             t
         });
         let (out, c, text, took) = run_into_silence(
@@ -713,63 +771,22 @@ fn five_servo_overruns_in_a_row_fault() {
             .as_str()
             .unwrap_or_default()
             .to_string();
-        if c == Some(3) && msg.contains("overran") && attempt < 3 {
+        if c == Some(3) && msg.contains("overran") && attempt < ATTEMPTS {
             eprintln!("attempt {attempt}: the machine stalled the servo before the silence: {msg}");
+            std::thread::sleep(Duration::from_millis(500));
             continue;
         }
         assert_eq!(c, Some(5), "{text}");
         assert!(took < Duration::from_secs(4), "{took:?}");
-        // Cycles are counted (a stall of the machine is one late cycle), so exactly the fifth.
-        assert!(
-            msg.contains("the servo loop overran its 1.0 ms period 5 cycles in a row"),
-            "{msg}"
-        );
+        // Cycles are counted (a stall of the machine is one late cycle), so exactly this one.
+        let expected = format!("the servo loop overran its 1.0 ms period {count} cycles in a row");
+        assert!(msg.contains(&expected), "{msg}");
         for id in 1..=8 {
             bus.set_silent(id, false);
         }
         assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
         return;
     }
-}
-
-/// The overrun watchdog's default, 25 cycles in a row (reliability row 20), where the scene
-/// does not set it: every emulated-bus test sets `overruns_to_fault` (sized from the
-/// machine's jitter), so without this one the default was never run. The scene's line is
-/// removed; the bus goes silent with the silence watchdog far away (10 s), each read blocks
-/// for its 5 ms time-out and every cycle overruns: the 25th in a row faults.
-#[test]
-fn the_overrun_watchdog_faults_at_its_default_of_25_cycles() {
-    let (bus, scene) = bus_and_scene("overruns_default", |t| {
-        let line = t
-            .lines()
-            .find(|l| l.starts_with("overruns_to_fault = 25 "))
-            .expect("the scene's overruns_to_fault line")
-            .to_string();
-        let t = t
-            .replace(&format!("{line}\n"), "")
-            .replace("silent_timeout = \"20 ms\"", "silent_timeout = \"10 s\"");
-        assert!(!t.contains("overruns_to_fault") && t.contains("\"10 s\""));
-        t
-    });
-    let (out, c, text, took) = run_into_silence(
-        &bus,
-        &scene,
-        Duration::from_secs(20),
-        Duration::from_millis(300),
-        Duration::from_secs(10),
-    );
-    assert_eq!(c, Some(5), "{text}");
-    assert!(took < Duration::from_secs(4), "{took:?}");
-    let s = summary(&out);
-    let msg = s["fault"]["message"].as_str().unwrap();
-    assert!(
-        msg.contains("the servo loop overran its 1.0 ms period 25 cycles in a row"),
-        "{msg}"
-    );
-    for id in 1..=8 {
-        bus.set_silent(id, false);
-    }
-    assert!(bus.wait_until(Duration::from_secs(1), |b| all_torque(b, false)));
 }
 
 /// Issue 18 item 2: a torque-off that fails is reported, not hidden. The bus goes silent
@@ -780,6 +797,7 @@ fn the_overrun_watchdog_faults_at_its_default_of_25_cycles() {
 /// their bound.
 #[test]
 fn a_failed_torque_off_is_reported_with_exit_code_5() {
+    let _machine = beside_others();
     let (bus, scene) = bus_and_scene("torque_off_fails", |t| t);
     let (out, c, text, took) = run_into_silence(
         &bus,
@@ -824,6 +842,7 @@ fn a_failed_torque_off_is_reported_with_exit_code_5() {
 /// `deactivation.attempts` = 2 and torque off.
 #[test]
 fn a_torque_off_that_fails_once_is_retried() {
+    let _machine = beside_others();
     const WRITE: u8 = 0x03;
     let (bus, scene) = bus_and_scene("torque_off_retried", |t| t);
     let out = scene.parent().unwrap().join("run");
@@ -857,6 +876,7 @@ fn a_torque_off_that_fails_once_is_retried() {
 /// kill the process in 4 ms with torque on all eight servos.
 #[test]
 fn closing_the_terminal_of_a_teleop_run_turns_torque_off() {
+    let _machine = beside_others();
     let (s, _) = run_sized(|timeouts| {
         let (bus, _) = bus_and_scene_with("teleop_hangup_bus", |t| t, timeouts);
         let dxl =
@@ -919,6 +939,7 @@ fn closing_the_terminal_of_a_teleop_run_turns_torque_off() {
 /// `every_stop_signal_stops_a_dynamixel_run_…`.)
 #[test]
 fn a_closed_stdout_never_ends_a_run() {
+    let _machine = beside_others();
     let dir = temp_dir("closed_stdout");
     let out = dir.join("run");
     let mut child = Command::new(fulcrum_bin())
@@ -974,6 +995,7 @@ fn parts(s: &Value) -> Vec<(String, String)> {
 /// by its position drives, both within the supervisor's tolerances.
 #[test]
 fn sigint_stops_both_arms_of_a_two_backend_run() {
+    let _machine = beside_others();
     let (s, _) = run_sized(|timeouts| {
         let (bus, scene) = two_arm_bus_and_scene("two_arms_sigint", timeouts);
         let out = scene.parent().unwrap().join("run");
@@ -1032,6 +1054,7 @@ fn sigint_stops_both_arms_of_a_two_backend_run() {
 /// since the silent servos could not confirm torque off.
 #[test]
 fn a_silent_arm_faults_the_run_and_both_arms_stop() {
+    let _machine = beside_others();
     let timeouts = jitter().timeouts();
     let (bus, scene) = two_arm_bus_and_scene("two_arms_silent", timeouts);
     let (out, c, text, took) = run_into_silence(
