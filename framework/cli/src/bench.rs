@@ -14,8 +14,6 @@ use fulcrum_host::{Registry, Scene};
 use nalgebra::DVector;
 use serde_json::{json, Map, Value};
 
-use fulcrum_cli::run::percentile;
-
 fn stats(v: &mut [f64]) -> Value {
     v.sort_by(f64::total_cmp);
     json!({ "median": percentile(v, 0.5), "p99": percentile(v, 0.99) })
@@ -123,4 +121,13 @@ pub fn cmd_bench(path: &Path, ticks: u64, json_out: bool) -> Result<(), String> 
         );
     }
     Ok(())
+}
+
+/// The value at fraction `p` of a sorted sample (nearest rank; 0 for none).
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
 }

@@ -2,10 +2,10 @@
 //! `--check`, every frame's Jacobian against central finite differences
 //! ([`fulcrum_core::jacobian_check`]).
 
-use fulcrum_cli::outln;
 use fulcrum_core::jacobian_check::{check_jacobians, random_states, STEP};
 use fulcrum_host::assemble::{fmt_coord, parse_coord_value};
 use fulcrum_host::Assembled;
+use fulcrum_lifecycle::outln;
 use serde_json::json;
 
 /// Largest relative error `--check` accepts: far above the differences' own error

@@ -6,7 +6,8 @@ mod kinematics;
 mod new;
 mod qp;
 
-use fulcrum_cli::{errln, outln, run, signals};
+use fulcrum_cli::teleop::Keyboard;
+use fulcrum_lifecycle::{self as lifecycle, errln, outln, signals, RunOptions, Stdio};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -221,20 +222,20 @@ fn main() -> ExitCode {
             duration,
             no_plots,
         } => (|| {
-            let duration = duration.map(|d| run::parse_duration(&d)).transpose()?;
+            let duration = duration
+                .map(|d| lifecycle::parse_duration(&d))
+                .transpose()?;
             signals::install();
-            run::run(&run::RunOptions {
-                scene,
+            let opts = RunOptions {
                 out,
                 duration,
-                dump_qp: None,
-                ticks: None,
                 no_plots,
-                solver: None,
                 realtime: true,
-                keyboard: true,
-            })
-            .map(|outcome| run::exit_code(&outcome))
+                ..RunOptions::new(scene)
+            };
+            let mut keyboard = Keyboard::default();
+            lifecycle::run(&opts, Some(&mut keyboard), &mut Stdio)
+                .map(|outcome| lifecycle::exit_code(&outcome))
         })(),
         Command::Run {
             scene,
@@ -246,12 +247,13 @@ fn main() -> ExitCode {
             solver,
             realtime,
         } => (|| {
-            let duration = duration.map(|d| run::parse_duration(&d)).transpose()?;
-            let ticks = ticks.map(|t| run::parse_tick_range(&t)).transpose()?;
+            let duration = duration
+                .map(|d| lifecycle::parse_duration(&d))
+                .transpose()?;
+            let ticks = ticks.map(|t| parse_tick_range(&t)).transpose()?;
             // From here a signal is a request to stop in a controlled way.
             signals::install();
-            run::run(&run::RunOptions {
-                scene,
+            let opts = RunOptions {
                 out,
                 duration,
                 dump_qp,
@@ -259,9 +261,9 @@ fn main() -> ExitCode {
                 no_plots,
                 solver,
                 realtime,
-                keyboard: false,
-            })
-            .map(|outcome| run::exit_code(&outcome))
+                ..RunOptions::new(scene)
+            };
+            lifecycle::run(&opts, None, &mut Stdio).map(|outcome| lifecycle::exit_code(&outcome))
         })(),
         Command::Report {
             input,
@@ -288,9 +290,28 @@ fn main() -> ExitCode {
         Ok(code) => ExitCode::from(code),
         Err(msg) => {
             errln!("{msg}");
-            ExitCode::from(run::exit::REFUSED)
+            ExitCode::from(lifecycle::exit::REFUSED)
         }
     }
+}
+
+/// Parses `A..B`.
+fn parse_tick_range(s: &str) -> Result<(u64, u64), String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("--ticks `{s}`: expected A..B, e.g. 1000..1200"))?;
+    let a: u64 = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("--ticks `{s}`: `{a}` is not a tick number"))?;
+    let b: u64 = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("--ticks `{s}`: `{b}` is not a tick number"))?;
+    if b <= a {
+        return Err(format!("--ticks `{s}`: the range is empty (B must be > A)"));
+    }
+    Ok((a, b))
 }
 
 fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), String> {
@@ -681,7 +702,7 @@ fn print_log_report(path: &std::path::Path, r: &serde_json::Value) {
             ""
         }
     );
-    for line in run::figure_lines(r) {
+    for line in lifecycle::figure_lines(r) {
         outln!("{line}");
     }
     outln!("  statuses: {}", r["status_counts"]);

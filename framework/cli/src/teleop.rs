@@ -19,7 +19,7 @@
 //! Terminal handling is plain termios and ANSI escapes (no dependency): raw mode while the
 //! run goes on, restored on every exit path by a guard.
 
-use crate::outln;
+use fulcrum_lifecycle::outln;
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -27,7 +27,83 @@ use std::time::{Duration, Instant};
 
 use crossbeam_utils::atomic::AtomicCell;
 use fulcrum_core::{CommandFrame, Motion, OperatorCommand};
-use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, Record, Sink};
+use fulcrum_host::Scene;
+use fulcrum_launch::Launch;
+use fulcrum_lifecycle::FrontEnd;
+use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, Ended, Record, RunReport, Sink};
+
+/// The keyboard console as a run's front end: the keys are the operator's input of the
+/// scene's `teleop` task, the prompt adds live changes to the scene's schedule, the screen
+/// shows every record. The terminal is raw from `attach` until the loops stop.
+#[derive(Default)]
+pub struct Keyboard {
+    console: Option<Console>,
+}
+
+impl FrontEnd for Keyboard {
+    fn name(&self) -> &str {
+        "keyboard"
+    }
+
+    fn open(&mut self, scene: &Scene) -> Result<(), String> {
+        if scene.tasks.iter().any(|t| t.plugin.0 == "teleop") {
+            return Ok(());
+        }
+        Err(format!(
+            "fulcrum teleop: scene `{}` has no `teleop` task to turn the keyboard into motion \
+             (add a `[[task]]` with `plugin = \"teleop\"`; docs/teleop.md)",
+            scene.name
+        ))
+    }
+
+    fn attach(&mut self, scene: &Scene, launch: &mut Launch) -> Result<(), String> {
+        let info = ScreenInfo {
+            scene: scene.name.clone(),
+            joints: launch
+                .controller
+                .chain()
+                .joints()
+                .iter()
+                .map(|j| (j.name.clone(), j.motion, j.lower, j.upper))
+                .collect(),
+            outputs: launch.outputs.clone(),
+            tools: launch.input_tools.clone(),
+        };
+        let spec = scene.input.as_ref();
+        let (linear, angular) =
+            spec.map_or((2e-3, 5f64.to_radians()), |s| (s.speed, s.angular_speed));
+        let (console, source, mut changes) =
+            start(info, linear, angular, &fulcrum_lifecycle::signals::STOP)?;
+        launch.input = Some(fulcrum_launch::operator(scene, Box::new(source)));
+        changes.schedule = launch.changes.take();
+        launch.changes = Some(Box::new(changes));
+        self.console = Some(console);
+        Ok(())
+    }
+
+    fn sink<'a>(&'a mut self, reporter: &'a mut dyn Sink) -> Box<dyn Sink + 'a> {
+        match &self.console {
+            Some(c) => Box::new(Tee {
+                inner: reporter,
+                screen: Arc::clone(&c.latest),
+                last_change: Arc::clone(&c.last_change),
+            }),
+            None => Box::new(reporter),
+        }
+    }
+
+    fn stopped(&mut self) {
+        if let Some(c) = self.console.take() {
+            c.finish();
+        }
+    }
+
+    fn finish(&mut self, _: &RunReport, _: &Ended) {}
+
+    fn report(&self) -> Vec<String> {
+        Vec::new()
+    }
+}
 
 /// How long a key press keeps moving the gripper after its last repeat.
 pub const HOLD: Duration = Duration::from_millis(150);

@@ -754,6 +754,22 @@ pub trait Sink: Send {
     }
 }
 
+/// A sink borrowed is a sink: a front end with nothing to add passes the reporter on.
+impl<S: Sink + ?Sized> Sink for &mut S {
+    fn record(&mut self, r: &Record) {
+        (**self).record(r);
+    }
+    fn flush(&mut self) {
+        (**self).flush();
+    }
+    fn error(&self) -> Option<String> {
+        (**self).error()
+    }
+    fn event(&mut self, e: &ChangeEvent) {
+        (**self).event(e);
+    }
+}
+
 /// The signal asking the run to stop, if any (0: none).
 fn signalled(stop: &AtomicI32) -> Option<i32> {
     match stop.load(Ordering::Acquire) {

@@ -8,9 +8,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use fulcrum_cli::run::{self, Remote, RunOptions};
 use fulcrum_host::Scene;
 use fulcrum_launch::Launch;
+use fulcrum_lifecycle::{self as lifecycle, FrontEnd, RunOptions, Stdio};
 use fulcrum_runtime::{Ended, RunReport, Sink};
 use fulcrum_zenoh::{Bridge, Endpoints};
 
@@ -63,7 +63,7 @@ struct ZenohRemote {
     joints: Vec<String>,
 }
 
-impl Remote for ZenohRemote {
+impl FrontEnd for ZenohRemote {
     fn name(&self) -> &str {
         "zenoh"
     }
@@ -107,7 +107,7 @@ impl Remote for ZenohRemote {
                     .join(", ")
             }
         };
-        fulcrum_cli::errln!(
+        fulcrum_lifecycle::errln!(
             "zenoh: {p} on listen {:?} connect {:?}; in: {}{}, {p}/set; out: {}{}, \
              {p}/measured_js, {p}/operating_state, {p}/events",
             endpoints.listen,
@@ -151,7 +151,7 @@ impl Remote for ZenohRemote {
     fn sink<'a>(&'a mut self, reporter: &'a mut dyn Sink) -> Box<dyn Sink + 'a> {
         match &self.bridge {
             Some(b) => Box::new(b.sink(reporter, self.joints.clone())),
-            None => Box::new(PassThrough(reporter)),
+            None => Box::new(reporter),
         }
     }
 
@@ -182,25 +182,6 @@ impl Remote for ZenohRemote {
     }
 }
 
-/// A sink that only forwards (the bridge failed to open: never reached in practice, the
-/// run is refused first).
-struct PassThrough<'a>(&'a mut dyn Sink);
-
-impl Sink for PassThrough<'_> {
-    fn record(&mut self, r: &fulcrum_runtime::Record) {
-        self.0.record(r);
-    }
-    fn flush(&mut self) {
-        self.0.flush();
-    }
-    fn error(&self) -> Option<String> {
-        self.0.error()
-    }
-    fn event(&mut self, e: &fulcrum_runtime::ChangeEvent) {
-        self.0.event(e);
-    }
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
@@ -216,39 +197,36 @@ fn main() -> ExitCode {
             for e in listen.iter().chain(&connect) {
                 fulcrum_host::scene::check_endpoint(e)?;
             }
-            let duration = duration.map(|d| run::parse_duration(&d)).transpose()?;
-            fulcrum_cli::signals::install();
+            let duration = duration
+                .map(|d| lifecycle::parse_duration(&d))
+                .transpose()?;
+            lifecycle::signals::install();
             let mut remote = ZenohRemote {
                 cli: Endpoints { listen, connect },
                 bridge: None,
                 drives: false,
                 joints: Vec::new(),
             };
-            let result = run::run_with(
-                &RunOptions {
-                    scene,
-                    out,
-                    duration,
-                    dump_qp: None,
-                    ticks: None,
-                    no_plots,
-                    solver,
-                    realtime: true,
-                    keyboard: false,
-                },
-                Some(&mut remote),
-            );
+            let opts = RunOptions {
+                out,
+                duration,
+                no_plots,
+                solver,
+                realtime: true,
+                ..RunOptions::new(scene)
+            };
+            let result = lifecycle::run(&opts, Some(&mut remote), &mut Stdio);
             if let Some(b) = remote.bridge.take() {
                 b.close();
             }
-            result.map(|outcome| run::exit_code(&outcome))
+            result.map(|outcome| lifecycle::exit_code(&outcome))
         })(),
     };
     match r {
         Ok(code) => ExitCode::from(code),
         Err(msg) => {
-            fulcrum_cli::errln!("{msg}");
-            ExitCode::from(run::exit::REFUSED)
+            fulcrum_lifecycle::errln!("{msg}");
+            ExitCode::from(lifecycle::exit::REFUSED)
         }
     }
 }
