@@ -41,13 +41,21 @@ fn require_python_zenoh() {
     );
 }
 
-/// A loopback port nothing listens on now.
+/// A loopback port nothing listens on now, below the kernel's ephemeral range (32768 and
+/// up here): a port from `bind(0)` is ephemeral, and between the probe and the bridge's
+/// own bind a console's outgoing connection could be given it (seen once: the bridge never
+/// came up). Below the range only an explicit bind takes a port; each test binary starts
+/// at its own offset and walks on.
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    use std::sync::atomic::{AtomicU16, Ordering};
+    static NEXT: AtomicU16 = AtomicU16::new(0);
+    let base = 20_000 + (std::process::id() % 500) as u16 * 20;
+    loop {
+        let port = base + NEXT.fetch_add(1, Ordering::Relaxed) % 2_000;
+        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            return port;
+        }
+    }
 }
 
 /// A `fulcrum-zenoh run`, up once its bridge said where it listens.
