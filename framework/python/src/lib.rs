@@ -1,0 +1,420 @@
+//! The native module of the `fulcrum` Python package (python/): a scene loaded from its
+//! TOML file ([`load`]), run whole through the same lifecycle as `fulcrum run`
+//! ([`Scene::run`]), or its controller stepped from the caller's own simulator
+//! ([`Controller::tick`], numpy in and out, SI), with the QP of each level as solved, the
+//! live-change path and the active rows per task. Every refusal is a Python exception
+//! naming its cause (`SceneError` with file:line:col, `ValueError` for a refused value or a
+//! non-finite state, `FulcrumError` for a plugin that failed): nothing aborts the
+//! interpreter (plugins run behind the host's panic barrier). The Python half
+//! (python/fulcrum/__init__.py) adds the trajectory as numpy columns and the log reader.
+
+use std::path::PathBuf;
+
+use fulcrum_core::{Controller, Motion};
+use fulcrum_host::{Registry, Scene as HostScene};
+use fulcrum_launch::Overrides;
+use fulcrum_lifecycle::{Collected, RunOptions};
+use nalgebra::{DMatrix, DVector};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(
+    _fulcrum,
+    FulcrumError,
+    PyException,
+    "A run or a plugin failed."
+);
+create_exception!(
+    _fulcrum,
+    SceneError,
+    FulcrumError,
+    "A scene refused: the message says where (file:line:col) and what would be right."
+);
+
+/// Loads and validates a scene file (its plugins are resolved when it is built).
+#[pyfunction]
+fn load(path: PathBuf) -> PyResult<Scene> {
+    let scene = HostScene::load(&path).map_err(|e| SceneError::new_err(e.to_string()))?;
+    Ok(Scene { path, scene })
+}
+
+/// The folder the plugins of this module's own build are in (the workspace's
+/// `target/PROFILE`), added to the plugin search path by the package.
+#[pyfunction]
+fn build_plugin_dir() -> String {
+    // OUT_DIR is target/PROFILE/build/fulcrum-python-HASH/out.
+    let out = PathBuf::from(env!("FULCRUM_PYTHON_OUT_DIR"));
+    out.ancestors()
+        .nth(3)
+        .map(|p| p.display().to_string())
+        .unwrap_or_default()
+}
+
+/// A scene, loaded.
+#[pyclass(unsendable, module = "fulcrum")]
+struct Scene {
+    path: PathBuf,
+    scene: HostScene,
+}
+
+/// A built scene's controller and the plugin libraries it runs (dropped after it: fields
+/// drop in order).
+struct BuiltController {
+    controller: Controller,
+    start: Vec<f64>,
+    dt: f64,
+    _registry: Registry,
+}
+
+fn build(scene: &HostScene, solver: Option<String>) -> PyResult<BuiltController> {
+    let mut registry = Registry::new();
+    let o = Overrides {
+        solver,
+        ..Overrides::default()
+    };
+    let built = fulcrum_launch::check(scene, &mut registry, &o).map_err(SceneError::new_err)?;
+    Ok(BuiltController {
+        controller: built.controller,
+        start: built.start,
+        dt: scene.optimizer.dt,
+        _registry: registry,
+    })
+}
+
+fn unit(m: Motion) -> &'static str {
+    match m {
+        Motion::Linear => "m",
+        Motion::Angular => "rad",
+    }
+}
+
+#[pymethods]
+impl Scene {
+    /// The scene's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.scene.name.clone()
+    }
+
+    /// The scene file.
+    #[getter]
+    fn path(&self) -> PathBuf {
+        self.path.clone()
+    }
+
+    /// The joints in state order: name, unit, lower, upper, max_speed (SI).
+    #[getter]
+    fn joints<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let b = build(&self.scene, None)?;
+        b.controller
+            .chain()
+            .joints()
+            .iter()
+            .map(|j| {
+                let d = PyDict::new(py);
+                d.set_item("name", &j.name)?;
+                d.set_item("unit", unit(j.motion))?;
+                d.set_item("lower", j.lower)?;
+                d.set_item("upper", j.upper)?;
+                d.set_item("max_speed", j.max_speed)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// The tool frames, base robot's first.
+    #[getter]
+    fn tools(&self) -> PyResult<Vec<String>> {
+        let b = build(&self.scene, None)?;
+        let chain = b.controller.chain();
+        Ok(chain
+            .tools()
+            .iter()
+            .map(|&i| chain.frames()[i].name.clone())
+            .collect())
+    }
+
+    /// The tasks in scene order: name, plugin, level, weight.
+    #[getter]
+    fn tasks<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        self.scene
+            .tasks
+            .iter()
+            .map(|t| {
+                let d = PyDict::new(py);
+                d.set_item("name", &t.name.0)?;
+                d.set_item("plugin", &t.plugin.0)?;
+                d.set_item("level", t.level)?;
+                d.set_item("weight", t.weight)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// Runs the scene as `fulcrum run` does (the same lifecycle: checks, output folder,
+    /// log, summary, plots), without the interpreter's lock. Returns a dict: `out`,
+    /// `ended`, `exit_code`, `summary` (JSON text), `report` and `messages` (the lines
+    /// the CLI would print on stdout and stderr). A refused scene raises `SceneError`.
+    #[pyo3(signature = (duration=None, out=None, plots=false, solver=None))]
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        duration: Option<f64>,
+        out: Option<PathBuf>,
+        plots: bool,
+        solver: Option<String>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let opts = RunOptions {
+            out,
+            duration,
+            no_plots: !plots,
+            solver,
+            ..RunOptions::new(self.path.clone())
+        };
+        let (result, lines) = py.detach(move || {
+            let mut term = Collected::default();
+            let r = fulcrum_lifecycle::run(&opts, None, &mut term);
+            (r, term)
+        });
+        let outcome = result.map_err(SceneError::new_err)?;
+        let d = PyDict::new(py);
+        d.set_item("out", outcome.out.display().to_string())?;
+        d.set_item("ended", outcome.ended.name())?;
+        d.set_item("exit_code", fulcrum_lifecycle::exit_code(&outcome))?;
+        d.set_item("summary", outcome.summary.to_string())?;
+        d.set_item("report", lines.out)?;
+        d.set_item("messages", lines.err)?;
+        Ok(d)
+    }
+
+    /// The scene's controller at its start state, to step from the caller's simulator.
+    #[pyo3(signature = (solver=None))]
+    fn controller(&self, solver: Option<String>) -> PyResult<PyController> {
+        let mut b = build(&self.scene, solver)?;
+        b.controller
+            .start(&b.start)
+            .map_err(|e| FulcrumError::new_err(e.to_string()))?;
+        let n = b.start.len();
+        Ok(PyController {
+            b,
+            sdot: DVector::zeros(n),
+            ticks: 0,
+            status: "not ticked".into(),
+            detail: String::new(),
+            active_rows: 0,
+            max_violation: f64::NAN,
+        })
+    }
+}
+
+/// A controller stepped by the caller: `tick(q)` at t = k·dt for its k-th call.
+#[pyclass(unsendable, name = "Controller", module = "fulcrum")]
+struct PyController {
+    b: BuiltController,
+    sdot: DVector<f64>,
+    ticks: u64,
+    status: String,
+    detail: String,
+    active_rows: usize,
+    max_violation: f64,
+}
+
+fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+fn vector<'py>(py: Python<'py>, v: &DVector<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+#[pymethods]
+impl PyController {
+    /// One optimizer tick at state `q` (numpy, n, SI, state order): returns ṡ (n, m/s and
+    /// rad/s), zero when the solve did not succeed (then `status` says why). A state of
+    /// the wrong length or with a non-finite value raises `ValueError` naming the joint.
+    fn tick<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = q.as_slice()?;
+        let joints = self.b.controller.chain().joints();
+        if q.len() != joints.len() {
+            return Err(PyValueError::new_err(format!(
+                "the state has {} values; the scene's chain has {} joints ({})",
+                q.len(),
+                joints.len(),
+                joints
+                    .iter()
+                    .map(|j| j.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        if let Some((j, v)) = joints.iter().zip(q).find(|(_, v)| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "joint `{}`: the state's value {v} is not finite",
+                j.name
+            )));
+        }
+        let t = self.ticks as f64 * self.b.dt;
+        let outcome = self
+            .b
+            .controller
+            .tick(q, t, self.ticks, &mut self.sdot)
+            .map_err(|e| FulcrumError::new_err(e.to_string()))?;
+        self.ticks += 1;
+        self.status = format!("{:?}", outcome.status);
+        self.detail = outcome.detail;
+        self.active_rows = outcome.active_rows;
+        self.max_violation = outcome.max_violation;
+        Ok(vector(py, &self.sdot))
+    }
+
+    /// The last tick's solve status (`Solved`, `Infeasible`, ...).
+    #[getter]
+    fn status(&self) -> String {
+        self.status.clone()
+    }
+
+    /// The optimizer period, s.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.b.dt
+    }
+
+    /// The scene's start state (SI).
+    #[getter]
+    fn start<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.b.start)
+    }
+
+    /// Ticks run.
+    #[getter]
+    fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// The joint names in state order.
+    #[getter]
+    fn joints(&self) -> Vec<String> {
+        let joints = self.b.controller.chain().joints();
+        joints.iter().map(|j| j.name.clone()).collect()
+    }
+
+    /// The QP of priority level `level` as last solved, as numpy arrays:
+    /// min ½xᵀPx + qᵀx (and its least-squares form A, b when it has one) subject to
+    /// G x ≥ h, lb ≤ x ≤ ub, and the cones C x + d (dims `cone_dims`); the last
+    /// 2·`held_pairs` rows of G hold the levels above.
+    #[pyo3(signature = (level=0))]
+    fn qp<'py>(&self, py: Python<'py>, level: usize) -> PyResult<Bound<'py, PyDict>> {
+        let qps = self.b.controller.level_qps();
+        let qp = qps.get(level).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "level {level}: the scene has {} level(s), 0 to {}",
+                qps.len(),
+                qps.len().saturating_sub(1)
+            ))
+        })?;
+        let d = PyDict::new(py);
+        d.set_item("P", matrix(py, &qp.p))?;
+        d.set_item("q", vector(py, &qp.q))?;
+        if let Some((a, b)) = &qp.ls {
+            d.set_item("A", matrix(py, a))?;
+            d.set_item("b", vector(py, b))?;
+        }
+        d.set_item("G", matrix(py, &qp.g))?;
+        d.set_item("h", vector(py, &qp.h))?;
+        d.set_item("lb", vector(py, &qp.lb))?;
+        d.set_item("ub", vector(py, &qp.ub))?;
+        d.set_item("C", matrix(py, &qp.c))?;
+        d.set_item("d", vector(py, &qp.d))?;
+        d.set_item("cone_dims", qp.cone_dims.clone())?;
+        d.set_item("held_pairs", qp.held_pairs)?;
+        Ok(d)
+    }
+
+    /// A live parameter change, `task.parameter`, with its value as a scene writes it
+    /// (`"2e-4 mm"`, `0.5`, `[1, 2]`; a string that is not a TOML value is the string, as
+    /// at the keyboard's prompt): validated and applied whole before the next tick, or
+    /// refused with the reason (`ValueError`) and nothing changed. Returns the value as
+    /// applied (SI).
+    fn set(&mut self, name: &str, value: &Bound<'_, PyAny>) -> PyResult<String> {
+        let value = toml_value(value)?;
+        let value = value.as_str();
+        let (task, parameter) = name.split_once('.').ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "`{name}`: expected TASK.PARAMETER, e.g. suture.epsilon"
+            ))
+        })?;
+        self.b
+            .controller
+            .set_parameter(task, parameter, value)
+            .map_err(PyValueError::new_err)
+    }
+
+    /// What the last tick did: status and the solver's words, the rows active at the
+    /// answer in all and per task, the rows per task, and the largest scaled violation.
+    fn explain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = &self.b.controller;
+        let d = PyDict::new(py);
+        d.set_item("status", &self.status)?;
+        d.set_item("detail", &self.detail)?;
+        d.set_item("active_rows", self.active_rows)?;
+        d.set_item("max_violation", self.max_violation)?;
+        let per_task = PyDict::new(py);
+        let rows = PyDict::new(py);
+        for (i, t) in c.tasks().iter().enumerate() {
+            per_task.set_item(&t.name, c.task_active().get(i).copied().unwrap_or(0))?;
+            let r = &c.task_rows()[i];
+            rows.set_item(&t.name, format!("{r:?}"))?;
+        }
+        d.set_item("active_per_task", per_task)?;
+        d.set_item("rows_per_task", rows)?;
+        Ok(d)
+    }
+}
+
+/// A Python value as the TOML text of a parameter: a number or a bool as TOML writes it,
+/// a string as it is when it is a TOML value already (a number, a bool, an array, a quoted
+/// string), else quoted (`2e-4 mm` is the string "2e-4 mm").
+fn toml_value(v: &Bound<'_, PyAny>) -> PyResult<String> {
+    if let Ok(b) = v.extract::<bool>() {
+        return Ok(b.to_string());
+    }
+    if let Ok(i) = v.extract::<i64>() {
+        return Ok(i.to_string());
+    }
+    if let Ok(x) = v.extract::<f64>() {
+        return Ok(format!("{x:?}"));
+    }
+    let s: String = v.extract().map_err(|_| {
+        PyValueError::new_err(
+            "a parameter's value is a number, a bool or a string as a scene writes it",
+        )
+    })?;
+    let t = s.trim();
+    let literal = t.parse::<f64>().is_ok()
+        || matches!(t, "true" | "false")
+        || t.starts_with(['"', '\'', '[', '{']);
+    Ok(if literal {
+        t.to_string()
+    } else {
+        format!("{:?}", t)
+    })
+}
+
+#[pymodule]
+fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(build_plugin_dir, m)?)?;
+    m.add_class::<Scene>()?;
+    m.add_class::<PyController>()?;
+    m.add("FulcrumError", m.py().get_type::<FulcrumError>())?;
+    m.add("SceneError", m.py().get_type::<SceneError>())?;
+    Ok(())
+}
