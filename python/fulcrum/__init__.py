@@ -22,7 +22,7 @@ import numpy as np
 from . import _fulcrum
 from ._fulcrum import FulcrumError, SceneError
 
-__all__ = ["load", "read_trajectory", "Run", "FulcrumError", "SceneError"]
+__all__ = ["load", "read_log", "read_trajectory", "Log", "Run", "FulcrumError", "SceneError"]
 
 _own = _fulcrum.build_plugin_dir()
 if _own:
@@ -48,6 +48,64 @@ def read_trajectory(path):
     return columns
 
 
+def _column(values):
+    """A field over a channel's messages as numpy: float64 (NaN where a message has
+    none or null) for numbers, (messages x k) for lists of k numbers, a dict of columns
+    for nested objects, else a list."""
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+        return np.array([np.nan if v is None else float(v) for v in values], dtype=np.float64)
+    if present and all(isinstance(v, dict) for v in present):
+        keys = sorted({k for v in present for k in v})
+        return {k: _column([None if v is None else v.get(k) for v in values]) for k in keys}
+    if present and all(isinstance(v, list) for v in present):
+        widths = {len(v) for v in present}
+        flat = [x for v in present for x in v]
+        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in flat)
+        if numeric and len(widths) == 1 and len(present) == len(values):
+            return np.array(values, dtype=np.float64).reshape(len(values), widths.pop())
+    return list(values)
+
+
+class Log:
+    """A run log read back: `metadata` (the run's scene text, joints, tasks, units...),
+    `truncated` (a killed run's log, read to its last whole record), `damage` (each
+    damaged region said), and `channels`: per topic, `t` (the log time, s) and each field
+    of its messages as a numpy column (lists of numbers as rows: `position` of
+    `/joints/commanded` is (messages x joints))."""
+
+    def __init__(self, raw):
+        self.metadata = {}
+        for k, v in raw["metadata"].items():
+            try:
+                self.metadata[k] = json.loads(v)
+            except ValueError:
+                self.metadata[k] = v
+        self.truncated = raw["truncated"]
+        self.damage = list(raw["damage"])
+        by_topic = {}
+        for topic, t, message in raw["messages"]:
+            by_topic.setdefault(topic, []).append((t, message))
+        self.channels = {}
+        for topic, items in by_topic.items():
+            messages = [m if isinstance(m, dict) else {"value": m} for _, m in items]
+            keys = sorted({k for m in messages for k in m})
+            columns = {k: _column([m.get(k) for m in messages]) for k in keys}
+            columns["t"] = np.array([t for t, _ in items], dtype=np.float64)
+            self.channels[topic] = columns
+
+    def __getitem__(self, topic):
+        return self.channels[topic]
+
+    def __repr__(self):
+        return f"Log(channels={sorted(self.channels)}, truncated={self.truncated})"
+
+
+def read_log(path):
+    """Reads a run.mcap (our own reader, framework/log): see ``Log``."""
+    return Log(json.loads(_fulcrum.read_log_json(os.fspath(path))))
+
+
 class Run:
     """A finished run: its folder, how it ended, its summary and its trajectory."""
 
@@ -66,6 +124,11 @@ class Run:
         if self._trajectory is None:
             self._trajectory = read_trajectory(os.path.join(self.out, "trajectory.csv"))
         return self._trajectory
+
+    @property
+    def log(self):
+        """run.mcap read back (``fulcrum.read_log``)."""
+        return read_log(os.path.join(self.out, "run.mcap"))
 
     def __repr__(self):
         return f"Run(out={self.out!r}, ended={self.ended!r}, exit_code={self.exit_code})"

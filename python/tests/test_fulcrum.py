@@ -8,7 +8,7 @@ import scipy.sparse as sp
 
 import clarabel
 import fulcrum
-from conftest import BIN, REPO
+from conftest import BIN, PANICKY, REPO
 
 SUTURE = REPO / "tasks" / "suture_slu.toml"
 
@@ -162,3 +162,40 @@ def test_a_bad_state_raises_naming_the_joint():
     assert ctl.ticks == 0
     ctl.tick(ctl.start)
     assert ctl.status == "Solved"
+
+
+@pytest.mark.parametrize("where", ["create", "evaluate"])
+def test_a_panicking_plugin_raises_and_the_interpreter_survives(work, where):
+    assert PANICKY, "FULCRUM_PANICKY names the fixture plugin (tests/tests/python.rs)"
+    scene_file = work / f"panicky_{where}.toml"
+    scene_file.write_text(
+        f'[[robot]]\nplugin = "{PANICKY}"\nparameters = {{ panic_in = "{where}" }}\n'
+    )
+    scene = fulcrum.load(scene_file)
+    with pytest.raises(fulcrum.FulcrumError) as e:
+        ctl = scene.controller()
+        ctl.tick(ctl.start)
+    assert "panicky" in str(e.value) and "panic" in str(e.value), str(e.value)
+    # The interpreter and the module go on: another scene still runs.
+    ctl = fulcrum.load(SUTURE).controller()
+    ctl.tick(ctl.start)
+    assert ctl.status == "Solved"
+
+
+def test_the_log_reads_back_as_numpy_channels_equal_to_the_trajectory(work):
+    run = fulcrum.load(SUTURE).run(duration=1.0, out=work / "run")
+    log = run.log
+    assert not log.truncated and log.damage == []
+    assert log.metadata["scene"] == "suture_slu"
+    joints = log["/joints/commanded"]
+    assert joints["position"].shape == (101, 8)
+    traj = run.trajectory
+    for i, name in enumerate(log.metadata["joints"].split(",")):
+        assert np.array_equal(joints["position"][:, i], traj[name]), name
+    solver = log["/solver"]
+    assert solver["active"]["suture"].shape == (101,)
+    assert list(solver["status"]).count("solved") >= 100
+    with pytest.raises(fulcrum.FulcrumError):
+        bad = work / "not_a_log.mcap"
+        bad.write_text("hello")
+        fulcrum.read_log(bad)

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use fulcrum_tests::python::python;
-use fulcrum_tests::{build_dir, fulcrum_bin, repo_root, temp_dir};
+use fulcrum_tests::{build_dir, fixture_dir, fulcrum_bin, lib_name, repo_root, temp_dir};
 
 /// The package staged for import: its Python files and this build's native module.
 fn staged_package(dir: &Path) -> PathBuf {
@@ -48,6 +48,7 @@ fn the_python_package_passes_its_pytest_suite() {
         .env("FULCRUM_REPO", repo_root())
         .env("FULCRUM_BIN", fulcrum_bin())
         .env("FULCRUM_TEST_WORK", &work)
+        .env("FULCRUM_PANICKY", fixture_dir().join(lib_name("fixture_panicky")))
         .current_dir(&work)
         .output()
         .expect("pytest");

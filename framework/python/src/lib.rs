@@ -42,6 +42,28 @@ fn load(path: PathBuf) -> PyResult<Scene> {
     Ok(Scene { path, scene })
 }
 
+/// A run log (run.mcap) read back as JSON text: `metadata`, `truncated`, `damage` (each
+/// damaged region said), `messages` (`[topic, t, message]` in file order). A killed run's
+/// log reads up to its last whole record; what is not an MCAP log raises `FulcrumError`.
+#[pyfunction]
+fn read_log_json(py: Python<'_>, path: PathBuf) -> PyResult<String> {
+    let back = py
+        .detach(|| fulcrum_log::read(&path))
+        .map_err(FulcrumError::new_err)?;
+    let messages: Vec<serde_json::Value> = back
+        .messages
+        .into_iter()
+        .map(|m| serde_json::json!([m.topic, m.t, m.value]))
+        .collect();
+    let v = serde_json::json!({
+        "metadata": back.metadata,
+        "truncated": back.truncated,
+        "damage": back.damage.iter().map(|d| d.to_string()).collect::<Vec<_>>(),
+        "messages": messages,
+    });
+    Ok(v.to_string())
+}
+
 /// The folder the plugins of this module's own build are in (the workspace's
 /// `target/PROFILE`), added to the plugin search path by the package.
 #[pyfunction]
@@ -412,6 +434,7 @@ fn toml_value(v: &Bound<'_, PyAny>) -> PyResult<String> {
 fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(build_plugin_dir, m)?)?;
+    m.add_function(wrap_pyfunction!(read_log_json, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<PyController>()?;
     m.add("FulcrumError", m.py().get_type::<FulcrumError>())?;
