@@ -22,7 +22,7 @@ import numpy as np
 from . import _fulcrum
 from ._fulcrum import FulcrumError, SceneError
 
-__all__ = ["load", "read_log", "read_trajectory", "Log", "Run", "FulcrumError", "SceneError"]
+__all__ = ["load", "sweep", "read_log", "read_trajectory", "Log", "Run", "FulcrumError", "SceneError"]
 
 _own = _fulcrum.build_plugin_dir()
 if _own:
@@ -152,6 +152,13 @@ class Scene:
         out = None if out is None else os.fspath(out)
         return Run(self._native.run(duration=duration, out=out, plots=plots, solver=solver))
 
+    text = property(lambda self: self._native.text, doc="the scene's text as loaded or edited")
+
+    def with_parameters(self, values):
+        """This scene with task parameters set, ``{"suture.epsilon": "2e-4 mm"}``: a new
+        ``Scene`` (the file is not written); ``SceneError`` if the edit is refused."""
+        return Scene(self._native.with_parameters(dict(values)))
+
     def controller(self, solver=None):
         """The scene's controller at its start state: ``tick(q)`` at t = k*dt."""
         return self._native.controller(solver=solver)
@@ -163,3 +170,6 @@ class Scene:
 def load(path):
     """Loads a scene file; a refused one raises ``SceneError`` naming file:line:col."""
     return Scene(_fulcrum.load(os.fspath(path)))
+
+
+from .sweep import sweep  # noqa: E402  (it imports this module's names at call time)

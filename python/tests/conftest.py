@@ -9,6 +9,7 @@ import pytest
 
 REPO = pathlib.Path(os.environ.get("FULCRUM_REPO", pathlib.Path(__file__).resolve().parents[2]))
 BIN = pathlib.Path(os.environ.get("FULCRUM_BIN", REPO / "target" / "debug" / "fulcrum"))
+SUTURE = REPO / "tasks" / "suture_slu.toml"
 # The tests' fixture plugin that panics where its `panic_in` says (tests/fixtures/panicky).
 PANICKY = os.environ.get("FULCRUM_PANICKY")
 

@@ -852,6 +852,52 @@ fn table_entries(v: &Value) -> &[(String, Range<usize>, Value)] {
 }
 
 impl Scene {
+    /// This scene with task `task`'s parameter `parameter` set to `value` (TOML, as a
+    /// scene writes it: `"2e-4 mm"` with its quotes, `0.5`), as the new scene parsed from
+    /// its edited text: the value replaces the one written, or joins the task's
+    /// `parameters` (a table of its own when the task has none). The file is not written;
+    /// the new scene's text is its source, so its log holds the scene as run. A sweep's
+    /// variants are made so (Python's `fulcrum.sweep`).
+    pub fn with_parameter(
+        &self,
+        task: &str,
+        parameter: &str,
+        value: &str,
+    ) -> Result<Scene, String> {
+        let t = self
+            .tasks
+            .iter()
+            .find(|t| t.name.0 == task)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.tasks.iter().map(|t| t.name.0.as_str()).collect();
+                format!("no task `{task}`; tasks: {}", names.join(", "))
+            })?;
+        let text = &self.source.text;
+        let edited = match t.parameters.iter().find(|(k, _, _)| k == parameter) {
+            Some((_, _, v)) => splice(text, v.span.clone(), value),
+            None => match t.parameters.iter().map(|(_, _, v)| v.span.end).max() {
+                Some(end) => {
+                    let rest = &text[end..];
+                    let inline = rest.trim_start_matches([' ', '\t']).starts_with([',', '}']);
+                    if inline {
+                        splice(text, end..end, &format!(", {parameter} = {value}"))
+                    } else {
+                        let eol = end + rest.find('\n').unwrap_or(rest.len());
+                        splice(text, eol..eol, &format!("\n{parameter} = {value}"))
+                    }
+                }
+                None => {
+                    let rest = &text[t.name.1.end..];
+                    let eol = t.name.1.end + rest.find('\n').unwrap_or(rest.len());
+                    let line = format!("\nparameters = {{ {parameter} = {value} }}");
+                    splice(text, eol..eol, &line)
+                }
+            },
+        };
+        Scene::parse(&self.source.path, edited)
+            .map_err(|e| format!("{task}.{parameter} = {value}: the edited scene is refused: {e}"))
+    }
+
     /// Reads and parses a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let text = fulcrum_types::file::read_text(path, fulcrum_types::file::SCENE_LIMIT, "scene")
@@ -1093,6 +1139,15 @@ fn plugin_entry(
         },
     };
     Ok((name, plugin, parameters))
+}
+
+/// `text` with `span` replaced by `with`.
+fn splice(text: &str, span: Range<usize>, with: &str) -> String {
+    let mut out = String::with_capacity(text.len() + with.len());
+    out.push_str(&text[..span.start]);
+    out.push_str(with);
+    out.push_str(&text[span.end..]);
+    out
 }
 
 /// The longest name a scene, robot, task or backend may have.

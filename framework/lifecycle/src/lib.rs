@@ -34,6 +34,10 @@ pub use terminal::{Collected, Stdio, Terminal};
 pub struct RunOptions {
     /// The scene file.
     pub scene: PathBuf,
+    /// The scene's text, when the caller has it (a variant made with
+    /// `Scene::with_parameter`): parsed as if it were the file's (relative paths resolve
+    /// against the file's folder), and logged as the scene run.
+    pub text: Option<String>,
     /// Output folder (default: a new folder under `runs/`).
     pub out: Option<PathBuf>,
     /// Run duration override, s.
@@ -58,6 +62,7 @@ impl RunOptions {
     pub fn new(scene: impl Into<PathBuf>) -> Self {
         Self {
             scene: scene.into(),
+            text: None,
             out: None,
             duration: None,
             dump_qp: None,
@@ -170,7 +175,11 @@ pub fn run<'f>(
     mut front: Option<&mut (dyn FrontEnd + 'f)>,
     term: &mut dyn Terminal,
 ) -> Result<Outcome, String> {
-    let scene = Scene::load(&opts.scene).map_err(|e| e.to_string())?;
+    let scene = match &opts.text {
+        Some(text) => Scene::parse(&opts.scene, text.clone()),
+        None => Scene::load(&opts.scene),
+    }
+    .map_err(|e| e.to_string())?;
     open_front(&scene, opts, front.as_deref_mut())?;
     let overrides = Overrides {
         duration: opts.duration,

@@ -42,6 +42,14 @@ fn load(path: PathBuf) -> PyResult<Scene> {
     Ok(Scene { path, scene })
 }
 
+/// A scene from its text, read as if it were the file at `path` (relative paths resolve
+/// against its folder): how a sweep ships a scene edited in the parent to a worker.
+#[pyfunction]
+fn parse(path: PathBuf, text: String) -> PyResult<Scene> {
+    let scene = HostScene::parse(&path, text).map_err(|e| SceneError::new_err(e.to_string()))?;
+    Ok(Scene { path, scene })
+}
+
 /// A run log (run.mcap) read back as JSON text: `metadata`, `truncated`, `damage` (each
 /// damaged region said), `messages` (`[topic, t, message]` in file order). A killed run's
 /// log reads up to its last whole record; what is not an MCAP log raises `FulcrumError`.
@@ -191,6 +199,7 @@ impl Scene {
         solver: Option<String>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let opts = RunOptions {
+            text: Some(self.scene.source.text.clone()),
             out,
             duration,
             no_plots: !plots,
@@ -211,6 +220,35 @@ impl Scene {
         d.set_item("report", lines.out)?;
         d.set_item("messages", lines.err)?;
         Ok(d)
+    }
+
+    /// This scene with task parameters set (`{"suture.epsilon": "2e-4 mm", ...}`, values
+    /// as for `Controller.set`): a new scene whose text is the edited scene's, validated
+    /// as a file would be (`SceneError` if refused). The file is not written.
+    fn with_parameters(&self, values: &Bound<'_, PyDict>) -> PyResult<Scene> {
+        let mut scene = self.scene.clone();
+        for (k, v) in values.iter() {
+            let name: String = k.extract()?;
+            let (task, parameter) = name.split_once('.').ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "`{name}`: expected TASK.PARAMETER, e.g. suture.epsilon"
+                ))
+            })?;
+            let value = toml_value(&v)?;
+            scene = scene
+                .with_parameter(task, parameter, &value)
+                .map_err(SceneError::new_err)?;
+        }
+        Ok(Scene {
+            path: self.path.clone(),
+            scene,
+        })
+    }
+
+    /// The scene's text as loaded (or as edited by `with_parameters`).
+    #[getter]
+    fn text(&self) -> String {
+        self.scene.source.text.clone()
     }
 
     /// The scene's controller at its start state, to step from the caller's simulator.
@@ -433,6 +471,7 @@ fn toml_value(v: &Bound<'_, PyAny>) -> PyResult<String> {
 #[pymodule]
 fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(parse, m)?)?;
     m.add_function(wrap_pyfunction!(build_plugin_dir, m)?)?;
     m.add_function(wrap_pyfunction!(read_log_json, m)?)?;
     m.add_class::<Scene>()?;
