@@ -159,6 +159,11 @@ class Scene:
         ``Scene`` (the file is not written); ``SceneError`` if the edit is refused."""
         return Scene(self._native.with_parameters(dict(values)))
 
+    def add_task(self, name, task, level=0, weight=1.0):
+        """Adds a task written in Python (see docs/python.md): an object with ``shape()``
+        and ``update(tick, rows)``, stepped by ``controller()``."""
+        self._native.add_task(name, task, level=level, weight=weight)
+
     def controller(self, solver=None):
         """The scene's controller at its start state: ``tick(q)`` at t = k*dt."""
         return self._native.controller(solver=solver)

@@ -581,6 +581,20 @@ pub fn build_checked(scene: &Scene, registry: &mut Registry) -> Result<Built, Di
     build_impl(scene, registry, false)
 }
 
+/// Tasks a caller adds to a scene's own (Python's `scene.add_task`): made from the chain
+/// once it is built, appended after the scene's tasks.
+pub type ExtraTasks<'a> = &'a mut dyn FnMut(&Chain) -> Result<Vec<TaskSlot>, String>;
+
+/// [`build_checked`] with `extra` tasks after the scene's (their names must not be the
+/// scene's).
+pub fn build_checked_with(
+    scene: &Scene,
+    registry: &mut Registry,
+    extra: ExtraTasks<'_>,
+) -> Result<Built, String> {
+    build_with(scene, registry, false, extra)
+}
+
 /// The chain evaluates the published frames that parameters name, and only those: a robot
 /// publishing every link costs nothing for the links no task uses.
 fn ask_frames(chain: &mut Chain, values: &[ParamValue]) {
@@ -783,6 +797,45 @@ fn build_impl(
     registry: &mut Registry,
     create_backend: bool,
 ) -> Result<Built, Diagnostic> {
+    build_parts(scene, registry, create_backend, &mut |_| Ok(Vec::new())).map_err(|e| match e {
+        PartsError::Scene(d) => d,
+        // No extra tasks: never reached.
+        PartsError::Extra(m) => {
+            Diagnostic::new(&scene.source.path, &scene.source.text, 0..0, m, None)
+        }
+    })
+}
+
+fn build_with(
+    scene: &Scene,
+    registry: &mut Registry,
+    create_backend: bool,
+    extra: ExtraTasks<'_>,
+) -> Result<Built, String> {
+    build_parts(scene, registry, create_backend, extra).map_err(|e| match e {
+        PartsError::Scene(d) => d.to_string(),
+        PartsError::Extra(m) => m,
+    })
+}
+
+/// Why [`build_parts`] failed: the scene (located) or the caller's extra tasks.
+enum PartsError {
+    Scene(Diagnostic),
+    Extra(String),
+}
+
+impl From<Diagnostic> for PartsError {
+    fn from(d: Diagnostic) -> Self {
+        PartsError::Scene(d)
+    }
+}
+
+fn build_parts(
+    scene: &Scene,
+    registry: &mut Registry,
+    create_backend: bool,
+    extra: ExtraTasks<'_>,
+) -> Result<Built, PartsError> {
     let mut a = assemble(scene, registry)?;
     let opt = scene.optimizer.clone();
     let description = std::sync::Arc::new(ChainDescription::new(&a.chain, opt.dt, &a.start));
@@ -791,6 +844,16 @@ fn build_impl(
     let backends = build_backends(scene, registry, &mut a, opt.dt, &frames, create_backend)?;
     let tools = input_tools(scene, &a.chain, &infos)?;
     let (input, input_info) = build_input_source(scene, registry, &a, create_backend)?;
+    let mut slots = slots;
+    for slot in extra(&a.chain).map_err(PartsError::Extra)? {
+        if slots.iter().any(|s| s.name == slot.name) {
+            return Err(PartsError::Extra(format!(
+                "task `{}`: the scene has a task of that name",
+                slot.name
+            )));
+        }
+        slots.push(slot);
+    }
     let mut controller = build_controller(scene, a.chain, slots)?;
     if let Some((n, binding)) = tools {
         controller.bind_tools(n, binding);

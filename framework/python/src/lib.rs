@@ -8,6 +8,8 @@
 //! interpreter (plugins run behind the host's panic barrier). The Python half
 //! (python/fulcrum/__init__.py) adds the trajectory as numpy columns and the log reader.
 
+mod task;
+
 use std::path::PathBuf;
 
 use fulcrum_core::{Controller, Motion};
@@ -39,7 +41,11 @@ create_exception!(
 #[pyfunction]
 fn load(path: PathBuf) -> PyResult<Scene> {
     let scene = HostScene::load(&path).map_err(|e| SceneError::new_err(e.to_string()))?;
-    Ok(Scene { path, scene })
+    Ok(Scene {
+        path,
+        scene,
+        tasks: Vec::new(),
+    })
 }
 
 /// A scene from its text, read as if it were the file at `path` (relative paths resolve
@@ -47,7 +53,11 @@ fn load(path: PathBuf) -> PyResult<Scene> {
 #[pyfunction]
 fn parse(path: PathBuf, text: String) -> PyResult<Scene> {
     let scene = HostScene::parse(&path, text).map_err(|e| SceneError::new_err(e.to_string()))?;
-    Ok(Scene { path, scene })
+    Ok(Scene {
+        path,
+        scene,
+        tasks: Vec::new(),
+    })
 }
 
 /// A run log (run.mcap) read back as JSON text: `metadata`, `truncated`, `damage` (each
@@ -89,6 +99,8 @@ fn build_plugin_dir() -> String {
 struct Scene {
     path: PathBuf,
     scene: HostScene,
+    /// Tasks written in Python ([`Scene::add_task`]), after the scene's.
+    tasks: Vec<task::Registered>,
 }
 
 /// A built scene's controller and the plugin libraries it runs (dropped after it: fields
@@ -101,12 +113,33 @@ struct BuiltController {
 }
 
 fn build(scene: &HostScene, solver: Option<String>) -> PyResult<BuiltController> {
+    build_with(scene, solver, None)
+}
+
+/// The scene's controller; with Python tasks, those after the scene's (built by the host
+/// directly: the launch layer's checks are for runs, which take plugins only).
+fn build_with(
+    scene: &HostScene,
+    solver: Option<String>,
+    python_tasks: Option<(Python<'_>, &[task::Registered])>,
+) -> PyResult<BuiltController> {
     let mut registry = Registry::new();
     let o = Overrides {
         solver,
         ..Overrides::default()
     };
-    let built = fulcrum_launch::check(scene, &mut registry, &o).map_err(SceneError::new_err)?;
+    let built = match python_tasks {
+        Some((py, tasks)) if !tasks.is_empty() => {
+            let mut scene = scene.clone();
+            if let Some(name) = &o.solver {
+                scene.optimizer.solver.0 = name.clone();
+            }
+            let mut extra = |chain: &fulcrum_core::Chain| task::slots(py, tasks, chain);
+            fulcrum_host::assemble::build_checked_with(&scene, &mut registry, &mut extra)
+                .map_err(SceneError::new_err)?
+        }
+        _ => fulcrum_launch::check(scene, &mut registry, &o).map_err(SceneError::new_err)?,
+    };
     Ok(BuiltController {
         controller: built.controller,
         start: built.start,
@@ -198,6 +231,13 @@ impl Scene {
         plots: bool,
         solver: Option<String>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        if let Some(t) = self.tasks.first() {
+            return Err(FulcrumError::new_err(format!(
+                "task `{}` is written in Python: step it with scene.controller(); run() runs \
+                 the scene's plugins only (docs/python.md)",
+                t.name
+            )));
+        }
         let opts = RunOptions {
             text: Some(self.scene.source.text.clone()),
             out,
@@ -239,10 +279,46 @@ impl Scene {
                 .with_parameter(task, parameter, &value)
                 .map_err(SceneError::new_err)?;
         }
-        Ok(Scene {
+        Ok(Python::attach(|py| Scene {
             path: self.path.clone(),
             scene,
-        })
+            tasks: self.tasks.iter().map(|t| t.clone_in(py)).collect(),
+        }))
+    }
+
+    /// Adds a task written in Python, after the scene's: an object with `shape()` (a
+    /// dict: `objective_rows`, `inequality_rows`, `bounds`, `outputs`) and
+    /// `update(tick, rows)` (fills the numpy arrays of `rows` in place; `tick` has `q`,
+    /// `t`, `pose(frame)`, `jacobian(frame)`), optionally `start(tick)`. Its rows go
+    /// through the checks a plugin's do (shapes, finite values). For `controller()`:
+    /// `run()` runs the scene's plugins only.
+    #[pyo3(signature = (name, task, level=0, weight=1.0))]
+    fn add_task(
+        &mut self,
+        name: String,
+        task: Py<PyAny>,
+        level: usize,
+        weight: f64,
+    ) -> PyResult<()> {
+        if self.scene.tasks.iter().any(|t| t.name.0 == name)
+            || self.tasks.iter().any(|t| t.name == name)
+        {
+            return Err(PyValueError::new_err(format!(
+                "task `{name}`: the scene has a task of that name"
+            )));
+        }
+        if !(weight.is_finite() && weight > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "task `{name}`: weight {weight} must be a positive number"
+            )));
+        }
+        self.tasks.push(task::Registered {
+            name,
+            object: task,
+            level,
+            weight,
+        });
+        Ok(())
     }
 
     /// The scene's text as loaded (or as edited by `with_parameters`).
@@ -253,8 +329,8 @@ impl Scene {
 
     /// The scene's controller at its start state, to step from the caller's simulator.
     #[pyo3(signature = (solver=None))]
-    fn controller(&self, solver: Option<String>) -> PyResult<PyController> {
-        let mut b = build(&self.scene, solver)?;
+    fn controller(&self, py: Python<'_>, solver: Option<String>) -> PyResult<PyController> {
+        let mut b = build_with(&self.scene, solver, Some((py, &self.tasks)))?;
         b.controller
             .start(&b.start)
             .map_err(|e| FulcrumError::new_err(e.to_string()))?;
@@ -476,6 +552,8 @@ fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_log_json, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<PyController>()?;
+    m.add_class::<task::PyTick>()?;
+    m.add_class::<task::PyRows>()?;
     m.add("FulcrumError", m.py().get_type::<FulcrumError>())?;
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     Ok(())
