@@ -76,3 +76,20 @@ def test_a_sweeps_runs_are_the_variants_runs(work):
     swept = fulcrum.read_trajectory(work / "one" / "run_00000" / "trajectory.csv")
     for k, v in run.trajectory.items():
         assert np.array_equal(v, swept[k]), k
+
+
+def test_the_notebook_example_runs(work, monkeypatch):
+    import runpy
+    import sys
+
+    from conftest import REPO
+
+    example = REPO / "examples" / "python" / "suture_study.py"
+    monkeypatch.setattr(sys, "argv", [str(example), "--out", str(work / "study"), "--no-plot"])
+    ns = runpy.run_path(str(example))
+    rows, (t, theta6) = ns["main"]()
+    assert [r["solved"] for r in rows] == [200] * 4
+    # 1 deg/s for 2 s: 2 deg, as the paper's needle turns.
+    one = next(r for r in rows if r["suture.omega"] == "1 deg/s")
+    assert one["rotation_deg"] == pytest.approx(2.0, rel=1e-6)
+    assert len(t) == 300 and np.all(np.isfinite(theta6))
