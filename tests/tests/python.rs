@@ -48,7 +48,10 @@ fn the_python_package_passes_its_pytest_suite() {
         .env("FULCRUM_REPO", repo_root())
         .env("FULCRUM_BIN", fulcrum_bin())
         .env("FULCRUM_TEST_WORK", &work)
-        .env("FULCRUM_PANICKY", fixture_dir().join(lib_name("fixture_panicky")))
+        .env(
+            "FULCRUM_PANICKY",
+            fixture_dir().join(lib_name("fixture_panicky")),
+        )
         .current_dir(&work)
         .output()
         .expect("pytest");
