@@ -183,3 +183,28 @@ fn a_crate_without_its_test_harness_has_no_test_it_would_skip() {
         "only {off} harnesses off: the check checks little"
     );
 }
+
+/// Issue 22 item 1: every front end depends on the run's lifecycle and none on another:
+/// the CLI, the Zenoh bridge and the Python module each name `fulcrum-lifecycle` among
+/// their dependencies and none of the other two.
+#[test]
+fn the_front_ends_depend_on_the_lifecycle_and_not_on_each_other() {
+    let root = repo_root();
+    let fronts = [
+        ("framework/cli", "fulcrum-cli"),
+        ("framework/zenoh", "fulcrum-zenoh"),
+        ("framework/python", "fulcrum-python"),
+    ];
+    for (dir, _) in fronts {
+        let text = std::fs::read_to_string(root.join(dir).join("Cargo.toml")).unwrap();
+        let manifest: toml::Value = toml::from_str(&text).unwrap();
+        let deps = manifest["dependencies"].as_table().unwrap();
+        assert!(
+            deps.contains_key("fulcrum-lifecycle"),
+            "{dir} does not use the lifecycle"
+        );
+        for (_, other) in fronts {
+            assert!(!deps.contains_key(other), "{dir} depends on {other}");
+        }
+    }
+}
