@@ -14,13 +14,25 @@ pub fn report_lines(
     out: &std::path::Path,
     plot_files: &[&str],
 ) -> Vec<String> {
-    let mut lines = Vec::new();
+    let mut lines = vec![header_line(info, report)];
+    lines.extend(figure_lines(summary));
+    joint_lines(&mut lines, info, summary);
+    loop_lines(&mut lines, info, report);
+    input_lines(&mut lines, report);
+    change_lines(&mut lines, report, summary);
+    lines.extend(failure_lines(summary));
+    ending_lines(&mut lines, report, summary, out, plot_files);
+    lines
+}
+
+/// The scene, its clock, ticks, rows and solvers.
+fn header_line(info: &RunInfo, report: &RunReport) -> String {
     let backend = if info.backend.from_scene {
         format!(", backend {}", info.backend.plugin)
     } else {
         String::new()
     };
-    lines.push(format!(
+    format!(
         "scene {} ({}{backend}): {} ticks of {} s, {} rows per tick, solver {}",
         info.scene,
         if info.realtime {
@@ -32,8 +44,11 @@ pub fn report_lines(
         info.dt,
         info.rows_per_tick,
         info.solvers.join(" / ")
-    ));
-    lines.extend(figure_lines(summary));
+    )
+}
+
+/// Each joint's excursion in the scene's units, then the solve times and statuses.
+fn joint_lines(lines: &mut Vec<String>, info: &RunInfo, summary: &Value) {
     for (j, m) in &info.joints {
         let ex = summary["joint_excursion"][j].as_f64().unwrap_or(f64::NAN);
         let shown = match m {
@@ -48,6 +63,10 @@ pub fn report_lines(
         summary["solve_time_us"]["p99"].as_f64().unwrap_or(0.0),
         summary["status_counts"]
     ));
+}
+
+/// The loops' periods and lateness (over a real backend: the ideal one has no clock).
+fn loop_lines(lines: &mut Vec<String>, info: &RunInfo, report: &RunReport) {
     if !info.backend.ideal {
         for s in &report.stats {
             let (p50, p99, max) = s.lateness();
@@ -63,6 +82,10 @@ pub fn report_lines(
             ));
         }
     }
+}
+
+/// The operator input's counts.
+fn input_lines(lines: &mut Vec<String>, report: &RunReport) {
     if let Some((name, c)) = &report.input {
         lines.push(format!(
             "  input {name}: {} commands, {} refused; ticks active {}, clutched {}, released {}, silent {}, refused {}",
@@ -75,6 +98,10 @@ pub fn report_lines(
             c.refused_ticks
         ));
     }
+}
+
+/// The live parameter changes, the first ten with their outcome.
+fn change_lines(lines: &mut Vec<String>, report: &RunReport, summary: &Value) {
     if report.changes_applied + report.changes_refused > 0 {
         lines.push(format!(
             "  parameter changes: {} applied, {} refused",
@@ -102,7 +129,17 @@ pub fn report_lines(
             ));
         }
     }
-    lines.extend(failure_lines(summary));
+}
+
+/// A FAULT, dropped telemetry, where the outputs are, and how a run that did not complete
+/// ended.
+fn ending_lines(
+    lines: &mut Vec<String>,
+    report: &RunReport,
+    summary: &Value,
+    out: &std::path::Path,
+    plot_files: &[&str],
+) {
     if let Some(x) = &report.fault {
         lines.push(format!("  FAULT at t = {} s: {}", x.t, x.message));
     }
@@ -139,7 +176,6 @@ pub fn report_lines(
             }
         ));
     }
-    lines
 }
 
 /// What a run's summary (or a log's report) says its scene's tasks measured: the suture
