@@ -7,28 +7,21 @@ the plane fixture of docs/python.md (python/tests/test_python_task.py), alternat
 import pathlib
 import statistics
 import sys
-import time
 
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE))
 
 import fulcrum  # noqa: E402
 from test_python_task import CHANNEL, Plane  # noqa: E402
+from tick_cost import python_tick_us  # noqa: E402
 
 
 def median_tick_us(with_task, ticks=1500):
     scene = fulcrum.load(CHANNEL)
     if with_task:
         scene.add_task("plane", Plane([0, 0, 1.0], -1.0))
-    ctl = scene.controller(solver="dense")
-    q = ctl.start.copy()
-    times = []
-    for _ in range(ticks):
-        t0 = time.perf_counter_ns()
-        qdot = ctl.tick(q)
-        times.append((time.perf_counter_ns() - t0) / 1e3)
-        q = q + qdot * ctl.dt
-    return statistics.median(times)
+    return python_tick_us(scene, ticks)
 
 
 def main():

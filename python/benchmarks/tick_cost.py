@@ -19,6 +19,8 @@ import fulcrum
 
 
 def python_tick_us(scene, ticks):
+    """The median time of `ctl.tick(q)` over `ticks` ticks of the scene's dense controller,
+    µs (the state integrated outside the timing, as the ideal backend does)."""
     ctl = scene.controller(solver="dense")
     q = ctl.start.copy()
     times = []

@@ -269,11 +269,7 @@ impl Scene {
         let mut scene = self.scene.clone();
         for (k, v) in values.iter() {
             let name: String = k.extract()?;
-            let (task, parameter) = name.split_once('.').ok_or_else(|| {
-                PyValueError::new_err(format!(
-                    "`{name}`: expected TASK.PARAMETER, e.g. suture.epsilon"
-                ))
-            })?;
+            let (task, parameter) = task_parameter(&name)?;
             let value = toml_value(&v)?;
             scene = scene
                 .with_parameter(task, parameter, &value)
@@ -359,7 +355,17 @@ struct PyController {
     max_violation: f64,
 }
 
-fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+/// `task.parameter` split at its first dot.
+fn task_parameter(name: &str) -> PyResult<(&str, &str)> {
+    name.split_once('.').ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "`{name}`: expected TASK.PARAMETER, e.g. suture.epsilon"
+        ))
+    })
+}
+
+/// A matrix as a numpy array (row-major, as numpy's default).
+pub(crate) fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
     Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
@@ -482,11 +488,7 @@ impl PyController {
     fn set(&mut self, name: &str, value: &Bound<'_, PyAny>) -> PyResult<String> {
         let value = toml_value(value)?;
         let value = value.as_str();
-        let (task, parameter) = name.split_once('.').ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "`{name}`: expected TASK.PARAMETER, e.g. suture.epsilon"
-            ))
-        })?;
+        let (task, parameter) = task_parameter(name)?;
         self.b
             .controller
             .set_parameter(task, parameter, value)

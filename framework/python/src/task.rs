@@ -9,11 +9,12 @@ use std::sync::Arc;
 
 use fulcrum_core::{Chain, ModelError, TaskModel, TaskRows, TaskShape, TaskSlot, TickData};
 use nalgebra::DMatrix;
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+
+use crate::matrix;
 
 /// A Python task as registered: its object, name, level and weight.
 pub struct Registered {
@@ -192,10 +193,6 @@ impl PyTick {
         let m = DMatrix::from_column_slice(6, n, &self.jacobians[6 * n * f..6 * n * (f + 1)]);
         Ok(matrix(py, &m))
     }
-}
-
-fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
 }
 
 /// The rows a Python task fills in place: `a` (objective rows × n), `b`, `w` (weights,
