@@ -45,6 +45,7 @@ fn load(path: PathBuf) -> PyResult<Scene> {
         path,
         scene,
         tasks: Vec::new(),
+        chain: Default::default(),
     })
 }
 
@@ -57,6 +58,7 @@ fn parse(path: PathBuf, text: String) -> PyResult<Scene> {
         path,
         scene,
         tasks: Vec::new(),
+        chain: Default::default(),
     })
 }
 
@@ -101,6 +103,9 @@ struct Scene {
     scene: HostScene,
     /// Tasks written in Python ([`Scene::add_task`]), after the scene's.
     tasks: Vec<task::Registered>,
+    /// The chain's joints and tool frames, from the first build that asked (the scene's
+    /// text does not change after loading: building it again would give the same).
+    chain: std::cell::OnceCell<(Vec<fulcrum_core::Coord>, Vec<String>)>,
 }
 
 /// A built scene's controller and the plugin libraries it runs (dropped after it: fields
@@ -155,6 +160,23 @@ fn unit(m: Motion) -> &'static str {
     }
 }
 
+impl Scene {
+    /// The chain's joints and tool frames, built once.
+    fn chain(&self) -> PyResult<&(Vec<fulcrum_core::Coord>, Vec<String>)> {
+        if let Some(c) = self.chain.get() {
+            return Ok(c);
+        }
+        let b = build(&self.scene, None)?;
+        let chain = b.controller.chain();
+        let tools = chain
+            .tools()
+            .iter()
+            .map(|&i| chain.frames()[i].name.clone())
+            .collect();
+        Ok(self.chain.get_or_init(|| (chain.joints().to_vec(), tools)))
+    }
+}
+
 #[pymethods]
 impl Scene {
     /// The scene's name.
@@ -172,10 +194,8 @@ impl Scene {
     /// The joints in state order: name, unit, lower, upper, max_speed (SI).
     #[getter]
     fn joints<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
-        let b = build(&self.scene, None)?;
-        b.controller
-            .chain()
-            .joints()
+        self.chain()?
+            .0
             .iter()
             .map(|j| {
                 let d = PyDict::new(py);
@@ -192,13 +212,7 @@ impl Scene {
     /// The tool frames, base robot's first.
     #[getter]
     fn tools(&self) -> PyResult<Vec<String>> {
-        let b = build(&self.scene, None)?;
-        let chain = b.controller.chain();
-        Ok(chain
-            .tools()
-            .iter()
-            .map(|&i| chain.frames()[i].name.clone())
-            .collect())
+        Ok(self.chain()?.1.clone())
     }
 
     /// The tasks in scene order: name, plugin, level, weight.
@@ -279,6 +293,7 @@ impl Scene {
             path: self.path.clone(),
             scene,
             tasks: self.tasks.iter().map(|t| t.clone_in(py)).collect(),
+            chain: Default::default(),
         }))
     }
 
