@@ -1,8 +1,9 @@
 //! The Python the tests run: a virtual environment of their own (`target/python-venv`),
 //! made on first use with the pinned packages of `tests/python/requirements.txt`, so that
 //! the README's test command is all the set-up anyone does (it used to need a `pip install`
-//! nobody was told about). Made once per build folder, under a file lock (test binaries run
-//! one after another, their tests in parallel); reused while the requirements are unchanged.
+//! nobody was told about). Made once per build folder, under a file lock (the tests run
+//! side by side: threads of one binary, or processes of their own under cargo-nextest);
+//! reused while the requirements are unchanged.
 //!
 //! `FULCRUM_TEST_PYTHON` names a Python that already has the packages instead (no venv is
 //! made). When the venv cannot be made (no python3, no `venv` module, no access to PyPI),
@@ -95,6 +96,9 @@ fn venv(dir: &Path) -> Result<PathBuf, String> {
             "install",
             "--quiet",
             "--disable-pip-version-check",
+            // Byte-compiling every module of Ray and SciPy at install was 34 s of the 78 s
+            // an install took (44 s without); Python compiles what a test imports, once.
+            "--no-compile",
             "-r",
         ])
         .arg(requirements())
