@@ -147,8 +147,12 @@ class Scene:
     tasks = property(lambda self: self._native.tasks, doc="name, plugin, level, weight")
 
     def run(self, duration=None, out=None, plots=False, solver=None):
-        """Runs the scene through the CLI's lifecycle; returns a ``Run``. ``out`` is the
-        output folder (default: a new runs/NAME-STAMP under the working directory)."""
+        """Runs the scene through the CLI's lifecycle, its Python tasks too; returns a
+        ``Run``. ``out`` is the output folder (default: a new runs/NAME-STAMP under the
+        working directory). Ctrl-C stops the run as it stops ``fulcrum run`` (motion
+        stopped, backend deactivated, folder finished), then raises ``KeyboardInterrupt``;
+        SIGTERM, SIGHUP and the other stop signals left at their default stop it the same
+        way, then end the process as they would have."""
         out = None if out is None else os.fspath(out)
         return Run(self._native.run(duration=duration, out=out, plots=plots, solver=solver))
 
@@ -161,12 +165,18 @@ class Scene:
 
     def add_task(self, name, task, level=0, weight=1.0):
         """Adds a task written in Python (see docs/python.md): an object with ``shape()``
-        and ``update(tick, rows)``, stepped by ``controller()``."""
+        and ``update(tick, rows)``, in ``controller()`` and in ``run()`` (the log's task
+        list names it, written in Python: the scene's text alone does not make it)."""
         self._native.add_task(name, task, level=level, weight=weight)
 
     def controller(self, solver=None):
         """The scene's controller at its start state: ``tick(q)`` at t = k*dt."""
         return self._native.controller(solver=solver)
+
+    def kinematics(self):
+        """The scene's chain for forward kinematics: ``pose(q, frame)`` (4x4
+        ``T_world_frame``), ``jacobian(q, frame)`` (6 x n, rows [v; w]), ``frames``."""
+        return self._native.kinematics()
 
     def __repr__(self):
         return f"Scene({self.name!r})"

@@ -595,6 +595,15 @@ pub fn build_checked_with(
     build_with(scene, registry, false, extra)
 }
 
+/// [`build`] with `extra` tasks after the scene's (a run with Python's tasks).
+pub fn build_with_tasks(
+    scene: &Scene,
+    registry: &mut Registry,
+    extra: ExtraTasks<'_>,
+) -> Result<Built, String> {
+    build_with(scene, registry, true, extra)
+}
+
 /// The chain evaluates the published frames that parameters name, and only those: a robot
 /// publishing every link costs nothing for the links no task uses.
 fn ask_frames(chain: &mut Chain, values: &[ParamValue]) {

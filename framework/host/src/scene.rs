@@ -872,10 +872,43 @@ impl Scene {
                 let names: Vec<&str> = self.tasks.iter().map(|t| t.name.0.as_str()).collect();
                 format!("no task `{task}`; tasks: {}", names.join(", "))
             })?;
+        self.with_entry(&t.name.1, &t.parameters, parameter, value)
+            .map_err(|e| format!("{task}.{parameter} = {value}: {e}"))
+    }
+
+    /// [`Scene::with_parameter`] for robot `robot`'s parameter (`slu.length`): a study
+    /// of a model that is not the robot's (a calibration error) makes the true robot so.
+    pub fn with_robot_parameter(
+        &self,
+        robot: &str,
+        parameter: &str,
+        value: &str,
+    ) -> Result<Scene, String> {
+        let r = self
+            .robots
+            .iter()
+            .find(|r| r.name.0 == robot)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.robots.iter().map(|r| r.name.0.as_str()).collect();
+                format!("no robot `{robot}`; robots: {}", names.join(", "))
+            })?;
+        self.with_entry(&r.name.1, &r.parameters, parameter, value)
+            .map_err(|e| format!("robot {robot}.{parameter} = {value}: {e}"))
+    }
+
+    /// The scene with `parameter = value` in the `parameters` of the table whose `name`
+    /// is at `name` (its `entries`): replaced where written, else added.
+    fn with_entry(
+        &self,
+        name: &Range<usize>,
+        entries: &[(String, Range<usize>, Value)],
+        parameter: &str,
+        value: &str,
+    ) -> Result<Scene, String> {
         let text = &self.source.text;
-        let edited = match t.parameters.iter().find(|(k, _, _)| k == parameter) {
+        let edited = match entries.iter().find(|(k, _, _)| k == parameter) {
             Some((_, _, v)) => splice(text, v.span.clone(), value),
-            None => match t.parameters.iter().map(|(_, _, v)| v.span.end).max() {
+            None => match entries.iter().map(|(_, _, v)| v.span.end).max() {
                 Some(end) => {
                     let rest = &text[end..];
                     let inline = rest.trim_start_matches([' ', '\t']).starts_with([',', '}']);
@@ -887,15 +920,15 @@ impl Scene {
                     }
                 }
                 None => {
-                    let rest = &text[t.name.1.end..];
-                    let eol = t.name.1.end + rest.find('\n').unwrap_or(rest.len());
+                    let rest = &text[name.end..];
+                    let eol = name.end + rest.find('\n').unwrap_or(rest.len());
                     let line = format!("\nparameters = {{ {parameter} = {value} }}");
                     splice(text, eol..eol, &line)
                 }
             },
         };
         Scene::parse(&self.source.path, edited)
-            .map_err(|e| format!("{task}.{parameter} = {value}: the edited scene is refused: {e}"))
+            .map_err(|e| format!("the edited scene is refused: {e}"))
     }
 
     /// Reads and parses a scene file.

@@ -15,7 +15,10 @@
 use std::path::PathBuf;
 
 use fulcrum_core::{CommandMode, Controller, Motion};
-use fulcrum_host::assemble::{build, Built, BuiltBackend, RobotInstance, TaskInstance};
+use fulcrum_host::assemble::{
+    build_checked_with, build_with_tasks, Built, BuiltBackend, ExtraTasks, RobotInstance,
+    TaskInstance,
+};
 use fulcrum_host::scene::{BackendSpec, JointServoSpec, OptimizerSpec, DEFAULT_SERVO_DT};
 use fulcrum_host::{Registry, Scene};
 use fulcrum_runtime::{Gains, Mode, PlanBasis, RunConfig, Servo, ServoConfig, ThreadPolicy};
@@ -350,13 +353,22 @@ fn timing(scene: &Scene, ideal: bool, o: &Overrides) -> Result<(f64, u64), Strin
 /// refused scene leaves nothing behind and touches no hardware. Returns what it built
 /// (`backend` is `None`; `backend_info` names the ideal backend for a scene without one).
 pub fn check(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Built, String> {
+    check_with(scene, registry, o, &mut |_| Ok(Vec::new()))
+}
+
+/// [`check`] with `extra` tasks after the scene's (Python's `scene.add_task`).
+pub fn check_with(
+    scene: &Scene,
+    registry: &mut Registry,
+    o: &Overrides,
+    extra: ExtraTasks<'_>,
+) -> Result<Built, String> {
     check_overrides(o)?;
     let (mut scene, _) = with_backend(scene);
     if let Some(name) = &o.solver {
         scene.optimizer.solver.0 = name.clone();
     }
-    let built =
-        fulcrum_host::assemble::build_checked(&scene, registry).map_err(|e| e.to_string())?;
+    let built = build_checked_with(&scene, registry, extra)?;
     let ideal = built.backends.iter().all(|b| b.plugin == IDEAL_BACKEND);
     timing(&scene, ideal, o)?;
     check_changes(&scene, &built.controller)?;
@@ -401,6 +413,16 @@ fn check_changes(scene: &Scene, controller: &Controller) -> Result<(), String> {
 
 /// Builds the run of `scene` with the command line's overrides.
 pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<Launch, String> {
+    prepare_with(scene, registry, o, &mut |_| Ok(Vec::new()))
+}
+
+/// [`prepare`] with `extra` tasks after the scene's (a run with Python's tasks).
+pub fn prepare_with(
+    scene: &Scene,
+    registry: &mut Registry,
+    o: &Overrides,
+    extra: ExtraTasks<'_>,
+) -> Result<Launch, String> {
     check_overrides(o)?;
     let (mut scene, from_scene) = with_backend(scene);
     if let Some(name) = &o.solver {
@@ -415,7 +437,7 @@ pub fn prepare(scene: &Scene, registry: &mut Registry, o: &Overrides) -> Result<
         backends,
         input,
         ..
-    } = build(&scene, registry).map_err(|e| e.to_string())?;
+    } = build_with_tasks(&scene, registry, extra)?;
     let ideal = backends.iter().all(|b| b.plugin == IDEAL_BACKEND);
     let plugin = backends
         .iter()

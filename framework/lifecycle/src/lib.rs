@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicI32;
 use std::time::Instant;
 
+use fulcrum_host::assemble::ExtraTasks;
 use fulcrum_host::{Registry, Scene};
 use fulcrum_launch::{Launch, Overrides};
 use fulcrum_report::{Layout, OutDir, Reporter, RunInfo};
@@ -172,8 +173,19 @@ pub fn needs_zenoh(scene: &Scene) -> bool {
 /// before anything moved (exit code [`exit::REFUSED`]).
 pub fn run<'f>(
     opts: &RunOptions,
+    front: Option<&mut (dyn FrontEnd + 'f)>,
+    term: &mut dyn Terminal,
+) -> Result<Outcome, String> {
+    run_with_tasks(opts, front, term, &mut |_| Ok(Vec::new()))
+}
+
+/// [`run`] with `extra` tasks after the scene's (Python's `scene.add_task`): made from
+/// the chain for the checks and again for the run.
+pub fn run_with_tasks<'f>(
+    opts: &RunOptions,
     mut front: Option<&mut (dyn FrontEnd + 'f)>,
     term: &mut dyn Terminal,
+    extra: ExtraTasks<'_>,
 ) -> Result<Outcome, String> {
     let scene = match &opts.text {
         Some(text) => Scene::parse(&opts.scene, text.clone()),
@@ -193,7 +205,7 @@ pub fn run<'f>(
     let mut registry = Registry::new();
     // Everything checked before the output folder is taken and before the backend is
     // created (which opens its device): a refused scene leaves nothing and moves nothing.
-    fulcrum_launch::check(&scene, &mut registry, &overrides)?;
+    fulcrum_launch::check_with(&scene, &mut registry, &overrides, extra)?;
     let out = match &opts.out {
         Some(d) => d.clone(),
         None => new_run_dir(&scene.name)?,
@@ -209,7 +221,7 @@ pub fn run<'f>(
         )),
         None => None,
     };
-    let mut launch = fulcrum_launch::prepare(&scene, &mut registry, &overrides)?;
+    let mut launch = fulcrum_launch::prepare_with(&scene, &mut registry, &overrides, extra)?;
     if let Some(f) = front.as_deref_mut() {
         f.attach(&scene, &mut launch)?;
     }

@@ -56,16 +56,55 @@ extern "C" fn on_signal(sig: libc::c_int, info: *mut libc::siginfo_t, _: *mut li
 /// other commands keep the defaults, since they drive nothing).
 pub fn install() {
     for sig in STOP_SIGNALS {
-        // SAFETY: a zeroed sigaction is valid; the handler is async-signal-safe.
+        install_one(sig);
+    }
+}
+
+fn install_one(sig: libc::c_int) {
+    // SAFETY: a zeroed sigaction is valid; the handler is async-signal-safe.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = on_signal
+            as extern "C" fn(libc::c_int, *mut libc::siginfo_t, *mut libc::c_void)
+            as usize;
+        // Interrupted reads and sleeps resume; the loops poll STOP every cycle.
+        sa.sa_flags = libc::SA_RESTART | libc::SA_SIGINFO;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(sig, &sa, std::ptr::null_mut());
+    }
+}
+
+/// The dispositions [`install_where_default`] replaced, for [`restore`].
+pub struct Saved(Vec<(libc::c_int, libc::sigaction)>);
+
+/// Installs the handler for each signal of [`STOP_SIGNALS`] that has its default
+/// disposition and is not in `except`, for the length of one run inside a host process
+/// that owns its signals (a Python interpreter: its SIGINT is `KeyboardInterrupt`, and a
+/// handler the user set stays theirs). Returns what it replaced.
+pub fn install_where_default(except: &[libc::c_int]) -> Saved {
+    let mut saved = Vec::new();
+    for sig in STOP_SIGNALS.into_iter().filter(|s| !except.contains(s)) {
+        // SAFETY: sigaction with a null new action only reads the current one into `old`,
+        // a zeroed sigaction being a valid buffer.
+        let old = unsafe {
+            let mut old: libc::sigaction = std::mem::zeroed();
+            libc::sigaction(sig, std::ptr::null(), &mut old);
+            old
+        };
+        if old.sa_sigaction == libc::SIG_DFL {
+            install_one(sig);
+            saved.push((sig, old));
+        }
+    }
+    Saved(saved)
+}
+
+/// Puts back the dispositions [`install_where_default`] replaced.
+pub fn restore(saved: Saved) {
+    for (sig, old) in saved.0 {
+        // SAFETY: `old` is the disposition sigaction returned for `sig`.
         unsafe {
-            let mut sa: libc::sigaction = std::mem::zeroed();
-            sa.sa_sigaction = on_signal
-                as extern "C" fn(libc::c_int, *mut libc::siginfo_t, *mut libc::c_void)
-                as usize;
-            // Interrupted reads and sleeps resume; the loops poll STOP every cycle.
-            sa.sa_flags = libc::SA_RESTART | libc::SA_SIGINFO;
-            libc::sigemptyset(&mut sa.sa_mask);
-            libc::sigaction(sig, &sa, std::ptr::null_mut());
+            libc::sigaction(sig, &old, std::ptr::null_mut());
         }
     }
 }

@@ -11,6 +11,7 @@
 mod task;
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicI32, Ordering};
 
 use fulcrum_core::{Controller, Motion};
 use fulcrum_host::{Registry, Scene as HostScene};
@@ -121,8 +122,8 @@ fn build(scene: &HostScene, solver: Option<String>) -> PyResult<BuiltController>
     build_with(scene, solver, None)
 }
 
-/// The scene's controller; with Python tasks, those after the scene's (built by the host
-/// directly: the launch layer's checks are for runs, which take plugins only).
+/// The scene's controller, checked as a run's is (`fulcrum_launch::check_with`); with
+/// Python tasks, those after the scene's.
 fn build_with(
     scene: &HostScene,
     solver: Option<String>,
@@ -133,18 +134,12 @@ fn build_with(
         solver,
         ..Overrides::default()
     };
-    let built = match python_tasks {
-        Some((py, tasks)) if !tasks.is_empty() => {
-            let mut scene = scene.clone();
-            if let Some(name) = &o.solver {
-                scene.optimizer.solver.0 = name.clone();
-            }
-            let mut extra = |chain: &fulcrum_core::Chain| task::slots(py, tasks, chain);
-            fulcrum_host::assemble::build_checked_with(&scene, &mut registry, &mut extra)
-                .map_err(SceneError::new_err)?
-        }
-        _ => fulcrum_launch::check(scene, &mut registry, &o).map_err(SceneError::new_err)?,
+    let mut extra = |chain: &fulcrum_core::Chain| match python_tasks {
+        Some((py, tasks)) => task::slots(py, tasks, chain),
+        None => Ok(Vec::new()),
     };
+    let built = fulcrum_launch::check_with(scene, &mut registry, &o, &mut extra)
+        .map_err(SceneError::new_err)?;
     Ok(BuiltController {
         controller: built.controller,
         start: built.start,
@@ -158,6 +153,57 @@ fn unit(m: Motion) -> &'static str {
         Motion::Linear => "m",
         Motion::Angular => "rad",
     }
+}
+
+/// What stopped a run before its end.
+enum Stopped {
+    /// Nothing: it ran to its end (or failed).
+    No,
+    /// A signal Python handles (Ctrl-C's `KeyboardInterrupt`): raised once the run is done.
+    Python(PyErr),
+    /// A stop signal whose disposition was the default (SIGTERM, SIGHUP, ...): once the
+    /// run is done the process ends by it, as it would have without the run.
+    Signal(i32),
+}
+
+/// Runs `run` on a thread of its own while this one, the interpreter's, watches for
+/// signals every 50 ms and sets `stop` on one, so the run ends as a signal ends the
+/// CLI's: motion stopped, backend deactivated, folder finished. Ctrl-C reaches the run
+/// through Python's own handler (`check_signals`); the other stop signals that have
+/// their default disposition get the CLI's handler for the length of the run.
+fn run_watching_signals<T: Send>(
+    py: Python<'_>,
+    run: impl FnOnce() -> T + Send,
+    stop: &'static AtomicI32,
+) -> PyResult<(T, Stopped)> {
+    use fulcrum_lifecycle::signals;
+    let saved = signals::install_where_default(&[libc::SIGINT]);
+    // A signal an earlier run of this process already answered.
+    signals::STOP.store(0, Ordering::SeqCst);
+    let ran = std::thread::scope(|s| {
+        let handle = s.spawn(run);
+        let mut stopped = Stopped::No;
+        while !handle.is_finished() {
+            py.detach(|| std::thread::sleep(std::time::Duration::from_millis(50)));
+            if !matches!(stopped, Stopped::No) {
+                continue;
+            }
+            let sig = signals::STOP.load(Ordering::SeqCst);
+            if sig != 0 {
+                stop.store(sig, Ordering::SeqCst);
+                stopped = Stopped::Signal(sig);
+            } else if let Err(e) = py.check_signals() {
+                stop.store(libc::SIGINT, Ordering::SeqCst);
+                stopped = Stopped::Python(e);
+            }
+        }
+        handle
+            .join()
+            .map(|r| (r, stopped))
+            .map_err(|_| FulcrumError::new_err("the run's thread panicked"))
+    });
+    signals::restore(saved);
+    ran
 }
 
 impl Scene {
@@ -233,9 +279,10 @@ impl Scene {
     }
 
     /// Runs the scene as `fulcrum run` does (the same lifecycle: checks, output folder,
-    /// log, summary, plots), without the interpreter's lock. Returns a dict: `out`,
-    /// `ended`, `exit_code`, `summary` (JSON text), `report` and `messages` (the lines
-    /// the CLI would print on stdout and stderr). A refused scene raises `SceneError`.
+    /// log, summary, plots) with its Python tasks, on a thread of its own while this one
+    /// watches for signals ([`run_watching_signals`]). Returns a dict: `out`, `ended`,
+    /// `exit_code`, `summary` (JSON text), `report` and `messages` (the lines the CLI
+    /// would print on stdout and stderr). A refused scene raises `SceneError`.
     #[pyo3(signature = (duration=None, out=None, plots=false, solver=None))]
     fn run<'py>(
         &self,
@@ -245,26 +292,28 @@ impl Scene {
         plots: bool,
         solver: Option<String>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if let Some(t) = self.tasks.first() {
-            return Err(FulcrumError::new_err(format!(
-                "task `{}` is written in Python: step it with scene.controller(); run() runs \
-                 the scene's plugins only (docs/python.md)",
-                t.name
-            )));
-        }
+        // The stop flag of this run alone: the loops read it through a `&'static`
+        // (the CLI's is its signal handlers' static); 4 bytes a run are the price.
+        let stop: &'static AtomicI32 = Box::leak(Box::new(AtomicI32::new(0)));
         let opts = RunOptions {
             text: Some(self.scene.source.text.clone()),
             out,
             duration,
             no_plots: !plots,
             solver,
+            stop,
             ..RunOptions::new(self.path.clone())
         };
-        let (result, lines) = py.detach(move || {
+        let tasks: Vec<task::Registered> = self.tasks.iter().map(|t| t.clone_in(py)).collect();
+        let run = move || {
             let mut term = Collected::default();
-            let r = fulcrum_lifecycle::run(&opts, None, &mut term);
+            // Python's tasks take the interpreter's lock when the optimizer calls them.
+            let mut extra =
+                |chain: &fulcrum_core::Chain| Python::attach(|py| task::slots(py, &tasks, chain));
+            let r = fulcrum_lifecycle::run_with_tasks(&opts, None, &mut term, &mut extra);
             (r, term)
-        });
+        };
+        let ((result, lines), stopped) = run_watching_signals(py, run, stop)?;
         let outcome = result.map_err(SceneError::new_err)?;
         let d = PyDict::new(py);
         d.set_item("out", outcome.out.display().to_string())?;
@@ -273,21 +322,38 @@ impl Scene {
         d.set_item("summary", outcome.summary.to_string())?;
         d.set_item("report", lines.out)?;
         d.set_item("messages", lines.err)?;
-        Ok(d)
+        match stopped {
+            Stopped::No => Ok(d),
+            Stopped::Python(e) => Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(format!(
+                "the run was stopped ({e}) and its folder finished: {}",
+                outcome.out.display()
+            ))),
+            Stopped::Signal(sig) => {
+                // SAFETY: raise has no preconditions; `sig`'s default disposition is back.
+                unsafe { libc::raise(sig) };
+                Ok(d)
+            }
+        }
     }
 
     /// This scene with task parameters set (`{"suture.epsilon": "2e-4 mm", ...}`, values
-    /// as for `Controller.set`): a new scene whose text is the edited scene's, validated
-    /// as a file would be (`SceneError` if refused). The file is not written.
+    /// as for `Controller.set`) and robot parameters (`"robot.slu.length": "45.5 mm"`): a
+    /// new scene whose text is the edited scene's, validated as a file would be
+    /// (`SceneError` if refused). The file is not written.
     fn with_parameters(&self, values: &Bound<'_, PyDict>) -> PyResult<Scene> {
         let mut scene = self.scene.clone();
         for (k, v) in values.iter() {
             let name: String = k.extract()?;
-            let (task, parameter) = task_parameter(&name)?;
             let value = toml_value(&v)?;
-            scene = scene
-                .with_parameter(task, parameter, &value)
-                .map_err(SceneError::new_err)?;
+            // `robot.NAME.PARAMETER` is a robot's (a task's parameters have no dot).
+            let edited = match name.strip_prefix("robot.").and_then(|r| r.split_once('.')) {
+                Some((robot, parameter)) => scene.with_robot_parameter(robot, parameter, &value),
+                None => {
+                    let (task, parameter) = task_parameter(&name)?;
+                    scene.with_parameter(task, parameter, &value)
+                }
+            };
+            scene = edited.map_err(SceneError::new_err)?;
         }
         Ok(Python::attach(|py| Scene {
             path: self.path.clone(),
@@ -301,8 +367,8 @@ impl Scene {
     /// dict: `objective_rows`, `inequality_rows`, `bounds`, `outputs`) and
     /// `update(tick, rows)` (fills the numpy arrays of `rows` in place; `tick` has `q`,
     /// `t`, `pose(frame)`, `jacobian(frame)`), optionally `start(tick)`. Its rows go
-    /// through the checks a plugin's do (shapes, finite values). For `controller()`:
-    /// `run()` runs the scene's plugins only.
+    /// through the checks a plugin's do (shapes, finite values), in `controller()` and in
+    /// `run()` alike.
     #[pyo3(signature = (name, task, level=0, weight=1.0))]
     fn add_task(
         &mut self,
@@ -354,7 +420,110 @@ impl Scene {
             detail: String::new(),
             active_rows: 0,
             max_violation: f64::NAN,
+            conflicting: Vec::new(),
         })
+    }
+
+    /// The scene's chain for forward kinematics: `pose(q, frame)`, `jacobian(q, frame)`.
+    fn kinematics(&self) -> PyResult<PyKinematics> {
+        let mut b = build(&self.scene, None)?;
+        b.controller.chain_mut().ask_all_frames();
+        Ok(PyKinematics { b, at: None })
+    }
+}
+
+/// The scene's chain for forward kinematics from Python (a build of its own, every
+/// frame evaluated: a caller's simulator, or the truth a study compares the controller's
+/// belief with).
+#[pyclass(unsendable, name = "Kinematics", module = "fulcrum")]
+struct PyKinematics {
+    b: BuiltController,
+    /// The state the chain was last evaluated at.
+    at: Option<Vec<f64>>,
+}
+
+impl PyKinematics {
+    /// The chain evaluated at `q` (checked as `Controller.tick` checks it) and frame
+    /// `frame`'s index.
+    fn at(&mut self, q: &[f64], frame: &str) -> PyResult<usize> {
+        let chain = self.b.controller.chain_mut();
+        let f = chain.frame_index(frame).ok_or_else(|| {
+            let names: Vec<&str> = chain.frames().iter().map(|f| f.name.as_str()).collect();
+            PyValueError::new_err(format!("no frame `{frame}`; frames: {}", names.join(", ")))
+        })?;
+        check_state(chain.joints(), q)?;
+        if self.at.as_deref() != Some(q) {
+            chain
+                .evaluate(q)
+                .map_err(|e| FulcrumError::new_err(e.to_string()))?;
+            self.at = Some(q.to_vec());
+        }
+        Ok(f)
+    }
+}
+
+#[pymethods]
+impl PyKinematics {
+    /// Every frame's name (the world, each robot's base, published links and tool).
+    #[getter]
+    fn frames(&self) -> Vec<String> {
+        let chain = self.b.controller.chain();
+        chain.frames().iter().map(|f| f.name.clone()).collect()
+    }
+
+    /// The joint names in state order.
+    #[getter]
+    fn joints(&self) -> Vec<String> {
+        let chain = self.b.controller.chain();
+        chain.joints().iter().map(|j| j.name.clone()).collect()
+    }
+
+    /// `T_world_frame` at state `q` (numpy, n, SI): a 4×4 homogeneous transform, metres.
+    fn pose<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        frame: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = self.at(q.as_slice()?, frame)?;
+        let t = self.b.controller.chain().pose(f).to_homogeneous();
+        Ok(matrix(py, &DMatrix::from_column_slice(4, 4, t.as_slice())))
+    }
+
+    /// The frame's world Jacobian at `q`: 6 × n, rows [v; ω] (m/s and rad/s per unit
+    /// joint rate), v of the frame's origin.
+    fn jacobian<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        frame: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = self.at(q.as_slice()?, frame)?;
+        Ok(matrix(py, self.b.controller.chain().jacobian(f)))
+    }
+}
+
+/// A state of the chain's length with every value finite, or a `ValueError` naming the
+/// joint.
+fn check_state(joints: &[fulcrum_core::Coord], q: &[f64]) -> PyResult<()> {
+    if q.len() != joints.len() {
+        return Err(PyValueError::new_err(format!(
+            "the state has {} values; the scene's chain has {} joints ({})",
+            q.len(),
+            joints.len(),
+            joints
+                .iter()
+                .map(|j| j.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    match joints.iter().zip(q).find(|(_, v)| !v.is_finite()) {
+        Some((j, v)) => Err(PyValueError::new_err(format!(
+            "joint `{}`: the state's value {v} is not finite",
+            j.name
+        ))),
+        None => Ok(()),
     }
 }
 
@@ -368,6 +537,8 @@ struct PyController {
     detail: String,
     active_rows: usize,
     max_violation: f64,
+    /// The last tick's conflicting tasks (an infeasible level's minimal set).
+    conflicting: Vec<String>,
 }
 
 /// `task.parameter` split at its first dot.
@@ -399,25 +570,7 @@ impl PyController {
         q: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = q.as_slice()?;
-        let joints = self.b.controller.chain().joints();
-        if q.len() != joints.len() {
-            return Err(PyValueError::new_err(format!(
-                "the state has {} values; the scene's chain has {} joints ({})",
-                q.len(),
-                joints.len(),
-                joints
-                    .iter()
-                    .map(|j| j.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )));
-        }
-        if let Some((j, v)) = joints.iter().zip(q).find(|(_, v)| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!(
-                "joint `{}`: the state's value {v} is not finite",
-                j.name
-            )));
-        }
+        check_state(self.b.controller.chain().joints(), q)?;
         let t = self.ticks as f64 * self.b.dt;
         let outcome = self
             .b
@@ -429,6 +582,7 @@ impl PyController {
         self.detail = outcome.detail;
         self.active_rows = outcome.active_rows;
         self.max_violation = outcome.max_violation;
+        self.conflicting = outcome.conflicting_tasks;
         Ok(vector(py, &self.sdot))
     }
 
@@ -511,7 +665,10 @@ impl PyController {
     }
 
     /// What the last tick did: status and the solver's words, the rows active at the
-    /// answer in all and per task, the rows per task, and the largest scaled violation.
+    /// answer in all and per task, the rows per task, the largest scaled violation, and
+    /// when a level was infeasible the tasks that conflict (a minimal set: no proper
+    /// subset of them conflicts; `level K optimum` stands for a higher level's held
+    /// optimum), else an empty list.
     fn explain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = &self.b.controller;
         let d = PyDict::new(py);
@@ -528,6 +685,7 @@ impl PyController {
         }
         d.set_item("active_per_task", per_task)?;
         d.set_item("rows_per_task", rows)?;
+        d.set_item("conflicting_tasks", self.conflicting.clone())?;
         Ok(d)
     }
 }
@@ -569,6 +727,7 @@ fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_log_json, m)?)?;
     m.add_class::<Scene>()?;
     m.add_class::<PyController>()?;
+    m.add_class::<PyKinematics>()?;
     m.add_class::<task::PyTick>()?;
     m.add_class::<task::PyRows>()?;
     m.add("FulcrumError", m.py().get_type::<FulcrumError>())?;

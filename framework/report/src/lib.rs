@@ -152,16 +152,28 @@ pub fn setup_metadata(
     launch: &Launch,
 ) -> std::collections::BTreeMap<String, String> {
     let c = &launch.controller;
-    let tasks: Vec<Value> = info
+    let scene_tasks = info
         .tasks
         .as_array()
         .map(|t| t.as_slice())
-        .unwrap_or_default()
+        .unwrap_or_default();
+    let tasks: Vec<Value> = c
+        .tasks()
         .iter()
-        .zip(c.tasks())
-        .map(|(t, slot)| {
+        .enumerate()
+        .map(|(i, slot)| {
             let shape = slot.model.shape();
-            let mut t = t.clone();
+            // A task the caller added (Python's `scene.add_task`) is not in the scene's
+            // text: the log names it so, since the run cannot be made again without it.
+            let mut t = scene_tasks.get(i).cloned().unwrap_or_else(|| {
+                json!({
+                    "name": slot.name,
+                    "plugin": null,
+                    "written_in": "Python (scene.add_task): not in the scene's text",
+                    "level": slot.level,
+                    "weight": slot.weight,
+                })
+            });
             t["rows"] = json!({
                 "objective": shape.objective_rows,
                 "inequality": shape.inequality_rows,
