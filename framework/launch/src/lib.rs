@@ -19,7 +19,9 @@ use fulcrum_host::assemble::{
     build_checked_with, build_with_tasks, Built, BuiltBackend, ExtraTasks, RobotInstance,
     TaskInstance,
 };
-use fulcrum_host::scene::{BackendSpec, JointServoSpec, OptimizerSpec, DEFAULT_SERVO_DT};
+use fulcrum_host::scene::{
+    BackendSpec, JointServoSpec, OptimizerSpec, RuntimeSpec, ServoSpec, DEFAULT_SERVO_DT,
+};
 use fulcrum_host::{Registry, Scene};
 use fulcrum_runtime::{Gains, Mode, PlanBasis, RunConfig, Servo, ServoConfig, ThreadPolicy};
 
@@ -445,12 +447,7 @@ pub fn prepare_with(
         .collect::<Vec<_>>()
         .join("+");
     let file = backends.first().map(|b| b.file.clone()).unwrap_or_default();
-    let joints: Vec<(String, Motion)> = controller
-        .chain()
-        .joints()
-        .iter()
-        .map(|j| (j.name.clone(), j.motion))
-        .collect();
+    let joints = joints_of(&controller);
     let (backend, parts) = backend_of(backends, &joints)?;
     let shape = backend.shape();
     let mut notes = Vec::new();
@@ -465,6 +462,97 @@ pub fn prepare_with(
     if realtime {
         controller.set_solve_budget(optimizer.solve_budget(true));
     }
+    let spec = &supervision_of(&scene, ideal);
+    // Over the ideal backend the servo only forwards the optimizer's setpoints: one servo
+    // cycle per tick keeps the simulation exact (and cheap), unless the scene asks.
+    let (servo_dt, _) = timing(&scene, ideal, o)?;
+    let servo = Servo::new(
+        backend,
+        servo_config_of(spec, &joints, &controller, servo_dt),
+    )?;
+    let (input_tools, input_tool_frames) = input_tools_of(&scene, &controller);
+    let outputs: Vec<String> = controller
+        .output_names()
+        .into_iter()
+        .take(fulcrum_runtime::MAX_OUTPUTS)
+        .collect();
+    let active_tasks = active_task_names(&controller);
+    let suture = suture_of(&tasks, &controller);
+    let config = run_config_of(
+        &optimizer,
+        spec,
+        servo_dt,
+        o.duration.unwrap_or(optimizer.duration),
+        mode_of(&scene.runtime, realtime),
+        o.dump_ticks,
+    );
+    Ok(Launch {
+        controller,
+        servo,
+        start,
+        config,
+        optimizer,
+        robots,
+        tasks,
+        backend: BackendInfo {
+            plugin,
+            file,
+            command_mode: shape.command_mode,
+            hardware: shape.hardware,
+            ideal,
+            from_scene,
+            parts,
+        },
+        joints,
+        outputs,
+        active_tasks,
+        suture,
+        realtime,
+        notes,
+        input: make_input(&scene, input, false)?,
+        input_tools: input_tools.clone(),
+        input_tool_frames,
+        changes: change_schedule_of(&scene),
+    })
+}
+
+/// Each joint of the chain, by name, with its motion (the chain's order).
+fn joints_of(controller: &Controller) -> Vec<(String, Motion)> {
+    controller
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| (j.name.clone(), j.motion))
+        .collect()
+}
+
+/// The tools the scene's `[input]` drives, and the index of each one's `.tool` frame in
+/// the chain (a tool without one has none).
+fn input_tools_of(scene: &Scene, controller: &Controller) -> (Vec<String>, Vec<usize>) {
+    let input_tools: Vec<String> = scene
+        .input
+        .as_ref()
+        .map(|i| i.tools.iter().map(|(t, _)| t.clone()).collect())
+        .unwrap_or_default();
+    let input_tool_frames: Vec<usize> = input_tools
+        .iter()
+        .filter_map(|t| controller.chain().frame_index(&format!("{t}.tool")))
+        .collect();
+    (input_tools, input_tool_frames)
+}
+
+/// The names of the tasks whose active rows the records carry (inequalities, cones or
+/// bounds).
+fn active_task_names(controller: &Controller) -> Vec<String> {
+    fulcrum_runtime::runner::active_task_indices(controller)
+        .into_iter()
+        .map(|i| controller.tasks()[i].name.clone())
+        .collect()
+}
+
+/// The run's supervisor: the scene's `[servo]` table, with the tracking and jump limits
+/// off over the ideal backend unless the scene gives that table.
+fn supervision_of(scene: &Scene, ideal: bool) -> ServoSpec {
     // The kinematic simulation's supervisor: over the ideal backend without a `[servo]`
     // table, an ideal drive cannot lose track or jump (what the servo would call tracking
     // error is the setpoint's own motion in one cycle), so those two limits are off.
@@ -478,10 +566,17 @@ pub fn prepare_with(
             s.max_jump = f64::INFINITY;
         }
     }
-    let spec = &spec;
-    // Over the ideal backend the servo only forwards the optimizer's setpoints: one servo
-    // cycle per tick keeps the simulation exact (and cheap), unless the scene asks.
-    let (servo_dt, _) = timing(&scene, ideal, o)?;
+    spec
+}
+
+/// The servo's per-joint gains and limits: each joint takes the angular or the linear
+/// values of `spec` by its motion, and its position limits from the chain.
+fn servo_config_of(
+    spec: &ServoSpec,
+    joints: &[(String, Motion)],
+    controller: &Controller,
+    servo_dt: f64,
+) -> ServoConfig {
     let n = joints.len();
     let of = |m: Motion| -> &JointServoSpec {
         match m {
@@ -489,7 +584,7 @@ pub fn prepare_with(
             Motion::Linear => &spec.linear,
         }
     };
-    let config = ServoConfig {
+    ServoConfig {
         dt: servo_dt,
         names: joints.iter().map(|(j, _)| j.clone()).collect(),
         motions: joints.iter().map(|(_, m)| *m).collect(),
@@ -526,10 +621,12 @@ pub fn prepare_with(
         silent_hold_cycles: spec.silent_hold_cycles,
         silent_timeout: spec.silent_timeout,
         frozen_timeout: spec.frozen_timeout,
-    };
-    let servo = Servo::new(backend, config)?;
-    let rt = &scene.runtime;
-    let mode = if realtime {
+    }
+}
+
+/// Real time with the scene's `[runtime]` priorities and CPUs, or lockstep.
+fn mode_of(rt: &RuntimeSpec, realtime: bool) -> Mode {
+    if realtime {
         Mode::Realtime {
             optimizer: ThreadPolicy {
                 fifo_priority: rt.optimizer_priority,
@@ -542,28 +639,18 @@ pub fn prepare_with(
         }
     } else {
         Mode::Lockstep
-    };
-    let input_tools: Vec<String> = scene
-        .input
-        .as_ref()
-        .map(|i| i.tools.iter().map(|(t, _)| t.clone()).collect())
-        .unwrap_or_default();
-    let input_tool_frames: Vec<usize> = input_tools
-        .iter()
-        .filter_map(|t| controller.chain().frame_index(&format!("{t}.tool")))
-        .collect();
-    let outputs: Vec<String> = controller
-        .output_names()
-        .into_iter()
-        .take(fulcrum_runtime::MAX_OUTPUTS)
-        .collect();
-    let active_tasks: Vec<String> = fulcrum_runtime::runner::active_task_indices(&controller)
-        .into_iter()
-        .map(|i| controller.tasks()[i].name.clone())
-        .collect();
-    let suture = suture_of(&tasks, &controller);
-    let duration = o.duration.unwrap_or(optimizer.duration);
-    let config = RunConfig {
+    }
+}
+
+fn run_config_of(
+    optimizer: &OptimizerSpec,
+    spec: &ServoSpec,
+    servo_dt: f64,
+    duration: f64,
+    mode: Mode,
+    dump_ticks: Option<(u64, u64)>,
+) -> RunConfig {
+    RunConfig {
         optimizer_dt: optimizer.dt,
         servo_dt,
         duration,
@@ -576,7 +663,7 @@ pub fn prepare_with(
         max_qp_failures: spec.qp_failures_to_fault,
         telemetry_capacity: TELEMETRY_CAPACITY,
         max_overruns: spec.overruns_to_fault,
-        dump_ticks: o.dump_ticks,
+        dump_ticks,
         change_guard: {
             let d = fulcrum_runtime::StepGuard::default();
             fulcrum_runtime::StepGuard {
@@ -584,51 +671,28 @@ pub fn prepare_with(
                 angular: optimizer.change_max_angular_speed.unwrap_or(d.angular),
             }
         },
-    };
-    Ok(Launch {
-        controller,
-        servo,
-        start,
-        config,
-        optimizer,
-        robots,
-        tasks,
-        backend: BackendInfo {
-            plugin,
-            file,
-            command_mode: shape.command_mode,
-            hardware: shape.hardware,
-            ideal,
-            from_scene,
-            parts,
-        },
-        joints,
-        outputs,
-        active_tasks,
-        suture,
-        realtime,
-        notes,
-        input: make_input(&scene, input, false)?,
-        input_tools: input_tools.clone(),
-        input_tool_frames,
-        changes: (!scene.changes.is_empty()).then(|| {
-            Box::new(fulcrum_runtime::Schedule::repeating(
-                scene
-                    .changes
-                    .iter()
-                    .map(|c| {
-                        (
-                            c.at,
-                            c.every,
-                            fulcrum_runtime::ChangeRequest {
-                                task: c.task.clone(),
-                                parameter: c.parameter.clone(),
-                                value: c.value.clone(),
-                            },
-                        )
-                    })
-                    .collect(),
-            )) as Box<dyn fulcrum_runtime::ChangeSource>
-        }),
+    }
+}
+
+/// The scene's `[[change]]` tables as the run's schedule of live changes (none without).
+fn change_schedule_of(scene: &Scene) -> Option<Box<dyn fulcrum_runtime::ChangeSource>> {
+    (!scene.changes.is_empty()).then(|| {
+        Box::new(fulcrum_runtime::Schedule::repeating(
+            scene
+                .changes
+                .iter()
+                .map(|c| {
+                    (
+                        c.at,
+                        c.every,
+                        fulcrum_runtime::ChangeRequest {
+                            task: c.task.clone(),
+                            parameter: c.parameter.clone(),
+                            value: c.value.clone(),
+                        },
+                    )
+                })
+                .collect(),
+        )) as Box<dyn fulcrum_runtime::ChangeSource>
     })
 }
