@@ -152,6 +152,67 @@ pub fn report(
     } else {
         Value::Null
     };
+    let dir = report_dir(&file, out)?;
+    let layout = layout_of(&log);
+    let meta = |key: &str| log.metadata.get(key).and_then(|v| v.parse::<f64>().ok());
+    let Replay {
+        figures,
+        statuses,
+        ticks_run,
+        last_t,
+        faults,
+        ..
+    } = replay(&log, &layout, no_plots);
+    let suture = layout
+        .suture_task
+        .as_deref()
+        .map(|t| (t, layout.suture_frame.as_str()));
+    let common = common_fields(
+        Counts {
+            scene: log.metadata.get("scene").map_or("", String::as_str),
+            // A log that does not say how long its run was to be (before the metadata
+            // said it) has the ticks it holds.
+            ticks: meta("ticks")
+                .filter(|t| *t > 0.0)
+                .map_or(ticks_run, |t| t as u64),
+            ticks_run,
+            dt: meta("dt").unwrap_or(f64::NAN),
+            status_counts: statuses,
+            outputs: &layout.outputs,
+            suture,
+        },
+        &figures,
+        &layout.joints,
+        layout.with_backend,
+    );
+    let mut report = log_fields(&file, &log, last_t, faults, repaired);
+    if let Value::Object(r) = &mut report {
+        r.extend(common);
+    }
+    let path = dir.join("report.json");
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&report).unwrap_or_default(),
+    )
+    .map_err(|e| format!("{}: {e}", path.display()))?;
+    if !no_plots && !figures.series.t.is_empty() {
+        write_plots(
+            &dir,
+            &PlotData::of(
+                log.metadata.get("scene").map_or("run", String::as_str),
+                &figures,
+                &layout.joints,
+                &layout.outputs,
+                suture,
+                layout.with_backend,
+            ),
+        )?;
+    }
+    Ok((path, report))
+}
+
+/// The output folder (`out`, or the log's own), created if need be.
+fn report_dir(file: &Path, out: Option<&Path>) -> Result<PathBuf, String> {
     let dir = match out {
         Some(d) => d.to_path_buf(),
         None => file
@@ -159,6 +220,49 @@ pub fn report(
             .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
     };
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    Ok(dir)
+}
+
+/// report.json's fields about the log itself: how complete it is, its faults, its damage
+/// and its repair.
+fn log_fields(
+    file: &Path,
+    log: &ReadBack,
+    last_t: f64,
+    faults: Vec<Value>,
+    repaired: Value,
+) -> Value {
+    json!({
+        "log": file.display().to_string(),
+        "complete": !log.truncated,
+        "last_t": last_t,
+        "faults": faults,
+        "messages_read": log.messages.len(),
+        "damaged": !log.damage.is_empty() || log.crc_mismatch.is_some(),
+        "damage_regions": log.damage.len(),
+        "damage_bytes": log.damage.iter().map(|d| d.skipped).sum::<u64>(),
+        "damage": damage(log),
+        "crc_mismatch": log.crc_mismatch.map(|(stored, computed)| json!({"stored": stored, "computed": computed})),
+        "tail_bytes": log.tail_bytes,
+        "repair": repaired,
+    })
+}
+
+/// What a log's metadata says of its run: the joints, the outputs, the suture task and
+/// where its frame's pose was logged, and whether a backend measured the joints.
+struct Layout {
+    /// The joints the log names (`joints` is shorter where the units list fewer).
+    n: usize,
+    joints: Vec<(String, Motion)>,
+    outputs: Vec<String>,
+    suture_task: Option<String>,
+    suture_frame: String,
+    suture_cmd_topic: &'static str,
+    suture_meas_topic: &'static str,
+    with_backend: bool,
+}
+
+fn layout_of(log: &ReadBack) -> Layout {
     let names: Vec<String> = log
         .metadata
         .get("joints")
@@ -182,7 +286,6 @@ pub fn report(
     let n = names.len();
     let joints: Vec<(String, Motion)> =
         names.iter().cloned().zip(motions.iter().copied()).collect();
-    let meta = |key: &str| log.metadata.get(key).and_then(|v| v.parse::<f64>().ok());
     let outputs: Vec<String> = log
         .metadata
         .get("outputs")
@@ -205,148 +308,166 @@ pub fn report(
     } else {
         ("/gripper/commanded", "/gripper/measured")
     };
-    // The run's figures by the function the run's summary uses, from the values it logged.
-    let mut figures = Figures::new(n, outputs.len(), suture_task.is_some(), !no_plots);
-    let mut out_values = vec![f64::NAN; outputs.len()];
-    let mut statuses: Map<String, Value> = Map::new();
-    let (mut ticks_run, mut last_t) = (0u64, 0.0f64);
-    let mut faults = Vec::new();
-    let with_backend = log.metadata.get("measured").is_some_and(|m| m == "true");
-    // A tick's messages arrive in order: the operating state when it changed, joints,
-    // gripper, outputs, then /solver, which closes the tick.
-    let mut state = "DISABLED".to_string();
-    let mut q: Vec<f64> = Vec::new();
-    let mut t_tick = 0.0;
-    let (mut drift_cmd, mut drift_meas) = ([f64::NAN; 3], [f64::NAN; 3]);
-    let (mut rot_cmd, mut rot_meas) = ([f64::NAN; 9], [f64::NAN; 9]);
-    // The record of the state a FAULT left the robot in (status `fault`, written after
-    // the last tick and followed by the run's fault) is not a tick: the run's counts leave
-    // it out, and so does this reading.
-    let mut last_was_fault = false;
-    let count = |statuses: &mut Map<String, Value>, s: &str, by: i64| {
-        let c = statuses.get(s).and_then(Value::as_i64).unwrap_or(0) + by;
-        if c > 0 {
-            statuses.insert(s.to_string(), json!(c));
-        } else {
-            statuses.remove(s);
+    Layout {
+        n,
+        joints,
+        outputs,
+        suture_task,
+        suture_frame,
+        suture_cmd_topic,
+        suture_meas_topic,
+        with_backend: log.metadata.get("measured").is_some_and(|m| m == "true"),
+    }
+}
+
+/// The values of the tick being read, from its messages before its `/solver`.
+struct Tick {
+    state: String,
+    q: Vec<f64>,
+    t: f64,
+    drift_cmd: [f64; 3],
+    drift_meas: [f64; 3],
+    rot_cmd: [f64; 9],
+    rot_meas: [f64; 9],
+    outputs: Vec<f64>,
+}
+
+impl Tick {
+    fn new(outputs: usize) -> Self {
+        Tick {
+            state: "DISABLED".to_string(),
+            q: Vec::new(),
+            t: 0.0,
+            drift_cmd: [f64::NAN; 3],
+            drift_meas: [f64::NAN; 3],
+            rot_cmd: [f64::NAN; 9],
+            rot_meas: [f64::NAN; 9],
+            outputs: vec![f64::NAN; outputs],
         }
-    };
-    for m in &log.messages {
+    }
+
+    /// Takes in `m` if it is one of a tick's messages before its `/solver`; false if not.
+    fn take(&mut self, m: &Logged, layout: &Layout) -> bool {
         let v = &m.value;
         match m.topic.as_str() {
             "/joints/commanded" => {
-                q = floats(&v["position"]);
-                q.resize(n, f64::NAN);
-                t_tick = m.t;
+                self.q = floats(&v["position"]);
+                self.q.resize(layout.n, f64::NAN);
+                self.t = m.t;
             }
-            topic if topic == suture_cmd_topic => {
-                drift_cmd = fixed(&v["drift"]);
-                rot_cmd = fixed(&v["rotation"]);
+            topic if topic == layout.suture_cmd_topic => {
+                self.drift_cmd = fixed(&v["drift"]);
+                self.rot_cmd = fixed(&v["rotation"]);
             }
-            topic if topic == suture_meas_topic => {
-                drift_meas = fixed(&v["drift"]);
-                rot_meas = fixed(&v["rotation"]);
+            topic if topic == layout.suture_meas_topic => {
+                self.drift_meas = fixed(&v["drift"]);
+                self.rot_meas = fixed(&v["rotation"]);
             }
             "/tasks/outputs" => {
-                for (o, name) in out_values.iter_mut().zip(&outputs) {
+                for (o, name) in self.outputs.iter_mut().zip(&layout.outputs) {
                     *o = v[name.as_str()].as_f64().unwrap_or(f64::NAN);
                 }
             }
             "/operating_state" => {
                 if let Some(s) = v["state"].as_str() {
-                    state = s.to_string();
+                    self.state = s.to_string();
                 }
             }
-            "/solver" => {
-                last_t = m.t;
-                let s = v["status"].as_str().unwrap_or("?");
-                figures.observe(&TickValues {
-                    t: t_tick,
-                    setpoint: &q,
-                    suture: suture_task.is_some().then_some(SutureTick {
-                        drift_cmd,
-                        drift_meas: with_backend.then_some(drift_meas),
-                        rotation_cmd: rot_cmd,
-                        rotation_meas: with_backend.then_some(rot_meas),
-                    }),
-                    outputs: &out_values,
-                    status: s,
-                    state: &state,
-                    solve_us: v["solve_us"].as_f64().unwrap_or(f64::NAN),
-                });
-                // The kinematic run's last row is the final state, not a solve.
-                last_was_fault = s == "fault";
-                if s != "final" {
-                    ticks_run += 1;
-                    count(&mut statuses, s, 1);
-                }
-            }
+            _ => return false,
+        }
+        true
+    }
+}
+
+/// What a log's messages add up to: the run's figures and counts.
+struct Replay {
+    figures: Figures,
+    statuses: Map<String, Value>,
+    ticks_run: u64,
+    last_t: f64,
+    faults: Vec<Value>,
+    // The record of the state a FAULT left the robot in (status `fault`, written after
+    // the last tick and followed by the run's fault) is not a tick: the run's counts leave
+    // it out, and so does this reading.
+    last_was_fault: bool,
+}
+
+/// Reads the log's messages in order, each tick closed by its `/solver` message.
+fn replay(log: &ReadBack, layout: &Layout, no_plots: bool) -> Replay {
+    // The run's figures by the function the run's summary uses, from the values it logged.
+    let mut r = Replay {
+        figures: Figures::new(
+            layout.n,
+            layout.outputs.len(),
+            layout.suture_task.is_some(),
+            !no_plots,
+        ),
+        statuses: Map::new(),
+        ticks_run: 0,
+        last_t: 0.0,
+        faults: Vec::new(),
+        last_was_fault: false,
+    };
+    // A tick's messages arrive in order: the operating state when it changed, joints,
+    // gripper, outputs, then /solver, which closes the tick.
+    let mut tick = Tick::new(layout.outputs.len());
+    for m in &log.messages {
+        if tick.take(m, layout) {
+            continue;
+        }
+        match m.topic.as_str() {
+            "/solver" => r.close_tick(m, &tick, layout),
             "/faults" => {
-                faults.push(v.clone());
-                figures.faulted = true;
-                if std::mem::take(&mut last_was_fault) {
-                    ticks_run = ticks_run.saturating_sub(1);
-                    count(&mut statuses, "fault", -1);
+                r.faults.push(m.value.clone());
+                r.figures.faulted = true;
+                if std::mem::take(&mut r.last_was_fault) {
+                    r.ticks_run = r.ticks_run.saturating_sub(1);
+                    count(&mut r.statuses, "fault", -1);
                 }
             }
             _ => {}
         }
     }
-    let common = common_fields(
-        Counts {
-            scene: log.metadata.get("scene").map_or("", String::as_str),
-            // A log that does not say how long its run was to be (before the metadata
-            // said it) has the ticks it holds.
-            ticks: meta("ticks")
-                .filter(|t| *t > 0.0)
-                .map_or(ticks_run, |t| t as u64),
-            ticks_run,
-            dt: meta("dt").unwrap_or(f64::NAN),
-            status_counts: statuses,
-            outputs: &outputs,
-            suture: suture_task.as_deref().map(|t| (t, suture_frame.as_str())),
-        },
-        &figures,
-        &joints,
-        with_backend,
-    );
-    let mut report = json!({
-        "log": file.display().to_string(),
-        "complete": !log.truncated,
-        "last_t": last_t,
-        "faults": faults,
-        "messages_read": log.messages.len(),
-        "damaged": !log.damage.is_empty() || log.crc_mismatch.is_some(),
-        "damage_regions": log.damage.len(),
-        "damage_bytes": log.damage.iter().map(|d| d.skipped).sum::<u64>(),
-        "damage": damage(&log),
-        "crc_mismatch": log.crc_mismatch.map(|(stored, computed)| json!({"stored": stored, "computed": computed})),
-        "tail_bytes": log.tail_bytes,
-        "repair": repaired,
-    });
-    if let Value::Object(r) = &mut report {
-        r.extend(common);
+    r
+}
+
+impl Replay {
+    /// A tick's `/solver` message: the tick's values into the figures, its status counted.
+    fn close_tick(&mut self, m: &Logged, tick: &Tick, layout: &Layout) {
+        let v = &m.value;
+        self.last_t = m.t;
+        let s = v["status"].as_str().unwrap_or("?");
+        self.figures.observe(&TickValues {
+            t: tick.t,
+            setpoint: &tick.q,
+            suture: layout.suture_task.is_some().then_some(SutureTick {
+                drift_cmd: tick.drift_cmd,
+                drift_meas: layout.with_backend.then_some(tick.drift_meas),
+                rotation_cmd: tick.rot_cmd,
+                rotation_meas: layout.with_backend.then_some(tick.rot_meas),
+            }),
+            outputs: &tick.outputs,
+            status: s,
+            state: &tick.state,
+            solve_us: v["solve_us"].as_f64().unwrap_or(f64::NAN),
+        });
+        // The kinematic run's last row is the final state, not a solve.
+        self.last_was_fault = s == "fault";
+        if s != "final" {
+            self.ticks_run += 1;
+            count(&mut self.statuses, s, 1);
+        }
     }
-    let path = dir.join("report.json");
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&report).unwrap_or_default(),
-    )
-    .map_err(|e| format!("{}: {e}", path.display()))?;
-    if !no_plots && !figures.series.t.is_empty() {
-        write_plots(
-            &dir,
-            &PlotData::of(
-                log.metadata.get("scene").map_or("run", String::as_str),
-                &figures,
-                &joints,
-                &outputs,
-                suture_task.as_deref().map(|t| (t, suture_frame.as_str())),
-                with_backend,
-            ),
-        )?;
+}
+
+/// Adds `by` to the count of status `s`; a count that falls to 0 is removed.
+fn count(statuses: &mut Map<String, Value>, s: &str, by: i64) {
+    let c = statuses.get(s).and_then(Value::as_i64).unwrap_or(0) + by;
+    if c > 0 {
+        statuses.insert(s.to_string(), json!(c));
+    } else {
+        statuses.remove(s);
     }
-    Ok((path, report))
 }
 
 /// What `fulcrum report` says beside the report, and its exit code.
