@@ -750,42 +750,11 @@ pub fn summary(
 ) -> Value {
     let measured = !info.backend.ideal;
     let fault = report.fault.as_ref().map(|x| x.message.as_str());
-    let loops: Vec<Value> = report
-        .stats
-        .iter()
-        .map(|s| {
-            let (p50, p99, max) = s.lateness();
-            json!({
-                "loop": s.name, "period_s": s.period, "cycles": s.cycles, "overruns": s.overruns,
-                "missed": s.missed, "behind_max_us": s.behind_max * 1e6,
-                "lateness_us": { "p50": p50 * 1e6, "p99": p99 * 1e6, "max": max * 1e6 },
-            })
-        })
-        .collect();
     let primary = info.solvers.first().copied().unwrap_or("");
     let mut head = json!({
         "scene_file": info.scene_file,
         "mode": if info.realtime { "realtime" } else { "lockstep" },
-        "backend": {
-            "plugin": info.backend.plugin,
-            "file": info.backend.file.display().to_string(),
-            "command_mode": if info.backend.parts.iter().all(|p| p.command_mode == info.backend.command_mode) {
-                format!("{:?}", info.backend.command_mode)
-            } else {
-                "Mixed".to_string()
-            },
-            "hardware": info.backend.hardware,
-            "ideal": info.backend.ideal,
-            "from_scene": info.backend.from_scene,
-            "parts": info.backend.parts.iter().map(|p| json!({
-                "name": p.name,
-                "plugin": p.plugin,
-                "file": p.file.display().to_string(),
-                "command_mode": format!("{:?}", p.command_mode),
-                "hardware": p.hardware,
-                "joints": p.joints,
-            })).collect::<Vec<_>>(),
-        },
+        "backend": backend_fields(&info.backend),
         "ended": ended.name(),
         "ended_reason": ended_reason(ended, fault, out, &report.deactivation),
         "ended_t": report.end_t,
@@ -799,6 +768,46 @@ pub fn summary(
         "levels": info.levels,
         "solver": if info.solvers.iter().all(|s| *s == primary) { json!(primary) } else { json!(info.solvers) },
     });
+    if let Value::Object(h) = &mut head {
+        insert_tracking_error(h, info, report);
+    }
+    let rest = outcome_fields(info, report, f, primary, wall_time_s);
+    // What report.json says too, made by the one function both use.
+    let common = common_fields(counts_of(info, report), f, &info.joints, measured);
+    if let (Value::Object(h), Value::Object(r)) = (&mut head, rest) {
+        h.extend(common);
+        h.extend(r);
+    }
+    head
+}
+
+/// The summary's `backend`: the plugin, and each part of several (one per arm).
+fn backend_fields(backend: &BackendInfo) -> Value {
+    json!({
+        "plugin": backend.plugin,
+        "file": backend.file.display().to_string(),
+        "command_mode": if backend.parts.iter().all(|p| p.command_mode == backend.command_mode) {
+            format!("{:?}", backend.command_mode)
+        } else {
+            "Mixed".to_string()
+        },
+        "hardware": backend.hardware,
+        "ideal": backend.ideal,
+        "from_scene": backend.from_scene,
+        "parts": backend.parts.iter().map(|p| json!({
+            "name": p.name,
+            "plugin": p.plugin,
+            "file": p.file.display().to_string(),
+            "command_mode": format!("{:?}", p.command_mode),
+            "hardware": p.hardware,
+            "joints": p.joints,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// `max_tracking_error` of the joints over a drive, and the note that says why the others
+/// have none.
+fn insert_tracking_error(h: &mut Map<String, Value>, info: &RunInfo, report: &RunReport) {
     // Tracking error is measured against a drive: over the ideal backend measured =
     // commanded, and what the servo computes (its new setpoint against the position it
     // commanded a cycle before) is one cycle of the setpoint's own motion, not an error.
@@ -818,15 +827,24 @@ pub fn summary(
         .filter(|((j, _), _)| !over_ideal(j))
         .map(|((j, _), e)| (j.clone(), json!(e)))
         .collect();
-    if let Value::Object(h) = &mut head {
-        if !tracked.is_empty() {
-            h.insert("max_tracking_error".into(), Value::Object(tracked));
-        }
-        if info.joints.iter().any(|(j, _)| over_ideal(j)) {
-            h.insert("max_tracking_error_note".into(), json!(TRACKING_NOTE));
-        }
+    if !tracked.is_empty() {
+        h.insert("max_tracking_error".into(), Value::Object(tracked));
     }
-    let rest = json!({
+    if info.joints.iter().any(|(j, _)| over_ideal(j)) {
+        h.insert("max_tracking_error_note".into(), json!(TRACKING_NOTE));
+    }
+}
+
+/// The summary's fields on how the run went: its failures and fallbacks, the row check,
+/// the fault, the loops' timing, live changes, the input, warnings and resources.
+fn outcome_fields(
+    info: &RunInfo,
+    report: &RunReport,
+    f: &Figures,
+    primary: &str,
+    wall_time_s: f64,
+) -> Value {
+    json!({
         "first_failure": report.first_failure.as_ref().map(|x| json!({
             "tick": x.tick, "t": x.t, "status": x.status, "detail": x.detail,
             "conflicting_tasks": x.conflicting_tasks,
@@ -843,24 +861,14 @@ pub fn summary(
             "ticks_refused": report.check_refused,
         },
         "fault": report.fault.as_ref().map(|x| json!({"t": x.t, "message": x.message})),
-        "loops": loops,
+        "loops": loops_of(report),
         "telemetry_dropped": report.dropped,
         "changes": {
             "applied": report.changes_applied,
             "refused": report.changes_refused,
             "first": f.changes,
         },
-        "input": report.input.as_ref().map(|(name, c)| {
-            let mut v = input_counts(c);
-            v["source"] = json!(name);
-            if !report.input_tools.is_empty() {
-                v["tools"] = info.input_tools.iter().zip(&report.input_tools)
-                    .map(|(t, c)| (t.clone(), input_counts(c)))
-                    .collect::<Map<_, _>>()
-                    .into();
-            }
-            v
-        }),
+        "input": input_fields(info, report),
         "stale_cycles": report.stale_cycles,
         "refused_cycles": report.refused_cycles,
         "warnings": report.warnings,
@@ -869,33 +877,60 @@ pub fn summary(
         "log": fulcrum_log::FILE_NAME,
         "robots": info.robots,
         "tasks": info.tasks,
-    });
-    // What report.json says too, made by the one function both use.
-    let common = common_fields(
-        Counts {
-            scene: &info.scene,
-            ticks: report.optimizer_ticks,
-            ticks_run: report.ticks_run,
-            dt: info.dt,
-            status_counts: STATUS_NAMES
+    })
+}
+
+/// Each loop's cycles, overruns and lateness.
+fn loops_of(report: &RunReport) -> Vec<Value> {
+    report
+        .stats
+        .iter()
+        .map(|s| {
+            let (p50, p99, max) = s.lateness();
+            json!({
+                "loop": s.name, "period_s": s.period, "cycles": s.cycles, "overruns": s.overruns,
+                "missed": s.missed, "behind_max_us": s.behind_max * 1e6,
+                "lateness_us": { "p50": p50 * 1e6, "p99": p99 * 1e6, "max": max * 1e6 },
+            })
+        })
+        .collect()
+}
+
+/// The input's counts (and each tool's, where it drives several), if the run had one.
+fn input_fields(info: &RunInfo, report: &RunReport) -> Option<Value> {
+    report.input.as_ref().map(|(name, c)| {
+        let mut v = input_counts(c);
+        v["source"] = json!(name);
+        if !report.input_tools.is_empty() {
+            v["tools"] = info
+                .input_tools
                 .iter()
-                .zip(report.status_counts)
-                .filter(|(_, c)| *c > 0)
-                .map(|(n, c)| (n.to_string(), json!(c)))
-                .collect(),
-            outputs: &info.outputs,
-            suture: info
-                .suture
-                .as_ref()
-                .map(|s| (s.task.as_str(), s.frame.as_str())),
-        },
-        f,
-        &info.joints,
-        measured,
-    );
-    if let (Value::Object(h), Value::Object(r)) = (&mut head, rest) {
-        h.extend(common);
-        h.extend(r);
+                .zip(&report.input_tools)
+                .map(|(t, c)| (t.clone(), input_counts(c)))
+                .collect::<Map<_, _>>()
+                .into();
+        }
+        v
+    })
+}
+
+/// The run's ticks, statuses, outputs and suture, for the fields report.json shares.
+fn counts_of<'a>(info: &'a RunInfo, report: &RunReport) -> Counts<'a> {
+    Counts {
+        scene: &info.scene,
+        ticks: report.optimizer_ticks,
+        ticks_run: report.ticks_run,
+        dt: info.dt,
+        status_counts: STATUS_NAMES
+            .iter()
+            .zip(report.status_counts)
+            .filter(|(_, c)| *c > 0)
+            .map(|(n, c)| (n.to_string(), json!(c)))
+            .collect(),
+        outputs: &info.outputs,
+        suture: info
+            .suture
+            .as_ref()
+            .map(|s| (s.task.as_str(), s.frame.as_str())),
     }
-    head
 }
