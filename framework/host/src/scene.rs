@@ -947,81 +947,14 @@ impl Scene {
             path: path.to_path_buf(),
             text,
         };
-        let doc = DeTable::parse(&src.text).map_err(|e| {
-            let span = e.span().unwrap_or(0..0);
-            let msg = e.message().trim().to_string();
-            src.error(span, format!("TOML syntax: {msg}"), None)
-        })?;
-        let root = Value {
-            span: doc.span(),
-            kind: ValueKind::Table(convert_table(doc.get_ref())),
-        };
+        let root = toml_root(&src)?;
         let top = TableReader::new(&src, "the scene file", &root, TOP_LEVEL_KEYS)?;
-
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        // A file name Fulcrum could not use as it is (`my scene.toml`) still names its
-        // scene: its other characters become `_`.
-        let stem: String = stem
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || "_-.".contains(c) {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        let stem = match stem.trim_start_matches(['.', '-', '_']) {
-            "" => "scene".to_string(),
-            s => s.chars().take(MAX_NAME_LEN).collect(),
-        };
-        let (mut name, mut description, mut plugin_path) = (stem, String::new(), Vec::new());
-        if let Some(v) = top.get("scene") {
-            let t = TableReader::new(&src, "[scene]", v, &["name", "description", "plugin_path"])?;
-            if let Some((n, span)) = t.opt_string("name")? {
-                safe_name(&src, &n, span, "scene", true)?;
-                name = n;
-            }
-            if let Some((d, _)) = t.opt_string("description")? {
-                description = d;
-            }
-            if let Some(pp) = t.get("plugin_path") {
-                let ValueKind::Array(items) = &pp.kind else {
-                    return Err(src
-                        .error(
-                            pp.span.clone(),
-                            format!(
-                                "`plugin_path` must be an array, found {}",
-                                pp.kind.type_name()
-                            ),
-                            Some("an array of folders, e.g. [\"../target/release\"]".into()),
-                        )
-                        .into());
-                };
-                let base = path.parent().unwrap_or(Path::new("."));
-                for i in items {
-                    plugin_path.push(base.join(expect_string(&src, i, "plugin_path")?));
-                }
-            }
-        }
-
-        let Some(robot_items) = top.get("robot") else {
-            return Err(src
-                .error(
-                    0..0,
-                    "the scene has no robot",
-                    Some("at least one `[[robot]]` table with `plugin = \"...\"`".into()),
-                )
-                .into());
-        };
-        let robots = array_of_tables(&src, robot_items, "robot")?
-            .iter()
-            .map(|item| parse_robot(&src, item))
-            .collect::<Result<Vec<_>, _>>()?;
-        unique_names(&src, robots.iter().map(|r| &r.name), "robot")?;
+        let SceneTable {
+            name,
+            description,
+            plugin_path,
+        } = parse_scene_table(&src, &top, path)?;
+        let robots = parse_robots(&src, &top)?;
         let optimizer = match top.get("optimizer") {
             None => OptimizerSpec::default(),
             Some(v) => parse_optimizer(&src, v)?,
@@ -1219,6 +1152,111 @@ fn safe_name(
             if dots { ", `.`" } else { "" }
         )),
     ))
+}
+
+/// The scene text as a TOML table, each value with its span.
+fn toml_root(src: &Source) -> Result<Value, Diagnostic> {
+    let doc = DeTable::parse(&src.text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        let msg = e.message().trim().to_string();
+        src.error(span, format!("TOML syntax: {msg}"), None)
+    })?;
+    Ok(Value {
+        span: doc.span(),
+        kind: ValueKind::Table(convert_table(doc.get_ref())),
+    })
+}
+
+/// The scene's name when `[scene]` gives none: the file's stem, made a usable name.
+fn name_of_file(path: &Path) -> String {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    // A file name Fulcrum could not use as it is (`my scene.toml`) still names its
+    // scene: its other characters become `_`.
+    let stem: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "_-.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    match stem.trim_start_matches(['.', '-', '_']) {
+        "" => "scene".to_string(),
+        s => s.chars().take(MAX_NAME_LEN).collect(),
+    }
+}
+
+/// What `[scene]` says (every field optional).
+struct SceneTable {
+    name: String,
+    description: String,
+    plugin_path: Vec<PathBuf>,
+}
+
+fn parse_scene_table(
+    src: &Source,
+    top: &TableReader,
+    path: &Path,
+) -> Result<SceneTable, SceneError> {
+    let (mut name, mut description, mut plugin_path) =
+        (name_of_file(path), String::new(), Vec::new());
+    if let Some(v) = top.get("scene") {
+        let t = TableReader::new(src, "[scene]", v, &["name", "description", "plugin_path"])?;
+        if let Some((n, span)) = t.opt_string("name")? {
+            safe_name(src, &n, span, "scene", true)?;
+            name = n;
+        }
+        if let Some((d, _)) = t.opt_string("description")? {
+            description = d;
+        }
+        if let Some(pp) = t.get("plugin_path") {
+            let ValueKind::Array(items) = &pp.kind else {
+                return Err(src
+                    .error(
+                        pp.span.clone(),
+                        format!(
+                            "`plugin_path` must be an array, found {}",
+                            pp.kind.type_name()
+                        ),
+                        Some("an array of folders, e.g. [\"../target/release\"]".into()),
+                    )
+                    .into());
+            };
+            let base = path.parent().unwrap_or(Path::new("."));
+            for i in items {
+                plugin_path.push(base.join(expect_string(src, i, "plugin_path")?));
+            }
+        }
+    }
+    Ok(SceneTable {
+        name,
+        description,
+        plugin_path,
+    })
+}
+
+/// The `[[robot]]` tables: at least one, each name once.
+fn parse_robots(src: &Source, top: &TableReader) -> Result<Vec<RobotSpec>, SceneError> {
+    let Some(robot_items) = top.get("robot") else {
+        return Err(src
+            .error(
+                0..0,
+                "the scene has no robot",
+                Some("at least one `[[robot]]` table with `plugin = \"...\"`".into()),
+            )
+            .into());
+    };
+    let robots = array_of_tables(src, robot_items, "robot")?
+        .iter()
+        .map(|item| parse_robot(src, item))
+        .collect::<Result<Vec<_>, _>>()?;
+    unique_names(src, robots.iter().map(|r| &r.name), "robot")?;
+    Ok(robots)
 }
 
 fn parse_robot(src: &Source, item: &Value) -> Result<RobotSpec, SceneError> {
@@ -1491,48 +1529,12 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         "tools",
     ];
     let t = TableReader::new(src, "[input]", v, keys)?;
-    let (tools, tools_span) = match t.get("tools") {
-        None => (Vec::new(), 0..0),
-        Some(v) => (string_list(src, v, "tools")?, v.span.clone()),
-    };
-    if tools.len() > MAX_INPUT_TOOLS {
-        return Err(src
-            .error(
-                tools_span,
-                format!(
-                    "`tools`: {} tools, an input drives at most {MAX_INPUT_TOOLS}",
-                    tools.len()
-                ),
-                None,
-            )
-            .into());
-    }
+    let InputTools {
+        tools,
+        span: tools_span,
+    } = input_tools(src, &t)?;
     let (source, span) = t.string("source")?;
-    let builtin = INPUT_SOURCES.contains(&source.as_str());
-    let parameters = match t.get("parameters") {
-        None => Vec::new(),
-        Some(p) if builtin => {
-            return Err(src
-                .error(
-                    p.span.clone(),
-                    format!("[input] source = \"{source}\" is built in and takes no `parameters`"),
-                    Some("`parameters` are for a source plugin (`source = \"my_source\"`)".into()),
-                )
-                .into())
-        }
-        Some(p) => match &p.kind {
-            ValueKind::Table(e) => e.clone(),
-            k => {
-                return Err(src
-                    .error(
-                        p.span.clone(),
-                        format!("`parameters` must be a table, found {}", k.type_name()),
-                        Some("`parameters = { ... }`".into()),
-                    )
-                    .into())
-            }
-        },
-    };
+    let parameters = source_parameters(src, &t, &source)?;
     let file = t.opt_string("file")?.map(|(f, s)| (base.join(f), s));
     if source == "recorded" && file.is_none() {
         return Err(src
@@ -1543,49 +1545,10 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
             )
             .into());
     }
-    let mut frame = fulcrum_core::CommandFrame::World;
-    if let Some((f, s)) = t.opt_string("frame")? {
-        frame = *fulcrum_core::CommandFrame::ALL
-            .iter()
-            .find(|c| c.name() == f)
-            .ok_or_else(|| {
-                src.error(
-                    s,
-                    format!("`frame` = \"{f}\""),
-                    Some("\"world\", \"tool\" or \"camera\"".into()),
-                )
-            })?;
-    }
-    let mut timeout = DEFAULT_INPUT_TIMEOUT;
-    if let Some(v) = t.get("timeout") {
-        timeout = quantity(src, v, "timeout", Dimension::TIME)?;
-        if !(timeout > 0.0 && timeout.is_finite()) {
-            return Err(src
-                .error(
-                    v.span.clone(),
-                    format!("`timeout` = {timeout} s must be positive"),
-                    Some("e.g. `timeout = \"100 ms\"`".into()),
-                )
-                .into());
-        }
-    }
-    let positive = |key: &str, dim: Dimension, default: f64| -> Result<f64, Diagnostic> {
-        match t.get(key) {
-            None => Ok(default),
-            Some(v) => {
-                let x = quantity(src, v, key, dim)?;
-                if x > 0.0 && x.is_finite() {
-                    Ok(x)
-                } else {
-                    Err(src.error(
-                        v.span.clone(),
-                        format!("`{key}` = {x} must be positive"),
-                        None,
-                    ))
-                }
-            }
-        }
-    };
+    let frame = command_frame(src, &t)?;
+    let timeout = input_timeout(src, &t)?;
+    let positive =
+        |key: &str, dim: Dimension, default: f64| positive_or(src, &t, key, dim, default);
     let rate = positive("rate", Dimension::FREQUENCY, 100.0)?;
     let speed = positive("speed", Dimension::LINEAR_SPEED, 2e-3)?;
     let angular_speed = positive("angular_speed", Dimension::ANGULAR_SPEED, 5f64.to_radians())?;
@@ -1620,6 +1583,131 @@ fn parse_input(src: &Source, v: &Value, base: &Path) -> Result<InputSpec, SceneE
         tools,
         tools_span,
     })
+}
+
+/// `[input] tools` (none by default, at most [`MAX_INPUT_TOOLS`]): each with its span, and
+/// the list's span.
+struct InputTools {
+    tools: Vec<(String, Range<usize>)>,
+    span: Range<usize>,
+}
+
+fn input_tools(src: &Source, t: &TableReader) -> Result<InputTools, SceneError> {
+    let (tools, tools_span) = match t.get("tools") {
+        None => (Vec::new(), 0..0),
+        Some(v) => (string_list(src, v, "tools")?, v.span.clone()),
+    };
+    if tools.len() > MAX_INPUT_TOOLS {
+        return Err(src
+            .error(
+                tools_span,
+                format!(
+                    "`tools`: {} tools, an input drives at most {MAX_INPUT_TOOLS}",
+                    tools.len()
+                ),
+                None,
+            )
+            .into());
+    }
+    Ok(InputTools {
+        tools,
+        span: tools_span,
+    })
+}
+
+/// A source plugin's raw `parameters`; a built-in source takes none.
+fn source_parameters(
+    src: &Source,
+    t: &TableReader,
+    source: &str,
+) -> Result<Vec<(String, Range<usize>, Value)>, SceneError> {
+    let builtin = INPUT_SOURCES.contains(&source);
+    Ok(match t.get("parameters") {
+        None => Vec::new(),
+        Some(p) if builtin => {
+            return Err(src
+                .error(
+                    p.span.clone(),
+                    format!("[input] source = \"{source}\" is built in and takes no `parameters`"),
+                    Some("`parameters` are for a source plugin (`source = \"my_source\"`)".into()),
+                )
+                .into())
+        }
+        Some(p) => match &p.kind {
+            ValueKind::Table(e) => e.clone(),
+            k => {
+                return Err(src
+                    .error(
+                        p.span.clone(),
+                        format!("`parameters` must be a table, found {}", k.type_name()),
+                        Some("`parameters = { ... }`".into()),
+                    )
+                    .into())
+            }
+        },
+    })
+}
+
+/// `[input] frame`: the frame of the commands when the source does not say (the world's
+/// by default).
+fn command_frame(src: &Source, t: &TableReader) -> Result<fulcrum_core::CommandFrame, SceneError> {
+    let mut frame = fulcrum_core::CommandFrame::World;
+    if let Some((f, s)) = t.opt_string("frame")? {
+        frame = *fulcrum_core::CommandFrame::ALL
+            .iter()
+            .find(|c| c.name() == f)
+            .ok_or_else(|| {
+                src.error(
+                    s,
+                    format!("`frame` = \"{f}\""),
+                    Some("\"world\", \"tool\" or \"camera\"".into()),
+                )
+            })?;
+    }
+    Ok(frame)
+}
+
+/// `[input] timeout`, s: positive and finite.
+fn input_timeout(src: &Source, t: &TableReader) -> Result<f64, SceneError> {
+    let mut timeout = DEFAULT_INPUT_TIMEOUT;
+    if let Some(v) = t.get("timeout") {
+        timeout = quantity(src, v, "timeout", Dimension::TIME)?;
+        if !(timeout > 0.0 && timeout.is_finite()) {
+            return Err(src
+                .error(
+                    v.span.clone(),
+                    format!("`timeout` = {timeout} s must be positive"),
+                    Some("e.g. `timeout = \"100 ms\"`".into()),
+                )
+                .into());
+        }
+    }
+    Ok(timeout)
+}
+
+/// The quantity `key` of dimension `dim` if given (positive and finite), else `default`.
+fn positive_or(
+    src: &Source,
+    t: &TableReader,
+    key: &str,
+    dim: Dimension,
+    default: f64,
+) -> Result<f64, Diagnostic> {
+    match t.get(key) {
+        None => Ok(default),
+        Some(v) => {
+            let x = quantity(src, v, key, dim)?;
+            if x > 0.0 && x.is_finite() {
+                Ok(x)
+            } else {
+                Err(src.error(
+                    v.span.clone(),
+                    format!("`{key}` = {x} must be positive"),
+                    None,
+                ))
+            }
+        }
+    }
 }
 
 fn parse_zenoh(src: &Source, v: &Value) -> Result<ZenohSpec, SceneError> {
