@@ -319,64 +319,92 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
     let mut reg = Registry::new();
     let found = reg.discover(&dirs);
     if let Some(name) = describe {
-        let lib = found
-            .iter()
-            .find_map(|d| match d {
-                Discovered::Plugin(l) if l.info.name == name => Some(l.clone()),
-                _ => None,
-            })
-            .ok_or_else(|| {
-                let names: Vec<String> = found
-                    .iter()
-                    .filter_map(|d| match d {
-                        Discovered::Plugin(l) => Some(l.info.name.clone()),
-                        _ => None,
-                    })
-                    .collect();
-                format!("no plugin named `{name}`; found: {}", names.join(", "))
-            })?;
-        let i = &lib.info;
-        outln!(
-            "{} ({} plugin, version {}, ABI {})",
-            i.name,
-            i.kind,
-            i.version,
-            i.abi_version
-        );
-        outln!("  {}", i.description);
-        outln!("  file: {}", i.path.display());
-        if i.params.is_empty() {
-            outln!("  parameters: none");
-        } else {
-            outln!("  parameters:");
-            for p in &i.params {
-                let unit = p.unit();
-                let default = match &p.default {
-                    Some(v) => format!(
-                        "default {v}{}",
-                        if unit.is_empty() {
-                            String::new()
-                        } else {
-                            format!(" {unit}")
-                        }
-                    ),
-                    None => "required".into(),
-                };
-                let mut ty = p.ty.name().to_string();
-                if p.len > 0 {
-                    ty = format!("{ty} [{}]", p.len);
-                }
-                if !unit.is_empty() {
-                    ty = format!("{ty}, {unit}");
-                }
-                if !p.choices.is_empty() {
-                    ty = format!("{ty}, one of {}", p.choices.join("|"));
-                }
-                outln!("    {:<14} {:<28} {:<28} {}", p.name, ty, default, p.doc);
-            }
-        }
+        describe_plugin(&plugin_named(&found, &name)?.info);
         return Ok(());
     }
+    list_plugins(&found);
+    // Plugins are code that runs in this process: the search path is the list of folders
+    // whose code the user trusts, so it is printed whole (docs/plugin-abi.md, "Trust").
+    outln!(
+        "search path (folders whose code you trust; only {}fulcrum_{{plugin,robot,task,backend}}_*{} files are opened):",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
+    for d in &dirs {
+        outln!("  {}", d.display());
+    }
+    Ok(())
+}
+
+/// The first plugin found named `name`, or an error listing the ones found.
+fn plugin_named(
+    found: &[Discovered],
+    name: &str,
+) -> Result<std::sync::Arc<fulcrum_host::loader::Library>, String> {
+    found
+        .iter()
+        .find_map(|d| match d {
+            Discovered::Plugin(l) if l.info.name == name => Some(l.clone()),
+            _ => None,
+        })
+        .ok_or_else(|| {
+            let names: Vec<String> = found
+                .iter()
+                .filter_map(|d| match d {
+                    Discovered::Plugin(l) => Some(l.info.name.clone()),
+                    _ => None,
+                })
+                .collect();
+            format!("no plugin named `{name}`; found: {}", names.join(", "))
+        })
+}
+
+/// `plugins --describe`: what a plugin is, and each parameter it declares.
+fn describe_plugin(i: &fulcrum_host::loader::PluginInfo) {
+    outln!(
+        "{} ({} plugin, version {}, ABI {})",
+        i.name,
+        i.kind,
+        i.version,
+        i.abi_version
+    );
+    outln!("  {}", i.description);
+    outln!("  file: {}", i.path.display());
+    if i.params.is_empty() {
+        outln!("  parameters: none");
+    } else {
+        outln!("  parameters:");
+        for p in &i.params {
+            let unit = p.unit();
+            let default = match &p.default {
+                Some(v) => format!(
+                    "default {v}{}",
+                    if unit.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" {unit}")
+                    }
+                ),
+                None => "required".into(),
+            };
+            let mut ty = p.ty.name().to_string();
+            if p.len > 0 {
+                ty = format!("{ty} [{}]", p.len);
+            }
+            if !unit.is_empty() {
+                ty = format!("{ty}, {unit}");
+            }
+            if !p.choices.is_empty() {
+                ty = format!("{ty}, one of {}", p.choices.join("|"));
+            }
+            outln!("    {:<14} {:<28} {:<28} {}", p.name, ty, default, p.doc);
+        }
+    }
+}
+
+/// The plugins found, in search order (a name found again is shadowed), and the files
+/// skipped.
+fn list_plugins(found: &[Discovered]) {
     outln!(
         "{:<16} {:<8} {:<9} {:<4} file",
         "name",
@@ -385,7 +413,7 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
         "ABI"
     );
     let mut seen: Vec<String> = Vec::new();
-    for d in &found {
+    for d in found {
         match d {
             Discovered::Plugin(l) => {
                 let i = &l.info;
@@ -407,17 +435,6 @@ fn cmd_plugins(describe: Option<String>, extra: Vec<PathBuf>) -> Result<(), Stri
             Discovered::Skipped(e) => outln!("skipped: {e}"),
         }
     }
-    // Plugins are code that runs in this process: the search path is the list of folders
-    // whose code the user trusts, so it is printed whole (docs/plugin-abi.md, "Trust").
-    outln!(
-        "search path (folders whose code you trust; only {}fulcrum_{{plugin,robot,task,backend}}_*{} files are opened):",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    );
-    for d in &dirs {
-        outln!("  {}", d.display());
-    }
-    Ok(())
 }
 
 fn load(scene: &std::path::Path) -> Result<(Scene, fulcrum_host::Assembled), String> {
@@ -442,23 +459,6 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
     // rather than held and faulted at run; what is only worth knowing is said after the
     // listing.
     let first = first_tick(&scene, &mut b)?;
-    let print_params = |params: &[(
-        fulcrum_host::loader::ParamSpec,
-        fulcrum_host::loader::ParamValue,
-    )]| {
-        for (spec, v) in params {
-            let u = spec.unit();
-            outln!(
-                "    {:<14} = {v}{}",
-                spec.name,
-                if u.is_empty() {
-                    String::new()
-                } else {
-                    format!(" {u}")
-                }
-            );
-        }
-    };
     outln!("scene {} ({}): OK", scene.name, path.display());
     if !scene.description.is_empty() {
         outln!("  {}", scene.description);
@@ -473,6 +473,62 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
         );
         print_params(&r.parameters);
     }
+    print_joints(&b);
+    let frames: Vec<&str> = b
+        .controller
+        .chain()
+        .frames()
+        .iter()
+        .map(|f| f.name.as_str())
+        .collect();
+    outln!("frames: {}", frames.join(", "));
+    outln!("tasks (level 0 is the highest priority):");
+    for t in &b.tasks {
+        outln!(
+            "  {} = plugin `{}`, level {}, weight {} ({})",
+            t.name,
+            t.plugin,
+            t.level,
+            t.weight,
+            t.path.display()
+        );
+        print_params(&t.parameters);
+    }
+    print_optimizer(&b);
+    outln!("tick 0 (from the scene's start state): {first}");
+    for w in idle_tasks(&b) {
+        errln!("warning: {w}");
+    }
+    // The scene's own backends only: the ideal one of a scene without `[backend]` is implied.
+    if !scene.backends.is_empty() {
+        print_backends(&b);
+    }
+    Ok(())
+}
+
+/// A plugin instance's validated parameters, one a line, in their units.
+fn print_params(
+    params: &[(
+        fulcrum_host::loader::ParamSpec,
+        fulcrum_host::loader::ParamValue,
+    )],
+) {
+    for (spec, v) in params {
+        let u = spec.unit();
+        outln!(
+            "    {:<14} = {v}{}",
+            spec.name,
+            if u.is_empty() {
+                String::new()
+            } else {
+                format!(" {u}")
+            }
+        );
+    }
+}
+
+/// The chain's joints (limits, speed limit, start) and its actuators, if it has any.
+fn print_joints(b: &fulcrum_host::assemble::Built) {
     let chain = b.controller.chain();
     outln!("DoF: {}", chain.dof());
     outln!(
@@ -510,20 +566,10 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             );
         }
     }
-    let frames: Vec<&str> = chain.frames().iter().map(|f| f.name.as_str()).collect();
-    outln!("frames: {}", frames.join(", "));
-    outln!("tasks (level 0 is the highest priority):");
-    for t in &b.tasks {
-        outln!(
-            "  {} = plugin `{}`, level {}, weight {} ({})",
-            t.name,
-            t.plugin,
-            t.level,
-            t.weight,
-            t.path.display()
-        );
-        print_params(&t.parameters);
-    }
+}
+
+/// The optimizer's line: its period and duration, the QP's shape, the solvers, the budget.
+fn print_optimizer(b: &fulcrum_host::assemble::Built) {
     let o = &b.optimizer;
     let solvers = b.controller.solver_names();
     let fallbacks = b.controller.fallback_names();
@@ -548,12 +594,11 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             ),
         }
     );
-    outln!("tick 0 (from the scene's start state): {first}");
-    for w in idle_tasks(&b) {
-        errln!("warning: {w}");
-    }
-    // The scene's own backends only: the ideal one of a scene without `[backend]` is implied.
-    for be in b.backends.iter().filter(|_| !scene.backends.is_empty()) {
+}
+
+/// Each backend and the joints it drives.
+fn print_backends(b: &fulcrum_host::assemble::Built) {
+    for be in &b.backends {
         let names: Vec<&str> = be
             .joints
             .iter()
@@ -571,7 +616,6 @@ fn cmd_check(path: PathBuf) -> Result<(), String> {
             }
         );
     }
-    Ok(())
 }
 
 /// Tick 0 of the scene, solved as `run` solves it: the tasks latch their references at the
