@@ -203,7 +203,13 @@ fn run_watching_signals<T: Send>(
             .map_err(|_| FulcrumError::new_err("the run's thread panicked"))
     });
     signals::restore(saved);
-    ran
+    // A signal that came after the run's last look but before the handlers were put back
+    // still ends the process as it would have.
+    let late = signals::STOP.swap(0, Ordering::SeqCst);
+    ran.map(|(r, stopped)| match stopped {
+        Stopped::No if late != 0 => (r, Stopped::Signal(late)),
+        s => (r, s),
+    })
 }
 
 impl Scene {
