@@ -116,6 +116,102 @@ const SPEED_LIMITS: [f64; 6] = {
     [v, v, v, w, w, w]
 };
 
+/// A recording's error at a line (1-based; 0: the whole file), as `err` makes it.
+type ErrorAt<'a> = dyn Fn(usize, String) -> RecordingError + 'a;
+
+/// A recording's header (its first line): the columns of [`COLUMNS`] up to `wz`, `clutch`
+/// or `tool`; a `tool` column only for an input that names its `tools`.
+fn header_of<'t>(
+    first: Option<&'t str>,
+    tools: &[String],
+    err: &ErrorAt,
+) -> Result<Vec<&'t str>, RecordingError> {
+    let header: Vec<&str> = match first {
+        Some(h) => h.split(',').map(str::trim).collect(),
+        None => return Err(err(0, "empty file; expected a header line".into())),
+    };
+    if header.len() < 7 || header.len() > 9 || header[..] != COLUMNS[..header.len()] {
+        return Err(err(
+            1,
+            format!(
+                "header `{}`; expected `t,vx,vy,vz,wx,wy,wz`, `t,vx,vy,vz,wx,wy,wz,clutch` or `t,vx,vy,vz,wx,wy,wz,clutch,tool` (SI: s, m/s, rad/s)",
+                header.join(",")
+            ),
+        ));
+    }
+    if header.len() == 9 && tools.is_empty() {
+        return Err(err(
+            1,
+            "the recording has a `tool` column, but the scene's [input] names no `tools`".into(),
+        ));
+    }
+    Ok(header)
+}
+
+/// The index in `tools` of the tool a row's `tool` column names.
+fn tool_of(
+    name: &str,
+    tools: &[String],
+    line_no: usize,
+    err: &ErrorAt,
+) -> Result<usize, RecordingError> {
+    tools.iter().position(|t| t == name).ok_or_else(|| {
+        err(
+            line_no,
+            format!(
+                "tool `{name}` is not one of [input] tools: {}",
+                tools.join(", ")
+            ),
+        )
+    })
+}
+
+/// A row's numbers: t, the twist and the clutch where given (0 where not).
+fn numbers_of(cells: &[&str], line_no: usize, err: &ErrorAt) -> Result<[f64; 8], RecordingError> {
+    let mut v = [0.0f64; 8];
+    for (k, c) in cells.iter().take(8).enumerate() {
+        v[k] = c.parse::<f64>().map_err(|_| {
+            err(
+                line_no,
+                format!("`{c}` in column `{}` is not a number", COLUMNS[k]),
+            )
+        })?;
+    }
+    Ok(v)
+}
+
+fn check_speeds(v: &[f64; 8], line_no: usize, err: &ErrorAt) -> Result<(), RecordingError> {
+    // NaN stays (a dropout the runtime refuses per command: the recordings that
+    // test that path hold it); a finite value beyond any physical speed is a
+    // mistake of the file.
+    for (k, (x, limit)) in v[1..7].iter().zip(SPEED_LIMITS).enumerate() {
+        if x.is_finite() && x.abs() > limit {
+            return Err(err(
+                line_no,
+                format!(
+                    "{} = {x:e} is beyond any physical speed (|{}| ≤ {limit:e} {})",
+                    COLUMNS[k + 1],
+                    COLUMNS[k + 1],
+                    if k < 3 { "m/s" } else { "rad/s" }
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A row's `clutch`: 0 (closed) or 1 (open).
+fn clutch_of(x: f64, line_no: usize, err: &ErrorAt) -> Result<bool, RecordingError> {
+    match x {
+        0.0 => Ok(false),
+        1.0 => Ok(true),
+        x => Err(err(
+            line_no,
+            format!("clutch = {x}: 0 (closed) or 1 (open)"),
+        )),
+    }
+}
+
 impl Recorded {
     /// Reads `path`; the commands are in `frame`.
     pub fn open(path: &Path, frame: CommandFrame) -> Result<Self, RecordingError> {
@@ -158,27 +254,8 @@ impl Recorded {
             message,
         };
         let mut lines = text.lines().enumerate();
-        let header: Vec<&str> = match lines.next() {
-            Some((_, h)) => h.split(',').map(str::trim).collect(),
-            None => return Err(err(0, "empty file; expected a header line".into())),
-        };
-        if header.len() < 7 || header.len() > 9 || header[..] != COLUMNS[..header.len()] {
-            return Err(err(
-                1,
-                format!(
-                    "header `{}`; expected `t,vx,vy,vz,wx,wy,wz`, `t,vx,vy,vz,wx,wy,wz,clutch` or `t,vx,vy,vz,wx,wy,wz,clutch,tool` (SI: s, m/s, rad/s)",
-                    header.join(",")
-                ),
-            ));
-        }
+        let header = header_of(lines.next().map(|(_, h)| h), tools, &err)?;
         let tool_column = header.len() == 9;
-        if tool_column && tools.is_empty() {
-            return Err(err(
-                1,
-                "the recording has a `tool` column, but the scene's [input] names no `tools`"
-                    .into(),
-            ));
-        }
         let mut streams: Vec<(Vec<(f64, OperatorCommand)>, usize)> =
             vec![(Vec::new(), 0); tools.len().max(1)];
         for (i, line) in lines {
@@ -194,29 +271,12 @@ impl Recorded {
                 ));
             }
             let tool = if tool_column {
-                let name = cells[8];
-                tools.iter().position(|t| t == name).ok_or_else(|| {
-                    err(
-                        line_no,
-                        format!(
-                            "tool `{name}` is not one of [input] tools: {}",
-                            tools.join(", ")
-                        ),
-                    )
-                })?
+                tool_of(cells[8], tools, line_no, &err)?
             } else {
                 0
             };
             let rows = &mut streams[tool].0;
-            let mut v = [0.0f64; 8];
-            for (k, c) in cells.iter().take(8).enumerate() {
-                v[k] = c.parse::<f64>().map_err(|_| {
-                    err(
-                        line_no,
-                        format!("`{c}` in column `{}` is not a number", COLUMNS[k]),
-                    )
-                })?;
-            }
+            let v = numbers_of(&cells, line_no, &err)?;
             let t = v[0];
             if !(0.0..=MAX_TIME).contains(&t) || rows.last().is_some_and(|(t0, _)| t <= *t0) {
                 return Err(err(
@@ -227,33 +287,9 @@ impl Recorded {
                     ),
                 ));
             }
-            // NaN stays (a dropout the runtime refuses per command: the recordings that
-            // test that path hold it); a finite value beyond any physical speed is a
-            // mistake of the file.
-            for (k, (x, limit)) in v[1..7].iter().zip(SPEED_LIMITS).enumerate() {
-                if x.is_finite() && x.abs() > limit {
-                    return Err(err(
-                        line_no,
-                        format!(
-                            "{} = {x:e} is beyond any physical speed (|{}| ≤ {limit:e} {})",
-                            COLUMNS[k + 1],
-                            COLUMNS[k + 1],
-                            if k < 3 { "m/s" } else { "rad/s" }
-                        ),
-                    ));
-                }
-            }
+            check_speeds(&v, line_no, &err)?;
             let clutch = if header.len() >= 8 {
-                match v[7] {
-                    0.0 => false,
-                    1.0 => true,
-                    x => {
-                        return Err(err(
-                            line_no,
-                            format!("clutch = {x}: 0 (closed) or 1 (open)"),
-                        ))
-                    }
-                }
+                clutch_of(v[7], line_no, &err)?
             } else {
                 false
             };
