@@ -918,6 +918,63 @@ pub fn run(
     stop: &AtomicI32,
 ) -> Result<RunReport, String> {
     let n = start.len();
+    let (ratio, servo_ticks) = ticks_of(n, &config)?;
+    let n_outputs = controller
+        .tasks()
+        .iter()
+        .map(|t| t.model.shape().outputs.len())
+        .sum::<usize>()
+        .min(MAX_OUTPUTS);
+    let active_tasks = active_task_indices(&controller);
+    // The robot starts where it is: the plan is seeded from the first measurement (a
+    // simulated backend starts at the scene's start state; a real robot may not be there).
+    servo.activate(0.0).map_err(|f| f.message)?;
+    let measured0: Vec<f64> = servo.measured().to_vec();
+    let mut warnings = start_warnings(&controller, &measured0, start);
+    let mut opt = Optimizer::start(controller, &measured0, inputs, &config)?;
+    opt.n_outputs = n_outputs;
+    opt.active_tasks = active_tasks;
+    // Unbounded: changes are rare, each already allocates, and none may go unlogged.
+    let (etx, erx) = crossbeam_channel::unbounded::<ChangeEvent>();
+    opt.events_tx = Some(etx);
+    let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
+    let dropped = AtomicU64::new(0);
+    let mut loops = Loops {
+        n,
+        opt,
+        servo,
+        config,
+        ratio,
+        servo_ticks,
+        opt_ticks: servo_ticks / ratio,
+        stats: [
+            LoopStats::new("optimizer", config.optimizer_dt),
+            LoopStats::new("servo", config.servo_dt),
+        ],
+        rx,
+        erx,
+        dropped,
+    };
+    let ending = match config.mode {
+        Mode::Lockstep => loops.lockstep(&measured0, &tx, sink, stop),
+        Mode::Realtime {
+            optimizer,
+            servo: servo_policy,
+        } => loops.realtime(
+            &measured0,
+            tx,
+            sink,
+            stop,
+            [optimizer, servo_policy],
+            &mut warnings,
+        )?,
+    };
+    Ok(loops.stop_and_report(ending, sink, warnings))
+}
+
+/// The servo cycles of the run and the servo cycles per optimizer tick, or why the
+/// scene's periods cannot run.
+fn ticks_of(n: usize, config: &RunConfig) -> Result<(u64, u64), String> {
     if n > MAX_DOF {
         return Err(format!("{n} joints, at most {MAX_DOF}"));
     }
@@ -932,19 +989,12 @@ pub fn run(
     // between two ticks rounds to the nearer, in both modes alike.
     let servo_ticks =
         ((config.duration / config.optimizer_dt).round() as u64).saturating_mul(ratio);
-    let mut controller = controller;
-    let n_outputs = controller
-        .tasks()
-        .iter()
-        .map(|t| t.model.shape().outputs.len())
-        .sum::<usize>()
-        .min(MAX_OUTPUTS);
-    let active_tasks = active_task_indices(&controller);
-    // The robot starts where it is: the plan is seeded from the first measurement (a
-    // simulated backend starts at the scene's start state; a real robot may not be there).
-    servo.activate(0.0).map_err(|f| f.message)?;
+    Ok((ratio, servo_ticks))
+}
+
+/// A warning for each joint measured away from the scene's start at activation.
+fn start_warnings(controller: &Controller, measured0: &[f64], start: &[f64]) -> Vec<String> {
     let mut warnings = Vec::new();
-    let measured0: Vec<f64> = servo.measured().to_vec();
     for (joint, (m, s)) in controller
         .chain()
         .joints()
@@ -960,401 +1010,584 @@ pub fn run(
             ));
         }
     }
-    controller.start(&measured0).map_err(|e| e.to_string())?;
-    let mut opt = Optimizer {
-        controller,
-        plan: measured0.clone(),
-        sdot: DVector::zeros(n),
-        failures: 0,
-        max_failures: config.max_qp_failures.max(1),
-        basis: config.basis,
-        n_outputs,
-        active_tasks,
-        status_counts: [0; 5],
-        primary_failures: 0,
-        fallback_successes: 0,
-        first_primary_failure: None,
-        first_failure: None,
-        max_violation: f64::NEG_INFINITY,
-        check_refused: 0,
-        dump_ticks: config.dump_ticks,
-        dumps: Vec::new(),
-        ticks_run: 0,
-        last_outputs: [0.0; MAX_OUTPUTS],
-        input: inputs.operator,
-        tool_frames: inputs.tool_frames,
-        suture_frame: inputs.suture_frame,
-        changes: inputs.changes,
-        pending: Vec::new(),
-        guard: config.change_guard,
-        before: DVector::zeros(n),
-        events_tx: None,
-        changes_applied: 0,
-        changes_refused: 0,
-        dt: config.optimizer_dt,
-    };
-    // Unbounded: changes are rare, each already allocates, and none may go unlogged.
-    let (etx, erx) = crossbeam_channel::unbounded::<ChangeEvent>();
-    opt.events_tx = Some(etx);
-    let (tx, rx) = bounded::<Record>(config.telemetry_capacity.max(1));
-    let dropped = AtomicU64::new(0);
-    let send = |tx: &Sender<Record>, r: Record| {
-        if let Err(TrySendError::Full(_)) = tx.try_send(r) {
-            dropped.fetch_add(1, Ordering::Relaxed);
-        }
-    };
-    let opt_ticks = servo_ticks / ratio;
-    let mut opt_stats = LoopStats::new("optimizer", config.optimizer_dt);
-    let mut servo_stats = LoopStats::new("servo", config.servo_dt);
-    let mut fault: Option<Fault> = None;
-    let mut ended = Ended::Completed;
-    let mut end_t = 0.0;
+    warnings
+}
 
-    match config.mode {
-        Mode::Lockstep => {
-            let clock = VirtualClock::new();
-            let mut segment = Segment::hold(&measured0, 0.0, config.optimizer_dt);
-            for k in 0..servo_ticks {
-                let t = k as f64 * config.servo_dt;
-                clock.set(t);
-                end_t = t;
-                if let Some(sig) = signalled(stop) {
-                    ended = Ended::asked(sig);
-                    break;
-                }
-                if k % ratio == 0 {
-                    // The optimizer's time from its own tick count (k·ΔT_servo drifts
-                    // from tick·ΔT in the last bits).
-                    let t_opt = (k / ratio) as f64 * config.optimizer_dt;
-                    match opt.step(t_opt, k / ratio, servo.measured(), servo.state()) {
-                        Ok((seg, rec)) => {
-                            segment = seg;
-                            send(&tx, rec);
-                        }
-                        Err((f, rec)) => {
-                            if let Some(rec) = rec {
-                                send(&tx, rec);
-                            }
-                            if fault.is_none() {
-                                fault = Some(f);
-                            }
-                            segment = Segment::hold(servo.measured(), t, config.optimizer_dt);
-                        }
+impl Optimizer {
+    /// The optimizer loop at its start: the controller started at the measured state, the
+    /// plan seeded from it.
+    fn start(
+        mut controller: Controller,
+        measured0: &[f64],
+        inputs: Inputs,
+        config: &RunConfig,
+    ) -> Result<Self, String> {
+        let n = measured0.len();
+        controller.start(measured0).map_err(|e| e.to_string())?;
+        Ok(Optimizer {
+            controller,
+            plan: measured0.to_vec(),
+            sdot: DVector::zeros(n),
+            failures: 0,
+            max_failures: config.max_qp_failures.max(1),
+            basis: config.basis,
+            n_outputs: 0,
+            active_tasks: Vec::new(),
+            status_counts: [0; 5],
+            primary_failures: 0,
+            fallback_successes: 0,
+            first_primary_failure: None,
+            first_failure: None,
+            max_violation: f64::NEG_INFINITY,
+            check_refused: 0,
+            dump_ticks: config.dump_ticks,
+            dumps: Vec::new(),
+            ticks_run: 0,
+            last_outputs: [0.0; MAX_OUTPUTS],
+            input: inputs.operator,
+            tool_frames: inputs.tool_frames,
+            suture_frame: inputs.suture_frame,
+            changes: inputs.changes,
+            pending: Vec::new(),
+            guard: config.change_guard,
+            before: DVector::zeros(n),
+            events_tx: None,
+            changes_applied: 0,
+            changes_refused: 0,
+            dt: config.optimizer_dt,
+        })
+    }
+}
+
+/// How the loops ended: why, when the stop began, and the fault if there was one.
+struct Ending {
+    ended: Ended,
+    end_t: f64,
+    fault: Option<Fault>,
+}
+
+/// The two loops of a run, their statistics and the telemetry's receiving ends.
+struct Loops {
+    /// Joints.
+    n: usize,
+    opt: Optimizer,
+    servo: Servo,
+    config: RunConfig,
+    /// Servo cycles per optimizer tick.
+    ratio: u64,
+    servo_ticks: u64,
+    opt_ticks: u64,
+    /// The optimizer's, then the servo's.
+    stats: [LoopStats; 2],
+    rx: Receiver<Record>,
+    erx: Receiver<ChangeEvent>,
+    /// Records the full telemetry channel refused.
+    dropped: AtomicU64,
+}
+
+/// Sends a record without blocking the loop; one the full channel refuses is counted.
+fn send(tx: &Sender<Record>, r: Record, dropped: &AtomicU64) {
+    if let Err(TrySendError::Full(_)) = tx.try_send(r) {
+        dropped.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// What the real-time loops share: the clock, the latest plan and measurement, and the
+/// flags by which each learns how the other ended.
+struct Shared<'a> {
+    clock: WallClock,
+    latest: AtomicCell<Segment>,
+    measured: AtomicCell<Segment>,
+    servo_state: AtomicCell<OperatingState>,
+    /// The caller's flag (a signal number).
+    signal: &'a AtomicI32,
+    /// The loops' own "abort" flag (the servo ended early: a fault, a signal, a failed
+    /// write), on which the optimizer stops at once; a servo that ran its whole duration
+    /// does not set it, so the optimizer still runs its last tick (with equal periods both
+    /// loops wake at the same last deadline, and the optimizer used to lose that race).
+    stop: AtomicBool,
+    /// The loops that have returned; the telemetry drains until both have.
+    loops_done: std::sync::atomic::AtomicUsize,
+    opt_fault: AtomicCell<bool>,
+    /// Set by the telemetry thread at the first failed write.
+    io_failed: AtomicBool,
+    servo_end: AtomicCell<f64>,
+    /// When the servo faulted (NaN: not yet), stored the moment it happens: a tick that
+    /// starts after it must say FAULT even when it read the servo's state before the
+    /// servo thread published it.
+    fault_at: AtomicCell<f64>,
+}
+
+impl Loops {
+    /// The loops stepped inline on this thread in a fixed order, on the virtual clock
+    /// (the same loop bodies the real-time threads run; docs/runtime.md).
+    fn lockstep(
+        &mut self,
+        measured0: &[f64],
+        tx: &Sender<Record>,
+        sink: &mut dyn Sink,
+        stop: &AtomicI32,
+    ) -> Ending {
+        let config = self.config;
+        let ratio = self.ratio;
+        let (opt, servo, dropped) = (&mut self.opt, &mut self.servo, &self.dropped);
+        let [opt_stats, servo_stats] = &mut self.stats;
+        let mut fault: Option<Fault> = None;
+        let mut ended = Ended::Completed;
+        let mut end_t = 0.0;
+        let clock = VirtualClock::new();
+        let mut segment = Segment::hold(measured0, 0.0, config.optimizer_dt);
+        for k in 0..self.servo_ticks {
+            let t = k as f64 * config.servo_dt;
+            clock.set(t);
+            end_t = t;
+            if let Some(sig) = signalled(stop) {
+                ended = Ended::asked(sig);
+                break;
+            }
+            if k % ratio == 0 {
+                // The optimizer's time from its own tick count (k·ΔT_servo drifts from
+                // tick·ΔT in the last bits).
+                let t_opt = (k / ratio) as f64 * config.optimizer_dt;
+                match opt.step(t_opt, k / ratio, servo.measured(), servo.state()) {
+                    Ok((seg, rec)) => {
+                        segment = seg;
+                        send(tx, rec, dropped);
                     }
-                    opt_stats.record(clock.wait_until(t), false);
-                }
-                if fault.is_some() && servo.state() != OperatingState::Fault {
-                    // An optimizer fault stops the servo as well.
-                    let msg = fault
-                        .as_ref()
-                        .map(|f| f.message.clone())
-                        .unwrap_or_default();
-                    servo.force_fault(t, msg);
-                }
-                servo.step(t, &segment);
-                servo_stats.record(0.0, false);
-                if fault.is_none() {
-                    if let Some(f) = servo.fault() {
-                        fault = Some(f.clone());
+                    Err((f, rec)) => {
+                        if let Some(rec) = rec {
+                            send(tx, rec, dropped);
+                        }
+                        if fault.is_none() {
+                            fault = Some(f);
+                        }
+                        segment = Segment::hold(servo.measured(), t, config.optimizer_dt);
                     }
                 }
-                for r in rx.try_iter() {
-                    sink.record(&r);
-                }
-                for e in erx.try_iter() {
-                    sink.event(&e);
-                }
-                if let Some(e) = sink.error() {
-                    ended = Ended::IoError(e);
-                    break;
-                }
-                if fault.is_some() {
-                    // The FAULT cycle commanded zero motion; the run ends here (the stop
-                    // sequence below), not at the end of the duration.
-                    ended = Ended::Fault;
-                    break;
+                opt_stats.record(clock.wait_until(t), false);
+            }
+            if fault.is_some() && servo.state() != OperatingState::Fault {
+                // An optimizer fault stops the servo as well.
+                let msg = fault
+                    .as_ref()
+                    .map(|f| f.message.clone())
+                    .unwrap_or_default();
+                servo.force_fault(t, msg);
+            }
+            servo.step(t, &segment);
+            servo_stats.record(0.0, false);
+            if fault.is_none() {
+                if let Some(f) = servo.fault() {
+                    fault = Some(f.clone());
                 }
             }
-        }
-        Mode::Realtime {
-            optimizer,
-            servo: servo_policy,
-        } => {
-            let locked = lock_memory(&mut warnings);
-            let clock = WallClock::new();
-            let latest = AtomicCell::new(Segment::hold(&measured0, 0.0, config.optimizer_dt));
-            let measured = AtomicCell::new(Segment::hold(servo.measured(), 0.0, 0.0));
-            let servo_state = AtomicCell::new(OperatingState::Enabled);
-            // `stop` below is the loops' own "abort" flag (the servo ended early: a fault,
-            // a signal, a failed write), on which the optimizer stops at once; a servo
-            // that ran its whole duration does not set it, so the optimizer still runs its
-            // last tick (with equal periods both loops wake at the same last deadline, and
-            // the optimizer used to lose that race). `loops_done` counts the loops that
-            // have returned; the telemetry drains until both have. The caller's flag is
-            // `signal`.
-            let signal: &AtomicI32 = stop;
-            let stop = AtomicBool::new(false);
-            let loops_done = std::sync::atomic::AtomicUsize::new(0);
-            let opt_fault: AtomicCell<bool> = AtomicCell::new(false);
-            // Set by the telemetry thread at the first failed write.
-            let io_failed = AtomicBool::new(false);
-            let servo_end = AtomicCell::new(0.0f64);
-            // When the servo faulted (NaN: not yet), stored the moment it happens: a tick
-            // that starts after it must say FAULT even when it read the servo's state
-            // before the servo thread published it.
-            let fault_at = AtomicCell::new(f64::NAN);
-            let mut opt_result: Option<Fault> = None;
-            let mut w_opt = Vec::new();
-            let mut w_servo = Vec::new();
-            let rx2: Receiver<Record> = rx.clone();
-            crossbeam_utils::thread::scope(|s| {
-                let clock = &clock;
-                let latest = &latest;
-                let measured = &measured;
-                let servo_state = &servo_state;
-                let stop = &stop;
-                let loops_done = &loops_done;
-                let opt_fault = &opt_fault;
-                let io_failed = &io_failed;
-                let servo_end = &servo_end;
-                let fault_at = &fault_at;
-                let tx_opt = tx.clone();
-                let send = &send;
-                let opt = &mut opt;
-                let opt_stats = &mut opt_stats;
-                let opt_result = &mut opt_result;
-                let w_opt = &mut w_opt;
-                s.spawn(move |_| {
-                    apply_policy("optimizer", optimizer, w_opt);
-                    for k in 0..opt_ticks {
-                        let deadline = k as f64 * config.optimizer_dt;
-                        let late = clock.wait_until(deadline);
-                        if stop.load(Ordering::Acquire) {
-                            break;
-                        }
-                        let m = measured.load();
-                        let state = servo_state.load();
-                        let t = clock.now();
-                        match opt.step(t, k, &m.s0[..n], state) {
-                            Ok((seg, mut rec)) => {
-                                latest.store(seg);
-                                if fault_at.load() <= t {
-                                    opt.mark_fault(&mut rec);
-                                }
-                                send(&tx_opt, rec);
-                            }
-                            Err((f, rec)) => {
-                                if let Some(rec) = rec {
-                                    send(&tx_opt, rec);
-                                }
-                                // The first fault is the one reported (as in lockstep).
-                                if opt_result.is_none() {
-                                    *opt_result = Some(f);
-                                }
-                                opt_fault.store(true);
-                            }
-                        }
-                        let end = clock.now();
-                        let overran = end > deadline + config.optimizer_dt;
-                        opt_stats.record(late, overran);
-                        opt_stats.behind_max = opt_stats.behind_max.max(end - deadline);
-                    }
-                    loops_done.fetch_add(1, Ordering::AcqRel);
-                });
-                let servo = &mut servo;
-                let servo_stats = &mut servo_stats;
-                let w_servo = &mut w_servo;
-                let dropped = &dropped;
-                s.spawn(move |_| {
-                    let servo_policy_granted = apply_policy("servo", servo_policy, w_servo);
-                    let mut overruns_in_row = 0u32;
-                    let mut early = false;
-                    let mut k = 0u64;
-                    while k < servo_ticks {
-                        let deadline = k as f64 * config.servo_dt;
-                        let late = clock.wait_until(deadline);
-                        servo_end.store(clock.now());
-                        if signalled(signal).is_some()
-                            || io_failed.load(Ordering::Acquire)
-                            || dropped.load(Ordering::Relaxed) > 0
-                        {
-                            early = true;
-                            break;
-                        }
-                        if opt_fault.load() && servo.state() != OperatingState::Fault {
-                            servo.force_fault(deadline, "optimizer fault".into());
-                            publish_state(servo, servo_state, fault_at, clock.now());
-                        }
-                        let seg = latest.load();
-                        servo.step(clock.now(), &seg);
-                        measured.store(Segment::hold(servo.measured(), deadline, 0.0));
-                        publish_state(servo, servo_state, fault_at, clock.now());
-                        let now = clock.now();
-                        let next = next_cycle(k, now, config.servo_dt);
-                        let missed = next - k - 1;
-                        let overran = now > deadline + config.servo_dt;
-                        servo_stats.record(late, overran);
-                        servo_stats.missed += missed;
-                        servo_stats.behind_max = servo_stats.behind_max.max(now - deadline);
-                        // Cycles, not periods: a cycle that cannot keep its period (a read
-                        // blocking 5 ms each time) faults at the count; one stall of the
-                        // machine, however long, is one late cycle, its skipped periods
-                        // counted as `missed` (and the silence watchdog still measures
-                        // the backend's own silence in seconds).
-                        overruns_in_row = if overran { overruns_in_row + 1 } else { 0 };
-                        if overruns_in_row >= config.max_overruns.max(1)
-                            && servo.state() != OperatingState::Fault
-                        {
-                            servo.force_fault(
-                                now,
-                                overrun_message(
-                                    config.servo_dt,
-                                    overruns_in_row,
-                                    now - deadline,
-                                    late,
-                                    servo_policy_granted,
-                                ),
-                            );
-                            publish_state(servo, servo_state, fault_at, clock.now());
-                        }
-                        if servo.state() == OperatingState::Fault {
-                            // Zero motion was commanded in this cycle; end the run.
-                            early = true;
-                            break;
-                        }
-                        k = next;
-                    }
-                    if early {
-                        stop.store(true, Ordering::Release);
-                    }
-                    loops_done.fetch_add(1, Ordering::AcqRel);
-                });
-                // Telemetry on this thread: drain until both loops are done.
-                drop(tx);
-                loop {
-                    for e in erx.try_iter() {
-                        sink.event(&e);
-                    }
-                    match rx2.recv_timeout(std::time::Duration::from_millis(20)) {
-                        Ok(r) => {
-                            sink.record(&r);
-                            if !io_failed.load(Ordering::Relaxed) && sink.error().is_some() {
-                                io_failed.store(true, Ordering::Release);
-                            }
-                        }
-                        Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
-                            if loops_done.load(Ordering::Acquire) == 2 && rx2.is_empty() {
-                                break;
-                            }
-                        }
-                        Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
-                    }
-                }
-            })
-            .map_err(|_| "a loop thread panicked".to_string())?;
-            for r in rx.try_iter() {
+            for r in self.rx.try_iter() {
                 sink.record(&r);
             }
-            warnings.extend(w_opt);
-            warnings.extend(w_servo);
-            if locked {
-                // SAFETY: no arguments; undoes this run's mlockall.
-                unsafe { libc::munlockall() };
+            for e in self.erx.try_iter() {
+                sink.event(&e);
             }
-            fault = opt_result.or_else(|| {
-                // The servo's fault at the time the run learnt of it (`publish_state`).
-                servo.fault().cloned().map(|mut f| {
-                    let published = fault_at.load();
-                    if published.is_finite() {
-                        f.t = f.t.max(published);
-                    }
-                    f
-                })
-            });
-            // The stop began with the fault, never before it.
-            end_t = servo_end.load().max(fault.as_ref().map_or(0.0, |f| f.t));
-            let lost = dropped.load(Ordering::Relaxed);
-            ended = if fault.is_some() {
-                Ended::Fault
-            } else if let Some(e) = sink.error() {
-                Ended::IoError(e)
-            } else if lost > 0 {
-                // Nothing logged may be lost: a sink that cannot keep up ends the run.
-                Ended::IoError(format!(
-                    "the telemetry sink could not keep up: {lost} records dropped (a full \
-                     channel of {} records)",
-                    config.telemetry_capacity
-                ))
-            } else if let Some(sig) = signalled(signal) {
-                Ended::asked(sig)
-            } else {
-                Ended::Completed
+            if let Some(e) = sink.error() {
+                ended = Ended::IoError(e);
+                break;
+            }
+            if fault.is_some() {
+                // The FAULT cycle commanded zero motion; the run ends here (the stop
+                // sequence below), not at the end of the duration.
+                ended = Ended::Fault;
+                break;
+            }
+        }
+        Ending {
+            ended,
+            end_t,
+            fault,
+        }
+    }
+
+    /// The optimizer and the servo on threads of their own against the wall clock, the
+    /// telemetry on this one.
+    fn realtime(
+        &mut self,
+        measured0: &[f64],
+        tx: Sender<Record>,
+        sink: &mut dyn Sink,
+        signal: &AtomicI32,
+        [optimizer, servo_policy]: [ThreadPolicy; 2],
+        warnings: &mut Vec<String>,
+    ) -> Result<Ending, String> {
+        let config = self.config;
+        let locked = lock_memory(warnings);
+        let shared = Shared {
+            clock: WallClock::new(),
+            latest: AtomicCell::new(Segment::hold(measured0, 0.0, config.optimizer_dt)),
+            measured: AtomicCell::new(Segment::hold(self.servo.measured(), 0.0, 0.0)),
+            servo_state: AtomicCell::new(OperatingState::Enabled),
+            signal,
+            stop: AtomicBool::new(false),
+            loops_done: std::sync::atomic::AtomicUsize::new(0),
+            opt_fault: AtomicCell::new(false),
+            io_failed: AtomicBool::new(false),
+            servo_end: AtomicCell::new(0.0f64),
+            fault_at: AtomicCell::new(f64::NAN),
+        };
+        let mut opt_result: Option<Fault> = None;
+        let mut w_opt = Vec::new();
+        let mut w_servo = Vec::new();
+        let (n, opt_ticks, servo_ticks) = (self.n, self.opt_ticks, self.servo_ticks);
+        let rx2: Receiver<Record> = self.rx.clone();
+        {
+            let Loops {
+                opt,
+                servo,
+                stats: [opt_stats, servo_stats],
+                dropped,
+                erx,
+                ..
+            } = self;
+            let optimizer_loop = OptimizerLoop {
+                opt,
+                stats: opt_stats,
+                result: &mut opt_result,
+                warnings: &mut w_opt,
+                tx: tx.clone(),
+                policy: optimizer,
             };
+            let servo_loop = ServoLoop {
+                servo,
+                stats: servo_stats,
+                warnings: &mut w_servo,
+                policy: servo_policy,
+            };
+            let (shared, dropped) = (&shared, &*dropped);
+            crossbeam_utils::thread::scope(|s| {
+                s.spawn(move |_| optimizer_loop.run(shared, dropped, &config, opt_ticks, n));
+                s.spawn(move |_| servo_loop.run(shared, dropped, &config, servo_ticks));
+                // Telemetry on this thread: drain until both loops are done.
+                drop(tx);
+                drain(shared, sink, &rx2, erx);
+            })
+            .map_err(|_| "a loop thread panicked".to_string())?;
+        }
+        for r in self.rx.try_iter() {
+            sink.record(&r);
+        }
+        warnings.extend(w_opt);
+        warnings.extend(w_servo);
+        if locked {
+            // SAFETY: no arguments; undoes this run's mlockall.
+            unsafe { libc::munlockall() };
+        }
+        Ok(self.realtime_ending(opt_result, &shared, sink))
+    }
+
+    /// How the real-time loops ended: the first fault (the optimizer's, else the servo's
+    /// as the run learnt of it), a failed or overrun sink, a signal, or the duration.
+    fn realtime_ending(
+        &self,
+        opt_result: Option<Fault>,
+        shared: &Shared,
+        sink: &mut dyn Sink,
+    ) -> Ending {
+        let (config, signal) = (self.config, shared.signal);
+        let fault = opt_result.or_else(|| {
+            // The servo's fault at the time the run learnt of it (`publish_state`).
+            self.servo.fault().cloned().map(|mut f| {
+                let published = shared.fault_at.load();
+                if published.is_finite() {
+                    f.t = f.t.max(published);
+                }
+                f
+            })
+        });
+        // The stop began with the fault, never before it.
+        let end_t = shared
+            .servo_end
+            .load()
+            .max(fault.as_ref().map_or(0.0, |f| f.t));
+        let lost = self.dropped.load(Ordering::Relaxed);
+        let ended = if fault.is_some() {
+            Ended::Fault
+        } else if let Some(e) = sink.error() {
+            Ended::IoError(e)
+        } else if lost > 0 {
+            // Nothing logged may be lost: a sink that cannot keep up ends the run.
+            Ended::IoError(format!(
+                "the telemetry sink could not keep up: {lost} records dropped (a full \
+                 channel of {} records)",
+                config.telemetry_capacity
+            ))
+        } else if let Some(sig) = signalled(signal) {
+            Ended::asked(sig)
+        } else {
+            Ended::Completed
+        };
+        Ending {
+            ended,
+            end_t,
+            fault,
         }
     }
-    // The stop sequence, the same for every ending: zero motion, torque off, logs out.
-    // Deactivation comes before the flush, so a slow or full disk cannot keep the drives
-    // on.
-    servo.stop(end_t);
-    let deactivation = servo.deactivate();
-    for r in rx.try_iter() {
-        sink.record(&r);
-    }
-    for e in erx.try_iter() {
-        sink.event(&e);
-    }
-    if ended == Ended::Completed {
-        // The state the run ends in, after its last tick (the kinematic simulation's last
-        // row): the duration's end, nothing solved.
-        let t = opt_ticks as f64 * config.optimizer_dt;
-        let rec = opt.final_record(t, opt_ticks, servo.measured(), servo.state(), STATUS_FINAL);
-        sink.record(&rec);
-    } else if ended == Ended::Fault {
-        // The state a FAULT left the robot in, at the stop's start: the last row of the
-        // trajectory says FAULT (the tick that faulted was planned while ENABLED).
-        let state = OperatingState::Fault;
-        let rec = opt.final_record(end_t, opt.ticks_run, servo.measured(), state, STATUS_FAULT);
-        sink.record(&rec);
-    }
-    sink.flush();
-    if ended == Ended::Completed {
-        if let Some(e) = sink.error() {
-            ended = Ended::IoError(e);
+
+    /// The stop sequence, the same for every ending (zero motion, torque off, logs out),
+    /// then the run's report.
+    fn stop_and_report(
+        mut self,
+        mut ending: Ending,
+        sink: &mut dyn Sink,
+        warnings: Vec<String>,
+    ) -> RunReport {
+        // Deactivation comes before the flush, so a slow or full disk cannot keep the
+        // drives on.
+        let servo = &mut self.servo;
+        servo.stop(ending.end_t);
+        let deactivation = servo.deactivate();
+        for r in self.rx.try_iter() {
+            sink.record(&r);
         }
-    }
-    Ok(RunReport {
-        ended,
-        end_t,
-        deactivation,
-        stats: vec![opt_stats, servo_stats],
-        dropped: dropped.load(Ordering::Relaxed),
-        fault: fault.or_else(|| servo.fault().cloned()),
-        warnings,
-        stale_cycles: servo.stale_cycles,
-        refused_cycles: servo.refused_cycles,
-        max_tracking_error: servo.max_tracking_error[..n].to_vec(),
-        status_counts: opt.status_counts,
-        primary_failures: opt.primary_failures,
-        fallback_successes: opt.fallback_successes,
-        first_primary_failure: opt.first_primary_failure.clone(),
-        first_failure: opt.first_failure.clone(),
-        max_violation: opt.max_violation,
-        check_refused: opt.check_refused,
-        dumps: std::mem::take(&mut opt.dumps),
-        optimizer_ticks: opt_ticks,
-        ticks_run: opt.ticks_run,
-        input: opt
-            .input
-            .as_ref()
-            .map(|op| (op.name().to_string(), op.counts_of(0))),
-        input_tools: opt.input.as_ref().map_or_else(Vec::new, |op| {
-            if op.tools() > 1 {
-                (0..op.tools()).map(|k| op.counts_of(k)).collect()
-            } else {
-                Vec::new()
+        for e in self.erx.try_iter() {
+            sink.event(&e);
+        }
+        let opt = &mut self.opt;
+        if ending.ended == Ended::Completed {
+            // The state the run ends in, after its last tick (the kinematic simulation's
+            // last row): the duration's end, nothing solved.
+            let t = self.opt_ticks as f64 * self.config.optimizer_dt;
+            let rec = opt.final_record(
+                t,
+                self.opt_ticks,
+                servo.measured(),
+                servo.state(),
+                STATUS_FINAL,
+            );
+            sink.record(&rec);
+        } else if ending.ended == Ended::Fault {
+            // The state a FAULT left the robot in, at the stop's start: the last row of the
+            // trajectory says FAULT (the tick that faulted was planned while ENABLED).
+            let state = OperatingState::Fault;
+            let (t, ticks) = (ending.end_t, opt.ticks_run);
+            let rec = opt.final_record(t, ticks, servo.measured(), state, STATUS_FAULT);
+            sink.record(&rec);
+        }
+        sink.flush();
+        if ending.ended == Ended::Completed {
+            if let Some(e) = sink.error() {
+                ending.ended = Ended::IoError(e);
             }
-        }),
-        changes_applied: opt.changes_applied,
-        changes_refused: opt.changes_refused,
-    })
+        }
+        self.report(ending, deactivation, warnings)
+    }
+
+    /// What the run did, for the summary.
+    fn report(
+        mut self,
+        ending: Ending,
+        deactivation: Result<u32, String>,
+        warnings: Vec<String>,
+    ) -> RunReport {
+        let (opt, servo, n) = (&mut self.opt, &self.servo, self.n);
+        let [opt_stats, servo_stats] = self.stats;
+        RunReport {
+            ended: ending.ended,
+            end_t: ending.end_t,
+            deactivation,
+            stats: vec![opt_stats, servo_stats],
+            dropped: self.dropped.load(Ordering::Relaxed),
+            fault: ending.fault.or_else(|| servo.fault().cloned()),
+            warnings,
+            stale_cycles: servo.stale_cycles,
+            refused_cycles: servo.refused_cycles,
+            max_tracking_error: servo.max_tracking_error[..n].to_vec(),
+            status_counts: opt.status_counts,
+            primary_failures: opt.primary_failures,
+            fallback_successes: opt.fallback_successes,
+            first_primary_failure: opt.first_primary_failure.clone(),
+            first_failure: opt.first_failure.clone(),
+            max_violation: opt.max_violation,
+            check_refused: opt.check_refused,
+            dumps: std::mem::take(&mut opt.dumps),
+            optimizer_ticks: self.opt_ticks,
+            ticks_run: opt.ticks_run,
+            input: opt
+                .input
+                .as_ref()
+                .map(|op| (op.name().to_string(), op.counts_of(0))),
+            input_tools: opt.input.as_ref().map_or_else(Vec::new, |op| {
+                if op.tools() > 1 {
+                    (0..op.tools()).map(|k| op.counts_of(k)).collect()
+                } else {
+                    Vec::new()
+                }
+            }),
+            changes_applied: opt.changes_applied,
+            changes_refused: opt.changes_refused,
+        }
+    }
+}
+
+/// The optimizer's thread: its loop and what it hands back.
+struct OptimizerLoop<'a> {
+    opt: &'a mut Optimizer,
+    stats: &'a mut LoopStats,
+    /// The first fault (the one reported, as in lockstep).
+    result: &'a mut Option<Fault>,
+    warnings: &'a mut Vec<String>,
+    tx: Sender<Record>,
+    policy: ThreadPolicy,
+}
+
+impl OptimizerLoop<'_> {
+    fn run(self, shared: &Shared, dropped: &AtomicU64, config: &RunConfig, ticks: u64, n: usize) {
+        let OptimizerLoop {
+            opt,
+            stats,
+            result,
+            warnings,
+            tx,
+            policy,
+        } = self;
+        let clock = &shared.clock;
+        apply_policy("optimizer", policy, warnings);
+        for k in 0..ticks {
+            let deadline = k as f64 * config.optimizer_dt;
+            let late = clock.wait_until(deadline);
+            if shared.stop.load(Ordering::Acquire) {
+                break;
+            }
+            let m = shared.measured.load();
+            let state = shared.servo_state.load();
+            let t = clock.now();
+            match opt.step(t, k, &m.s0[..n], state) {
+                Ok((seg, mut rec)) => {
+                    shared.latest.store(seg);
+                    if shared.fault_at.load() <= t {
+                        opt.mark_fault(&mut rec);
+                    }
+                    send(&tx, rec, dropped);
+                }
+                Err((f, rec)) => {
+                    if let Some(rec) = rec {
+                        send(&tx, rec, dropped);
+                    }
+                    // The first fault is the one reported (as in lockstep).
+                    if result.is_none() {
+                        *result = Some(f);
+                    }
+                    shared.opt_fault.store(true);
+                }
+            }
+            let end = clock.now();
+            let overran = end > deadline + config.optimizer_dt;
+            stats.record(late, overran);
+            stats.behind_max = stats.behind_max.max(end - deadline);
+        }
+        shared.loops_done.fetch_add(1, Ordering::AcqRel);
+    }
+}
+
+/// The servo's thread: its loop, with the overrun watchdog.
+struct ServoLoop<'a> {
+    servo: &'a mut Servo,
+    stats: &'a mut LoopStats,
+    warnings: &'a mut Vec<String>,
+    policy: ThreadPolicy,
+}
+
+impl ServoLoop<'_> {
+    fn run(self, shared: &Shared, dropped: &AtomicU64, config: &RunConfig, ticks: u64) {
+        let ServoLoop {
+            servo,
+            stats,
+            warnings,
+            policy,
+        } = self;
+        let (clock, servo_state, fault_at) = (&shared.clock, &shared.servo_state, &shared.fault_at);
+        let servo_policy_granted = apply_policy("servo", policy, warnings);
+        let mut overruns_in_row = 0u32;
+        let mut early = false;
+        let mut k = 0u64;
+        while k < ticks {
+            let deadline = k as f64 * config.servo_dt;
+            let late = clock.wait_until(deadline);
+            shared.servo_end.store(clock.now());
+            if signalled(shared.signal).is_some()
+                || shared.io_failed.load(Ordering::Acquire)
+                || dropped.load(Ordering::Relaxed) > 0
+            {
+                early = true;
+                break;
+            }
+            if shared.opt_fault.load() && servo.state() != OperatingState::Fault {
+                servo.force_fault(deadline, "optimizer fault".into());
+                publish_state(servo, servo_state, fault_at, clock.now());
+            }
+            let seg = shared.latest.load();
+            servo.step(clock.now(), &seg);
+            shared
+                .measured
+                .store(Segment::hold(servo.measured(), deadline, 0.0));
+            publish_state(servo, servo_state, fault_at, clock.now());
+            let now = clock.now();
+            let next = next_cycle(k, now, config.servo_dt);
+            let missed = next - k - 1;
+            let overran = now > deadline + config.servo_dt;
+            stats.record(late, overran);
+            stats.missed += missed;
+            stats.behind_max = stats.behind_max.max(now - deadline);
+            // Cycles, not periods: a cycle that cannot keep its period (a read blocking
+            // 5 ms each time) faults at the count; one stall of the machine, however long,
+            // is one late cycle, its skipped periods counted as `missed` (and the silence
+            // watchdog still measures the backend's own silence in seconds).
+            overruns_in_row = if overran { overruns_in_row + 1 } else { 0 };
+            if overruns_in_row >= config.max_overruns.max(1)
+                && servo.state() != OperatingState::Fault
+            {
+                servo.force_fault(
+                    now,
+                    overrun_message(
+                        config.servo_dt,
+                        overruns_in_row,
+                        now - deadline,
+                        late,
+                        servo_policy_granted,
+                    ),
+                );
+                publish_state(servo, servo_state, fault_at, clock.now());
+            }
+            if servo.state() == OperatingState::Fault {
+                // Zero motion was commanded in this cycle; end the run.
+                early = true;
+                break;
+            }
+            k = next;
+        }
+        if early {
+            shared.stop.store(true, Ordering::Release);
+        }
+        shared.loops_done.fetch_add(1, Ordering::AcqRel);
+    }
+}
+
+/// The telemetry of a real-time run, on the caller's thread: records and change events
+/// to the sink until both loops are done; the first failed write is flagged to the servo.
+fn drain(shared: &Shared, sink: &mut dyn Sink, rx: &Receiver<Record>, erx: &Receiver<ChangeEvent>) {
+    loop {
+        for e in erx.try_iter() {
+            sink.event(&e);
+        }
+        match rx.recv_timeout(std::time::Duration::from_millis(20)) {
+            Ok(r) => {
+                sink.record(&r);
+                if !shared.io_failed.load(Ordering::Relaxed) && sink.error().is_some() {
+                    shared.io_failed.store(true, Ordering::Release);
+                }
+            }
+            Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
+                if shared.loops_done.load(Ordering::Acquire) == 2 && rx.is_empty() {
+                    break;
+                }
+            }
+            Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
+        }
+    }
 }
