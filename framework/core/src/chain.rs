@@ -183,114 +183,22 @@ pub fn isometry_from_column_major(m: &[f64; 16]) -> IsometryMatrix3<f64> {
 impl Chain {
     /// Composes `links` in series (each on the previous one's tool frame).
     pub fn new(links: Vec<Link>) -> Result<Self, ChainError> {
-        if links.is_empty() {
-            return Err(ChainError::Empty);
-        }
-        for (i, l) in links.iter().enumerate() {
-            if links[..i].iter().any(|o| o.name == l.name) {
-                return Err(ChainError::DuplicateName {
-                    name: l.name.clone(),
-                });
-            }
-        }
-        let mut states = Vec::new();
-        let mut raw_joints: Vec<(String, Coord)> = Vec::new();
-        let mut raw_acts: Vec<(String, Coord)> = Vec::new();
-        let (mut offset, mut act_offset) = (0, 0);
-        let mut frames = vec![FrameInfo {
-            name: "world".into(),
-            published: None,
-        }];
-        let mut previous_tool = 0;
-        for (li, l) in links.iter().enumerate() {
-            let dof = l.model.joints().len();
-            let n_act = l.model.actuators().len();
-            let parent_frame = match &l.on {
-                None => previous_tool,
-                Some(name) => frames.iter().position(|f| &f.name == name).ok_or_else(|| {
-                    ChainError::UnknownMount {
-                        robot: l.name.clone(),
-                        frame: name.clone(),
-                        known: frames.iter().map(|f| f.name.clone()).collect(),
-                    }
-                })?,
-            };
-            let base_frame = frames.len();
-            frames.push(FrameInfo {
-                name: format!("{}.base", l.name),
-                published: None,
-            });
-            let first_published = frames.len();
-            for (k, f) in l.model.frames().iter().enumerate() {
-                frames.push(FrameInfo {
-                    name: format!("{}.{f}", l.name),
-                    published: Some((li, k)),
-                });
-            }
-            let tool_frame = frames.len();
-            frames.push(FrameInfo {
-                name: format!("{}.tool", l.name),
-                published: None,
-            });
-            previous_tool = tool_frame;
-            states.push(LinkState {
-                offset,
-                dof,
-                act_offset,
-                n_act,
-                eval: RobotEval::new(dof, n_act),
-                parent_frame,
-                base_frame,
-                first_published,
-                tool_frame,
-            });
-            raw_joints.extend(l.model.joints().iter().map(|j| (l.name.clone(), j.clone())));
-            raw_acts.extend(
-                l.model
-                    .actuators()
-                    .iter()
-                    .map(|a| (l.name.clone(), a.clone())),
-            );
-            offset += dof;
-            act_offset += n_act;
-        }
-        frames.push(FrameInfo {
-            name: "gripper".into(),
-            published: None,
-        });
-        for (i, f) in frames.iter().enumerate() {
-            if frames[..i].iter().any(|o| o.name == f.name) {
-                return Err(ChainError::DuplicateFrame {
-                    name: f.name.clone(),
-                });
-            }
-        }
+        check_link_names(&links)?;
+        let layout = Layout::of(&links)?;
+        check_frame_names(&layout.frames)?;
+        let Layout {
+            states,
+            frames,
+            raw_joints,
+            raw_acts,
+            dof: offset,
+            n_act: act_offset,
+        } = layout;
         let joints = qualify(raw_joints);
         let actuators = qualify(raw_acts);
-        // A published frame nobody asked for reads NaN: a task that reads it by mistake
-        // fails loudly instead of steering on a stale or zero pose.
-        let poses = frames
-            .iter()
-            .map(|f| match f.published {
-                None => IsometryMatrix3::identity(),
-                Some(_) => IsometryMatrix3::from_parts(
-                    Translation3::new(f64::NAN, f64::NAN, f64::NAN),
-                    Rotation3::from_matrix_unchecked(Matrix3::from_element(f64::NAN)),
-                ),
-            })
-            .collect();
-        let jacobians = frames
-            .iter()
-            .map(|f| match f.published {
-                None => DMatrix::zeros(6, offset),
-                Some(_) => DMatrix::from_element(6, offset, f64::NAN),
-            })
-            .collect();
-        let tools = states
-            .iter()
-            .filter(|st| !states.iter().any(|o| o.parent_frame == st.tool_frame))
-            .map(|st| st.tool_frame)
-            .collect();
+        let poses = unasked_poses(&frames);
+        let jacobians = unasked_jacobians(&frames, offset);
+        let tools = tool_frames(&states);
         let mut chain = Chain {
             tools,
             links,
@@ -558,6 +466,164 @@ fn check_finite(robot: &str, e: &RobotEval) -> Result<(), ChainError> {
         return bad("frame jacobian");
     }
     Ok(())
+}
+
+/// The chain's frames, its robots' places in the state and their coordinates (unqualified),
+/// as [`Chain::new`] lays them out from the links.
+struct Layout {
+    states: Vec<LinkState>,
+    frames: Vec<FrameInfo>,
+    raw_joints: Vec<(String, Coord)>,
+    raw_acts: Vec<(String, Coord)>,
+    /// Total joints and actuators.
+    dof: usize,
+    n_act: usize,
+}
+
+impl Layout {
+    fn of(links: &[Link]) -> Result<Self, ChainError> {
+        let mut states = Vec::new();
+        let mut raw_joints: Vec<(String, Coord)> = Vec::new();
+        let mut raw_acts: Vec<(String, Coord)> = Vec::new();
+        let (mut offset, mut act_offset) = (0, 0);
+        let mut frames = vec![FrameInfo {
+            name: "world".into(),
+            published: None,
+        }];
+        let mut previous_tool = 0;
+        for (li, l) in links.iter().enumerate() {
+            let dof = l.model.joints().len();
+            let n_act = l.model.actuators().len();
+            let parent_frame = mount_frame(l, &frames, previous_tool)?;
+            let base_frame = frames.len();
+            frames.push(FrameInfo {
+                name: format!("{}.base", l.name),
+                published: None,
+            });
+            let first_published = frames.len();
+            for (k, f) in l.model.frames().iter().enumerate() {
+                frames.push(FrameInfo {
+                    name: format!("{}.{f}", l.name),
+                    published: Some((li, k)),
+                });
+            }
+            let tool_frame = frames.len();
+            frames.push(FrameInfo {
+                name: format!("{}.tool", l.name),
+                published: None,
+            });
+            previous_tool = tool_frame;
+            states.push(LinkState {
+                offset,
+                dof,
+                act_offset,
+                n_act,
+                eval: RobotEval::new(dof, n_act),
+                parent_frame,
+                base_frame,
+                first_published,
+                tool_frame,
+            });
+            raw_joints.extend(l.model.joints().iter().map(|j| (l.name.clone(), j.clone())));
+            raw_acts.extend(
+                l.model
+                    .actuators()
+                    .iter()
+                    .map(|a| (l.name.clone(), a.clone())),
+            );
+            offset += dof;
+            act_offset += n_act;
+        }
+        frames.push(FrameInfo {
+            name: "gripper".into(),
+            published: None,
+        });
+        Ok(Layout {
+            states,
+            frames,
+            raw_joints,
+            raw_acts,
+            dof: offset,
+            n_act: act_offset,
+        })
+    }
+}
+
+fn check_link_names(links: &[Link]) -> Result<(), ChainError> {
+    if links.is_empty() {
+        return Err(ChainError::Empty);
+    }
+    for (i, l) in links.iter().enumerate() {
+        if links[..i].iter().any(|o| o.name == l.name) {
+            return Err(ChainError::DuplicateName {
+                name: l.name.clone(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The index of the frame a link is mounted on, among the frames laid out before it.
+fn mount_frame(l: &Link, frames: &[FrameInfo], previous_tool: usize) -> Result<usize, ChainError> {
+    Ok(match &l.on {
+        None => previous_tool,
+        Some(name) => {
+            frames
+                .iter()
+                .position(|f| &f.name == name)
+                .ok_or_else(|| ChainError::UnknownMount {
+                    robot: l.name.clone(),
+                    frame: name.clone(),
+                    known: frames.iter().map(|f| f.name.clone()).collect(),
+                })?
+        }
+    })
+}
+
+fn check_frame_names(frames: &[FrameInfo]) -> Result<(), ChainError> {
+    for (i, f) in frames.iter().enumerate() {
+        if frames[..i].iter().any(|o| o.name == f.name) {
+            return Err(ChainError::DuplicateFrame {
+                name: f.name.clone(),
+            });
+        }
+    }
+    Ok(())
+}
+
+// A published frame nobody asked for reads NaN: a task that reads it by mistake
+// fails loudly instead of steering on a stale or zero pose.
+fn unasked_poses(frames: &[FrameInfo]) -> Vec<IsometryMatrix3<f64>> {
+    frames
+        .iter()
+        .map(|f| match f.published {
+            None => IsometryMatrix3::identity(),
+            Some(_) => IsometryMatrix3::from_parts(
+                Translation3::new(f64::NAN, f64::NAN, f64::NAN),
+                Rotation3::from_matrix_unchecked(Matrix3::from_element(f64::NAN)),
+            ),
+        })
+        .collect()
+}
+
+/// Zero for the frames always evaluated; NaN, like [`unasked_poses`], for a published one.
+fn unasked_jacobians(frames: &[FrameInfo], dof: usize) -> Vec<DMatrix<f64>> {
+    frames
+        .iter()
+        .map(|f| match f.published {
+            None => DMatrix::zeros(6, dof),
+            Some(_) => DMatrix::from_element(6, dof, f64::NAN),
+        })
+        .collect()
+}
+
+/// The tool frames of the robots nothing is mounted on.
+fn tool_frames(states: &[LinkState]) -> Vec<usize> {
+    states
+        .iter()
+        .filter(|st| !states.iter().any(|o| o.parent_frame == st.tool_frame))
+        .map(|st| st.tool_frame)
+        .collect()
 }
 
 /// Keeps a robot's own coordinate names where they are unique in the chain; qualifies the
