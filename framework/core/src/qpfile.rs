@@ -115,23 +115,81 @@ fn parse_instance(v: &Value) -> Result<Instance, String> {
     if p.nrows() != n {
         return Err(format!("`P` has {} rows, expected {n}", p.nrows()));
     }
-    let g_all = mat_of(v, "G", n)?;
-    let h_all = vec_of(v, "h")?;
-    if h_all.len() != g_all.nrows() {
-        return Err(format!(
-            "`h` has {} entries, `G` {} rows",
-            h_all.len(),
-            g_all.nrows()
-        ));
+    let rows = Rows::of(v, n)?;
+    let m_gen = rows.m_gen;
+    let (lb, ub) = bounds_of(v, n, &rows)?;
+    let ls = match (v.get("A_ls"), v.get("b_ls")) {
+        (Some(_), Some(_)) => Some((mat_of(v, "A_ls", n)?, DVector::from_vec(vec_of(v, "b_ls")?))),
+        _ => None,
+    };
+    let cones = Cones::of(v, n)?;
+    let mut qp = Qp::zeros(n, m_gen, 0, cones.dims);
+    qp.p.copy_from(&p);
+    qp.q.copy_from_slice(&q);
+    qp.ls = ls;
+    qp.g.copy_from(&rows.g.rows(0, m_gen));
+    qp.h.copy_from_slice(&rows.h[..m_gen]);
+    qp.lb.copy_from_slice(&lb);
+    qp.ub.copy_from_slice(&ub);
+    for (i, r) in cones.c_rows.iter().enumerate() {
+        for (j, x) in r.iter().enumerate() {
+            qp.c[(i, j)] = *x;
+        }
     }
-    let m_all = g_all.nrows();
-    let m_gen = v
-        .get("m_gen")
-        .and_then(Value::as_u64)
-        .map_or(m_all, |k| k as usize);
-    if m_gen > m_all {
-        return Err(format!("`m_gen` = {m_gen} exceeds the {m_all} rows of `G`"));
+    qp.d.copy_from_slice(&cones.d);
+    if let Some(k) = held_pairs_of(v, m_gen)? {
+        qp.held_pairs = k;
     }
+    let opt = |k: &str| v.get(k).map(|_| vec_of(v, k)).transpose();
+    let extra = extra_keys(v);
+    Ok(Instance {
+        qp,
+        x_ref: opt("x_ref")?,
+        x: opt("x")?,
+        solve_us: v.get("solve_us").and_then(Value::as_f64),
+        extra,
+    })
+}
+
+/// An instance's `G` and `h` as written: its general rows, then (without `lb`/`ub`) its
+/// bound rows.
+struct Rows {
+    g: DMatrix<f64>,
+    h: Vec<f64>,
+    /// How many of them are general rows.
+    m_gen: usize,
+}
+
+impl Rows {
+    fn of(v: &Value, n: usize) -> Result<Self, String> {
+        let g_all = mat_of(v, "G", n)?;
+        let h_all = vec_of(v, "h")?;
+        if h_all.len() != g_all.nrows() {
+            return Err(format!(
+                "`h` has {} entries, `G` {} rows",
+                h_all.len(),
+                g_all.nrows()
+            ));
+        }
+        let m_all = g_all.nrows();
+        let m_gen = v
+            .get("m_gen")
+            .and_then(Value::as_u64)
+            .map_or(m_all, |k| k as usize);
+        if m_gen > m_all {
+            return Err(format!("`m_gen` = {m_gen} exceeds the {m_all} rows of `G`"));
+        }
+        Ok(Rows {
+            g: g_all,
+            h: h_all,
+            m_gen,
+        })
+    }
+}
+
+/// `lb` and `ub`: from those keys, else from the bound rows of `G`, `h`, else infinite.
+fn bounds_of(v: &Value, n: usize, rows: &Rows) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let (m_all, m_gen, h_all) = (rows.g.nrows(), rows.m_gen, &rows.h);
     let (mut lb, mut ub) = (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]);
     if v.get("lb").is_some() {
         lb = vec_of(v, "lb")?.into_iter().map(bound).collect();
@@ -145,51 +203,59 @@ fn parse_instance(v: &Value) -> Result<Instance, String> {
     if lb.len() != n || ub.len() != n {
         return Err(format!("`lb`/`ub` need {n} entries"));
     }
-    let ls = match (v.get("A_ls"), v.get("b_ls")) {
-        (Some(_), Some(_)) => Some((mat_of(v, "A_ls", n)?, DVector::from_vec(vec_of(v, "b_ls")?))),
-        _ => None,
+    Ok((lb, ub))
+}
+
+/// An instance's second-order cones, stacked: each one's size, the rows of `C`, and `d`.
+struct Cones {
+    dims: Vec<usize>,
+    c_rows: Vec<Vec<f64>>,
+    d: Vec<f64>,
+}
+
+impl Cones {
+    fn of(v: &Value, n: usize) -> Result<Self, String> {
+        let mut cone_dims = Vec::new();
+        let (mut c_rows, mut d_all): (Vec<Vec<f64>>, Vec<f64>) = (Vec::new(), Vec::new());
+        if let Some(cones) = v.get("cones").and_then(Value::as_array) {
+            for cone in cones {
+                let c = mat_of(cone, "C", n)?;
+                let d = vec_of(cone, "d")?;
+                if d.len() != c.nrows() || d.is_empty() {
+                    return Err("a cone's `d` must match its `C` rows".into());
+                }
+                cone_dims.push(d.len());
+                for i in 0..c.nrows() {
+                    c_rows.push(c.row(i).iter().copied().collect());
+                }
+                d_all.extend(d);
+            }
+        }
+        Ok(Cones {
+            dims: cone_dims,
+            c_rows,
+            d: d_all,
+        })
+    }
+}
+
+/// `held_pairs`, when given, checked against the general rows that must hold them.
+fn held_pairs_of(v: &Value, m_gen: usize) -> Result<Option<usize>, String> {
+    let Some(k) = v.get("held_pairs").and_then(Value::as_u64) else {
+        return Ok(None);
     };
-    let mut cone_dims = Vec::new();
-    let (mut c_rows, mut d_all): (Vec<Vec<f64>>, Vec<f64>) = (Vec::new(), Vec::new());
-    if let Some(cones) = v.get("cones").and_then(Value::as_array) {
-        for cone in cones {
-            let c = mat_of(cone, "C", n)?;
-            let d = vec_of(cone, "d")?;
-            if d.len() != c.nrows() || d.is_empty() {
-                return Err("a cone's `d` must match its `C` rows".into());
-            }
-            cone_dims.push(d.len());
-            for i in 0..c.nrows() {
-                c_rows.push(c.row(i).iter().copied().collect());
-            }
-            d_all.extend(d);
-        }
+    let k = k as usize;
+    if 2 * k > m_gen {
+        return Err(format!(
+            "`held_pairs` = {k} needs {} general rows, `m_gen` is {m_gen}",
+            2 * k
+        ));
     }
-    let mut qp = Qp::zeros(n, m_gen, 0, cone_dims);
-    qp.p.copy_from(&p);
-    qp.q.copy_from_slice(&q);
-    qp.ls = ls;
-    qp.g.copy_from(&g_all.rows(0, m_gen));
-    qp.h.copy_from_slice(&h_all[..m_gen]);
-    qp.lb.copy_from_slice(&lb);
-    qp.ub.copy_from_slice(&ub);
-    for (i, r) in c_rows.iter().enumerate() {
-        for (j, x) in r.iter().enumerate() {
-            qp.c[(i, j)] = *x;
-        }
-    }
-    qp.d.copy_from_slice(&d_all);
-    if let Some(k) = v.get("held_pairs").and_then(Value::as_u64) {
-        let k = k as usize;
-        if 2 * k > m_gen {
-            return Err(format!(
-                "`held_pairs` = {k} needs {} general rows, `m_gen` is {m_gen}",
-                2 * k
-            ));
-        }
-        qp.held_pairs = k;
-    }
-    let opt = |k: &str| v.get(k).map(|_| vec_of(v, k)).transpose();
+    Ok(Some(k))
+}
+
+/// The instance's keys this format does not know, kept to be written back.
+fn extra_keys(v: &Value) -> Map<String, Value> {
     let known = [
         "P",
         "q",
@@ -206,22 +272,14 @@ fn parse_instance(v: &Value) -> Result<Instance, String> {
         "solve_us",
         "held_pairs",
     ];
-    let extra = v
-        .as_object()
+    v.as_object()
         .map(|o| {
             o.iter()
                 .filter(|(k, _)| !known.contains(&k.as_str()))
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
         })
-        .unwrap_or_default();
-    Ok(Instance {
-        qp,
-        x_ref: opt("x_ref")?,
-        x: opt("x")?,
-        solve_us: v.get("solve_us").and_then(Value::as_f64),
-        extra,
-    })
+        .unwrap_or_default()
 }
 
 /// Reads a QP file: its `meta` object and its instances.
