@@ -133,6 +133,17 @@ pub struct TickOutcome {
     pub conflicting_tasks: Vec<String>,
 }
 
+/// A tick's solve as it goes: its status and the solver's words, the fallback's use,
+/// the level that failed, and the solve and extra assembly times (µs).
+struct Solve {
+    status: SolveStatus,
+    detail: String,
+    fallback: Option<FallbackUse>,
+    failed_level: Option<usize>,
+    solve_us: f64,
+    assembly_extra: f64,
+}
+
 struct Level {
     /// The scene's level number (levels without objective rows are skipped, so it can
     /// differ from the index).
@@ -484,6 +495,63 @@ impl Controller {
             Err(e) => return Err(e),
         }
         let t1 = Instant::now();
+        self.update_tasks()?;
+        self.assemble_shared();
+        let t2 = Instant::now();
+        let mut s = self.solve_levels(t2);
+        let (mut active_rows, mut max_violation) = if s.status == SolveStatus::Solved {
+            self.take_answer(sdot);
+            self.check(sdot)
+        } else {
+            sdot.fill(0.0);
+            self.task_active.fill(0);
+            (0, 0.0)
+        };
+        if s.status == SolveStatus::Solved && max_violation > self.config.check_tolerance {
+            (active_rows, max_violation) =
+                self.rescue_refused(&mut s, sdot, (active_rows, max_violation));
+        }
+        if s.status == SolveStatus::Solved && s.solve_us > self.config.max_solve_time * 1e6 {
+            let msg = format!(
+                "the solve took {:.1} us, over its budget of {:.1} us ([optimizer] max_solve_time)",
+                s.solve_us,
+                self.config.max_solve_time * 1e6
+            );
+            s.detail = msg.clone();
+            s.status = SolveStatus::OverBudget(msg);
+            sdot.fill(0.0);
+        }
+        if s.status != SolveStatus::Solved {
+            // Nothing of the answer is sent: no row is active at what is.
+            active_rows = 0;
+            self.task_active.fill(0);
+        }
+        let conflicting_tasks = match (&s.status, s.failed_level) {
+            (SolveStatus::Infeasible, Some(k)) => self.conflicting_tasks(k),
+            _ => Vec::new(),
+        };
+        if !conflicting_tasks.is_empty() {
+            s.detail = format!(
+                "{}; conflicting tasks: {}",
+                s.detail,
+                conflicting_tasks.join(", ")
+            );
+        }
+        Ok(TickOutcome {
+            status: s.status,
+            detail: s.detail,
+            kinematics_us: (t1 - t0).as_secs_f64() * 1e6,
+            assembly_us: (t2 - t1).as_secs_f64() * 1e6 + s.assembly_extra,
+            solve_us: s.solve_us,
+            active_rows,
+            max_violation,
+            fallback: s.fallback,
+            conflicting_tasks,
+        })
+    }
+
+    /// Every task's rows for this tick (each task sees its tool's operator input).
+    fn update_tasks(&mut self) -> Result<(), ControllerError> {
         for ((slot, rows), tool) in self
             .tasks
             .iter_mut()
@@ -501,14 +569,20 @@ impl Controller {
                     error,
                 })?;
         }
-        self.assemble_shared();
-        let t2 = Instant::now();
-        let mut solve_us = 0.0;
-        let mut assembly_extra = 0.0;
-        let mut status = SolveStatus::Solved;
-        let mut detail = String::new();
-        let mut fallback: Option<FallbackUse> = None;
-        let mut failed_level = None;
+        Ok(())
+    }
+
+    /// The levels assembled and solved in order (each level's fallback asked where its
+    /// primary fails), up to the first that fails. `t2`: when the shared assembly ended.
+    fn solve_levels(&mut self, t2: Instant) -> Solve {
+        let mut s = Solve {
+            status: SolveStatus::Solved,
+            detail: String::new(),
+            fallback: None,
+            failed_level: None,
+            solve_us: 0.0,
+            assembly_extra: 0.0,
+        };
         let n_levels = self.levels.len();
         for k in 0..n_levels {
             // Level 0's assembly starts where the shared assembly ended (one clock read
@@ -516,7 +590,7 @@ impl Controller {
             let ta = if k == 0 { t2 } else { Instant::now() };
             self.assemble_level(k);
             let tb = Instant::now();
-            assembly_extra += (tb - ta).as_secs_f64() * 1e6;
+            s.assembly_extra += (tb - ta).as_secs_f64() * 1e6;
             let level = &mut self.levels[k];
             let mut info = level.solver.solve(&level.qp, &mut level.x);
             let mut ok = solved_finite(&info.status, &level.x);
@@ -525,8 +599,8 @@ impl Controller {
                     let primary = format!("{}: {}", level.solver.name(), status_words(&info));
                     let info2 = fb.solve(&level.qp, &mut level.x);
                     ok = solved_finite(&info2.status, &level.x);
-                    if fallback.is_none() {
-                        fallback = Some(FallbackUse {
+                    if s.fallback.is_none() {
+                        s.fallback = Some(FallbackUse {
                             level: k,
                             primary,
                             solver: fb.name(),
@@ -536,20 +610,20 @@ impl Controller {
                     info = info2;
                 }
             }
-            solve_us += tb.elapsed().as_secs_f64() * 1e6;
+            s.solve_us += tb.elapsed().as_secs_f64() * 1e6;
             if !ok {
-                status = if info.status == SolveStatus::Solved {
+                s.status = if info.status == SolveStatus::Solved {
                     SolveStatus::Failed("non-finite answer".into())
                 } else {
                     info.status
                 };
-                detail = match &fallback {
+                s.detail = match &s.fallback {
                     Some(f) if f.level == k => {
                         format!("{} at level {k} (the primary, {})", info.detail, f.primary)
                     }
                     _ => format!("{} at level {k}", info.detail),
                 };
-                failed_level = Some(k);
+                s.failed_level = Some(k);
                 break;
             }
             // y = A x: the optimal task values that the levels below hold (the last level
@@ -560,95 +634,65 @@ impl Controller {
                 }
             }
         }
-        let (mut active_rows, mut max_violation) = if status == SolveStatus::Solved {
-            self.take_answer(sdot);
-            self.check(sdot)
-        } else {
-            sdot.fill(0.0);
-            self.task_active.fill(0);
-            (0, 0.0)
+        s
+    }
+
+    /// The row check refused the last level's answer (`checked`: its active rows and
+    /// largest violation): the fallback solves the same QP, unless the refused answer was
+    /// the fallback's own; without a rescue the tick fails. Returns the rows and violation
+    /// of the answer judged.
+    fn rescue_refused(
+        &mut self,
+        s: &mut Solve,
+        sdot: &mut DVector<f64>,
+        checked: (usize, f64),
+    ) -> (usize, f64) {
+        let (mut active_rows, mut max_violation) = checked;
+        let last = self.levels.len() - 1;
+        let tol = self.config.check_tolerance;
+        let used_fallback = s.fallback.as_ref().is_some_and(|f| f.level == last);
+        // Whose answer the refused figure belongs to.
+        let mut judged = match (&self.levels[last].fallback, used_fallback) {
+            (Some(fb), true) => fb.name(),
+            _ => self.levels[last].solver.name(),
         };
-        if status == SolveStatus::Solved && max_violation > self.config.check_tolerance {
-            let last = n_levels - 1;
-            let tol = self.config.check_tolerance;
-            let used_fallback = fallback.as_ref().is_some_and(|f| f.level == last);
-            // Whose answer the refused figure belongs to.
-            let mut judged = match (&self.levels[last].fallback, used_fallback) {
-                (Some(fb), true) => fb.name(),
-                _ => self.levels[last].solver.name(),
-            };
-            // The primary's answer is refused: the fallback solves the same QP (unless it is
-            // the fallback's own answer that was refused).
-            let mut rescued = false;
-            if !used_fallback {
-                let primary = format!("{judged}: {}", row_refusal(max_violation, tol));
-                let tb = Instant::now();
-                let level = &mut self.levels[last];
-                if let Some(fb) = &mut level.fallback {
-                    let info = fb.solve(&level.qp, &mut level.x);
-                    let name = fb.name();
-                    solve_us += tb.elapsed().as_secs_f64() * 1e6;
-                    if solved_finite(&info.status, &level.x) {
-                        self.take_answer(sdot);
-                        (active_rows, max_violation) = self.check(sdot);
-                        rescued = max_violation <= tol;
-                        judged = name;
+        // The primary's answer is refused: the fallback solves the same QP (unless it is
+        // the fallback's own answer that was refused).
+        let mut rescued = false;
+        if !used_fallback {
+            let primary = format!("{judged}: {}", row_refusal(max_violation, tol));
+            let tb = Instant::now();
+            let level = &mut self.levels[last];
+            if let Some(fb) = &mut level.fallback {
+                let info = fb.solve(&level.qp, &mut level.x);
+                let name = fb.name();
+                s.solve_us += tb.elapsed().as_secs_f64() * 1e6;
+                if solved_finite(&info.status, &level.x) {
+                    self.take_answer(sdot);
+                    (active_rows, max_violation) = self.check(sdot);
+                    rescued = max_violation <= tol;
+                    judged = name;
+                }
+                match &mut s.fallback {
+                    None => {
+                        s.fallback = Some(FallbackUse {
+                            level: last,
+                            primary,
+                            solver: name,
+                            rescued,
+                        })
                     }
-                    match &mut fallback {
-                        None => {
-                            fallback = Some(FallbackUse {
-                                level: last,
-                                primary,
-                                solver: name,
-                                rescued,
-                            })
-                        }
-                        Some(f) => f.rescued &= rescued,
-                    }
+                    Some(f) => f.rescued &= rescued,
                 }
             }
-            if !rescued {
-                let msg = format!("{judged} {}", row_refusal(max_violation, tol));
-                status = SolveStatus::Failed(msg.clone());
-                detail = format!("{CHECK_FAILED}: {msg}");
-                sdot.fill(0.0);
-            }
         }
-        if status == SolveStatus::Solved && solve_us > self.config.max_solve_time * 1e6 {
-            let msg = format!(
-                "the solve took {solve_us:.1} us, over its budget of {:.1} us ([optimizer] max_solve_time)",
-                self.config.max_solve_time * 1e6
-            );
-            detail = msg.clone();
-            status = SolveStatus::OverBudget(msg);
+        if !rescued {
+            let msg = format!("{judged} {}", row_refusal(max_violation, tol));
+            s.status = SolveStatus::Failed(msg.clone());
+            s.detail = format!("{CHECK_FAILED}: {msg}");
             sdot.fill(0.0);
         }
-        if status != SolveStatus::Solved {
-            // Nothing of the answer is sent: no row is active at what is.
-            active_rows = 0;
-            self.task_active.fill(0);
-        }
-        let conflicting_tasks = match (&status, failed_level) {
-            (SolveStatus::Infeasible, Some(k)) => self.conflicting_tasks(k),
-            _ => Vec::new(),
-        };
-        if !conflicting_tasks.is_empty() {
-            detail = format!(
-                "{detail}; conflicting tasks: {}",
-                conflicting_tasks.join(", ")
-            );
-        }
-        Ok(TickOutcome {
-            status,
-            detail,
-            kinematics_us: (t1 - t0).as_secs_f64() * 1e6,
-            assembly_us: (t2 - t1).as_secs_f64() * 1e6 + assembly_extra,
-            solve_us,
-            active_rows,
-            max_violation,
-            fallback,
-            conflicting_tasks,
-        })
+        (active_rows, max_violation)
     }
 
     /// ṡ ← the last level's answer, clamped into the bounds: a solver may return a rate
