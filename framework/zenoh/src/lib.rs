@@ -48,7 +48,7 @@ use crossbeam_channel::{Receiver, Sender, TrySendError};
 use fulcrum_core::{CommandFrame, OperatorCommand};
 use fulcrum_runtime::{ChangeEvent, ChangeRequest, ChangeSource, OperatingState, Record, Sink};
 use serde_json::{json, Value};
-use zenoh::bytes::Encoding;
+use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::Wait;
 
@@ -391,6 +391,33 @@ struct Outlets {
 }
 
 impl Outlets {
+    /// Declares the publishers under `prefix`, in the order of the fields.
+    fn declare(
+        session: &zenoh::Session,
+        prefix: &str,
+        tools: &[String],
+        counts: &Arc<Counts>,
+    ) -> Result<Self, String> {
+        let publisher = |topic: &str| -> Result<Publisher<'static>, String> {
+            session
+                .declare_publisher(format!("{prefix}/{topic}"))
+                .encoding(Encoding::APPLICATION_JSON)
+                .wait()
+                .map_err(|e| format!("zenoh: cannot declare {prefix}/{topic}: {e}"))
+        };
+        Ok(Outlets {
+            measured_cp: publisher("measured_cp")?,
+            tool_cp: tools
+                .iter()
+                .map(|t| publisher(&format!("{t}/measured_cp")))
+                .collect::<Result<_, _>>()?,
+            measured_js: publisher("measured_js")?,
+            operating_state: publisher("operating_state")?,
+            events: publisher("events")?,
+            counts: Arc::clone(counts),
+        })
+    }
+
     fn put(&self, p: &Publisher<'static>, v: &Value) {
         match p.put(v.to_string()).wait() {
             Ok(()) => self.counts.published.fetch_add(1, Ordering::Relaxed),
@@ -419,101 +446,216 @@ fn command_topics(
 ) -> Result<[Subscriber<()>; 2], String> {
     let holder = Arc::new(std::sync::Mutex::new(Holder::default()));
     let tool: Option<String> = tool.map(str::to_string);
-    let servo_cv = {
-        let (latest, ctx, holder, tool) = (
-            Arc::clone(latest),
-            Arc::clone(ctx),
-            Arc::clone(&holder),
-            tool.clone(),
-        );
-        let seq = AtomicU64::new(0);
-        session
-            .declare_subscriber(format!("{key}/servo_cv"))
-            .callback(move |sample| {
-                let counts = &ctx.counts;
-                counts.commands.fetch_add(1, Ordering::Relaxed);
-                let payload = sample.payload();
-                // Bounded before it is copied or read.
-                let read = if payload.len() > MAX_COMMAND_BYTES {
-                    Err(format!(
-                        "servo_cv: {} bytes, over {MAX_COMMAND_BYTES}",
-                        payload.len()
-                    ))
-                } else {
-                    parse_servo_cv(&payload.to_bytes(), ctx.frame)
-                };
-                let cmd = match read {
-                    Ok((console, cmd)) => {
-                        let lets_go = cmd.clutch || !cmd.deadman;
-                        let now = ctx.clock.elapsed().as_secs_f64();
-                        let held = holder
-                            .lock()
-                            .map_or(Ok(()), |mut h| h.command(&console, lets_go, now));
-                        if let Err((reason, tell)) = held {
-                            counts.other_consoles.fetch_add(1, Ordering::Relaxed);
-                            if tell {
-                                let holder = holder
-                                    .lock()
-                                    .ok()
-                                    .and_then(|h| h.console().map(str::to_string));
-                                let mut v = json!({"refused": "servo_cv", "console": console,
-                                    "holder": holder, "reason": reason});
-                                if let Some(t) = &tool {
-                                    v["tool"] = json!(t);
-                                }
-                                ctx.out.put(&ctx.out.events, &v);
-                            }
-                            return;
-                        }
-                        cmd
-                    }
-                    Err(_) => {
-                        counts.bad_commands.fetch_add(1, Ordering::Relaxed);
-                        // Unreadable: the runtime refuses a non-finite command and
-                        // holds, as it does for NaN.
-                        OperatorCommand::world([f64::NAN; 6])
-                    }
-                };
-                let n = seq.fetch_add(1, Ordering::Relaxed) + 1;
-                latest.store((n, cmd));
-            })
-            .wait()
-            .map_err(|e| format!("zenoh: cannot subscribe to {key}/servo_cv: {e}"))?
-    };
-    let take = {
-        let (holder, ctx) = (Arc::clone(&holder), Arc::clone(ctx));
-        session
-            .declare_subscriber(format!("{key}/take"))
-            .callback(move |sample| {
-                let payload = sample.payload();
-                let asked = if payload.len() > MAX_COMMAND_BYTES {
-                    Err(format!("take: {} bytes, over {MAX_COMMAND_BYTES}", payload.len()))
-                } else {
-                    parse_take(&payload.to_bytes())
-                };
-                let now = ctx.clock.elapsed().as_secs_f64();
-                let mut answer = match asked {
-                    Err(why) => json!({"take": null, "granted": false, "reason": why}),
-                    Ok(console) => match holder.lock() {
-                        Err(_) => json!({"take": console, "granted": false, "reason": "the bridge failed"}),
-                        Ok(mut h) => match h.take(&console, now, ctx.silence) {
-                            Ok(before) => {
-                                ctx.counts.handovers.fetch_add(1, Ordering::Relaxed);
-                                json!({"take": console, "granted": true, "from": before})
-                            }
-                            Err(why) => json!({"take": console, "granted": false, "reason": why}),
-                        },
-                    },
-                };
-                if let Some(t) = &tool {
-                    answer["tool"] = json!(t);
-                }
-                ctx.out.put(&ctx.out.events, &answer);
-            })
-            .wait()
-            .map_err(|e| format!("zenoh: cannot subscribe to {key}/take: {e}"))?
-    };
+    let servo_cv = servo_cv_topic(session, key, tool.clone(), latest, ctx, &holder)?;
+    let take = take_topic(session, key, tool, ctx, &holder)?;
     Ok([servo_cv, take])
+}
+
+/// The holder of one stream, shared by its `servo_cv` and `take` subscribers.
+type SharedHolder = Arc<std::sync::Mutex<Holder>>;
+
+/// `<key>/servo_cv`: each command its holder sends, or a NaN one for an unreadable
+/// message, into `latest` with its sequence number.
+fn servo_cv_topic(
+    session: &zenoh::Session,
+    key: &str,
+    tool: Option<String>,
+    latest: &Latest,
+    ctx: &Arc<Context>,
+    holder: &SharedHolder,
+) -> Result<Subscriber<()>, String> {
+    let (latest, ctx, holder) = (Arc::clone(latest), Arc::clone(ctx), Arc::clone(holder));
+    let seq = AtomicU64::new(0);
+    session
+        .declare_subscriber(format!("{key}/servo_cv"))
+        .callback(move |sample| {
+            ctx.counts.commands.fetch_add(1, Ordering::Relaxed);
+            let Some(cmd) = servo_cv_command(sample.payload(), &ctx, &holder, tool.as_deref())
+            else {
+                return;
+            };
+            let n = seq.fetch_add(1, Ordering::Relaxed) + 1;
+            latest.store((n, cmd));
+        })
+        .wait()
+        .map_err(|e| format!("zenoh: cannot subscribe to {key}/servo_cv: {e}"))
+}
+
+/// The command a `servo_cv` message carries: `None` when another console holds the
+/// robot (counted, and told on `events` when [`Holder::command`] says so).
+fn servo_cv_command(
+    payload: &ZBytes,
+    ctx: &Context,
+    holder: &SharedHolder,
+    tool: Option<&str>,
+) -> Option<OperatorCommand> {
+    let counts = &ctx.counts;
+    // Bounded before it is copied or read.
+    let read = if payload.len() > MAX_COMMAND_BYTES {
+        Err(format!(
+            "servo_cv: {} bytes, over {MAX_COMMAND_BYTES}",
+            payload.len()
+        ))
+    } else {
+        parse_servo_cv(&payload.to_bytes(), ctx.frame)
+    };
+    match read {
+        Ok((console, cmd)) => {
+            let lets_go = cmd.clutch || !cmd.deadman;
+            let now = ctx.clock.elapsed().as_secs_f64();
+            let held = holder
+                .lock()
+                .map_or(Ok(()), |mut h| h.command(&console, lets_go, now));
+            if let Err((reason, tell)) = held {
+                counts.other_consoles.fetch_add(1, Ordering::Relaxed);
+                if tell {
+                    let holder = holder
+                        .lock()
+                        .ok()
+                        .and_then(|h| h.console().map(str::to_string));
+                    let mut v = json!({"refused": "servo_cv", "console": console,
+                        "holder": holder, "reason": reason});
+                    if let Some(t) = tool {
+                        v["tool"] = json!(t);
+                    }
+                    ctx.out.put(&ctx.out.events, &v);
+                }
+                return None;
+            }
+            Some(cmd)
+        }
+        Err(_) => {
+            counts.bad_commands.fetch_add(1, Ordering::Relaxed);
+            // Unreadable: the runtime refuses a non-finite command and
+            // holds, as it does for NaN.
+            Some(OperatorCommand::world([f64::NAN; 6]))
+        }
+    }
+}
+
+/// `<key>/take`: each request answered on `events`, granted or refused.
+fn take_topic(
+    session: &zenoh::Session,
+    key: &str,
+    tool: Option<String>,
+    ctx: &Arc<Context>,
+    holder: &SharedHolder,
+) -> Result<Subscriber<()>, String> {
+    let (holder, ctx) = (Arc::clone(holder), Arc::clone(ctx));
+    session
+        .declare_subscriber(format!("{key}/take"))
+        .callback(move |sample| {
+            let mut answer = take_answer(sample.payload(), &ctx, &holder);
+            if let Some(t) = &tool {
+                answer["tool"] = json!(t);
+            }
+            ctx.out.put(&ctx.out.events, &answer);
+        })
+        .wait()
+        .map_err(|e| format!("zenoh: cannot subscribe to {key}/take: {e}"))
+}
+
+/// What a `take` message is answered: granted (and from whom), or why not.
+fn take_answer(payload: &ZBytes, ctx: &Context, holder: &SharedHolder) -> Value {
+    let asked = if payload.len() > MAX_COMMAND_BYTES {
+        Err(format!(
+            "take: {} bytes, over {MAX_COMMAND_BYTES}",
+            payload.len()
+        ))
+    } else {
+        parse_take(&payload.to_bytes())
+    };
+    let now = ctx.clock.elapsed().as_secs_f64();
+    match asked {
+        Err(why) => json!({"take": null, "granted": false, "reason": why}),
+        Ok(console) => match holder.lock() {
+            Err(_) => json!({"take": console, "granted": false, "reason": "the bridge failed"}),
+            Ok(mut h) => match h.take(&console, now, ctx.silence) {
+                Ok(before) => {
+                    ctx.counts.handovers.fetch_add(1, Ordering::Relaxed);
+                    json!({"take": console, "granted": true, "from": before})
+                }
+                Err(why) => json!({"take": console, "granted": false, "reason": why}),
+            },
+        },
+    }
+}
+
+/// Refuses an endpoint the scene checks refuse, and a scene or tool name that cannot be
+/// part of a Zenoh key.
+fn check_names(scene: &str, endpoints: &Endpoints, tools: &[String]) -> Result<(), String> {
+    for e in endpoints.listen.iter().chain(&endpoints.connect) {
+        fulcrum_host::scene::check_endpoint(e)?;
+    }
+    for name in std::iter::once(scene).chain(tools.iter().map(String::as_str)) {
+        if name.is_empty() || name.contains(['/', '*', '$', '?', '#']) {
+            return Err(format!(
+                "name `{name}` cannot be part of a Zenoh key (no `/`, `*`, `$`, `?`, `#`)"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The command streams' keys, each with its tool: one under `prefix` without tools.
+fn streams_of<'a>(prefix: &str, tools: &'a [String]) -> Vec<(String, Option<&'a str>)> {
+    if tools.is_empty() {
+        vec![(prefix.to_string(), None)]
+    } else {
+        tools
+            .iter()
+            .map(|t| (format!("{prefix}/{t}"), Some(t.as_str())))
+            .collect()
+    }
+}
+
+/// `<prefix>/set`: each readable change into `tx` for the next tick; the others refused on
+/// `events`.
+fn set_topic(
+    session: &zenoh::Session,
+    prefix: &str,
+    counts: &Arc<Counts>,
+    out: &Arc<Outlets>,
+    tx: Sender<ChangeRequest>,
+) -> Result<Subscriber<()>, String> {
+    let (counts, out) = (Arc::clone(counts), Arc::clone(out));
+    session
+        .declare_subscriber(format!("{prefix}/set"))
+        .callback(move |sample| {
+            counts.sets.fetch_add(1, Ordering::Relaxed);
+            let payload = sample.payload();
+            if payload.len() > MAX_SET_BYTES {
+                counts.bad_sets.fetch_add(1, Ordering::Relaxed);
+                let why = format!("set: {} bytes, over {MAX_SET_BYTES}", payload.len());
+                out.put(&out.events, &json!({"applied": false, "reason": why}));
+                return;
+            }
+            let bytes = payload.to_bytes();
+            if let Some(why) = set_refusal(&bytes, &tx) {
+                counts.bad_sets.fetch_add(1, Ordering::Relaxed);
+                let request = String::from_utf8_lossy(&bytes).into_owned();
+                out.put(
+                    &out.events,
+                    &json!({"applied": false, "reason": why, "request": request}),
+                );
+            }
+        })
+        .wait()
+        .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/set: {e}"))
+}
+
+/// Queues a `set` request for the next tick, or says why not.
+fn set_refusal(bytes: &[u8], tx: &Sender<ChangeRequest>) -> Option<String> {
+    match parse_set(bytes) {
+        Ok(req) => match tx.try_send(req) {
+            Ok(()) => None,
+            Err(TrySendError::Full(_)) => Some(format!(
+                "{SET_QUEUE} changes already wait for the next tick"
+            )),
+            Err(TrySendError::Disconnected(_)) => Some("the run has ended".to_string()),
+        },
+        Err(why) => Some(why),
+    }
 }
 
 impl Bridge {
@@ -529,16 +671,7 @@ impl Bridge {
         silence: f64,
         tools: &[String],
     ) -> Result<Self, String> {
-        for e in endpoints.listen.iter().chain(&endpoints.connect) {
-            fulcrum_host::scene::check_endpoint(e)?;
-        }
-        for name in std::iter::once(scene).chain(tools.iter().map(String::as_str)) {
-            if name.is_empty() || name.contains(['/', '*', '$', '?', '#']) {
-                return Err(format!(
-                    "name `{name}` cannot be part of a Zenoh key (no `/`, `*`, `$`, `?`, `#`)"
-                ));
-            }
-        }
+        check_names(scene, endpoints, tools)?;
         let session = zenoh::open(config(endpoints)?).wait().map_err(|e| {
             format!(
                 "zenoh: cannot open a session on listen {:?} connect {:?}: {e}",
@@ -547,24 +680,7 @@ impl Bridge {
         })?;
         let prefix = format!("fulcrum/{scene}");
         let counts = Arc::new(Counts::default());
-        let publisher = |topic: &str| -> Result<Publisher<'static>, String> {
-            session
-                .declare_publisher(format!("{prefix}/{topic}"))
-                .encoding(Encoding::APPLICATION_JSON)
-                .wait()
-                .map_err(|e| format!("zenoh: cannot declare {prefix}/{topic}: {e}"))
-        };
-        let out = Arc::new(Outlets {
-            measured_cp: publisher("measured_cp")?,
-            tool_cp: tools
-                .iter()
-                .map(|t| publisher(&format!("{t}/measured_cp")))
-                .collect::<Result<_, _>>()?,
-            measured_js: publisher("measured_js")?,
-            operating_state: publisher("operating_state")?,
-            events: publisher("events")?,
-            counts: Arc::clone(&counts),
-        });
+        let out = Arc::new(Outlets::declare(&session, &prefix, tools, &counts)?);
         let ctx = Arc::new(Context {
             counts: Arc::clone(&counts),
             out: Arc::clone(&out),
@@ -572,62 +688,16 @@ impl Bridge {
             silence,
             clock: std::time::Instant::now(),
         });
-        let streams: Vec<(String, Option<&str>)> = if tools.is_empty() {
-            vec![(prefix.clone(), None)]
-        } else {
-            tools
-                .iter()
-                .map(|t| (format!("{prefix}/{t}"), Some(t.as_str())))
-                .collect()
-        };
         let mut latest = Vec::new();
         let mut subscribers = Vec::new();
-        for (key, tool) in &streams {
+        for (key, tool) in &streams_of(&prefix, tools) {
             let cell: Latest = fulcrum_input::latest_cell();
             subscribers.extend(command_topics(&session, key, *tool, &cell, &ctx)?);
             latest.push(cell);
         }
         let (tx, rx): (Sender<ChangeRequest>, Receiver<ChangeRequest>) =
             crossbeam_channel::bounded(SET_QUEUE);
-        let set = {
-            let (counts, out) = (Arc::clone(&counts), Arc::clone(&out));
-            session
-                .declare_subscriber(format!("{prefix}/set"))
-                .callback(move |sample| {
-                    counts.sets.fetch_add(1, Ordering::Relaxed);
-                    let payload = sample.payload();
-                    if payload.len() > MAX_SET_BYTES {
-                        counts.bad_sets.fetch_add(1, Ordering::Relaxed);
-                        let why = format!("set: {} bytes, over {MAX_SET_BYTES}", payload.len());
-                        out.put(&out.events, &json!({"applied": false, "reason": why}));
-                        return;
-                    }
-                    let bytes = payload.to_bytes();
-                    let refused = match parse_set(&bytes) {
-                        Ok(req) => match tx.try_send(req) {
-                            Ok(()) => None,
-                            Err(TrySendError::Full(_)) => Some(format!(
-                                "{SET_QUEUE} changes already wait for the next tick"
-                            )),
-                            Err(TrySendError::Disconnected(_)) => {
-                                Some("the run has ended".to_string())
-                            }
-                        },
-                        Err(why) => Some(why),
-                    };
-                    if let Some(why) = refused {
-                        counts.bad_sets.fetch_add(1, Ordering::Relaxed);
-                        let request = String::from_utf8_lossy(&bytes).into_owned();
-                        out.put(
-                            &out.events,
-                            &json!({"applied": false, "reason": why, "request": request}),
-                        );
-                    }
-                })
-                .wait()
-                .map_err(|e| format!("zenoh: cannot subscribe to {prefix}/set: {e}"))?
-        };
-        subscribers.push(set);
+        subscribers.push(set_topic(&session, &prefix, &counts, &out, tx)?);
         Ok(Bridge {
             session,
             prefix,
