@@ -182,22 +182,25 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    let r = match cli.command {
+    match run_command(cli.command) {
+        Ok(code) => ExitCode::from(code),
+        Err(msg) => {
+            errln!("{msg}");
+            ExitCode::from(lifecycle::exit::REFUSED)
+        }
+    }
+}
+
+/// Runs a subcommand: its exit code, or why it refused.
+fn run_command(command: Command) -> Result<u8, String> {
+    match command {
         Command::Plugins { describe, path } => cmd_plugins(describe, path).map(|()| 0),
         Command::New {
             kind,
             name,
             path,
             api,
-        } => new::new_plugin(&kind, &name, &path, api.as_deref()).map(|root| {
-            outln!("wrote {}", root.display());
-            outln!(
-                "next: cd {} && cargo build && fulcrum plugins --path {}",
-                root.display(),
-                root.join("target/debug").display()
-            );
-            0
-        }),
+        } => cmd_new(&kind, &name, &path, api.as_deref()),
         Command::Check { scene } => cmd_check(scene).map(|()| 0),
         Command::Kinematics {
             scene,
@@ -221,22 +224,18 @@ fn main() -> ExitCode {
             out,
             duration,
             no_plots,
-        } => (|| {
+        } => {
             let duration = duration
                 .map(|d| lifecycle::parse_duration(&d))
                 .transpose()?;
-            signals::install();
-            let opts = RunOptions {
+            cmd_teleop(RunOptions {
                 out,
                 duration,
                 no_plots,
                 realtime: true,
                 ..RunOptions::new(scene)
-            };
-            let mut keyboard = Keyboard::default();
-            lifecycle::run(&opts, Some(&mut keyboard), &mut Stdio)
-                .map(|outcome| lifecycle::exit_code(&outcome))
-        })(),
+            })
+        }
         Command::Run {
             scene,
             out,
@@ -246,14 +245,12 @@ fn main() -> ExitCode {
             no_plots,
             solver,
             realtime,
-        } => (|| {
+        } => {
             let duration = duration
                 .map(|d| lifecycle::parse_duration(&d))
                 .transpose()?;
             let ticks = ticks.map(|t| parse_tick_range(&t)).transpose()?;
-            // From here a signal is a request to stop in a controlled way.
-            signals::install();
-            let opts = RunOptions {
+            cmd_run(RunOptions {
                 out,
                 duration,
                 dump_qp,
@@ -262,37 +259,68 @@ fn main() -> ExitCode {
                 solver,
                 realtime,
                 ..RunOptions::new(scene)
-            };
-            lifecycle::run(&opts, None, &mut Stdio).map(|outcome| lifecycle::exit_code(&outcome))
-        })(),
+            })
+        }
         Command::Report {
             input,
             out,
             no_plots,
             no_repair,
-        } => fulcrum_report::from_log::report(&input, out.as_deref(), no_plots, !no_repair).map(
-            |(path, r)| {
-                print_log_report(&path, &r);
-                let found = fulcrum_report::from_log::findings(&r);
-                for line in &found.notes {
-                    outln!("  {line}");
-                }
-                for line in &found.warnings {
-                    errln!("{line}");
-                }
-                found.exit_code
-            },
-        ),
+        } => cmd_report(&input, out.as_deref(), no_plots, no_repair),
         Command::Qp { file, solver, json } => qp::cmd_qp(&file, &solver, json).map(|()| 0),
         Command::Bench { scene, ticks, json } => bench::cmd_bench(&scene, ticks, json).map(|()| 0),
-    };
-    match r {
-        Ok(code) => ExitCode::from(code),
-        Err(msg) => {
-            errln!("{msg}");
-            ExitCode::from(lifecycle::exit::REFUSED)
-        }
     }
+}
+
+fn cmd_new(
+    kind: &str,
+    name: &str,
+    path: &std::path::Path,
+    api: Option<&std::path::Path>,
+) -> Result<u8, String> {
+    new::new_plugin(kind, name, path, api).map(|root| {
+        outln!("wrote {}", root.display());
+        outln!(
+            "next: cd {} && cargo build && fulcrum plugins --path {}",
+            root.display(),
+            root.join("target/debug").display()
+        );
+        0
+    })
+}
+
+/// Drives the scene from the keyboard, in real time.
+fn cmd_teleop(opts: RunOptions) -> Result<u8, String> {
+    signals::install();
+    let mut keyboard = Keyboard::default();
+    lifecycle::run(&opts, Some(&mut keyboard), &mut Stdio)
+        .map(|outcome| lifecycle::exit_code(&outcome))
+}
+
+fn cmd_run(opts: RunOptions) -> Result<u8, String> {
+    // From here a signal is a request to stop in a controlled way.
+    signals::install();
+    lifecycle::run(&opts, None, &mut Stdio).map(|outcome| lifecycle::exit_code(&outcome))
+}
+
+/// Re-makes a run's report from its log; the exit code says what the findings found.
+fn cmd_report(
+    input: &std::path::Path,
+    out: Option<&std::path::Path>,
+    no_plots: bool,
+    no_repair: bool,
+) -> Result<u8, String> {
+    fulcrum_report::from_log::report(input, out, no_plots, !no_repair).map(|(path, r)| {
+        print_log_report(&path, &r);
+        let found = fulcrum_report::from_log::findings(&r);
+        for line in &found.notes {
+            outln!("  {line}");
+        }
+        for line in &found.warnings {
+            errln!("{line}");
+        }
+        found.exit_code
+    })
 }
 
 /// Parses `A..B`.
