@@ -22,61 +22,9 @@ fn stats(v: &mut [f64]) -> Value {
 /// Runs the command.
 pub fn cmd_bench(path: &Path, ticks: u64, json_out: bool) -> Result<(), String> {
     let probe = Scene::load(path).map_err(|e| e.to_string())?;
-    let has_cones = {
-        let mut reg = Registry::new();
-        let b = build(&probe, &mut reg).map_err(|e| e.to_string())?;
-        b.controller.level_qps().iter().any(|q| q.has_cones())
-    };
-    let solvers: &[&str] = if has_cones {
-        &["clarabel"]
-    } else {
-        &["dense", "clarabel"]
-    };
     let mut out = Map::new();
-    for &solver in solvers {
-        let mut scene = probe.clone();
-        scene.optimizer.solver.0 = solver.to_string();
-        let mut reg = Registry::new();
-        let mut b = build(&scene, &mut reg).map_err(|e| e.to_string())?;
-        let dt = b.optimizer.dt;
-        let n_ticks = ticks.min(((b.optimizer.duration / dt).round() as u64).max(1));
-        let mut q = b.start.clone();
-        b.controller.start(&q).map_err(|e| e.to_string())?;
-        let mut sdot = DVector::zeros(q.len());
-        let (mut kin, mut asm, mut sol, mut tot) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut failed = 0u64;
-        for k in 0..n_ticks {
-            let t0 = Instant::now();
-            let o = b
-                .controller
-                .tick(&q, k as f64 * dt, k, &mut sdot)
-                .map_err(|e| format!("tick {k}: {e}"))?;
-            let total = t0.elapsed().as_secs_f64() * 1e6;
-            if o.status != fulcrum_core::SolveStatus::Solved {
-                failed += 1;
-            }
-            for (qi, v) in q.iter_mut().zip(sdot.iter()) {
-                *qi += v * dt;
-            }
-            // The first ticks set solvers up (and warm their caches): not steady state.
-            if k >= 10.min(n_ticks / 2) {
-                kin.push(o.kinematics_us);
-                asm.push(o.assembly_us);
-                sol.push(o.solve_us);
-                tot.push(total);
-            }
-        }
-        out.insert(
-            solver.to_string(),
-            json!({
-                "ticks": tot.len(),
-                "failed_solves": failed,
-                "tick_us": stats(&mut tot),
-                "kinematics_us": stats(&mut kin),
-                "assembly_us": stats(&mut asm),
-                "solve_us": stats(&mut sol),
-            }),
-        );
+    for &solver in solvers_for(&probe)? {
+        out.insert(solver.to_string(), bench_solver(&probe, solver, ticks)?);
     }
     let name = probe.name.clone();
     let report = json!({
@@ -91,6 +39,71 @@ pub fn cmd_bench(path: &Path, ticks: u64, json_out: bool) -> Result<(), String> 
         );
         return Ok(());
     }
+    print_table(&name, &report);
+    Ok(())
+}
+
+/// The solvers that can take the scene: the dense one only without cones.
+fn solvers_for(probe: &Scene) -> Result<&'static [&'static str], String> {
+    let has_cones = {
+        let mut reg = Registry::new();
+        let b = build(probe, &mut reg).map_err(|e| e.to_string())?;
+        b.controller.level_qps().iter().any(|q| q.has_cones())
+    };
+    Ok(if has_cones {
+        &["clarabel"]
+    } else {
+        &["dense", "clarabel"]
+    })
+}
+
+/// The scene's ticks with `solver`, over a kinematic simulation: the count of steady ticks,
+/// of failed solves, and the statistics of each part of the tick.
+fn bench_solver(probe: &Scene, solver: &str, ticks: u64) -> Result<Value, String> {
+    let mut scene = probe.clone();
+    scene.optimizer.solver.0 = solver.to_string();
+    let mut reg = Registry::new();
+    let mut b = build(&scene, &mut reg).map_err(|e| e.to_string())?;
+    let dt = b.optimizer.dt;
+    let n_ticks = ticks.min(((b.optimizer.duration / dt).round() as u64).max(1));
+    let mut q = b.start.clone();
+    b.controller.start(&q).map_err(|e| e.to_string())?;
+    let mut sdot = DVector::zeros(q.len());
+    let (mut kin, mut asm, mut sol, mut tot) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut failed = 0u64;
+    for k in 0..n_ticks {
+        let t0 = Instant::now();
+        let o = b
+            .controller
+            .tick(&q, k as f64 * dt, k, &mut sdot)
+            .map_err(|e| format!("tick {k}: {e}"))?;
+        let total = t0.elapsed().as_secs_f64() * 1e6;
+        if o.status != fulcrum_core::SolveStatus::Solved {
+            failed += 1;
+        }
+        for (qi, v) in q.iter_mut().zip(sdot.iter()) {
+            *qi += v * dt;
+        }
+        // The first ticks set solvers up (and warm their caches): not steady state.
+        if k >= 10.min(n_ticks / 2) {
+            kin.push(o.kinematics_us);
+            asm.push(o.assembly_us);
+            sol.push(o.solve_us);
+            tot.push(total);
+        }
+    }
+    Ok(json!({
+        "ticks": tot.len(),
+        "failed_solves": failed,
+        "tick_us": stats(&mut tot),
+        "kinematics_us": stats(&mut kin),
+        "assembly_us": stats(&mut asm),
+        "solve_us": stats(&mut sol),
+    }))
+}
+
+/// The report as a table: a line per solver, median / p99 of each part.
+fn print_table(name: &str, report: &Value) {
     outln!(
         "scene {name}: optimizer tick, µs ({} build; median / p99)",
         report["build"].as_str().unwrap_or("")
@@ -120,7 +133,6 @@ pub fn cmd_bench(path: &Path, ticks: u64, json_out: bool) -> Result<(), String> 
             cell("tick_us")
         );
     }
-    Ok(())
 }
 
 /// The value at fraction `p` of a sorted sample (nearest rank; 0 for none).
