@@ -377,14 +377,8 @@ impl Console {
 
 fn key_loop(done: &AtomicBool, keys: &Keys<'_>, linear: f64, angular: f64, stop: &AtomicI32) {
     let mut seq = 0u64;
-    let mut clutch = false;
-    let mut last: Option<(Instant, [f64; 6])> = None;
+    let mut drive = Driving::default();
     let mut buf = [0u8; 64];
-    let say = |text: String| {
-        if let Ok(mut l) = keys.last_change.lock() {
-            *l = text;
-        }
-    };
     while !done.load(Ordering::Acquire) {
         // SAFETY: reads into a local buffer from standard input (non-blocking: VMIN = 0).
         let n = unsafe { libc::read(0, buf.as_mut_ptr().cast(), buf.len()) };
@@ -397,58 +391,98 @@ fn key_loop(done: &AtomicBool, keys: &Keys<'_>, linear: f64, angular: f64, stop:
                 stop.store(fulcrum_runtime::STOP_BY_OPERATOR, Ordering::Release);
                 return;
             }
-            if let Some(line) = prompt.as_mut() {
-                match k {
-                    b'\r' | b'\n' => {
-                        let text = std::mem::take(line);
-                        *prompt = None;
-                        match parse_prompt(&text) {
-                            Ok(req) => {
-                                if keys.changes.try_send(req).is_err() {
-                                    say("change REFUSED: too many changes waiting".into());
-                                } else {
-                                    say(format!("change sent: {text}"));
-                                }
-                            }
-                            Err(why) => say(format!("change REFUSED: {why}")),
-                        }
-                    }
-                    0x1b => *prompt = None,
-                    0x7f | 0x08 => {
-                        line.pop();
-                    }
-                    k if (0x20..0x7f).contains(&k) && line.len() < 200 => line.push(k as char),
-                    _ => {}
-                }
+            if prompt.is_some() {
+                prompt_key(keys, &mut prompt, k);
                 continue;
             }
-            match k {
-                b'q' | b'Q' => {
-                    stop.store(fulcrum_runtime::STOP_BY_OPERATOR, Ordering::Release);
-                    return;
-                }
-                b':' => {
-                    *prompt = Some(String::new());
-                    last = None;
-                }
-                b' ' => clutch = !clutch,
-                b'\t' => {
-                    let n = keys.cells.len();
-                    let next = (keys.selected.load(Ordering::Acquire) + 1) % n;
-                    keys.selected.store(next, Ordering::Release);
-                    // A switch stops the motion the last key started.
-                    last = None;
-                }
-                k => {
-                    if let Some(d) = key_direction(k) {
-                        last = Some((Instant::now(), d));
-                    }
-                }
+            if drive.key(keys, &mut prompt, k) {
+                stop.store(fulcrum_runtime::STOP_BY_OPERATOR, Ordering::Release);
+                return;
             }
         }
         let typing = prompt.is_some();
         drop(prompt);
-        let twist = match last {
+        let twist = drive.twist(typing, linear, angular);
+        seq += 1;
+        send(keys, seq, twist, drive.clutch);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+impl Keys<'_> {
+    /// Shows `text` as the last change's outcome.
+    fn say(&self, text: String) {
+        if let Ok(mut l) = self.last_change.lock() {
+            *l = text;
+        }
+    }
+}
+
+/// A key typed into the open prompt: Enter sends the change, Esc closes it.
+fn prompt_key(keys: &Keys<'_>, prompt: &mut Option<String>, k: u8) {
+    let Some(line) = prompt.as_mut() else {
+        return;
+    };
+    match k {
+        b'\r' | b'\n' => {
+            let text = std::mem::take(line);
+            *prompt = None;
+            match parse_prompt(&text) {
+                Ok(req) => {
+                    if keys.changes.try_send(req).is_err() {
+                        keys.say("change REFUSED: too many changes waiting".into());
+                    } else {
+                        keys.say(format!("change sent: {text}"));
+                    }
+                }
+                Err(why) => keys.say(format!("change REFUSED: {why}")),
+            }
+        }
+        0x1b => *prompt = None,
+        0x7f | 0x08 => {
+            line.pop();
+        }
+        k if (0x20..0x7f).contains(&k) && line.len() < 200 => line.push(k as char),
+        _ => {}
+    }
+}
+
+/// The operator's clutch and the last direction key, with when it was pressed.
+#[derive(Default)]
+struct Driving {
+    clutch: bool,
+    last: Option<(Instant, [f64; 6])>,
+}
+
+impl Driving {
+    /// A key typed with the prompt closed; `true` when it quits.
+    fn key(&mut self, keys: &Keys<'_>, prompt: &mut Option<String>, k: u8) -> bool {
+        match k {
+            b'q' | b'Q' => return true,
+            b':' => {
+                *prompt = Some(String::new());
+                self.last = None;
+            }
+            b' ' => self.clutch = !self.clutch,
+            b'\t' => {
+                let n = keys.cells.len();
+                let next = (keys.selected.load(Ordering::Acquire) + 1) % n;
+                keys.selected.store(next, Ordering::Release);
+                // A switch stops the motion the last key started.
+                self.last = None;
+            }
+            k => {
+                if let Some(d) = key_direction(k) {
+                    self.last = Some((Instant::now(), d));
+                }
+            }
+        }
+        false
+    }
+
+    /// The twist of the last direction key while it is held (zero while typing).
+    fn twist(&self, typing: bool, linear: f64, angular: f64) -> [f64; 6] {
+        match self.last {
             Some((at, d)) if at.elapsed() <= HOLD && !typing => [
                 d[0] * linear,
                 d[1] * linear,
@@ -458,22 +492,24 @@ fn key_loop(done: &AtomicBool, keys: &Keys<'_>, linear: f64, angular: f64, stop:
                 d[5] * angular,
             ],
             _ => [0.0; 6],
-        };
-        seq += 1;
-        let selected = keys.selected.load(Ordering::Acquire);
-        for (k, cell) in keys.cells.iter().enumerate() {
-            // The tools not selected are sent zero twist: their operator is there, holding.
-            cell.store((
-                seq,
-                OperatorCommand {
-                    twist: if k == selected { twist } else { [0.0; 6] },
-                    frame: CommandFrame::World,
-                    clutch,
-                    deadman: true,
-                },
-            ));
         }
-        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Stores command `seq` in every tool's cell: `twist` for the selected tool.
+fn send(keys: &Keys<'_>, seq: u64, twist: [f64; 6], clutch: bool) {
+    let selected = keys.selected.load(Ordering::Acquire);
+    for (k, cell) in keys.cells.iter().enumerate() {
+        // The tools not selected are sent zero twist: their operator is there, holding.
+        cell.store((
+            seq,
+            OperatorCommand {
+                twist: if k == selected { twist } else { [0.0; 6] },
+                frame: CommandFrame::World,
+                clutch,
+                deadman: true,
+            },
+        ));
     }
 }
 
