@@ -482,52 +482,8 @@ impl Servo {
                 held: true,
             };
         }
-        let read = self
-            .backend
-            .read(t, dt, &mut self.pos[..n], &mut self.vel[..n]);
-        let mut fresh = match read {
-            Err(e) => {
-                let msg = format!("backend `{}`: hardware fault: {e}", self.backend.name());
-                self.raise(t, msg);
-                false
-            }
-            Ok(f) => f,
-        };
-        // Frozen data (reliability row 3): the same reading on every channel, bit for
-        // bit, for `frozen_timeout`, while the setpoint moved by more than half a tracking
-        // tolerance on some joint, is silence. At rest a reading legitimately repeats, and
-        // so does a working encoder during a slow motion (until the motion passes one
-        // count); but any encoder fine enough to servo with changes within half the
-        // tracking tolerance. (A segment that moves is needed to start counting.)
-        let moving = segment.sdot[..n].iter().any(|v| *v != 0.0);
-        let same = self.have_prev
-            && self.pos[..n]
-                .iter()
-                .zip(&self.prev_pos[..n])
-                .all(|(a, b)| a.to_bits() == b.to_bits())
-            && self.vel[..n]
-                .iter()
-                .zip(&self.prev_vel[..n])
-                .all(|(a, b)| a.to_bits() == b.to_bits());
-        let mut frozen_for = None;
-        if fresh && same && (moving || self.frozen_since.is_some()) {
-            if self.frozen_since.is_none() {
-                self.frozen_since = Some(t);
-                self.frozen_setpoint = self.setpoint;
-            }
-            let since = self.frozen_since.unwrap_or(t);
-            let moved = (0..n).any(|j| {
-                (self.setpoint[j] - self.frozen_setpoint[j]).abs()
-                    > 0.5 * self.config.tracking_tolerance[j]
-            });
-            if moved && t - since >= self.config.frozen_timeout - 1e-9 {
-                fresh = false;
-                self.frozen_cycles += 1;
-                frozen_for = Some(t - since);
-            }
-        } else if fresh {
-            self.frozen_since = None;
-        }
+        let fresh = self.read_backend(t, dt);
+        let (fresh, frozen_for) = self.check_frozen(t, segment, fresh);
         self.prev_vel = self.vel;
         if self.state == OperatingState::Fault {
             self.zero_motion();
@@ -539,48 +495,7 @@ impl Servo {
             };
         }
         if !fresh {
-            // A silent backend: hold the last command; past the time-out, FAULT.
-            self.silent += 1;
-            self.stale_cycles += 1;
-            // Measured on the run's clock: a read that blocks for its own time-out makes a
-            // cycle longer than dt, and counting cycles would under-state the silence.
-            if self.silent_since.is_nan() {
-                // From the cycle before this one (the backend had its period to answer),
-                // but not before the last fresh reading.
-                self.silent_since = (t - dt).max(self.last_fresh_t);
-            }
-            // Frozen data is silence since the reading stopped changing.
-            let silent_time = match frozen_for {
-                Some(f) => f,
-                None => t - self.silent_since,
-            };
-            if silent_time >= self.config.silent_timeout - 1e-9 {
-                let msg = match frozen_for {
-                    Some(f) => format!(
-                        "backend `{}`: data frozen: the same reading on every channel for {:.1} ms while the setpoint moved by more than half its tracking tolerance, over its {:.1} ms time-out",
-                        self.backend.name(),
-                        f * 1e3,
-                        self.config.frozen_timeout * 1e3
-                    ),
-                    None => format!(
-                        "backend `{}` silent for {:.1} ms ({} cycles without fresh data), over its {:.1} ms time-out",
-                        self.backend.name(),
-                        silent_time * 1e3,
-                        self.silent,
-                        self.config.silent_timeout * 1e3
-                    ),
-                };
-                self.raise(t, msg);
-                self.zero_motion();
-            } else {
-                self.cmd = self.last_cmd;
-            }
-            self.write(t);
-            return ServoSample {
-                state: self.state,
-                fresh,
-                held: self.silent >= self.config.silent_hold_cycles,
-            };
+            return self.hold_silent(t, dt, frozen_for, fresh);
         }
         let resumed_after_hold = self.silent >= self.config.silent_hold_cycles;
         self.silent = 0;
@@ -591,62 +506,17 @@ impl Servo {
             self.pos = self.prev_pos;
             return self.refuse_cycle(t, fresh);
         }
-        if self.have_prev {
-            for j in 0..n {
-                let jump = (self.pos[j] - self.prev_pos[j]).abs();
-                if jump > self.config.max_jump[j] {
-                    let m = self.config.motions[j];
-                    let msg = format!(
-                        "joint `{}`: encoder jumped from {} to {} in one cycle (|Δ| = {:e} > {:e} {} allowed)",
-                        self.config.names[j],
-                        m.show(self.prev_pos[j]),
-                        m.show(self.pos[j]),
-                        jump,
-                        self.config.max_jump[j],
-                        m.unit()
-                    );
-                    return self.fault_cycle(t, msg, fresh);
-                }
-            }
+        if let Some(msg) = self.encoder_jump() {
+            return self.fault_cycle(t, msg, fresh);
         }
         self.prev_pos = self.pos;
         self.have_prev = true;
-
-        // Setpoint: the optimizer's segment, clamped to the joint limits whatever it says.
         let mut vref = [0.0; MAX_DOF];
-        let mut ok = true;
-        for j in 0..n {
-            let (s, v) = if resumed_after_hold {
-                (self.setpoint[j], 0.0)
-            } else {
-                segment.at(j, t)
-            };
-            let s = s.clamp(self.config.lower[j], self.config.upper[j]);
-            if !s.is_finite() || !v.is_finite() {
-                ok = false;
-            }
-            self.setpoint[j] = s;
-            vref[j] = v;
-        }
-        if !ok {
+        if !self.take_setpoint(t, segment, resumed_after_hold, &mut vref) {
             return self.refuse_cycle(t, fresh);
         }
-        for j in 0..n {
-            let e = self.setpoint[j] - self.pos[j];
-            self.max_tracking_error[j] = self.max_tracking_error[j].max(e.abs());
-            if e.abs() > self.config.tracking_tolerance[j] {
-                let m = self.config.motions[j];
-                let msg = format!(
-                    "joint `{}`: tracking error: setpoint {}, measured {} (|e| = {:e} > tolerance {:e} {})",
-                    self.config.names[j],
-                    m.show(self.setpoint[j]),
-                    m.show(self.pos[j]),
-                    e.abs(),
-                    self.config.tracking_tolerance[j],
-                    m.unit()
-                );
-                return self.fault_cycle(t, msg, fresh);
-            }
+        if let Some(msg) = self.tracking_fault() {
+            return self.fault_cycle(t, msg, fresh);
         }
         for j in 0..n {
             self.cmd[j] = match self.modes[j] {
@@ -664,5 +534,189 @@ impl Servo {
             fresh,
             held: false,
         }
+    }
+
+    /// Reads the backend into `pos` and `vel`; whether the reading is fresh (a read that
+    /// failed raises the FAULT and is not).
+    #[inline]
+    fn read_backend(&mut self, t: f64, dt: f64) -> bool {
+        let n = self.n;
+        let read = self
+            .backend
+            .read(t, dt, &mut self.pos[..n], &mut self.vel[..n]);
+        match read {
+            Err(e) => {
+                let msg = format!("backend `{}`: hardware fault: {e}", self.backend.name());
+                self.raise(t, msg);
+                false
+            }
+            Ok(f) => f,
+        }
+    }
+
+    /// Frozen data (reliability row 3): the same reading on every channel, bit for bit,
+    /// for `frozen_timeout`, while the setpoint moved by more than half a tracking
+    /// tolerance on some joint, is silence. At rest a reading legitimately repeats, and so
+    /// does a working encoder during a slow motion (until the motion passes one count); but
+    /// any encoder fine enough to servo with changes within half the tracking tolerance.
+    /// (A segment that moves is needed to start counting.) Returns the reading's freshness
+    /// and, when frozen data made it stale, for how long it has been frozen.
+    #[inline]
+    fn check_frozen(&mut self, t: f64, segment: &Segment, fresh: bool) -> (bool, Option<f64>) {
+        let n = self.n;
+        let moving = segment.sdot[..n].iter().any(|v| *v != 0.0);
+        let same = self.have_prev
+            && self.pos[..n]
+                .iter()
+                .zip(&self.prev_pos[..n])
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+            && self.vel[..n]
+                .iter()
+                .zip(&self.prev_vel[..n])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if fresh && same && (moving || self.frozen_since.is_some()) {
+            if self.frozen_since.is_none() {
+                self.frozen_since = Some(t);
+                self.frozen_setpoint = self.setpoint;
+            }
+            let since = self.frozen_since.unwrap_or(t);
+            let moved = (0..n).any(|j| {
+                (self.setpoint[j] - self.frozen_setpoint[j]).abs()
+                    > 0.5 * self.config.tracking_tolerance[j]
+            });
+            if moved && t - since >= self.config.frozen_timeout - 1e-9 {
+                self.frozen_cycles += 1;
+                return (false, Some(t - since));
+            }
+        } else if fresh {
+            self.frozen_since = None;
+        }
+        (fresh, None)
+    }
+
+    /// A cycle without fresh data: the last command held; past the silence time-out,
+    /// FAULT.
+    fn hold_silent(
+        &mut self,
+        t: f64,
+        dt: f64,
+        frozen_for: Option<f64>,
+        fresh: bool,
+    ) -> ServoSample {
+        self.silent += 1;
+        self.stale_cycles += 1;
+        // Measured on the run's clock: a read that blocks for its own time-out makes a
+        // cycle longer than dt, and counting cycles would under-state the silence.
+        if self.silent_since.is_nan() {
+            // From the cycle before this one (the backend had its period to answer), but
+            // not before the last fresh reading.
+            self.silent_since = (t - dt).max(self.last_fresh_t);
+        }
+        // Frozen data is silence since the reading stopped changing.
+        let silent_time = match frozen_for {
+            Some(f) => f,
+            None => t - self.silent_since,
+        };
+        if silent_time >= self.config.silent_timeout - 1e-9 {
+            let msg = match frozen_for {
+                Some(f) => format!(
+                    "backend `{}`: data frozen: the same reading on every channel for {:.1} ms while the setpoint moved by more than half its tracking tolerance, over its {:.1} ms time-out",
+                    self.backend.name(),
+                    f * 1e3,
+                    self.config.frozen_timeout * 1e3
+                ),
+                None => format!(
+                    "backend `{}` silent for {:.1} ms ({} cycles without fresh data), over its {:.1} ms time-out",
+                    self.backend.name(),
+                    silent_time * 1e3,
+                    self.silent,
+                    self.config.silent_timeout * 1e3
+                ),
+            };
+            self.raise(t, msg);
+            self.zero_motion();
+        } else {
+            self.cmd = self.last_cmd;
+        }
+        self.write(t);
+        ServoSample {
+            state: self.state,
+            fresh,
+            held: self.silent >= self.config.silent_hold_cycles,
+        }
+    }
+
+    /// The FAULT message of a joint whose encoder jumped more than it may in one cycle.
+    #[inline]
+    fn encoder_jump(&self) -> Option<String> {
+        if !self.have_prev {
+            return None;
+        }
+        (0..self.n).find_map(|j| {
+            let jump = (self.pos[j] - self.prev_pos[j]).abs();
+            (jump > self.config.max_jump[j]).then(|| {
+                let m = self.config.motions[j];
+                format!(
+                    "joint `{}`: encoder jumped from {} to {} in one cycle (|Δ| = {:e} > {:e} {} allowed)",
+                    self.config.names[j],
+                    m.show(self.prev_pos[j]),
+                    m.show(self.pos[j]),
+                    jump,
+                    self.config.max_jump[j],
+                    m.unit()
+                )
+            })
+        })
+    }
+
+    /// Setpoint: the optimizer's segment (held after a silence), clamped to the joint
+    /// limits whatever it says, and the reference rates into `vref`; false when a value is
+    /// not finite.
+    #[inline]
+    fn take_setpoint(
+        &mut self,
+        t: f64,
+        segment: &Segment,
+        resumed_after_hold: bool,
+        vref: &mut [f64; MAX_DOF],
+    ) -> bool {
+        let mut ok = true;
+        for j in 0..self.n {
+            let (s, v) = if resumed_after_hold {
+                (self.setpoint[j], 0.0)
+            } else {
+                segment.at(j, t)
+            };
+            let s = s.clamp(self.config.lower[j], self.config.upper[j]);
+            if !s.is_finite() || !v.is_finite() {
+                ok = false;
+            }
+            self.setpoint[j] = s;
+            vref[j] = v;
+        }
+        ok
+    }
+
+    /// The FAULT message of the first joint past its tracking tolerance (the largest
+    /// errors recorded up to it).
+    #[inline]
+    fn tracking_fault(&mut self) -> Option<String> {
+        for j in 0..self.n {
+            let e = self.setpoint[j] - self.pos[j];
+            self.max_tracking_error[j] = self.max_tracking_error[j].max(e.abs());
+            if e.abs() > self.config.tracking_tolerance[j] {
+                let m = self.config.motions[j];
+                return Some(format!(
+                    "joint `{}`: tracking error: setpoint {}, measured {} (|e| = {:e} > tolerance {:e} {})",
+                    self.config.names[j],
+                    m.show(self.setpoint[j]),
+                    m.show(self.pos[j]),
+                    e.abs(),
+                    self.config.tracking_tolerance[j],
+                    m.unit()
+                ));
+            }
+        }
+        None
     }
 }
