@@ -144,6 +144,68 @@ struct Solve {
     assembly_extra: f64,
 }
 
+/// A candidate of [`Controller::conflicting_tasks`]: a task's constraints or a level's held
+/// optimum. (name, general rows, cone rows, bounds?) per candidate, in the level's row order.
+struct Candidate {
+    name: String,
+    rows: std::ops::Range<usize>,
+    cones: std::ops::Range<usize>,
+    task: Option<usize>,
+}
+
+/// The level's QP with a zero linear term: only whether it is feasible matters.
+fn feasibility_probe(base: &Qp) -> Qp {
+    let mut probe = base.clone();
+    if let Some((_, b)) = &mut probe.ls {
+        b.fill(0.0);
+    }
+    probe.q.fill(0.0);
+    probe
+}
+
+/// Sets `probe` to `base` with the rows of the candidates not kept made void (`0·x ≥ 0`,
+/// cones `(1, 0)`) and the bounds of the tasks kept.
+fn void_dropped(
+    probe: &mut Qp,
+    base: &Qp,
+    parts: &[Candidate],
+    keep: &[bool],
+    rows_of: &[TaskRows],
+    n: usize,
+) {
+    probe.lb.fill(f64::NEG_INFINITY);
+    probe.ub.fill(f64::INFINITY);
+    for (p, &on) in parts.iter().zip(keep) {
+        for i in p.rows.clone() {
+            for j in 0..n {
+                probe.g[(i, j)] = if on { base.g[(i, j)] } else { 0.0 };
+            }
+            probe.h[i] = if on { base.h[i] } else { 0.0 };
+        }
+        let mut first = true;
+        for i in p.cones.clone() {
+            for j in 0..n {
+                probe.c[(i, j)] = if on { base.c[(i, j)] } else { 0.0 };
+            }
+            // A void cone: (t, v) = (1, 0).
+            probe.d[i] = if on {
+                base.d[i]
+            } else if first {
+                1.0
+            } else {
+                0.0
+            };
+            first = false;
+        }
+        if let (true, Some(ti)) = (on, p.task) {
+            for j in 0..n {
+                probe.lb[j] = probe.lb[j].max(rows_of[ti].lower[j]);
+                probe.ub[j] = probe.ub[j].min(rows_of[ti].upper[j]);
+            }
+        }
+    }
+}
+
 struct Level {
     /// The scene's level number (levels without objective rows are skipped, so it can
     /// differ from the index).
@@ -726,84 +788,10 @@ impl Controller {
     /// anything but `Solved` count as infeasible.
     fn conflicting_tasks(&mut self, k: usize) -> Vec<String> {
         let n = self.chain.dof();
-        // (name, general rows, cone rows, bounds?) per candidate, in the level's row order.
-        struct Part {
-            name: String,
-            rows: std::ops::Range<usize>,
-            cones: std::ops::Range<usize>,
-            task: Option<usize>,
-        }
-        let mut parts = Vec::new();
-        let (mut r, mut kc) = (0, 0);
-        for (ti, rows) in self.rows.iter().enumerate() {
-            let m = rows.h.len();
-            let c = rows.d.len();
-            let bounds = rows
-                .lower
-                .iter()
-                .chain(rows.upper.iter())
-                .any(|v| v.is_finite());
-            if m > 0 || c > 0 || bounds {
-                parts.push(Part {
-                    name: self.tasks[ti].name.clone(),
-                    rows: r..r + m,
-                    cones: kc..kc + c,
-                    task: Some(ti),
-                });
-            }
-            r += m;
-            kc += c;
-        }
-        for upper in &self.levels[..k] {
-            let nr = 2 * upper.rows;
-            parts.push(Part {
-                name: format!("level {} optimum", upper.id),
-                rows: r..r + nr,
-                cones: 0..0,
-                task: None,
-            });
-            r += nr;
-        }
+        let parts = self.conflict_candidates(k);
         let base = self.levels[k].qp.clone();
-        let mut probe = base.clone();
-        if let Some((_, b)) = &mut probe.ls {
-            b.fill(0.0);
-        }
-        probe.q.fill(0.0);
+        let mut probe = feasibility_probe(&base);
         let rows_of = &self.rows;
-        let build = |probe: &mut Qp, keep: &[bool]| {
-            probe.lb.fill(f64::NEG_INFINITY);
-            probe.ub.fill(f64::INFINITY);
-            for (p, &on) in parts.iter().zip(keep) {
-                for i in p.rows.clone() {
-                    for j in 0..n {
-                        probe.g[(i, j)] = if on { base.g[(i, j)] } else { 0.0 };
-                    }
-                    probe.h[i] = if on { base.h[i] } else { 0.0 };
-                }
-                let mut first = true;
-                for i in p.cones.clone() {
-                    for j in 0..n {
-                        probe.c[(i, j)] = if on { base.c[(i, j)] } else { 0.0 };
-                    }
-                    // A void cone: (t, v) = (1, 0).
-                    probe.d[i] = if on {
-                        base.d[i]
-                    } else if first {
-                        1.0
-                    } else {
-                        0.0
-                    };
-                    first = false;
-                }
-                if let (true, Some(ti)) = (on, p.task) {
-                    for j in 0..n {
-                        probe.lb[j] = probe.lb[j].max(rows_of[ti].lower[j]);
-                        probe.ub[j] = probe.ub[j].min(rows_of[ti].upper[j]);
-                    }
-                }
-            }
-        };
         let level = &mut self.levels[k];
         let solver: &mut Box<dyn Solver> = match &mut level.fallback {
             Some(f) => f,
@@ -811,7 +799,7 @@ impl Controller {
         };
         let mut x = DVector::zeros(n);
         let mut feasible = |keep: &[bool]| {
-            build(&mut probe, keep);
+            void_dropped(&mut probe, &base, &parts, keep, rows_of, n);
             solver.solve(&probe, &mut x).status == SolveStatus::Solved
         };
         let mut keep = vec![true; parts.len()];
@@ -831,6 +819,43 @@ impl Controller {
             .filter(|(_, &on)| on)
             .map(|(p, _)| p.name.clone())
             .collect()
+    }
+
+    /// The candidates of a conflict at level `k`: each task that contributes rows, cones or
+    /// bounds, then each level above's held optimum, in the level's row order.
+    fn conflict_candidates(&self, k: usize) -> Vec<Candidate> {
+        let mut parts = Vec::new();
+        let (mut r, mut kc) = (0, 0);
+        for (ti, rows) in self.rows.iter().enumerate() {
+            let m = rows.h.len();
+            let c = rows.d.len();
+            let bounds = rows
+                .lower
+                .iter()
+                .chain(rows.upper.iter())
+                .any(|v| v.is_finite());
+            if m > 0 || c > 0 || bounds {
+                parts.push(Candidate {
+                    name: self.tasks[ti].name.clone(),
+                    rows: r..r + m,
+                    cones: kc..kc + c,
+                    task: Some(ti),
+                });
+            }
+            r += m;
+            kc += c;
+        }
+        for upper in &self.levels[..k] {
+            let nr = 2 * upper.rows;
+            parts.push(Candidate {
+                name: format!("level {} optimum", upper.id),
+                rows: r..r + nr,
+                cones: 0..0,
+                task: None,
+            });
+            r += nr;
+        }
+        parts
     }
 
     fn refused(&mut self, why: String) -> TickOutcome {
