@@ -328,6 +328,35 @@ struct Optimizer {
     dt: f64,
 }
 
+impl Record {
+    /// A tick's record before anything is known of it.
+    fn empty(t: f64, tick: u64, state: OperatingState) -> Self {
+        Record {
+            t,
+            tick,
+            setpoint: [0.0; MAX_DOF],
+            sdot: [0.0; MAX_DOF],
+            measured: [0.0; MAX_DOF],
+            gripper_cmd: [0.0; 3],
+            gripper_meas: [0.0; 3],
+            rotation_cmd: [0.0; 9],
+            rotation_meas: [0.0; 9],
+            status: 0,
+            state,
+            active_rows: 0,
+            task_active: [0; MAX_ACTIVE_TASKS],
+            solve_us: 0.0,
+            kinematics_us: 0.0,
+            assembly_us: 0.0,
+            outputs: [0.0; MAX_OUTPUTS],
+            tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
+            tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
+            suture_cmd: [f64::NAN; 12],
+            suture_meas: [f64::NAN; 12],
+        }
+    }
+}
+
 /// A pose as the records carry it: position (world, m), then the rotation to the world,
 /// row-major.
 fn pose_row(pose: &nalgebra::IsometryMatrix3<f64>) -> [f64; 12] {
@@ -365,70 +394,12 @@ impl Optimizer {
         servo_state: OperatingState,
     ) -> Result<(Segment, Record), (Fault, Option<Record>)> {
         let n = self.plan.len();
-        let mut rec = Record {
-            t,
-            tick,
-            setpoint: [0.0; MAX_DOF],
-            sdot: [0.0; MAX_DOF],
-            measured: [0.0; MAX_DOF],
-            gripper_cmd: [0.0; 3],
-            gripper_meas: [0.0; 3],
-            rotation_cmd: [0.0; 9],
-            rotation_meas: [0.0; 9],
-            status: 0,
-            state: servo_state,
-            active_rows: 0,
-            task_active: [0; MAX_ACTIVE_TASKS],
-            solve_us: 0.0,
-            kinematics_us: 0.0,
-            assembly_us: 0.0,
-            outputs: [0.0; MAX_OUTPUTS],
-            tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
-            tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
-            suture_cmd: [f64::NAN; 12],
-            suture_meas: [f64::NAN; 12],
-        };
+        let mut rec = Record::empty(t, tick, servo_state);
         self.ticks_run = tick + 1;
         rec.measured[..n].copy_from_slice(measured);
-        // Forward kinematics of the measured state (the paper's Fig. 11 by encoders). A
-        // robot model that cannot evaluate it (NaN) leaves the measured pose NaN: the
-        // tick itself, planned from the setpoint, decides whether anything moves.
-        let chain = self.controller.chain_mut();
-        if chain.evaluate(measured).is_ok() {
-            let g = chain.gripper_index();
-            let pm = chain.pose(g).translation.vector;
-            rec.gripper_meas = [pm.x, pm.y, pm.z];
-            rec.rotation_meas = rotation_rows(chain.pose(g));
-            for (pose, &f) in rec.tool_poses.iter_mut().zip(&self.tool_frames) {
-                *pose = pose_row(chain.pose(f));
-            }
-            if let Some(f) = self.suture_frame {
-                rec.suture_meas = pose_row(chain.pose(f));
-            }
-        } else {
-            rec.gripper_meas = [f64::NAN; 3];
-            rec.rotation_meas = [f64::NAN; 9];
-        }
+        self.record_measured_pose(&mut rec, measured);
         if servo_state == OperatingState::Fault {
-            // Zero commanded motion: the plan stays where it is, and so do the commanded
-            // figures (the pose of the frozen plan); the row says `fault`, not `solved`.
-            rec.setpoint[..n].copy_from_slice(&self.plan);
-            rec.status = STATUS_FAULT;
-            let chain = self.controller.chain_mut();
-            if chain.evaluate(&self.plan).is_ok() {
-                let pose = chain.pose(chain.gripper_index());
-                let pc = pose.translation.vector;
-                rec.gripper_cmd = [pc.x, pc.y, pc.z];
-                rec.rotation_cmd = rotation_rows(pose);
-                if let Some(f) = self.suture_frame {
-                    rec.suture_cmd = pose_row(chain.pose(f));
-                }
-            } else {
-                rec.gripper_cmd = [f64::NAN; 3];
-                rec.rotation_cmd = [f64::NAN; 9];
-            }
-            self.status_counts[STATUS_FAULT as usize] += 1;
-            return Ok((Segment::hold(&self.plan, t, self.dt), rec));
+            return Ok(self.hold_at_fault(rec, t));
         }
         if self.basis == PlanBasis::Measured {
             self.plan.copy_from_slice(measured);
@@ -456,6 +427,86 @@ impl Optimizer {
         })?;
         self.answer_changes();
         rec.sdot[..n].copy_from_slice(self.sdot.as_slice());
+        self.record_outcome(&mut rec, &outcome);
+        self.count_outcome(&rec, &outcome, tick, t);
+        if outcome.status == SolveStatus::Solved {
+            self.failures = 0;
+        } else {
+            // Hold (ṡ = 0 already); the third failure in a row is a FAULT.
+            self.failures = self.failures.saturating_add(1);
+            if self.failures >= self.max_failures {
+                return Err((
+                    Fault {
+                        t,
+                        message: format!(
+                            "the QP failed {} ticks in a row (last: {} {})",
+                            self.failures,
+                            outcome.status.name(),
+                            outcome.detail
+                        ),
+                    },
+                    Some(rec),
+                ));
+            }
+        }
+        let mut seg = Segment::hold(&self.plan, t, self.dt);
+        for j in 0..n {
+            seg.sdot[j] = self.sdot[j];
+            self.plan[j] += self.sdot[j] * self.dt;
+        }
+        seg.seq = tick + 1;
+        Ok((seg, rec))
+    }
+
+    /// Forward kinematics of the measured state (the paper's Fig. 11 by encoders). A robot
+    /// model that cannot evaluate it (NaN) leaves the measured pose NaN: the tick itself,
+    /// planned from the setpoint, decides whether anything moves.
+    fn record_measured_pose(&mut self, rec: &mut Record, measured: &[f64]) {
+        let chain = self.controller.chain_mut();
+        if chain.evaluate(measured).is_ok() {
+            let g = chain.gripper_index();
+            let pm = chain.pose(g).translation.vector;
+            rec.gripper_meas = [pm.x, pm.y, pm.z];
+            rec.rotation_meas = rotation_rows(chain.pose(g));
+            for (pose, &f) in rec.tool_poses.iter_mut().zip(&self.tool_frames) {
+                *pose = pose_row(chain.pose(f));
+            }
+            if let Some(f) = self.suture_frame {
+                rec.suture_meas = pose_row(chain.pose(f));
+            }
+        } else {
+            rec.gripper_meas = [f64::NAN; 3];
+            rec.rotation_meas = [f64::NAN; 9];
+        }
+    }
+
+    /// A tick while the servo is in FAULT: zero commanded motion, the plan stays where it
+    /// is, and so do the commanded figures (the pose of the frozen plan); the row says
+    /// `fault`, not `solved`.
+    fn hold_at_fault(&mut self, mut rec: Record, t: f64) -> (Segment, Record) {
+        let n = self.plan.len();
+        rec.setpoint[..n].copy_from_slice(&self.plan);
+        rec.status = STATUS_FAULT;
+        let chain = self.controller.chain_mut();
+        if chain.evaluate(&self.plan).is_ok() {
+            let pose = chain.pose(chain.gripper_index());
+            let pc = pose.translation.vector;
+            rec.gripper_cmd = [pc.x, pc.y, pc.z];
+            rec.rotation_cmd = rotation_rows(pose);
+            if let Some(f) = self.suture_frame {
+                rec.suture_cmd = pose_row(chain.pose(f));
+            }
+        } else {
+            rec.gripper_cmd = [f64::NAN; 3];
+            rec.rotation_cmd = [f64::NAN; 9];
+        }
+        self.status_counts[STATUS_FAULT as usize] += 1;
+        (Segment::hold(&self.plan, t, self.dt), rec)
+    }
+
+    /// The tick's answer into its record: the commanded pose, the active rows, the times,
+    /// the tasks' outputs and the status.
+    fn record_outcome(&mut self, rec: &mut Record, outcome: &fulcrum_core::TickOutcome) {
         let chain = self.controller.chain();
         let pose = chain.pose(chain.gripper_index());
         let pc = pose.translation.vector;
@@ -488,6 +539,17 @@ impl Optimizer {
             SolveStatus::Failed(_) => 2,
             SolveStatus::OverBudget(_) => 3,
         };
+    }
+
+    /// The run's counts of the tick: its status, the largest violation of a solved tick,
+    /// the first failure and the fallback's uses, and the QP dump when asked.
+    fn count_outcome(
+        &mut self,
+        rec: &Record,
+        outcome: &fulcrum_core::TickOutcome,
+        tick: u64,
+        t: f64,
+    ) {
         self.status_counts[rec.status as usize] += 1;
         if outcome.status == SolveStatus::Solved {
             self.max_violation = self.max_violation.max(outcome.max_violation);
@@ -533,33 +595,6 @@ impl Optimizer {
                 self.first_primary_failure = Some((tick, t, f.primary.clone()));
             }
         }
-        if outcome.status == SolveStatus::Solved {
-            self.failures = 0;
-        } else {
-            // Hold (ṡ = 0 already); the third failure in a row is a FAULT.
-            self.failures = self.failures.saturating_add(1);
-            if self.failures >= self.max_failures {
-                return Err((
-                    Fault {
-                        t,
-                        message: format!(
-                            "the QP failed {} ticks in a row (last: {} {})",
-                            self.failures,
-                            outcome.status.name(),
-                            outcome.detail
-                        ),
-                    },
-                    Some(rec),
-                ));
-            }
-        }
-        let mut seg = Segment::hold(&self.plan, t, self.dt);
-        for j in 0..n {
-            seg.sdot[j] = self.sdot[j];
-            self.plan[j] += self.sdot[j] * self.dt;
-        }
-        seg.seq = tick + 1;
-        Ok((seg, rec))
     }
 }
 
