@@ -383,20 +383,19 @@ impl Reporter {
     }
 }
 
-impl Sink for Reporter {
-    fn record(&mut self, r: &Record) {
+/// The gripper's drift from its first measured position, measured and commanded (m).
+struct Drift {
+    measured: Vector3<f64>,
+    commanded: Vector3<f64>,
+}
+
+impl Reporter {
+    /// The record's row of trajectory.csv (and of timing.csv but for the final row).
+    fn write_rows(&mut self, r: &Record, gc: Vector3<f64>, drift: &Drift, status: &str) {
         use std::fmt::Write as _;
         let n = self.layout.joints.len();
         let k = self.layout.outputs.len();
-        let gm = Vector3::from(r.gripper_meas);
-        let gc = Vector3::from(r.gripper_cmd);
-        if self.p0.is_none() && gm.iter().all(|x| x.is_finite()) {
-            self.p0 = Some(gm);
-        }
-        let p0 = self.p0.unwrap_or(gm);
-        let dm = gm - p0;
-        let dc = gc - p0;
-        let status = STATUS_NAMES[r.status as usize];
+        let (dm, dc) = (drift.measured, drift.commanded);
         let line = &mut self.line;
         line.clear();
         let _ = write!(line, "{}", r.t);
@@ -427,8 +426,7 @@ impl Sink for Reporter {
             }
             let _ = write!(line, ",{},{},{},{}", dm.x, dm.y, dm.z, dm.norm());
         }
-        let active = &r.task_active[..self.layout.active_tasks.len()];
-        for v in active {
+        for v in &r.task_active[..self.layout.active_tasks.len()] {
             let _ = write!(line, ",{v}");
         }
         line.push('\n');
@@ -444,6 +442,19 @@ impl Sink for Reporter {
                 self.fail("timing.csv", e);
             }
         }
+    }
+
+    /// The record into run.mcap (state, tick, operator input); returns the suture
+    /// frame's figures for the plots and whether the log took it.
+    fn log_record(
+        &mut self,
+        r: &Record,
+        drift: &Drift,
+        status: &str,
+    ) -> (Option<SutureTick>, Result<(), String>) {
+        let n = self.layout.joints.len();
+        let k = self.layout.outputs.len();
+        let (dm, dc) = (drift.measured, drift.commanded);
         // The suture frame: its drift from its first measured position, as the gripper's.
         let sm = Vector3::new(r.suture_meas[0], r.suture_meas[1], r.suture_meas[2]);
         let sc = Vector3::new(r.suture_cmd[0], r.suture_cmd[1], r.suture_cmd[2]);
@@ -465,6 +476,7 @@ impl Sink for Reporter {
             rotation_meas: self.layout.measured.then_some(rows(&r.suture_meas)),
         });
         let own = self.layout.suture.as_ref().is_some_and(|s| !s.is_gripper);
+        let active = &r.task_active[..self.layout.active_tasks.len()];
         let logged = self.log.state(r.t, r.state.name(), "").and_then(|_| {
             self.log.tick(&TickLog {
                 t: r.t,
@@ -490,20 +502,12 @@ impl Sink for Reporter {
                     .then(|| suture_pose(sm, sdm, rows(&r.suture_meas))),
             })
         });
-        let logged = logged.and_then(|_| self.log_input(r));
-        if let Err(e) = logged {
-            self.error.get_or_insert(e);
-        }
-        // The figures take what the log took (report.json reads the same values back).
-        self.figures.observe(&TickValues {
-            t: r.t,
-            setpoint: &r.setpoint[..n],
-            suture,
-            outputs: &r.outputs[..k],
-            status,
-            state: r.state.name(),
-            solve_us: r.solve_us,
-        });
+        (suture, logged.and_then(|_| self.log_input(r)))
+    }
+
+    /// The progress bar on stderr, at each percent of the run and at its end.
+    fn show_progress(&self, r: &Record) {
+        use std::io::Write as _;
         if let Some(total) = self.layout.progress {
             if r.tick.is_multiple_of((total / 100).max(1)) || r.status == STATUS_FINAL {
                 let frac = (r.tick as f64 / total.max(1) as f64).min(1.0);
@@ -518,6 +522,39 @@ impl Sink for Reporter {
                 );
             }
         }
+    }
+}
+
+impl Sink for Reporter {
+    fn record(&mut self, r: &Record) {
+        let gm = Vector3::from(r.gripper_meas);
+        let gc = Vector3::from(r.gripper_cmd);
+        if self.p0.is_none() && gm.iter().all(|x| x.is_finite()) {
+            self.p0 = Some(gm);
+        }
+        let p0 = self.p0.unwrap_or(gm);
+        let drift = Drift {
+            measured: gm - p0,
+            commanded: gc - p0,
+        };
+        let status = STATUS_NAMES[r.status as usize];
+        self.write_rows(r, gc, &drift, status);
+        let (suture, logged) = self.log_record(r, &drift, status);
+        if let Err(e) = logged {
+            self.error.get_or_insert(e);
+        }
+        let (n, k) = (self.layout.joints.len(), self.layout.outputs.len());
+        // The figures take what the log took (report.json reads the same values back).
+        self.figures.observe(&TickValues {
+            t: r.t,
+            setpoint: &r.setpoint[..n],
+            suture,
+            outputs: &r.outputs[..k],
+            status,
+            state: r.state.name(),
+            solve_us: r.solve_us,
+        });
+        self.show_progress(r);
     }
     fn flush(&mut self) {
         if let Err(e) = self.traj.flush() {
