@@ -206,8 +206,14 @@ enum Kind {
     Source,
 }
 
-fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
-    let api = api();
+/// What `#[plugin(...)]` says: the kind, and the optional `name` and `init`.
+struct PluginArgs {
+    kind: Kind,
+    name: Option<LitStr>,
+    init: Option<Ident>,
+}
+
+fn plugin_args(attr: Tokens) -> syn::Result<PluginArgs> {
     let mut kind: Option<Kind> = None;
     let mut name: Option<LitStr> = None;
     let mut init: Option<Ident> = None;
@@ -245,6 +251,12 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
             "say which kind of plugin: #[plugin(robot)], #[plugin(task)], #[plugin(backend)] or #[plugin(source)]",
         ));
     };
+    Ok(PluginArgs { kind, name, init })
+}
+
+fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
+    let api = api();
+    let PluginArgs { kind, name, init } = plugin_args(attr)?;
     if !input.generics.params.is_empty() {
         return Err(syn::Error::new(
             input.generics.span(),
@@ -270,6 +282,35 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
         ));
     };
     let (decls, construct, reads) = param_fields_with_reads(&ident, &mut data.fields, true)?;
+    let reconfigure = reconfigure_body(&api, &reads, init.as_ref());
+    let run_init = init.map(|m| quote!(me.#m()?;));
+    let export_kind = export_kind(kind);
+    Ok(quote! {
+        #input
+
+        impl #api::Plugin for #ident {
+            const NAME: &'static str = #plugin_name;
+            const DESCRIPTION: &'static str = #description;
+            const PARAMS: &'static [#api::ParamDecl] = &[#(#decls),*];
+            fn create(params: &#api::Params<'_>) -> ::core::result::Result<Self, #api::PluginError> {
+                #[allow(unused_mut)]
+                let mut me = #construct;
+                #run_init
+                ::core::result::Result::Ok(me)
+            }
+            #[allow(unused_variables)]
+            fn reconfigure(&mut self, params: &#api::Params<'_>) -> ::core::result::Result<(), #api::PluginError> {
+                #reconfigure
+                ::core::result::Result::Ok(())
+            }
+        }
+
+        #api::export_plugin!(#export_kind #ident);
+    })
+}
+
+/// The generated `reconfigure` up to its `Ok(())`.
+fn reconfigure_body(api: &Tokens, reads: &[ParamRead], init: Option<&Ident>) -> Tokens {
     // A live change: every parameter read first (one that does not read changes nothing),
     // swapped in, `init` re-run; if `init` refuses or panics, the old values go back and
     // `init` runs again on them, so the instance is as it was.
@@ -286,70 +327,58 @@ fn expand_plugin(attr: Tokens, input: &mut DeriveInput) -> syn::Result<Tokens> {
         .iter()
         .map(|(n, _, _)| Ident::new(&format!("__old_{n}"), n.span()))
         .collect();
-    // `init` runs under `catch_unwind` here (not only in the trampoline): a panic in it
-    // must also put the old values back, or the instance would keep new parameters that
-    // never set it up (reliability row 19: a refused change changes nothing).
-    let reinit = init.as_ref().map(|m| {
-        quote! {
-            let __outcome = ::std::panic::catch_unwind(::std::panic::AssertUnwindSafe(|| self.#m()));
-            let __refusal = match __outcome {
-                ::core::result::Result::Ok(::core::result::Result::Ok(())) => None,
-                ::core::result::Result::Ok(::core::result::Result::Err(e)) => Some(e),
-                ::core::result::Result::Err(payload) => {
-                    let what = payload
-                        .downcast_ref::<&str>()
-                        .map(|s| s.to_string())
-                        .or_else(|| payload.downcast_ref::<::std::string::String>().cloned())
-                        .unwrap_or_else(|| "a panic".to_string());
-                    Some(#api::PluginError::new(::std::format!(
-                        "`{}` panicked on the new values ({what}); the old ones are back",
-                        ::core::stringify!(#m)
-                    )))
-                }
-            };
-            if let Some(e) = __refusal {
-                #(self.#names = #old;)*
-                let _ = ::std::panic::catch_unwind(::std::panic::AssertUnwindSafe(|| self.#m()));
-                return ::core::result::Result::Err(e);
-            }
-        }
-    });
+    let reinit = init.map(|m| reinit_or_restore(api, m, &names, &old));
     let keep_old = if init.is_some() {
         quote!(#(let #old = ::core::mem::replace(&mut self.#names, #tmp);)*)
     } else {
         quote!(#(self.#names = #tmp;)*)
     };
-    let run_init = init.map(|m| quote!(me.#m()?;));
-    let export_kind = match kind {
+    quote! {
+        #(let #tmp = #read_exprs;)*
+        #keep_old
+        #reinit
+    }
+}
+
+/// `init` re-run on the new values; if it refuses or panics, the `old` values put back,
+/// `init` run on them, and the refusal returned.
+fn reinit_or_restore(api: &Tokens, m: &Ident, names: &[&Ident], old: &[Ident]) -> Tokens {
+    // `init` runs under `catch_unwind` here (not only in the trampoline): a panic in it
+    // must also put the old values back, or the instance would keep new parameters that
+    // never set it up (reliability row 19: a refused change changes nothing).
+    quote! {
+        let __outcome = ::std::panic::catch_unwind(::std::panic::AssertUnwindSafe(|| self.#m()));
+        let __refusal = match __outcome {
+            ::core::result::Result::Ok(::core::result::Result::Ok(())) => None,
+            ::core::result::Result::Ok(::core::result::Result::Err(e)) => Some(e),
+            ::core::result::Result::Err(payload) => {
+                let what = payload
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| payload.downcast_ref::<::std::string::String>().cloned())
+                    .unwrap_or_else(|| "a panic".to_string());
+                Some(#api::PluginError::new(::std::format!(
+                    "`{}` panicked on the new values ({what}); the old ones are back",
+                    ::core::stringify!(#m)
+                )))
+            }
+        };
+        if let Some(e) = __refusal {
+            #(self.#names = #old;)*
+            let _ = ::std::panic::catch_unwind(::std::panic::AssertUnwindSafe(|| self.#m()));
+            return ::core::result::Result::Err(e);
+        }
+    }
+}
+
+/// The kind's word in `export_plugin!`.
+fn export_kind(kind: Kind) -> Tokens {
+    match kind {
         Kind::Robot => quote!(robot),
         Kind::Task => quote!(task),
         Kind::Backend => quote!(backend),
         Kind::Source => quote!(source),
-    };
-    Ok(quote! {
-        #input
-
-        impl #api::Plugin for #ident {
-            const NAME: &'static str = #plugin_name;
-            const DESCRIPTION: &'static str = #description;
-            const PARAMS: &'static [#api::ParamDecl] = &[#(#decls),*];
-            fn create(params: &#api::Params<'_>) -> ::core::result::Result<Self, #api::PluginError> {
-                #[allow(unused_mut)]
-                let mut me = #construct;
-                #run_init
-                ::core::result::Result::Ok(me)
-            }
-            #[allow(unused_variables)]
-            fn reconfigure(&mut self, params: &#api::Params<'_>) -> ::core::result::Result<(), #api::PluginError> {
-                #(let #tmp = #read_exprs;)*
-                #keep_old
-                #reinit
-                ::core::result::Result::Ok(())
-            }
-        }
-
-        #api::export_plugin!(#export_kind #ident);
-    })
+    }
 }
 
 fn field_decl(
