@@ -348,6 +348,114 @@ fn x_ticks(x: (f64, f64), width: f64, s: &Sizes) -> Ticks {
     })
 }
 
+/// A panel between `top` and `bottom` (pixel centres): its y ticks, its y label fitted to
+/// its height, and its legend.
+fn panel_layout(p: &PreparedPanel, top: f64, bottom: f64, w: f64, s: &Sizes) -> PanelLayout {
+    let height = bottom - top;
+    let y_ticks = y_ticks(p.y, height, s);
+    // Rotated labels must fit the panel height; shrink, then (for
+    // unreasonably long labels only) cut with an ellipsis.
+    let y_label_em = shrink_to_fit(&p.y_label, s.em_label, height, 0.6);
+    let y_label = fit(&p.y_label, y_label_em, height + 0.5 * s.panel_gap);
+    let (legend, legend_col_w) = legend_of(p, height, w, s);
+    PanelLayout {
+        top,
+        bottom,
+        y: p.y,
+        y_ticks,
+        y_label,
+        y_label_em,
+        legend,
+        legend_col_w,
+    }
+}
+
+/// A panel's legend in columns (none for a single series), and each column's width.
+fn legend_of(
+    p: &PreparedPanel,
+    height: f64,
+    w: f64,
+    s: &Sizes,
+) -> (Vec<Vec<LegendEntry>>, Vec<f64>) {
+    let mut legend = Vec::new();
+    let mut legend_col_w = Vec::new();
+    if p.series.len() > 1 {
+        let row_h = 1.35 * s.em_legend;
+        let rows = ((height / row_h).floor() as usize).max(1);
+        // The legend may take at most ~30 % of the width; with many
+        // columns the labels are shortened rather than squeezing the
+        // plot.
+        let cols = p.series.len().div_ceil(rows);
+        let max_text = (0.3 * w / cols as f64 - 3.3 * s.em_legend).max(2.0 * s.em_legend);
+        let entries: Vec<LegendEntry> = p
+            .series
+            .iter()
+            .enumerate()
+            .map(|(j, se)| LegendEntry {
+                text: fit(&se.label, s.em_legend, max_text),
+                color: PALETTE[j % PALETTE.len()],
+            })
+            .collect();
+        for chunk in entries.chunks(rows) {
+            let tw = chunk
+                .iter()
+                .map(|e| text_width(&e.text, s.em_legend))
+                .fold(0.0, f64::max);
+            legend_col_w.push(2.3 * s.em_legend + tw + 1.0 * s.em_legend);
+            legend.push(chunk.to_vec());
+        }
+    }
+    (legend, legend_col_w)
+}
+
+/// Horizontal bands, left to right (the y labels, the tick labels, the plot, the
+/// legend): the plot's left and right edges and its x ticks, or `None` when the plot
+/// would be too narrow.
+fn horizontal_bands(
+    panels: &[PanelLayout],
+    x: (f64, f64),
+    w: f64,
+    s: &Sizes,
+) -> Option<(f64, f64, Ticks)> {
+    let any_y_label = panels.iter().any(|p| !p.y_label.is_empty());
+    let y_label_band = if any_y_label {
+        (ASCENT + DESCENT) * s.em_label + 0.5 * s.em_tick
+    } else {
+        0.0
+    };
+    let tick_label_w = panels
+        .iter()
+        .flat_map(|p| p.y_ticks.labels.iter())
+        .map(|l| text_width(l, s.em_tick))
+        .fold(0.0, f64::max);
+    let x0 = s.snap(s.margin + y_label_band + tick_label_w + 0.3 * s.em_tick + s.tick_len);
+    let legend_w = panels
+        .iter()
+        .map(|p| p.legend_col_w.iter().sum::<f64>())
+        .fold(0.0, f64::max);
+    let right = if legend_w > 0.0 {
+        0.8 * s.em_tick + legend_w
+    } else {
+        s.margin
+    };
+    let mut x1 = s.snap(w - right);
+    if x1 - x0 < 4.0 * s.em_tick {
+        return None;
+    }
+    let mut x_ticks = x_ticks(x, x1 - x0, s);
+    // The last x label is centred on its tick and may stick out past the
+    // right edge; pull the plot in once so it stays on the canvas.
+    if let (Some(&v), Some(l)) = (x_ticks.values.last(), x_ticks.labels.last()) {
+        let cx = x0 + (v - x.0) / (x.1 - x.0) * (x1 - x0);
+        let overhang = cx + 0.5 * text_width(l, s.em_tick) - (w - 0.4 * s.margin);
+        if overhang > 0.0 && legend_w == 0.0 {
+            x1 = s.snap(x1 - overhang);
+            x_ticks = self::x_ticks(x, x1 - x0, s);
+        }
+    }
+    Some((x0, x1, x_ticks))
+}
+
 fn layout(fig: &Figure, k: f64) -> Result<(Layout, Vec<PreparedPanel>), PlotError> {
     let s = Sizes::new(fig.width_px, k);
     let w = f64::from(fig.width_px) * k;
@@ -382,95 +490,20 @@ fn layout(fig: &Figure, k: f64) -> Result<(Layout, Vec<PreparedPanel>), PlotErro
         return Err(too_small());
     }
 
-    let mut panels = Vec::with_capacity(n);
-    for (i, p) in prepared.iter().enumerate() {
-        // On pixel centres, so frame and grid lines are crisp.
-        let pt = s.snap(top + i as f64 * (ph + s.panel_gap));
-        let pb = s.snap(top + i as f64 * (ph + s.panel_gap) + ph);
-        let height = pb - pt;
-        let y_ticks = y_ticks(p.y, height, &s);
-        // Rotated labels must fit the panel height; shrink, then (for
-        // unreasonably long labels only) cut with an ellipsis.
-        let y_label_em = shrink_to_fit(&p.y_label, s.em_label, height, 0.6);
-        let y_label = fit(&p.y_label, y_label_em, height + 0.5 * s.panel_gap);
-
-        let mut legend = Vec::new();
-        let mut legend_col_w = Vec::new();
-        if p.series.len() > 1 {
-            let row_h = 1.35 * s.em_legend;
-            let rows = ((height / row_h).floor() as usize).max(1);
-            // The legend may take at most ~30 % of the width; with many
-            // columns the labels are shortened rather than squeezing the
-            // plot.
-            let cols = p.series.len().div_ceil(rows);
-            let max_text = (0.3 * w / cols as f64 - 3.3 * s.em_legend).max(2.0 * s.em_legend);
-            let entries: Vec<LegendEntry> = p
-                .series
-                .iter()
-                .enumerate()
-                .map(|(j, se)| LegendEntry {
-                    text: fit(&se.label, s.em_legend, max_text),
-                    color: PALETTE[j % PALETTE.len()],
-                })
-                .collect();
-            for chunk in entries.chunks(rows) {
-                let tw = chunk
-                    .iter()
-                    .map(|e| text_width(&e.text, s.em_legend))
-                    .fold(0.0, f64::max);
-                legend_col_w.push(2.3 * s.em_legend + tw + 1.0 * s.em_legend);
-                legend.push(chunk.to_vec());
-            }
-        }
-        panels.push(PanelLayout {
-            top: pt,
-            bottom: pb,
-            y: p.y,
-            y_ticks,
-            y_label,
-            y_label_em,
-            legend,
-            legend_col_w,
-        });
-    }
-
-    // Horizontal bands, left to right.
-    let any_y_label = panels.iter().any(|p| !p.y_label.is_empty());
-    let y_label_band = if any_y_label {
-        (ASCENT + DESCENT) * s.em_label + 0.5 * s.em_tick
-    } else {
-        0.0
-    };
-    let tick_label_w = panels
+    let panels: Vec<PanelLayout> = prepared
         .iter()
-        .flat_map(|p| p.y_ticks.labels.iter())
-        .map(|l| text_width(l, s.em_tick))
-        .fold(0.0, f64::max);
-    let x0 = s.snap(s.margin + y_label_band + tick_label_w + 0.3 * s.em_tick + s.tick_len);
-    let legend_w = panels
-        .iter()
-        .map(|p| p.legend_col_w.iter().sum::<f64>())
-        .fold(0.0, f64::max);
-    let right = if legend_w > 0.0 {
-        0.8 * s.em_tick + legend_w
-    } else {
-        s.margin
-    };
-    let mut x1 = s.snap(w - right);
-    if x1 - x0 < 4.0 * s.em_tick {
+        .enumerate()
+        .map(|(i, p)| {
+            // On pixel centres, so frame and grid lines are crisp.
+            let pt = s.snap(top + i as f64 * (ph + s.panel_gap));
+            let pb = s.snap(top + i as f64 * (ph + s.panel_gap) + ph);
+            panel_layout(p, pt, pb, w, &s)
+        })
+        .collect();
+
+    let Some((x0, x1, x_ticks)) = horizontal_bands(&panels, x, w, &s) else {
         return Err(too_small());
-    }
-    let mut x_ticks = x_ticks(x, x1 - x0, &s);
-    // The last x label is centred on its tick and may stick out past the
-    // right edge; pull the plot in once so it stays on the canvas.
-    if let (Some(&v), Some(l)) = (x_ticks.values.last(), x_ticks.labels.last()) {
-        let cx = x0 + (v - x.0) / (x.1 - x.0) * (x1 - x0);
-        let overhang = cx + 0.5 * text_width(l, s.em_tick) - (w - 0.4 * s.margin);
-        if overhang > 0.0 && legend_w == 0.0 {
-            x1 = s.snap(x1 - overhang);
-            x_ticks = self::x_ticks(x, x1 - x0, &s);
-        }
-    }
+    };
 
     // Centre the title over the plot area, as readers expect, unless it
     // only fits centred on the whole figure.
