@@ -670,133 +670,50 @@ pub(crate) fn draw<DB: DrawingBackend>(
     })
 }
 
+/// A panel's data-to-pixel maps.
+struct PanelPx<'a> {
+    l: &'a Layout,
+    pl: &'a PanelLayout,
+}
+
+impl PanelPx<'_> {
+    fn xi(&self, v: f64) -> i32 {
+        to_px(v, self.l.x, self.l.x0, self.l.x1).round() as i32
+    }
+    fn yi(&self, v: f64) -> i32 {
+        to_px(v, self.pl.y, self.pl.bottom, self.pl.top).round() as i32
+    }
+    // Grid lines and ticks sit on output-pixel centres (see `snap`).
+    fn xg(&self, v: f64) -> i32 {
+        self.l.s.snap(to_px(v, self.l.x, self.l.x0, self.l.x1)) as i32
+    }
+    fn yg(&self, v: f64) -> i32 {
+        self.l
+            .s
+            .snap(to_px(v, self.pl.y, self.pl.bottom, self.pl.top)) as i32
+    }
+}
+
 fn draw_layout<DB: DrawingBackend>(
     c: &Canvas<'_, DB>,
     l: &Layout,
     prepared: &[PreparedPanel],
 ) -> DrawResult {
-    let s = &l.s;
     c.root.fill(&WHITE).map_err(Canvas::<DB>::err)?;
     let n = l.panels.len();
-    let (x0, x1) = (l.x0, l.x1);
-    let columns = (x1 - x0).max(1.0) as usize;
     for (i, (pl, pp)) in l.panels.iter().zip(prepared).enumerate() {
-        let (top, bottom) = (pl.top, pl.bottom);
-        let xi = |v: f64| to_px(v, l.x, x0, x1).round() as i32;
-        let yi = |v: f64| to_px(v, pl.y, bottom, top).round() as i32;
-        // Grid lines and ticks sit on output-pixel centres (see `snap`).
-        let xg = |v: f64| s.snap(to_px(v, l.x, x0, x1)) as i32;
-        let yg = |v: f64| s.snap(to_px(v, pl.y, bottom, top)) as i32;
-
+        let px = PanelPx { l, pl };
         // Grid first, so data and frame are drawn over it.
-        for &v in &l.x_ticks.values {
-            let px = xg(v);
-            c.line(vec![(px, top as i32), (px, bottom as i32)], &GRID, s.grid_w)?;
-        }
-        for &v in &pl.y_ticks.values {
-            let py = yg(v);
-            c.line(vec![(x0 as i32, py), (x1 as i32, py)], &GRID, s.grid_w)?;
-        }
-
-        for (j, se) in pp.series.iter().enumerate() {
-            let color = PALETTE[j % PALETTE.len()];
-            let mut clipped = Clipped::default();
-            for seg in &se.segments {
-                let seg = data::decimate(seg.clone(), l.x, columns);
-                data::clip(&seg, l.x, pl.y, &mut clipped);
-            }
-            for poly in clipped.lines {
-                let mut pts: Vec<(i32, i32)> = poly.iter().map(|&(x, y)| (xi(x), yi(y))).collect();
-                pts.dedup();
-                if pts.len() == 1 {
-                    // Entirely within one pixel: still show it.
-                    pts.push(pts[0]);
-                }
-                for run in split_sharp_turns(pts) {
-                    c.line(run, &color, s.line_w)?;
-                }
-            }
-            let r = (1.6 * f64::from(s.line_w)).round().max(2.0) as i32;
-            for (x, y) in clipped.dots {
-                c.root
-                    .draw(&Circle::new((xi(x), yi(y)), r, color.filled()))
-                    .map_err(Canvas::<DB>::err)?;
-            }
-        }
-
-        // Frame.
-        c.root
-            .draw(&Rectangle::new(
-                [(x0 as i32, top as i32), (x1 as i32, bottom as i32)],
-                FRAME.stroke_width(s.frame_w),
-            ))
-            .map_err(Canvas::<DB>::err)?;
-
-        // Ticks and y tick labels.
-        let tl = s.tick_len;
-        for (&v, label) in pl.y_ticks.values.iter().zip(&pl.y_ticks.labels) {
-            let py = yg(v);
-            c.line(
-                vec![((x0 - tl) as i32, py), (x0 as i32, py)],
-                &FRAME,
-                s.frame_w,
-            )?;
-            let baseline = f64::from(py) + 0.5 * CAP_HEIGHT * s.em_tick;
-            c.text(
-                label,
-                s.em_tick,
-                x0 - tl - 0.3 * s.em_tick,
-                baseline,
-                HPos::Right,
-                &TEXT,
-            )?;
-        }
-        for &v in &l.x_ticks.values {
-            let px = xg(v);
-            c.line(
-                vec![(px, bottom as i32), (px, (bottom + tl) as i32)],
-                &FRAME,
-                s.frame_w,
-            )?;
-        }
-
-        c.text_up(
-            &pl.y_label,
-            pl.y_label_em,
-            l.y_label_baseline_x,
-            (top + bottom) / 2.0,
-            &TEXT,
-        )?;
-
-        // Legend beside the panel, so it never hides data.
-        let mut lx = l.legend_x;
-        for (col, width) in pl.legend.iter().zip(&pl.legend_col_w) {
-            for (row, e) in col.iter().enumerate() {
-                let cy = top + (row as f64 + 0.5) * 1.35 * s.em_legend;
-                let cyi = cy.round() as i32;
-                c.line(
-                    vec![(lx as i32, cyi), ((lx + 1.8 * s.em_legend) as i32, cyi)],
-                    &e.color,
-                    s.line_w + if s.line_w > 1 { 2 } else { 1 },
-                )?;
-                c.text(
-                    &e.text,
-                    s.em_legend,
-                    lx + 2.3 * s.em_legend,
-                    cy + 0.5 * CAP_HEIGHT * s.em_legend,
-                    HPos::Left,
-                    &TEXT,
-                )?;
-            }
-            lx += width;
-        }
-
+        draw_grid(c, &px)?;
+        draw_series(c, &px, pp)?;
+        draw_axes(c, &px)?;
+        draw_legend(c, &px)?;
         if i + 1 == n {
             for (&v, label) in l.x_ticks.values.iter().zip(&l.x_ticks.labels) {
                 c.text(
                     label,
-                    s.em_tick,
-                    f64::from(xg(v)),
+                    l.s.em_tick,
+                    f64::from(px.xg(v)),
                     l.x_tick_baseline,
                     HPos::Center,
                     &TEXT,
@@ -807,7 +724,7 @@ fn draw_layout<DB: DrawingBackend>(
     c.text(
         &l.x_label,
         l.x_label_em,
-        (x0 + x1) / 2.0,
+        (l.x0 + l.x1) / 2.0,
         l.x_label_baseline,
         HPos::Center,
         &TEXT,
@@ -821,5 +738,132 @@ fn draw_layout<DB: DrawingBackend>(
         &TEXT,
     )?;
     c.root.present().map_err(Canvas::<DB>::err)?;
+    Ok(())
+}
+
+fn draw_grid<DB: DrawingBackend>(c: &Canvas<'_, DB>, px: &PanelPx) -> DrawResult {
+    let (l, pl, s) = (px.l, px.pl, &px.l.s);
+    for &v in &l.x_ticks.values {
+        let x = px.xg(v);
+        c.line(
+            vec![(x, pl.top as i32), (x, pl.bottom as i32)],
+            &GRID,
+            s.grid_w,
+        )?;
+    }
+    for &v in &pl.y_ticks.values {
+        let y = px.yg(v);
+        c.line(vec![(l.x0 as i32, y), (l.x1 as i32, y)], &GRID, s.grid_w)?;
+    }
+    Ok(())
+}
+
+/// Each series decimated to the plot's columns, clipped to the panel, drawn as lines
+/// (split at sharp turns) and isolated points as dots.
+fn draw_series<DB: DrawingBackend>(
+    c: &Canvas<'_, DB>,
+    px: &PanelPx,
+    pp: &PreparedPanel,
+) -> DrawResult {
+    let (l, pl, s) = (px.l, px.pl, &px.l.s);
+    let columns = (l.x1 - l.x0).max(1.0) as usize;
+    for (j, se) in pp.series.iter().enumerate() {
+        let color = PALETTE[j % PALETTE.len()];
+        let mut clipped = Clipped::default();
+        for seg in &se.segments {
+            let seg = data::decimate(seg.clone(), l.x, columns);
+            data::clip(&seg, l.x, pl.y, &mut clipped);
+        }
+        for poly in clipped.lines {
+            let mut pts: Vec<(i32, i32)> =
+                poly.iter().map(|&(x, y)| (px.xi(x), px.yi(y))).collect();
+            pts.dedup();
+            if pts.len() == 1 {
+                // Entirely within one pixel: still show it.
+                pts.push(pts[0]);
+            }
+            for run in split_sharp_turns(pts) {
+                c.line(run, &color, s.line_w)?;
+            }
+        }
+        let r = (1.6 * f64::from(s.line_w)).round().max(2.0) as i32;
+        for (x, y) in clipped.dots {
+            c.root
+                .draw(&Circle::new((px.xi(x), px.yi(y)), r, color.filled()))
+                .map_err(Canvas::<DB>::err)?;
+        }
+    }
+    Ok(())
+}
+
+/// The frame, the ticks with the y tick labels, and the y label.
+fn draw_axes<DB: DrawingBackend>(c: &Canvas<'_, DB>, px: &PanelPx) -> DrawResult {
+    let (l, pl, s) = (px.l, px.pl, &px.l.s);
+    let (x0, top, bottom) = (l.x0, pl.top, pl.bottom);
+    c.root
+        .draw(&Rectangle::new(
+            [(x0 as i32, top as i32), (l.x1 as i32, bottom as i32)],
+            FRAME.stroke_width(s.frame_w),
+        ))
+        .map_err(Canvas::<DB>::err)?;
+    let tl = s.tick_len;
+    for (&v, label) in pl.y_ticks.values.iter().zip(&pl.y_ticks.labels) {
+        let py = px.yg(v);
+        c.line(
+            vec![((x0 - tl) as i32, py), (x0 as i32, py)],
+            &FRAME,
+            s.frame_w,
+        )?;
+        let baseline = f64::from(py) + 0.5 * CAP_HEIGHT * s.em_tick;
+        c.text(
+            label,
+            s.em_tick,
+            x0 - tl - 0.3 * s.em_tick,
+            baseline,
+            HPos::Right,
+            &TEXT,
+        )?;
+    }
+    for &v in &l.x_ticks.values {
+        let x = px.xg(v);
+        c.line(
+            vec![(x, bottom as i32), (x, (bottom + tl) as i32)],
+            &FRAME,
+            s.frame_w,
+        )?;
+    }
+    c.text_up(
+        &pl.y_label,
+        pl.y_label_em,
+        l.y_label_baseline_x,
+        (top + bottom) / 2.0,
+        &TEXT,
+    )
+}
+
+/// The legend beside the panel, so it never hides data.
+fn draw_legend<DB: DrawingBackend>(c: &Canvas<'_, DB>, px: &PanelPx) -> DrawResult {
+    let (l, pl, s) = (px.l, px.pl, &px.l.s);
+    let mut lx = l.legend_x;
+    for (col, width) in pl.legend.iter().zip(&pl.legend_col_w) {
+        for (row, e) in col.iter().enumerate() {
+            let cy = pl.top + (row as f64 + 0.5) * 1.35 * s.em_legend;
+            let cyi = cy.round() as i32;
+            c.line(
+                vec![(lx as i32, cyi), ((lx + 1.8 * s.em_legend) as i32, cyi)],
+                &e.color,
+                s.line_w + if s.line_w > 1 { 2 } else { 1 },
+            )?;
+            c.text(
+                &e.text,
+                s.em_legend,
+                lx + 2.3 * s.em_legend,
+                cy + 0.5 * CAP_HEIGHT * s.em_legend,
+                HPos::Left,
+                &TEXT,
+            )?;
+        }
+        lx += width;
+    }
     Ok(())
 }
