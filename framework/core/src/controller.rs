@@ -133,6 +133,12 @@ pub struct TickOutcome {
     pub conflicting_tasks: Vec<String>,
 }
 
+/// The row check's tally: the largest scaled violation and the rows active.
+struct Checked {
+    worst: f64,
+    active: usize,
+}
+
 /// A tick's solve as it goes: its status and the solver's words, the fallback's use,
 /// the level that failed, and the solve and extra assembly times (µs).
 struct Solve {
@@ -1015,13 +1021,39 @@ impl Controller {
     ) -> (usize, f64) {
         let qp = &self.levels.last().expect("at least one level").qp;
         per_task.fill(0);
+        let acc = Checked {
+            worst: f64::NEG_INFINITY,
+            active: 0,
+        };
+        let acc = self.check_rows(qp, x, floor, rate, per_task, acc);
+        let acc = self.check_bounds(qp, x, floor, rate, per_task, acc);
+        // The answer's size for the activity test (as the rows').
+        let xact = x.amax().max(rate);
+        let acc = self.check_cones(qp, x, xact, per_task, acc);
+        let worst = acc.worst;
+        (acc.active, if worst.is_finite() { worst } else { 0.0 })
+    }
+
+    /// The general rows of [`Controller::check_with`].
+    #[inline]
+    fn check_rows(
+        &self,
+        qp: &Qp,
+        x: &DVector<f64>,
+        floor: f64,
+        rate: f64,
+        per_task: &mut [usize],
+        acc: Checked,
+    ) -> Checked {
+        let Checked {
+            mut worst,
+            mut active,
+        } = acc;
         let xmax = x.amax() + floor;
         // The answer's size for the activity test: the rates in play, the answer's or
         // the objective's, whichever is larger (a row that holds the answer at zero
         // against a requested rate is active up to that rate's rounding).
         let xact = x.amax().max(rate);
-        let mut worst = f64::NEG_INFINITY;
-        let mut active = 0;
         let m_tasks = self.m_ineq;
         let row_task = &self.row_task;
         let mut row = |i: usize, gx: f64, gabs: f64, per_task: &mut [usize]| {
@@ -1058,6 +1090,25 @@ impl Controller {
                 i += 1;
             }
         }
+        Checked { worst, active }
+    }
+
+    /// The rate bounds of [`Controller::check_with`], each active one counted for the
+    /// task that set it.
+    #[inline]
+    fn check_bounds(
+        &self,
+        qp: &Qp,
+        x: &DVector<f64>,
+        floor: f64,
+        rate: f64,
+        per_task: &mut [usize],
+        acc: Checked,
+    ) -> Checked {
+        let Checked {
+            mut worst,
+            mut active,
+        } = acc;
         for j in 0..x.len() {
             for (bound, sign, lower) in [(qp.lb[j], 1.0, true), (qp.ub[j], -1.0, false)] {
                 if bound.is_finite() {
@@ -1079,6 +1130,23 @@ impl Controller {
                 }
             }
         }
+        Checked { worst, active }
+    }
+
+    /// The second-order cones of [`Controller::check_with`].
+    #[inline]
+    fn check_cones(
+        &self,
+        qp: &Qp,
+        x: &DVector<f64>,
+        xact: f64,
+        per_task: &mut [usize],
+        acc: Checked,
+    ) -> Checked {
+        let Checked {
+            mut worst,
+            mut active,
+        } = acc;
         let mut r0 = 0;
         for (c, &k) in qp.cone_dims.iter().enumerate() {
             let mut t = qp.d[r0];
@@ -1108,7 +1176,7 @@ impl Controller {
             }
             r0 += k;
         }
-        (active, if worst.is_finite() { worst } else { 0.0 })
+        Checked { worst, active }
     }
 }
 
