@@ -350,6 +350,17 @@ fn timing(scene: &Scene, ideal: bool, o: &Overrides) -> Result<(f64, u64), Strin
     Ok((servo_dt, ticks))
 }
 
+/// The scene as [`check`] and [`prepare`] build it: the overrides checked, the ideal
+/// backend where the scene names none (and whether it named one), the solver override in.
+fn scene_to_run(scene: &Scene, o: &Overrides) -> Result<(Scene, bool), String> {
+    check_overrides(o)?;
+    let (mut scene, from_scene) = with_backend(scene);
+    if let Some(name) = &o.solver {
+        scene.optimizer.solver.0 = name.clone();
+    }
+    Ok((scene, from_scene))
+}
+
 /// Validates everything [`prepare`] would build without creating the backend (which
 /// opens its device): a front end calls it before it takes an output folder, so a
 /// refused scene leaves nothing behind and touches no hardware. Returns what it built
@@ -365,11 +376,7 @@ pub fn check_with(
     o: &Overrides,
     extra: ExtraTasks<'_>,
 ) -> Result<Built, String> {
-    check_overrides(o)?;
-    let (mut scene, _) = with_backend(scene);
-    if let Some(name) = &o.solver {
-        scene.optimizer.solver.0 = name.clone();
-    }
+    let (scene, _) = scene_to_run(scene, o)?;
     let built = build_checked_with(&scene, registry, extra)?;
     let ideal = built.backends.iter().all(|b| b.plugin == IDEAL_BACKEND);
     timing(&scene, ideal, o)?;
@@ -425,11 +432,7 @@ pub fn prepare_with(
     o: &Overrides,
     extra: ExtraTasks<'_>,
 ) -> Result<Launch, String> {
-    check_overrides(o)?;
-    let (mut scene, from_scene) = with_backend(scene);
-    if let Some(name) = &o.solver {
-        scene.optimizer.solver.0 = name.clone();
-    }
+    let (scene, from_scene) = scene_to_run(scene, o)?;
     let Built {
         mut controller,
         robots,

@@ -357,6 +357,18 @@ impl Record {
     }
 }
 
+/// The commanded figures of a record (the gripper's position and rotation, the suture
+/// frame's pose) from a chain evaluated at the commanded state.
+fn commanded_pose(chain: &fulcrum_core::Chain, suture_frame: Option<usize>, rec: &mut Record) {
+    let pose = chain.pose(chain.gripper_index());
+    let pc = pose.translation.vector;
+    rec.gripper_cmd = [pc.x, pc.y, pc.z];
+    rec.rotation_cmd = rotation_rows(pose);
+    if let Some(f) = suture_frame {
+        rec.suture_cmd = pose_row(chain.pose(f));
+    }
+}
+
 /// A pose as the records carry it: position (world, m), then the rotation to the world,
 /// row-major.
 fn pose_row(pose: &nalgebra::IsometryMatrix3<f64>) -> [f64; 12] {
@@ -489,13 +501,7 @@ impl Optimizer {
         rec.status = STATUS_FAULT;
         let chain = self.controller.chain_mut();
         if chain.evaluate(&self.plan).is_ok() {
-            let pose = chain.pose(chain.gripper_index());
-            let pc = pose.translation.vector;
-            rec.gripper_cmd = [pc.x, pc.y, pc.z];
-            rec.rotation_cmd = rotation_rows(pose);
-            if let Some(f) = self.suture_frame {
-                rec.suture_cmd = pose_row(chain.pose(f));
-            }
+            commanded_pose(chain, self.suture_frame, &mut rec);
         } else {
             rec.gripper_cmd = [f64::NAN; 3];
             rec.rotation_cmd = [f64::NAN; 9];
@@ -507,14 +513,7 @@ impl Optimizer {
     /// The tick's answer into its record: the commanded pose, the active rows, the times,
     /// the tasks' outputs and the status.
     fn record_outcome(&mut self, rec: &mut Record, outcome: &fulcrum_core::TickOutcome) {
-        let chain = self.controller.chain();
-        let pose = chain.pose(chain.gripper_index());
-        let pc = pose.translation.vector;
-        rec.gripper_cmd = [pc.x, pc.y, pc.z];
-        rec.rotation_cmd = rotation_rows(pose);
-        if let Some(f) = self.suture_frame {
-            rec.suture_cmd = pose_row(chain.pose(f));
-        }
+        commanded_pose(self.controller.chain(), self.suture_frame, rec);
         rec.active_rows = outcome.active_rows;
         let per_task = self.controller.task_active();
         for (slot, &i) in rec.task_active.iter_mut().zip(&self.active_tasks) {
@@ -715,28 +714,15 @@ impl Optimizer {
         status: u8,
     ) -> Record {
         let n = self.plan.len();
+        // Nothing was solved: a pose the chain cannot give stays NaN, not zero.
         let mut rec = Record {
-            t,
-            tick,
-            setpoint: [0.0; MAX_DOF],
-            sdot: [0.0; MAX_DOF],
-            measured: [0.0; MAX_DOF],
             gripper_cmd: [f64::NAN; 3],
             gripper_meas: [f64::NAN; 3],
             rotation_cmd: [f64::NAN; 9],
             rotation_meas: [f64::NAN; 9],
             status,
-            state,
-            active_rows: 0,
-            task_active: [0; MAX_ACTIVE_TASKS],
-            solve_us: 0.0,
-            kinematics_us: 0.0,
-            assembly_us: 0.0,
             outputs: self.last_outputs,
-            tool_inputs: [(0, None); crate::operator::MAX_TOOLS],
-            tool_poses: [[f64::NAN; 12]; crate::operator::MAX_TOOLS],
-            suture_cmd: [f64::NAN; 12],
-            suture_meas: [f64::NAN; 12],
+            ..Record::empty(t, tick, state)
         };
         rec.setpoint[..n].copy_from_slice(&self.plan);
         rec.measured[..n].copy_from_slice(measured);
@@ -752,13 +738,7 @@ impl Optimizer {
             }
         }
         if chain.evaluate(&self.plan).is_ok() {
-            let pose = chain.pose(chain.gripper_index());
-            let p = pose.translation.vector;
-            rec.gripper_cmd = [p.x, p.y, p.z];
-            rec.rotation_cmd = rotation_rows(pose);
-            if let Some(f) = self.suture_frame {
-                rec.suture_cmd = pose_row(chain.pose(f));
-            }
+            commanded_pose(chain, self.suture_frame, &mut rec);
         }
         rec
     }
