@@ -67,7 +67,8 @@ fn the_docs_cite_no_file_a_clone_lacks() {
     let mut checked = 0;
     for (doc, text) in documents() {
         for (n, line) in text.lines().enumerate() {
-            if line.contains("shared/") {
+            // `../shared` without a slash too (a command's argument, `script ../shared 5`).
+            if line.contains("shared/") || line.contains("../shared") {
                 bad.push(format!(
                     "{doc}:{}: cites `shared/`, which a clone does not have",
                     n + 1
