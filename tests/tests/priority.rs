@@ -68,11 +68,13 @@ fn a_lower_level_cannot_trade_away_a_higher_levels_optimum_with_the_dense_solver
 
 /// docs/engine.md ("Priorities"), per solver: the twist error relative to ω with two
 /// levels, and level 1's answer against the closed form, relative. The dense solver
-/// regularizes the singular level 0 (λ = 10⁻¹⁰), which costs it accuracy; clarabel holds
-/// the level as equalities. Each is asserted to ten times its figure.
+/// regularizes the singular level 0 (λ = 10⁻¹⁰, then proximal steps) and solves level 1
+/// in the directions level 0 leaves free (6.1e-8 and 9.2e-8 before, when it took the held
+/// rows as a band); clarabel holds the level as equalities. Each is asserted to ten times
+/// its figure.
 fn documented(solver: &str) -> (f64, f64) {
     if solver == "dense" {
-        (6.1e-8, 9.2e-8)
+        (3.0e-16, 3.2e-16)
     } else {
         (2.0e-16, 2.5e-16)
     }
@@ -111,16 +113,13 @@ fn lower_level_cannot_trade(solver: &str) {
     );
 }
 
-/// `[optimizer] priority_tolerance` (τ, docs/engine.md "Priorities"): level 1 holds each of
-/// level 0's weighted task values y* within the band `|A₀ ṡ − y*| ≤ τ·max(1, ‖y*‖∞)`. Read
-/// back from level 1's QP (its last rows are the band pairs `A₀ ṡ ≥ y* − b`,
-/// `−A₀ ṡ ≥ −(y* + b)`), the band is the scene's τ times the scale; and since the heavy
-/// minimal-motion task pulls the answer as far from the twist as it may, the answer sits on
-/// the band's edge: its largest deviation from y* is the band, so the twist degrades in
-/// proportion to τ. A τ the controller ignored (or applied to the wrong scale) fails both.
-/// The dense solver: it takes the pairs as inequalities (clarabel holds their centre).
+/// The dense solver holds a higher level's optimal task values at their centre, exactly
+/// (it solves level 1 in the directions level 0 leaves free), whatever the band τ: τ is
+/// only what the row check allows. Before 2026-12-21 it took the band's two rows as
+/// inequalities and used the band to its edge (twist error 7.1e-4, 7.1e-6, 6.1e-8 of ω for
+/// τ = 1e-3, 1e-5, 1e-8); held exactly, the error is rounding for every τ.
 #[test]
-fn the_priority_tolerance_is_the_band_level_1_may_use() {
+fn the_dense_solver_holds_a_higher_levels_values_exactly_whatever_the_band() {
     let mut twist_errors = Vec::new();
     for tau in [1e-3, 1e-5, 1e-8] {
         let text = scene(1, "dense").replacen(
@@ -135,41 +134,26 @@ fn the_priority_tolerance_is_the_band_level_1_may_use() {
         let o = b.controller.tick(&q, 0.0, 0, &mut sdot).unwrap();
         assert_eq!(o.status, fulcrum_core::SolveStatus::Solved, "{}", o.detail);
         let qps = b.controller.level_qps();
-        assert_eq!(qps.len(), 2);
+        assert_eq!(qps.len(), 2, "level 0 does not pin ṡ: level 1 is solved");
         let level1 = qps[1];
         let pairs = level1.held_pairs;
         let m = level1.g.nrows();
         assert!(pairs > 0, "level 1 holds no row of level 0");
-        let mut y = Vec::new();
-        let mut band = Vec::new();
+        let mut scale = 1.0f64;
         let mut deviation = 0.0f64;
         for i in 0..pairs {
             let (ra, rb) = (m - 2 * pairs + 2 * i, m - 2 * pairs + 2 * i + 1);
-            let (ha, hb) = (level1.h[ra], level1.h[rb]);
-            let yi = 0.5 * (ha - hb);
-            y.push(yi);
-            band.push(-0.5 * (ha + hb));
+            let yi = 0.5 * (level1.h[ra] - level1.h[rb]);
+            scale = scale.max(yi.abs());
             let value = (level1.g.row(ra) * &sdot)[0];
             deviation = deviation.max((value - yi).abs());
         }
-        let scale = y.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        let want = tau * scale;
-        // The band read back as the difference of two right-hand sides of size ‖y*‖∞: to
-        // their rounding.
-        let rounding = 16.0 * f64::EPSILON * scale;
-        for (i, bi) in band.iter().enumerate() {
-            assert!(
-                (bi - want).abs() <= rounding,
-                "τ = {tau:e}: held row {i}'s band is {bi:e}, τ·max(1, ‖y*‖∞) = {want:e}"
-            );
-        }
-        // On the band's edge (to the solver's accuracy), never past it.
-        println!("τ = {tau:e}: band {want:e} (‖y*‖∞ = {scale:e}), largest deviation {deviation:e}");
+        println!("τ = {tau:e}: largest deviation from level 0's values {deviation:e} (‖y*‖∞ = {scale:e})");
+        // Rounding of the held rows' values (their products sum 8 terms of size ‖y*‖∞).
         assert!(
-            deviation <= want + rounding && deviation >= want * (1.0 - 1e-3),
-            "τ = {tau:e}: the answer deviates {deviation:e} from level 0's values, the band is {want:e}"
+            deviation <= 1e-12 * scale,
+            "τ = {tau:e}: the answer deviates {deviation:e} from level 0's values"
         );
-        // The twist itself, relative to ω.
         let chain = b.controller.chain();
         let g = chain.gripper_index();
         let z = chain.pose(g).rotation.matrix().column(2).into_owned();
@@ -179,13 +163,10 @@ fn the_priority_tolerance_is_the_band_level_1_may_use() {
         twist_errors.push((chain.jacobian(g) * &sdot - want_twist).amax() / omega);
     }
     println!("twist error relative to ω for τ = 1e-3, 1e-5, 1e-8: {twist_errors:?}");
-    // With τ: measured 7.1e-4, 7.1e-6, 6.1e-8 of ω; at least 30 times smaller for each
-    // step of τ (100 and 1000 times smaller; at the default 1e-8 the dense solver's
-    // regularization of level 0 is of the same order as the band).
-    for w in twist_errors.windows(2) {
+    for e in &twist_errors {
         assert!(
-            w[1] < w[0] / 30.0,
-            "the twist did not improve with a smaller τ: {twist_errors:?}"
+            *e <= 1e-9,
+            "the twist is not held exactly: {twist_errors:?}"
         );
     }
 }

@@ -9,7 +9,11 @@
 //! are level j's optimal (weighted) task values. Since ½‖A_j ṡ − b_j‖² is strictly convex in
 //! `A_j ṡ`, the optimal task values of a level are unique, so holding them is exactly
 //! holding that level's optimum, up to the stated tolerance τ (`priority_tolerance`).
-//! Weights act only within a level.
+//! Weights act only within a level. Both solvers hold those rows at their centre (the
+//! dense solver by solving in the directions they leave free, [`crate::held`]); τ is what
+//! the row check allows. A level whose answer is its only optimum
+//! ([`Solver::answer_is_unique`]) ends the tick's levels: the ones below have nothing
+//! left to choose.
 
 use std::time::Instant;
 
@@ -253,6 +257,9 @@ pub struct Controller {
     inputs: Vec<crate::OperatorInput>,
     /// Per task, the tool whose input it sees (`None`: silence).
     task_tool: Vec<Option<usize>>,
+    /// The level whose answer the last tick took: the last level, or the first whose
+    /// answer was its only optimum (the levels below it had nothing left to choose).
+    answer: usize,
 }
 
 impl Controller {
@@ -335,6 +342,7 @@ impl Controller {
         let tick = TickData::new(&chain, config.dt);
         let task_tool = vec![Some(0); tasks.len()];
         Ok(Controller {
+            answer: levels.len() - 1,
             inputs: vec![crate::OperatorInput::silent()],
             task_tool,
             chain,
@@ -438,9 +446,16 @@ impl Controller {
     pub fn solver_names(&self) -> Vec<&'static str> {
         self.levels.iter().map(|l| l.solver.name()).collect()
     }
-    /// The QP of each level as last assembled (for dumps and replay).
+    /// The QP of each level solved at the last tick, as assembled (for dumps and
+    /// replay): every level, unless a level's answer was its only optimum, which ends the
+    /// tick's levels there (see [`Solver::answer_is_unique`]).
     pub fn level_qps(&self) -> Vec<&Qp> {
-        self.levels.iter().map(|l| &l.qp).collect()
+        self.levels[..=self.answer].iter().map(|l| &l.qp).collect()
+    }
+
+    /// The levels solved at the last tick (see [`Controller::level_qps`]).
+    pub fn levels_solved(&self) -> usize {
+        self.answer + 1
     }
     /// Constraint rows per tick: inequality rows, two bound rows per joint if any task
     /// bounds the rates, and cone rows.
@@ -652,6 +667,7 @@ impl Controller {
             assembly_extra: 0.0,
         };
         let n_levels = self.levels.len();
+        self.answer = n_levels - 1;
         for k in 0..n_levels {
             // Level 0's assembly starts where the shared assembly ended (one clock read
             // fewer per tick).
@@ -662,11 +678,14 @@ impl Controller {
             let level = &mut self.levels[k];
             let mut info = level.solver.solve(&level.qp, &mut level.x);
             let mut ok = solved_finite(&info.status, &level.x);
+            let below = k + 1 < n_levels;
+            let mut unique = ok && below && level.solver.answer_is_unique(&level.qp);
             if !ok {
                 if let Some(fb) = &mut level.fallback {
                     let primary = format!("{}: {}", level.solver.name(), status_words(&info));
                     let info2 = fb.solve(&level.qp, &mut level.x);
                     ok = solved_finite(&info2.status, &level.x);
+                    unique = ok && below && fb.answer_is_unique(&level.qp);
                     if s.fallback.is_none() {
                         s.fallback = Some(FallbackUse {
                             level: k,
@@ -694,6 +713,11 @@ impl Controller {
                 s.failed_level = Some(k);
                 break;
             }
+            // The only optimum: the levels below would find the same ṡ.
+            if unique {
+                self.answer = k;
+                break;
+            }
             // y = A x: the optimal task values that the levels below hold (the last level
             // has none below it).
             if k + 1 < n_levels {
@@ -716,7 +740,7 @@ impl Controller {
         checked: (usize, f64),
     ) -> (usize, f64) {
         let (mut active_rows, mut max_violation) = checked;
-        let last = self.levels.len() - 1;
+        let last = self.answer;
         let tol = self.config.check_tolerance;
         let used_fallback = s.fallback.as_ref().is_some_and(|f| f.level == last);
         // Whose answer the refused figure belongs to.
@@ -769,7 +793,7 @@ impl Controller {
     /// tick. The move is within the check tolerance of every row; the row check then
     /// judges the clamped answer, the one that is sent.
     fn take_answer(&self, sdot: &mut DVector<f64>) {
-        let last = self.levels.last().expect("at least one level");
+        let last = &self.levels[self.answer];
         sdot.copy_from(&last.x);
         for j in 0..sdot.len() {
             let (lo, hi) = (last.qp.lb[j], last.qp.ub[j]);
@@ -992,7 +1016,7 @@ impl Controller {
     /// [`ROUNDING_FLOOR`]), so the common path costs one pass.
     fn check(&mut self, x: &DVector<f64>) -> (usize, f64) {
         let mut per_task = std::mem::take(&mut self.task_active);
-        let last = self.levels.last().expect("at least one level");
+        let last = &self.levels[self.answer];
         let (qp, rate) = (&last.qp, last.rate);
         debug_assert!(
             (rate - requested_rate(qp)).abs() <= 1e-12 * rate,
@@ -1019,7 +1043,7 @@ impl Controller {
         rate: f64,
         per_task: &mut [usize],
     ) -> (usize, f64) {
-        let qp = &self.levels.last().expect("at least one level").qp;
+        let qp = &self.levels[self.answer].qp;
         per_task.fill(0);
         let acc = Checked {
             worst: f64::NEG_INFINITY,

@@ -10,6 +10,7 @@
 use fulcrum_dense_qp::{DenseQp, Problem, QpError};
 use nalgebra::DVector;
 
+use crate::held::{HeldSpace, DEPENDENT};
 use crate::qp::{Qp, SolveInfo, SolveStatus, Solver};
 
 /// Which form of the objective the dense solver factors.
@@ -36,6 +37,65 @@ pub struct DenseSolver {
     ub: Vec<f64>,
     d: Vec<f64>,
     y: Vec<f64>,
+    /// The proximal steps' linear term before the shift, and the last answer.
+    q0: Vec<f64>,
+    prev: Vec<f64>,
+    /// A regularized level's stacked least-squares rows `[A; √λ I]` and right-hand side
+    /// (and the scratch of the rank test).
+    reg_a: Vec<f64>,
+    reg_b: Vec<f64>,
+    /// The rank test of [`Solver::answer_is_unique`].
+    rank: HeldSpace,
+    /// A level below the first: its held rows and its problem in the free directions.
+    held: Option<Held>,
+    /// The last solve's answer is the level's only optimum (see [`Solver::answer_is_unique`]).
+    unique: bool,
+}
+
+/// What a level with held rows ([`Qp::held_pairs`]) needs besides the full problem: the
+/// held rows and their centres (scaled), the affine set they leave, and the problem in its
+/// free directions `z` (`y = y_p + Z z`), whose general rows are the level's own rows
+/// followed by its bounds (two rows per unknown, `h = −∞` where a bound is absent).
+struct Held {
+    e: Vec<f64>,
+    f: Vec<f64>,
+    space: HeldSpace,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    g: Vec<f64>,
+    h: Vec<f64>,
+    /// Scratch: P·Z (n × free), and P·y_p + q.
+    pz: Vec<f64>,
+    pyq: Vec<f64>,
+    /// The answer in the free directions, and for the proximal steps the linear term
+    /// before the shift and the last answer.
+    z: Vec<f64>,
+    q0: Vec<f64>,
+    prev: Vec<f64>,
+}
+
+impl Held {
+    fn new(n: usize, m: usize, r: usize, pairs: usize) -> Self {
+        let rows = m - 2 * pairs + 2 * n;
+        Held {
+            e: vec![0.0; pairs * n],
+            f: vec![0.0; pairs],
+            space: HeldSpace::new(n, pairs),
+            p: vec![0.0; n * n],
+            q: vec![0.0; n],
+            a: vec![0.0; r * n],
+            b: vec![0.0; r],
+            g: vec![0.0; rows * n],
+            h: vec![0.0; rows],
+            pz: vec![0.0; n * n],
+            pyq: vec![0.0; n],
+            z: vec![0.0; n],
+            q0: vec![0.0; n],
+            prev: vec![0.0; n],
+        }
+    }
 }
 
 impl DenseSolver {
@@ -43,8 +103,17 @@ impl DenseSolver {
     pub fn new(qp: &Qp, form: DenseForm) -> Self {
         let (n, m) = (qp.n(), qp.m());
         let r = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
+        let pairs = qp.held_pairs.min(m / 2);
+        // A level with held rows solves in its free directions, its bounds as rows.
+        let m_cap = if pairs > 0 {
+            m.max(m - 2 * pairs + 2 * n)
+        } else {
+            m
+        };
         DenseSolver {
-            solver: DenseQp::new(n.max(1), m, r.max(n)),
+            solver: DenseQp::new(n.max(1), m_cap, r + n),
+            held: (pairs > 0).then(|| Held::new(n, m, r, pairs)),
+            unique: false,
             form,
             n,
             p: vec![0.0; n * n],
@@ -57,6 +126,11 @@ impl DenseSolver {
             ub: vec![0.0; n],
             d: vec![1.0; n],
             y: vec![0.0; n],
+            q0: vec![0.0; n],
+            prev: vec![0.0; n],
+            reg_a: vec![0.0; (r + n) * n],
+            reg_b: vec![0.0; r + n],
+            rank: HeldSpace::new(n, r),
         }
     }
 
@@ -165,34 +239,27 @@ impl Solver for DenseSolver {
             ));
         }
         self.fill(qp);
-        let n = self.n;
-        // A level with fewer objective rows than joints (a higher priority level with a
-        // 6-row task on an 8-joint chain) has a singular Hessian, which a primal Cholesky
-        // cannot factor. Such levels are regularized with λI (λ = REGULARIZATION, relative
-        // to the unit diagonal of the scaled Hessian): the task values A ṡ they hold for the
-        // levels below stay optimal to O(λ), and the tie between equally good ṡ is broken
-        // towards the smallest scaled step. A full-rank level is solved exactly, and is
-        // regularized only if it proves numerically singular (its factorization or its
-        // final KKT check fails).
-        let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
-        let mut regularized = rows < n;
-        if regularized {
-            self.add_regularization();
-        }
-        let mut result = self.solve_filled(qp, x);
-        // Numerically singular shows either as a failed pivot or, when the Cholesky
-        // factor survives with a tiny pivot, as a final KKT check that cannot be met
-        // (an almost empty level under held rows: the differential harness's finding).
-        if !regularized
-            && matches!(
+        self.unique = false;
+        let attempt = match &self.held {
+            Some(_) if qp.held_pairs > 0 => self.solve_held(qp, x),
+            _ => self.solve_full(qp, x),
+        };
+        let (result, regularized) = match attempt {
+            Attempt::Pinned => {
+                self.unique = true;
+                return SolveInfo {
+                    status: SolveStatus::Solved,
+                    iterations: 0,
+                    detail: "Solved (pinned by the levels above)".into(),
+                };
+            }
+            Attempt::Refused(why) => return failed(why),
+            Attempt::Solved {
                 result,
-                Err(QpError::NotConvex { .. } | QpError::KktCheckFailed { .. })
-            )
-        {
-            self.add_regularization();
-            regularized = true;
-            result = self.solve_filled(qp, x);
-        }
+                regularized,
+            } => (result, regularized),
+        };
+        self.unique = result.is_ok() && !regularized;
         match result {
             Ok(info) => SolveInfo {
                 status: SolveStatus::Solved,
@@ -213,6 +280,82 @@ impl Solver for DenseSolver {
             Err(e) => failed(e.to_string()),
         }
     }
+
+    fn answer_is_unique(&mut self, qp: &Qp) -> bool {
+        // Not regularized: the objective has full rank in the free directions (the rank
+        // test before the solve), so its optimum is a single point.
+        let _ = qp;
+        self.unique
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Whether a failed solve says the Hessian is singular to working precision.
+fn numerically_singular(result: &Result<fulcrum_dense_qp::SolveInfo, QpError>) -> bool {
+    matches!(
+        result,
+        Err(QpError::NotConvex { .. } | QpError::KktCheckFailed { .. })
+    )
+}
+
+/// How a level's solve went.
+enum Attempt {
+    /// The held rows fix every unknown: the answer is their point (and it meets the rows).
+    Pinned,
+    /// The held rows fix every unknown, and their point does not meet the level's rows.
+    Refused(String),
+    /// The dense solver's result, and whether the level was regularized.
+    Solved {
+        result: Result<fulcrum_dense_qp::SolveInfo, QpError>,
+        regularized: bool,
+    },
+}
+
+/// Proximal steps after a regularized solve. Each solves the same regularized problem with
+/// its linear term shifted by −λ·(the last answer), i.e. `min f + λ/2‖y − y_last‖²`, whose
+/// fixed point is an exact optimum of the level without λ (the proximal point method): in
+/// a direction of curvature σ the regularization's error shrinks by λ/(σ + λ) per step,
+/// and the directions the objective leaves free (σ = 0) keep the first solve's tie-break,
+/// the least scaled step. The factor is the same (only the linear term moves), so a step
+/// costs a warm solve without a factorization.
+pub const PROXIMAL_STEPS: usize = 3;
+
+/// A reduced row `g_z·z ≥ h` whose normal is within [`DEPENDENT`] of zero (relative to the
+/// full row's norm `full`) lies in the span of the held rows: they fix its value, so it
+/// is disabled (`h = −∞`) rather than left to read the rounding of `h − g·y_p` as a
+/// violation no step can fix (a joint pinned by its bounds and by the level above). Its
+/// slack at `y_p` is the level above's, which the row check judges.
+fn disable_if_fixed(g_z: &mut [f64], h: &mut f64, full: f64) {
+    let len = dot(g_z, g_z).sqrt();
+    if len <= DEPENDENT * full && h.is_finite() {
+        *h = f64::NEG_INFINITY;
+    }
+}
+
+/// `rows` (`k × k`, row-major) ← √λ I.
+fn regularization_rows(rows: &mut [f64], k: usize) {
+    rows.fill(0.0);
+    for j in 0..k {
+        rows[j * k + j] = REGULARIZATION.sqrt();
+    }
+}
+
+/// The regularized rows' right-hand side ← √λ·(the proximal centre).
+fn centre_at(rhs: &mut [f64], centre: &[f64]) {
+    for (r, c) in rhs.iter_mut().zip(centre) {
+        *r = REGULARIZATION.sqrt() * c;
+    }
+}
+
+/// A proximal step moved nothing beyond rounding.
+fn settled(y: &[f64], prev: &[f64]) -> bool {
+    let size = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    y.iter()
+        .zip(prev)
+        .all(|(a, b)| (a - b).abs() <= 4.0 * f64::EPSILON * size)
 }
 
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
@@ -220,10 +363,485 @@ impl Solver for DenseSolver {
 pub const REGULARIZATION: f64 = 1e-10;
 
 impl DenseSolver {
+    /// A level without held rows: the whole problem, regularized where singular.
+    fn solve_full(&mut self, qp: &Qp, x: &mut DVector<f64>) -> Attempt {
+        // A level with fewer objective rows than joints (a higher priority level with a
+        // 6-row task on an 8-joint chain) has a singular Hessian, which a primal Cholesky
+        // cannot factor. Such levels are regularized with λI (λ = REGULARIZATION, relative
+        // to the unit diagonal of the scaled Hessian): the task values A ṡ they hold for the
+        // levels below stay optimal to O(λ), and the tie between equally good ṡ is broken
+        // towards the smallest scaled step. A full-rank level is solved exactly, and is
+        // regularized only if it proves numerically singular (its factorization or its
+        // final KKT check fails).
+        let n = self.n;
+        let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
+        // Rows repeated or combined leave the Hessian singular to rounding, which a
+        // Cholesky factor can survive with a pivot of rounding size: the rank test catches
+        // what the row count does not.
+        if rows < n || (qp.ls.is_some() && !self.objective_has_full_rank(qp)) {
+            return self.regularized_full(qp, x);
+        }
+        let result = self.solve_filled(qp, x);
+        // Numerically singular shows either as a failed pivot or, when the Cholesky
+        // factor survives with a tiny pivot, as a final KKT check that cannot be met
+        // (an almost empty level under held rows: the differential harness's finding).
+        if numerically_singular(&result) {
+            return self.regularized_full(qp, x);
+        }
+        Attempt::Solved {
+            result,
+            regularized: false,
+        }
+    }
+
+    /// A singular level without held rows, regularized: in least-squares form
+    /// `‖[A; √λ I] y − [b; √λ c]‖²` (QR, so cond(A) rather than cond(A)² = cond(P)
+    /// bounds its accuracy) with the proximal centre `c` at 0, then moved to each answer
+    /// ([`PROXIMAL_STEPS`]); without least-squares rows, `P + λI` and the same steps on
+    /// the linear term.
+    fn regularized_full(&mut self, qp: &Qp, x: &mut DVector<f64>) -> Attempt {
+        let n = self.n;
+        let Some((a, b)) = &qp.ls else {
+            self.add_regularization();
+            let mut result = self.solve_filled(qp, x);
+            if result.is_ok() {
+                self.refine_full(qp, x, &mut result);
+            }
+            return Attempt::Solved {
+                result,
+                regularized: true,
+            };
+        };
+        let r = a.nrows();
+        scale_transpose(&mut self.reg_a[..r * n], a.as_slice(), &self.d, r, n);
+        self.reg_b[..r].copy_from_slice(b.as_slice());
+        regularization_rows(&mut self.reg_a[r * n..(r + n) * n], n);
+        self.reg_b[r..r + n].fill(0.0);
+        let mut result = self.solve_stacked(qp, r, x);
+        for _ in 0..PROXIMAL_STEPS {
+            if result.is_err() {
+                break;
+            }
+            self.prev.copy_from_slice(&self.y);
+            centre_at(&mut self.reg_b[r..r + n], &self.prev);
+            match self.solve_stacked(qp, r, x) {
+                Ok(info) => result = Ok(info),
+                Err(_) => {
+                    // Keep the last answer that solved.
+                    self.y.copy_from_slice(&self.prev);
+                    for j in 0..n {
+                        x[j] = self.d[j] * self.y[j];
+                    }
+                    break;
+                }
+            }
+            if settled(&self.y, &self.prev) {
+                break;
+            }
+        }
+        Attempt::Solved {
+            result,
+            regularized: true,
+        }
+    }
+
+    /// The full problem with the stacked regularized rows (`r` of the objective's).
+    fn solve_stacked(
+        &mut self,
+        qp: &Qp,
+        r: usize,
+        x: &mut DVector<f64>,
+    ) -> Result<fulcrum_dense_qp::SolveInfo, QpError> {
+        let n = self.n;
+        let rr = r + n;
+        let prob = Problem::new(n, qp.m(), &self.p, &self.q, &self.g, &self.h)
+            .with_bounds(&self.lb, &self.ub)
+            .with_least_squares(&self.reg_a[..rr * n], &self.reg_b[..rr], rr);
+        let info = self.solver.solve(&prob, &mut self.y)?;
+        for j in 0..n {
+            x[j] = self.d[j] * self.y[j];
+        }
+        Ok(info)
+    }
+
+    /// The [`PROXIMAL_STEPS`] of a regularized level without held rows.
+    fn refine_full(
+        &mut self,
+        qp: &Qp,
+        x: &mut DVector<f64>,
+        result: &mut Result<fulcrum_dense_qp::SolveInfo, QpError>,
+    ) {
+        let n = self.n;
+        self.q0.copy_from_slice(&self.q);
+        for _ in 0..PROXIMAL_STEPS {
+            self.prev.copy_from_slice(&self.y);
+            for i in 0..n {
+                self.q[i] = self.q0[i] - REGULARIZATION * self.prev[i];
+            }
+            match self.solve_filled(qp, x) {
+                Ok(info) => *result = Ok(info),
+                Err(_) => {
+                    // Keep the last answer that solved.
+                    self.y.copy_from_slice(&self.prev);
+                    for j in 0..n {
+                        x[j] = self.d[j] * self.y[j];
+                    }
+                    break;
+                }
+            }
+            if settled(&self.y, &self.prev) {
+                break;
+            }
+        }
+    }
+
     fn add_regularization(&mut self) {
         let n = self.n;
         for j in 0..n {
             self.p[j * n + j] += REGULARIZATION;
+        }
+    }
+
+    /// Whether the level's objective rows (scaled, and in the free directions when rows
+    /// are held) have full column rank, by the held rows' rank-revealing factorization
+    /// (rows within [`DEPENDENT`] of the others' span count as dependent).
+    fn objective_has_full_rank(&mut self, qp: &Qp) -> bool {
+        let n = self.n;
+        let Some((a, _)) = &qp.ls else { return false };
+        let r = a.nrows();
+        let held = self.held.as_ref().filter(|_| qp.held_pairs > 0);
+        let free = held.map_or(n, |h| h.space.free());
+        if free == 0 {
+            return true;
+        }
+        if r < free {
+            return false;
+        }
+        scale_transpose(&mut self.a[..r * n], a.as_slice(), &self.d, r, n);
+        match held {
+            Some(h) => {
+                for k in 0..r {
+                    let ak = &self.a[k * n..(k + 1) * n];
+                    for c in 0..free {
+                        self.reg_a[k * free + c] = dot(ak, h.space.direction(c));
+                    }
+                }
+            }
+            None => self.reg_a[..r * n].copy_from_slice(&self.a[..r * n]),
+        }
+        self.reg_b[..r].fill(0.0);
+        let rank = &mut self.rank;
+        if rank.columns() != free || rank.capacity() < r {
+            *rank = HeldSpace::new(free, r);
+        }
+        rank.factor(&self.reg_a[..r * free], &self.reg_b[..r]);
+        rank.rank() == free
+    }
+
+    /// A level below the first: the held rows (the optimal task values of the levels
+    /// above) kept exactly at their centres, by solving in the directions they leave free
+    /// ([`HeldSpace`]). The band `τ` of [`Qp::held_pairs`] is then not used: the row check
+    /// still judges the answer against it.
+    fn solve_held(&mut self, qp: &Qp, x: &mut DVector<f64>) -> Attempt {
+        let (n, m) = (self.n, qp.m());
+        let pairs = qp.held_pairs.min(m / 2);
+        let m0 = m - 2 * pairs;
+        let held = self.held.as_mut().expect("a level with held rows");
+        for i in 0..pairs {
+            let r = m0 + 2 * i;
+            held.e[i * n..(i + 1) * n].copy_from_slice(&self.g[r * n..(r + 1) * n]);
+            held.f[i] = 0.5 * (self.h[r] - self.h[r + 1]);
+        }
+        held.space.factor(&held.e[..pairs * n], &held.f[..pairs]);
+        let free = held.space.free();
+        if free == 0 {
+            return self.take_point(m0, x);
+        }
+        self.reduce(qp, m0);
+        let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
+        // As in `solve_full`: regularized only where singular, here in the free directions
+        // (λ‖z‖² = λ‖y − y_p‖², y_p ⟂ Z: the same tie-break towards the least scaled step).
+        if rows < free || (qp.ls.is_some() && !self.objective_has_full_rank(qp)) {
+            return self.regularized_reduced(qp, m0, x);
+        }
+        let result = self.solve_reduced(qp, m0, x);
+        if numerically_singular(&result) {
+            return self.regularized_reduced(qp, m0, x);
+        }
+        Attempt::Solved {
+            result,
+            regularized: false,
+        }
+    }
+
+    /// [`DenseSolver::regularized_full`] in the free directions: `[A Z; √λ I]`,
+    /// `[b − A y_p; √λ c]`.
+    fn regularized_reduced(&mut self, qp: &Qp, m0: usize, x: &mut DVector<f64>) -> Attempt {
+        let n = self.n;
+        let Some((a, b)) = &qp.ls else {
+            self.regularize_reduced();
+            let mut result = self.solve_reduced(qp, m0, x);
+            if result.is_ok() {
+                self.refine_reduced(qp, m0, x, &mut result);
+            }
+            return Attempt::Solved {
+                result,
+                regularized: true,
+            };
+        };
+        let r = a.nrows();
+        scale_transpose(&mut self.a[..r * n], a.as_slice(), &self.d, r, n);
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        for k in 0..r {
+            let ak = &self.a[k * n..(k + 1) * n];
+            for c in 0..free {
+                self.reg_a[k * free + c] = dot(ak, held.space.direction(c));
+            }
+            self.reg_b[k] = b[k] - dot(ak, held.space.point());
+        }
+        regularization_rows(&mut self.reg_a[r * free..(r + free) * free], free);
+        self.reg_b[r..r + free].fill(0.0);
+        let mut result = self.solve_reduced_stacked(qp, m0, r, x);
+        for _ in 0..PROXIMAL_STEPS {
+            if result.is_err() {
+                break;
+            }
+            let held = self.held.as_mut().expect("a level with held rows");
+            held.prev[..free].copy_from_slice(&held.z[..free]);
+            centre_at(&mut self.reg_b[r..r + free], &held.prev[..free]);
+            match self.solve_reduced_stacked(qp, m0, r, x) {
+                Ok(info) => result = Ok(info),
+                Err(_) => {
+                    let held = self.held.as_mut().expect("a level with held rows");
+                    held.z[..free].copy_from_slice(&held.prev[..free]);
+                    self.map_back(x);
+                    break;
+                }
+            }
+            let held = self.held.as_ref().expect("a level with held rows");
+            if settled(&held.z[..free], &held.prev[..free]) {
+                break;
+            }
+        }
+        Attempt::Solved {
+            result,
+            regularized: true,
+        }
+    }
+
+    /// The reduced problem with the stacked regularized rows (`r` of the objective's).
+    fn solve_reduced_stacked(
+        &mut self,
+        qp: &Qp,
+        m0: usize,
+        r: usize,
+        x: &mut DVector<f64>,
+    ) -> Result<fulcrum_dense_qp::SolveInfo, QpError> {
+        let _ = qp;
+        let n = self.n;
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        let (mr, rr) = (m0 + 2 * n, r + free);
+        let prob = Problem::new(
+            free,
+            mr,
+            &held.p[..free * free],
+            &held.q[..free],
+            &held.g[..mr * free],
+            &held.h[..mr],
+        )
+        .with_least_squares(&self.reg_a[..rr * free], &self.reg_b[..rr], rr);
+        let info = self.solver.solve(&prob, &mut held.z[..free])?;
+        self.map_back(x);
+        Ok(info)
+    }
+
+    /// The held rows fix every unknown: their point is the answer, if it meets the
+    /// level's rows and bounds (to the dense solver's primal tolerance, as it would judge
+    /// them; it does unless the levels above answered wrongly).
+    fn take_point(&mut self, m0: usize, x: &mut DVector<f64>) -> Attempt {
+        let n = self.n;
+        let tol = self.solver.settings().primal_tol;
+        let held = self.held.as_ref().expect("a level with held rows");
+        let y = held.space.point();
+        let ynorm = y.iter().map(|v| v * v).sum::<f64>().sqrt();
+        for i in 0..m0 {
+            let g = &self.g[i * n..(i + 1) * n];
+            let gy: f64 = g.iter().zip(y).map(|(a, b)| a * b).sum();
+            let terms: f64 = g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum();
+            let gnorm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let scale = self.h[i].abs() + terms + 1e-5 * gnorm * ynorm;
+            if gy - self.h[i] < -tol * scale {
+                return Attempt::Refused(format!(
+                    "the levels above fix every joint and their answer violates row {i} by \
+                     {:.3e} (relative)",
+                    (self.h[i] - gy) / scale
+                ));
+            }
+        }
+        for j in 0..n {
+            let scale = y[j].abs() + 1e-5 * ynorm;
+            let (lo, hi) = (self.lb[j], self.ub[j]);
+            if y[j] < lo - tol * (scale + lo.abs()) || y[j] > hi + tol * (scale + hi.abs()) {
+                return Attempt::Refused(format!(
+                    "the levels above fix every joint and their answer leaves the bounds of \
+                     joint {j}"
+                ));
+            }
+        }
+        for j in 0..n {
+            x[j] = self.d[j] * y[j].clamp(self.lb[j], self.ub[j]);
+        }
+        Attempt::Pinned
+    }
+
+    /// The level's problem in the free directions `z` (`y = y_p + Z z`): `ZᵀPZ`,
+    /// `Zᵀ(P y_p + q)`, `A Z` and `b − A y_p`, the level's rows `G Z ≥ h − G y_p`, then
+    /// its bounds as rows `±Z_j z ≥ …` (`h = −∞` where a bound is absent).
+    fn reduce(&mut self, qp: &Qp, m0: usize) {
+        let n = self.n;
+        let held = self.held.as_mut().expect("a level with held rows");
+        let Held {
+            space,
+            p,
+            q,
+            a,
+            b,
+            g,
+            h,
+            pz,
+            pyq,
+            ..
+        } = held;
+        let free = space.free();
+        let y_p = space.point();
+        for i in 0..n {
+            let row = &self.p[i * n..(i + 1) * n];
+            for c in 0..free {
+                pz[i * free + c] = dot(row, space.direction(c));
+            }
+            pyq[i] = dot(row, y_p) + self.q[i];
+        }
+        for r in 0..free {
+            let zr = space.direction(r);
+            for c in 0..free {
+                p[r * free + c] = (0..n).map(|i| zr[i] * pz[i * free + c]).sum();
+            }
+            q[r] = dot(zr, pyq);
+        }
+        for i in 0..m0 {
+            let gi = &self.g[i * n..(i + 1) * n];
+            for c in 0..free {
+                g[i * free + c] = dot(gi, space.direction(c));
+            }
+            h[i] = self.h[i] - dot(gi, y_p);
+            let gn = dot(gi, gi).sqrt();
+            disable_if_fixed(&mut g[i * free..(i + 1) * free], &mut h[i], gn);
+        }
+        for j in 0..n {
+            let (lo, hi) = (m0 + 2 * j, m0 + 2 * j + 1);
+            for c in 0..free {
+                let zj = space.direction(c)[j];
+                g[lo * free + c] = zj;
+                g[hi * free + c] = -zj;
+            }
+            h[lo] = self.lb[j] - y_p[j];
+            h[hi] = y_p[j] - self.ub[j];
+            disable_if_fixed(&mut g[lo * free..(lo + 1) * free], &mut h[lo], 1.0);
+            disable_if_fixed(&mut g[hi * free..(hi + 1) * free], &mut h[hi], 1.0);
+        }
+        if self.form == DenseForm::LeastSquares {
+            let rows = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
+            for k in 0..rows {
+                let ak = &self.a[k * n..(k + 1) * n];
+                for c in 0..free {
+                    a[k * free + c] = dot(ak, space.direction(c));
+                }
+                b[k] = self.b[k] - dot(ak, y_p);
+            }
+        }
+    }
+
+    /// The [`PROXIMAL_STEPS`] of a regularized level in its free directions.
+    fn refine_reduced(
+        &mut self,
+        qp: &Qp,
+        m0: usize,
+        x: &mut DVector<f64>,
+        result: &mut Result<fulcrum_dense_qp::SolveInfo, QpError>,
+    ) {
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        held.q0[..free].copy_from_slice(&held.q[..free]);
+        for _ in 0..PROXIMAL_STEPS {
+            let held = self.held.as_mut().expect("a level with held rows");
+            held.prev[..free].copy_from_slice(&held.z[..free]);
+            for c in 0..free {
+                held.q[c] = held.q0[c] - REGULARIZATION * held.prev[c];
+            }
+            match self.solve_reduced(qp, m0, x) {
+                Ok(info) => *result = Ok(info),
+                Err(_) => {
+                    let held = self.held.as_mut().expect("a level with held rows");
+                    held.z[..free].copy_from_slice(&held.prev[..free]);
+                    self.map_back(x);
+                    break;
+                }
+            }
+            let held = self.held.as_ref().expect("a level with held rows");
+            if settled(&held.z[..free], &held.prev[..free]) {
+                break;
+            }
+        }
+    }
+
+    fn regularize_reduced(&mut self) {
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        for c in 0..free {
+            held.p[c * free + c] += REGULARIZATION;
+        }
+    }
+
+    /// Solves the reduced problem and maps `y = y_p + Z z` back to `x`.
+    fn solve_reduced(
+        &mut self,
+        qp: &Qp,
+        m0: usize,
+        x: &mut DVector<f64>,
+    ) -> Result<fulcrum_dense_qp::SolveInfo, QpError> {
+        let n = self.n;
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        let mr = m0 + 2 * n;
+        let mut prob = Problem::new(
+            free,
+            mr,
+            &held.p[..free * free],
+            &held.q[..free],
+            &held.g[..mr * free],
+            &held.h[..mr],
+        );
+        let rows = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
+        if self.form == DenseForm::LeastSquares && rows > 0 {
+            prob = prob.with_least_squares(&held.a[..rows * free], &held.b[..rows], rows);
+        }
+        let info = self.solver.solve(&prob, &mut held.z[..free])?;
+        self.map_back(x);
+        Ok(info)
+    }
+
+    /// `x = D (y_p + Z z)`.
+    fn map_back(&self, x: &mut DVector<f64>) {
+        let held = self.held.as_ref().expect("a level with held rows");
+        let free = held.space.free();
+        for j in 0..self.n {
+            let mut y = held.space.point()[j];
+            for c in 0..free {
+                y += held.space.direction(c)[j] * held.z[c];
+            }
+            x[j] = self.d[j] * y;
         }
     }
 

@@ -13,6 +13,7 @@ pub mod backend;
 pub mod chain;
 pub mod controller;
 pub mod dense;
+pub mod held;
 pub mod input;
 pub mod jacobian_check;
 pub mod model;

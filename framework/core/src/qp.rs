@@ -146,4 +146,12 @@ pub trait Solver: Send {
     /// Caps the solver's iterations per solve (working-set changes for an active-set
     /// method, interior-point steps for clarabel); past it the solve fails.
     fn set_iteration_limit(&mut self, _iterations: usize) {}
+    /// Whether the last solve's answer is its level's only optimum: the objective is
+    /// strictly convex on what the held rows of the levels above leave free, so a level
+    /// below has nothing left to choose and the controller does not solve it. `false`
+    /// where the solver cannot tell. `qp` is the problem just solved.
+    fn answer_is_unique(&mut self, qp: &Qp) -> bool {
+        let _ = qp;
+        false
+    }
 }
