@@ -13,8 +13,9 @@ one respect:
                      solver can take every level: level 0 is the paper's problem, level 1
                      adds min_motion over every joint, level 2 another (other weights)
   levels_K_clarabel.toml  the brief's example: suture alone at level 0, the LARS's
-                     min_motion at 1, the SLU's at 2 (rank-deficient objectives per level,
-                     which only clarabel takes)
+                     min_motion at 1, the SLU's at 2 (rank-deficient objectives per level)
+  levels_K_dense.toml  the same with the dense solver
+  dof_NN_paper.toml  dof_NN with the paper's SLU weight (0.01 pi/180 s/rad), dense
   suture_slu_rt.toml the servo scene with the optimizer at 1 kHz (dt 1 ms) and the servo at
                      10 kHz, 30 s, for the real-time run (SCHED_FIFO 80 / 90)
   suture_slu_rt_noprio.toml  the same under the normal scheduler
@@ -144,6 +145,17 @@ scene("levels_2_clarabel", "suture at level 0, both min_motion tasks at level 1 
       levels=(0, 1, 1), solver="clarabel")
 scene("levels_3_clarabel", "suture at level 0, the LARS's min_motion at 1, the SLU's at 2 (clarabel)",
       levels=(0, 1, 2), solver="clarabel")
+# The same with the dense solver, which since issue 23 takes rank-deficient levels (each
+# solved in the directions the levels above leave free).
+scene("levels_2_dense", "suture at level 0, both min_motion tasks at level 1 (dense)",
+      levels=(0, 1, 1), solver="dense")
+scene("levels_3_dense", "suture at level 0, the LARS's min_motion at 1, the SLU's at 2 (dense)",
+      levels=(0, 1, 2), solver="dense")
+# The series' ends with the paper's SLU weight, which the dense solver takes since issue 23
+# (a singular level is regularized in least-squares form, then proximal steps).
+for k in (1, 9):
+    scene(f"dof_{6 + 2 * k:02d}_paper", f"LARS + {k} SLU segment(s) in series: {6 + 2 * k} joints (the paper's SLU weight)",
+          segments=k, solver="dense")
 
 SERVO = '''
 [servo]

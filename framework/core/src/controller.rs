@@ -673,6 +673,10 @@ impl Controller {
             // fewer per tick).
             let ta = if k == 0 { t2 } else { Instant::now() };
             self.assemble_level(k);
+            if k > 0 {
+                let (above, here) = self.levels.split_at_mut(k);
+                here[0].qp.held_point.copy_from(&above[k - 1].x);
+            }
             let tb = Instant::now();
             s.assembly_extra += (tb - ta).as_secs_f64() * 1e6;
             let level = &mut self.levels[k];

@@ -40,12 +40,9 @@ pub struct DenseSolver {
     /// The proximal steps' linear term before the shift, and the last answer.
     q0: Vec<f64>,
     prev: Vec<f64>,
-    /// A regularized level's stacked least-squares rows `[A; √λ I]` and right-hand side
-    /// (and the scratch of the rank test).
+    /// A regularized level's stacked least-squares rows `[A; √λ I]` and right-hand side.
     reg_a: Vec<f64>,
     reg_b: Vec<f64>,
-    /// The rank test of [`Solver::answer_is_unique`].
-    rank: HeldSpace,
     /// A level below the first: its held rows and its problem in the free directions.
     held: Option<Held>,
     /// The last solve's answer is the level's only optimum (see [`Solver::answer_is_unique`]).
@@ -69,6 +66,9 @@ struct Held {
     /// Scratch: P·Z (n × free), and P·y_p + q.
     pz: Vec<f64>,
     pyq: Vec<f64>,
+    /// The level above's answer (scaled), and in the free directions.
+    above: Vec<f64>,
+    start: Vec<f64>,
     /// The answer in the free directions, and for the proximal steps the linear term
     /// before the shift and the last answer.
     z: Vec<f64>,
@@ -91,6 +91,8 @@ impl Held {
             h: vec![0.0; rows],
             pz: vec![0.0; n * n],
             pyq: vec![0.0; n],
+            above: vec![0.0; n],
+            start: vec![0.0; n],
             z: vec![0.0; n],
             q0: vec![0.0; n],
             prev: vec![0.0; n],
@@ -130,7 +132,6 @@ impl DenseSolver {
             prev: vec![0.0; n],
             reg_a: vec![0.0; (r + n) * n],
             reg_b: vec![0.0; r + n],
-            rank: HeldSpace::new(n, r),
         }
     }
 
@@ -282,10 +283,26 @@ impl Solver for DenseSolver {
     }
 
     fn answer_is_unique(&mut self, qp: &Qp) -> bool {
-        // Not regularized: the objective has full rank in the free directions (the rank
-        // test before the solve), so its optimum is a single point.
-        let _ = qp;
+        // Not regularized: the objective's factor has no pivot below SINGULAR of its
+        // diagonal in the free directions, so its optimum is a single point.
+        let free = match &self.held {
+            Some(h) if qp.held_pairs > 0 => h.space.free(),
+            _ => self.n,
+        };
+        let p = self
+            .held
+            .as_ref()
+            .filter(|_| qp.held_pairs > 0)
+            .map(|h| &h.p);
+        // The reduced factor's diagonal is Zᵀ P Z's; the full one is scaled to 1.
+        let diag = |k: usize| p.map_or(1.0, |p| p[k * free + k]);
         self.unique
+            && (free == 0
+                || self
+                    .solver
+                    .pivots()
+                    .enumerate()
+                    .all(|(k, pivot)| pivot >= UNIQUE * diag(k)))
     }
 }
 
@@ -323,6 +340,19 @@ enum Attempt {
 /// costs a warm solve without a factorization.
 pub const PROXIMAL_STEPS: usize = 3;
 
+/// A reduced row `g_z·z ≥ h` that the level above's answer (`g_z·z_above = at_start`)
+/// violates by no more than `allowed` (the dense tolerance of the row's terms, which the
+/// level above was held to) is relaxed to hold there exactly: the level's feasible set then
+/// contains the level above's answer, as it does in exact arithmetic. Without it, rows
+/// active at that answer (a vertex of several, a joint pinned too) read the rounding of
+/// the held rows' point as a contradiction no step can fix.
+fn met_at_start(h: &mut f64, at_start: f64, allowed: f64) {
+    let short = *h - at_start;
+    if short > 0.0 && short <= allowed {
+        *h = at_start;
+    }
+}
+
 /// A reduced row `g_z·z ≥ h` whose normal is within [`DEPENDENT`] of zero (relative to the
 /// full row's norm `full`) lies in the span of the held rows: they fix its value, so it
 /// is disabled (`h = −∞`) rather than left to read the rounding of `h − g·y_p` as a
@@ -358,6 +388,19 @@ fn settled(y: &[f64], prev: &[f64]) -> bool {
         .all(|(a, b)| (a - b).abs() <= 4.0 * f64::EPSILON * size)
 }
 
+/// A pivot below this fraction of its diagonal marks the level's objective as singular
+/// to rounding (rows repeated or combined). The shipped scenes' smallest pivots, scaled:
+/// suture_slu 2.7·10⁻⁵, channel_slu 1.2·10⁻⁹, dof_24 1.0·10⁻¹², dual_panda 1.5·10⁻¹³
+/// (none is regularized by this test).
+pub const SINGULAR: f64 = 1e-12;
+
+/// A level's answer is claimed to be its only optimum ([`Solver::answer_is_unique`]) only
+/// when no pivot of its factor is below this fraction of its diagonal: between
+/// [`SINGULAR`] and this, the level is solved as it is but the level below is solved too
+/// (it finds the directions left free by its own rank-revealing factorization of the held
+/// rows), since a pivot of 10⁻¹³ may be rounding of an exact zero.
+pub const UNIQUE: f64 = 1e-10;
+
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
 /// diagonal.
 pub const REGULARIZATION: f64 = 1e-10;
@@ -375,17 +418,15 @@ impl DenseSolver {
         // final KKT check fails).
         let n = self.n;
         let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
-        // Rows repeated or combined leave the Hessian singular to rounding, which a
-        // Cholesky factor can survive with a pivot of rounding size: the rank test catches
-        // what the row count does not.
-        if rows < n || (qp.ls.is_some() && !self.objective_has_full_rank(qp)) {
+        if rows < n {
             return self.regularized_full(qp, x);
         }
         let result = self.solve_filled(qp, x);
-        // Numerically singular shows either as a failed pivot or, when the Cholesky
-        // factor survives with a tiny pivot, as a final KKT check that cannot be met
-        // (an almost empty level under held rows: the differential harness's finding).
-        if numerically_singular(&result) {
+        // Numerically singular shows as a failed pivot, as a final KKT check that cannot
+        // be met (an almost empty level under held rows: the differential harness's
+        // finding), or, when rows repeated or combined leave P singular to rounding, as a
+        // factor that survives with a pivot of rounding size (diagonal 1: scaled).
+        if numerically_singular(&result) || self.tiny_pivot(|_| 1.0) {
             return self.regularized_full(qp, x);
         }
         Attempt::Solved {
@@ -502,40 +543,13 @@ impl DenseSolver {
         }
     }
 
-    /// Whether the level's objective rows (scaled, and in the free directions when rows
-    /// are held) have full column rank, by the held rows' rank-revealing factorization
-    /// (rows within [`DEPENDENT`] of the others' span count as dependent).
-    fn objective_has_full_rank(&mut self, qp: &Qp) -> bool {
-        let n = self.n;
-        let Some((a, _)) = &qp.ls else { return false };
-        let r = a.nrows();
-        let held = self.held.as_ref().filter(|_| qp.held_pairs > 0);
-        let free = held.map_or(n, |h| h.space.free());
-        if free == 0 {
-            return true;
-        }
-        if r < free {
-            return false;
-        }
-        scale_transpose(&mut self.a[..r * n], a.as_slice(), &self.d, r, n);
-        match held {
-            Some(h) => {
-                for k in 0..r {
-                    let ak = &self.a[k * n..(k + 1) * n];
-                    for c in 0..free {
-                        self.reg_a[k * free + c] = dot(ak, h.space.direction(c));
-                    }
-                }
-            }
-            None => self.reg_a[..r * n].copy_from_slice(&self.a[..r * n]),
-        }
-        self.reg_b[..r].fill(0.0);
-        let rank = &mut self.rank;
-        if rank.columns() != free || rank.capacity() < r {
-            *rank = HeldSpace::new(free, r);
-        }
-        rank.factor(&self.reg_a[..r * free], &self.reg_b[..r]);
-        rank.rank() == free
+    /// Whether the last factorization has a pivot below [`SINGULAR`] of its diagonal
+    /// (`diag(k)`, the factored matrix's): the objective is singular to rounding.
+    fn tiny_pivot(&self, diag: impl Fn(usize) -> f64) -> bool {
+        self.solver
+            .pivots()
+            .enumerate()
+            .any(|(k, pivot)| pivot < SINGULAR * diag(k))
     }
 
     /// A level below the first: the held rows (the optimal task values of the levels
@@ -554,18 +568,28 @@ impl DenseSolver {
         }
         held.space.factor(&held.e[..pairs * n], &held.f[..pairs]);
         let free = held.space.free();
+        // The level above's answer (scaled) in the free directions: where the rows it met
+        // are met (see `met_at_start`).
+        for j in 0..n {
+            held.above[j] = qp.held_point[j] / self.d[j];
+        }
+        for c in 0..free {
+            held.start[c] = dot(held.space.direction(c), &held.above);
+        }
         if free == 0 {
-            return self.take_point(m0, x);
+            return self.take_point(m0, pairs, x);
         }
         self.reduce(qp, m0);
         let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
         // As in `solve_full`: regularized only where singular, here in the free directions
         // (λ‖z‖² = λ‖y − y_p‖², y_p ⟂ Z: the same tie-break towards the least scaled step).
-        if rows < free || (qp.ls.is_some() && !self.objective_has_full_rank(qp)) {
+        if rows < free {
             return self.regularized_reduced(qp, m0, x);
         }
         let result = self.solve_reduced(qp, m0, x);
-        if numerically_singular(&result) {
+        let held = self.held.as_ref().expect("a level with held rows");
+        let diag = |k: usize| held.p[k * free + k];
+        if numerically_singular(&result) || self.tiny_pivot(diag) {
             return self.regularized_reduced(qp, m0, x);
         }
         Attempt::Solved {
@@ -660,11 +684,24 @@ impl DenseSolver {
     /// The held rows fix every unknown: their point is the answer, if it meets the
     /// level's rows and bounds (to the dense solver's primal tolerance, as it would judge
     /// them; it does unless the levels above answered wrongly).
-    fn take_point(&mut self, m0: usize, x: &mut DVector<f64>) -> Attempt {
+    fn take_point(&mut self, m0: usize, pairs: usize, x: &mut DVector<f64>) -> Attempt {
         let n = self.n;
         let tol = self.solver.settings().primal_tol;
         let held = self.held.as_ref().expect("a level with held rows");
-        let y = held.space.point();
+        // The point is the level above's answer, which the solve above left exactly in its
+        // bounds; the held rows' point is that answer only up to their conditioning. So
+        // the answer above, wherever it meets the held rows.
+        let meets = (0..pairs).all(|i| {
+            let e = &held.e[i * n..(i + 1) * n];
+            let ey = dot(e, &held.above);
+            let terms: f64 = e.iter().zip(&held.above).map(|(a, b)| (a * b).abs()).sum();
+            (ey - held.f[i]).abs() <= tol * (held.f[i].abs() + terms)
+        });
+        let y: &[f64] = if meets {
+            &held.above
+        } else {
+            held.space.point()
+        };
         let ynorm = y.iter().map(|v| v * v).sum::<f64>().sqrt();
         for i in 0..m0 {
             let g = &self.g[i * n..(i + 1) * n];
@@ -701,6 +738,7 @@ impl DenseSolver {
     /// its bounds as rows `±Z_j z ≥ …` (`h = −∞` where a bound is absent).
     fn reduce(&mut self, qp: &Qp, m0: usize) {
         let n = self.n;
+        let tol = self.solver.settings().primal_tol;
         let held = self.held.as_mut().expect("a level with held rows");
         let Held {
             space,
@@ -712,8 +750,11 @@ impl DenseSolver {
             h,
             pz,
             pyq,
+            start,
+            above,
             ..
         } = held;
+        let y_above: &[f64] = above;
         let free = space.free();
         let y_p = space.point();
         for i in 0..n {
@@ -736,6 +777,9 @@ impl DenseSolver {
                 g[i * free + c] = dot(gi, space.direction(c));
             }
             h[i] = self.h[i] - dot(gi, y_p);
+            let terms: f64 = gi.iter().zip(y_above).map(|(a, b)| (a * b).abs()).sum();
+            let at_start = dot(&g[i * free..(i + 1) * free], start);
+            met_at_start(&mut h[i], at_start, tol * (self.h[i].abs() + terms));
             let gn = dot(gi, gi).sqrt();
             disable_if_fixed(&mut g[i * free..(i + 1) * free], &mut h[i], gn);
         }
@@ -748,6 +792,17 @@ impl DenseSolver {
             }
             h[lo] = self.lb[j] - y_p[j];
             h[hi] = y_p[j] - self.ub[j];
+            let at_start = dot(&g[lo * free..(lo + 1) * free], start);
+            met_at_start(
+                &mut h[lo],
+                at_start,
+                tol * (self.lb[j].abs() + y_above[j].abs()),
+            );
+            met_at_start(
+                &mut h[hi],
+                -at_start,
+                tol * (self.ub[j].abs() + y_above[j].abs()),
+            );
             disable_if_fixed(&mut g[lo * free..(lo + 1) * free], &mut h[lo], 1.0);
             disable_if_fixed(&mut g[hi * free..(hi + 1) * free], &mut h[hi], 1.0);
         }

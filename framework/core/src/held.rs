@@ -55,16 +55,6 @@ impl HeldSpace {
         }
     }
 
-    /// Number of unknowns.
-    pub fn columns(&self) -> usize {
-        self.n
-    }
-
-    /// Most rows it can factor.
-    pub fn capacity(&self) -> usize {
-        self.rhs.len()
-    }
-
     /// Rank of the held rows (the number of directions they fix).
     pub fn rank(&self) -> usize {
         self.rank

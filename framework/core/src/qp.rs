@@ -45,6 +45,11 @@ pub struct Qp {
     /// its centre, `a·x = y` (clarabel does: an interior-point method cannot live inside a
     /// band 10⁻⁸ wide); one without takes the two rows as they are.
     pub held_pairs: usize,
+    /// A point that meets the held rows: the answer of the level above (zeros when there
+    /// is none, or when the QP was read from a file). A solver that eliminates the held
+    /// rows starts from it, so that every row the level above met is met where the
+    /// level's free directions start (it is projected onto the held rows first).
+    pub held_point: DVector<f64>,
 }
 
 impl Qp {
@@ -64,6 +69,7 @@ impl Qp {
             d: DVector::zeros(k),
             cone_dims,
             held_pairs: 0,
+            held_point: DVector::zeros(n),
         }
     }
     /// Number of unknowns.

@@ -394,21 +394,33 @@ fn try_active(
 fn reference(hy: &Hierarchy) -> Option<Vec<DVector<f64>>> {
     let (c, d) = hard_rows(hy);
     let n = hy.n;
+    // Every objective row of the levels solved, and the equalities that hold them: an
+    // orthonormal basis of their span (SVD) at the reference's own answer, so that the
+    // held system is consistent by construction.
+    let mut stacked = DMatrix::zeros(0, n);
     let mut e = DMatrix::zeros(0, n);
     let mut f = DVector::zeros(0);
     let mut values = Vec::new();
     for k in 0..hy.levels {
         let (a, b) = level_rows(hy, k);
         let x = reference_level(&a, &b, &e, &f, &c, &d)?;
-        let y = &a * &x;
-        let (r0, r) = (e.nrows(), a.nrows());
-        e = e.resize_vertically(r0 + r, 0.0);
-        f = f.resize_vertically(r0 + r, 0.0);
-        for i in 0..r {
-            e.set_row(r0 + i, &a.row(i));
-            f[r0 + i] = y[i];
+        values.push(&a * &x);
+        let r0 = stacked.nrows();
+        stacked = stacked.resize_vertically(r0 + a.nrows(), 0.0);
+        for i in 0..a.nrows() {
+            stacked.set_row(r0 + i, &a.row(i));
         }
-        values.push(y);
+        let svd = stacked
+            .clone()
+            .resize(stacked.nrows().max(n), n, 0.0)
+            .svd(false, true);
+        let vt = svd.v_t.expect("v_t");
+        let smax = svd.singular_values.max();
+        let keep: Vec<usize> = (0..n)
+            .filter(|&i| svd.singular_values[i] > 1e-10 * smax)
+            .collect();
+        e = DMatrix::from_fn(keep.len(), n, |i, j| vt[(keep[i], j)]);
+        f = &e * &x;
     }
     Some(values)
 }

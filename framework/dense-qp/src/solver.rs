@@ -311,6 +311,17 @@ impl DenseQp {
         self.warm_len = 0;
     }
 
+    /// The squared diagonal of the last factorization (`P = L Lᵀ`, or `Rᵀ` of A's QR in
+    /// least-squares form): pivot k is `L_kk²`, which over `P_kk` tells how much of
+    /// column k the others leave (1: orthogonal to them; near 0: dependent). Empty before
+    /// a factorization. A caller that scaled P to a unit diagonal reads the ratios
+    /// directly; the solver refuses only pivots below n·ε of their diagonal, so a Hessian
+    /// singular to rounding can pass with a pivot of 10⁻¹⁴.
+    pub fn pivots(&self) -> impl Iterator<Item = f64> + '_ {
+        let n = self.fact_key.map_or(0, |k| k.n);
+        (0..n).map(move |k| self.l[k * n + k] * self.l[k * n + k])
+    }
+
     /// The working set of the last successful solve with its multipliers
     /// (all ≥ 0): these constraints hold with equality at the answer and
     /// certify it. Meaningless after an error.
