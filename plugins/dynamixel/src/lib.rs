@@ -75,6 +75,10 @@ pub const EXTENDED_POSITION_RANGE: i32 = 1_048_575;
 /// `timeout` is): ROBOTIS' SDK allows 34 ms plus the transfer time.
 pub const SETUP_TIMEOUT: Duration = Duration::from_millis(50);
 
+/// What a sync read's replies raised: the first servo with its alert bit set, and the
+/// first refusal (servo, error byte).
+type Replies = (Option<usize>, Option<(usize, u8)>);
+
 /// Bytes read per servo each cycle: Present Velocity and Present Position.
 const STATE_BYTES: u16 = 8;
 /// How long the one more look at the port after a missed deadline may take: under a
@@ -538,6 +542,113 @@ impl Dynamixel {
         Ok(())
     }
 
+    /// One SYNC READ of every servo's velocity and position.
+    fn send_sync_read(&mut self) -> Result<(), PluginError> {
+        let n = self.channels.len();
+        let ids = &self.ids;
+        let Some(bus) = self.bus.as_mut() else {
+            return Err(PluginError::new("read before configure"));
+        };
+        bus.write_instruction(
+            packet_id::BROADCAST,
+            instruction_id::SYNC_READ,
+            4 + n,
+            |p| {
+                p[0..2].copy_from_slice(&address::PRESENT_VELOCITY.to_le_bytes());
+                p[2..4].copy_from_slice(&STATE_BYTES.to_le_bytes());
+                p[4..].copy_from_slice(ids);
+            },
+        )
+        .map_err(|e| PluginError::new(format!("sync read on {}: {e}", self.config.port)))
+    }
+
+    /// The servos' answers to the sync read into the raw buffers (`fresh` says whose
+    /// came): the first servo that raised its alert bit, and the first refusal (servo,
+    /// error byte), if any.
+    fn collect_replies(&mut self) -> Result<Replies, PluginError> {
+        let n = self.channels.len();
+        let Some(bus) = self.bus.as_mut() else {
+            return Err(PluginError::new("read before configure"));
+        };
+        let mut deadline = Instant::now() + self.config.timeout;
+        let mut looked_again = false;
+        self.fresh.fill(false);
+        let mut alert = None;
+        let mut refused = None;
+        // Servos answer in the order of the instruction; an error reply carries no ID
+        // through dynamixel2, so it is put on the next servo due.
+        let mut next = 0;
+        let mut replies = 0;
+        while replies < n {
+            replies += 1;
+            match bus.read_status_response_deadline(deadline) {
+                Ok(p) => {
+                    let k = self.channel_of[p.packet_id() as usize];
+                    let d = p.parameters();
+                    if k == NO_CHANNEL || d.len() != STATE_BYTES as usize {
+                        continue; // a stray packet: not an answer to this read
+                    }
+                    self.raw_velocity[k] = i32::from_le_bytes([d[0], d[1], d[2], d[3]]);
+                    self.raw_position[k] = i32::from_le_bytes([d[4], d[5], d[6], d[7]]);
+                    self.fresh[k] = true;
+                    if p.alert() && alert.is_none() {
+                        alert = Some(k);
+                    }
+                    next = k + 1;
+                }
+                // The deadline passed. A thread the machine did not schedule until after
+                // it may find the answers already waiting in the port's buffer: one more
+                // look (under a millisecond: a poll that does not wait) before the rest
+                // of this cycle's data counts as missing.
+                Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    if looked_again {
+                        break;
+                    }
+                    looked_again = true;
+                    replies -= 1;
+                    deadline = Instant::now() + GRACE;
+                }
+                Err(ReadError::Io(e)) => {
+                    return Err(PluginError::new(format!(
+                        "sync read on {}: {e}",
+                        self.config.port
+                    )))
+                }
+                // Line noise garbled the instruction: no data this cycle, not a fault.
+                Err(ReadError::MotorError(m)) if m.error_number() == 3 => next += 1,
+                Err(ReadError::MotorError(m)) => {
+                    if refused.is_none() {
+                        refused = Some((next.min(n - 1), m.raw));
+                    }
+                    next += 1;
+                }
+                // A corrupted packet (bad CRC, wrong instruction): that servo's data is
+                // missing this cycle.
+                Err(_) => {}
+            }
+        }
+        Ok((alert, refused))
+    }
+
+    /// The fresh raw values converted to joint units, and every channel's last known
+    /// values into `out` (`stale` when one of them is old).
+    fn publish(&mut self, out: &mut Measurement<'_>) {
+        let mut stale = false;
+        for k in 0..self.channels.len() {
+            if self.fresh[k] {
+                let conv = &self.channels[k].conv;
+                self.position[k] = conv.position(self.raw_position[k]);
+                self.velocity[k] = conv.velocity(self.raw_velocity[k]);
+            } else {
+                // Last known values; the flag tells the runtime they are old.
+                stale = true;
+            }
+        }
+        out.position.copy_from_slice(&self.position);
+        out.velocity.copy_from_slice(&self.velocity);
+        out.stale = stale;
+    }
+
     /// The fault of a servo that raised its alert bit: one more bounded READ of its
     /// Hardware Error Status for the bits. Off the normal path (allocates the message).
     fn hardware_fault(&mut self, k: usize) -> PluginError {
@@ -713,83 +824,8 @@ impl Backend for Dynamixel {
                 out.velocity.len()
             )));
         }
-        let timeout = self.config.timeout;
-        let ids = &self.ids;
-        let Some(bus) = self.bus.as_mut() else {
-            return Err(PluginError::new("read before configure"));
-        };
-        if let Err(e) = bus.write_instruction(
-            packet_id::BROADCAST,
-            instruction_id::SYNC_READ,
-            4 + n,
-            |p| {
-                p[0..2].copy_from_slice(&address::PRESENT_VELOCITY.to_le_bytes());
-                p[2..4].copy_from_slice(&STATE_BYTES.to_le_bytes());
-                p[4..].copy_from_slice(ids);
-            },
-        ) {
-            return Err(PluginError::new(format!(
-                "sync read on {}: {e}",
-                self.config.port
-            )));
-        }
-        let mut deadline = Instant::now() + timeout;
-        let mut looked_again = false;
-        self.fresh.fill(false);
-        let mut alert = None;
-        let mut refused = None;
-        // Servos answer in the order of the instruction; an error reply carries no ID
-        // through dynamixel2, so it is put on the next servo due.
-        let mut next = 0;
-        let mut replies = 0;
-        while replies < n {
-            replies += 1;
-            match bus.read_status_response_deadline(deadline) {
-                Ok(p) => {
-                    let k = self.channel_of[p.packet_id() as usize];
-                    let d = p.parameters();
-                    if k == NO_CHANNEL || d.len() != STATE_BYTES as usize {
-                        continue; // a stray packet: not an answer to this read
-                    }
-                    self.raw_velocity[k] = i32::from_le_bytes([d[0], d[1], d[2], d[3]]);
-                    self.raw_position[k] = i32::from_le_bytes([d[4], d[5], d[6], d[7]]);
-                    self.fresh[k] = true;
-                    if p.alert() && alert.is_none() {
-                        alert = Some(k);
-                    }
-                    next = k + 1;
-                }
-                // The deadline passed. A thread the machine did not schedule until after
-                // it may find the answers already waiting in the port's buffer: one more
-                // look (under a millisecond: a poll that does not wait) before the rest
-                // of this cycle's data counts as missing.
-                Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::TimedOut => {
-                    if looked_again {
-                        break;
-                    }
-                    looked_again = true;
-                    replies -= 1;
-                    deadline = Instant::now() + GRACE;
-                }
-                Err(ReadError::Io(e)) => {
-                    return Err(PluginError::new(format!(
-                        "sync read on {}: {e}",
-                        self.config.port
-                    )))
-                }
-                // Line noise garbled the instruction: no data this cycle, not a fault.
-                Err(ReadError::MotorError(m)) if m.error_number() == 3 => next += 1,
-                Err(ReadError::MotorError(m)) => {
-                    if refused.is_none() {
-                        refused = Some((next.min(n - 1), m.raw));
-                    }
-                    next += 1;
-                }
-                // A corrupted packet (bad CRC, wrong instruction): that servo's data is
-                // missing this cycle.
-                Err(_) => {}
-            }
-        }
+        self.send_sync_read()?;
+        let (alert, refused) = self.collect_replies()?;
         if let Some(k) = alert {
             return Err(self.hardware_fault(k));
         }
@@ -802,20 +838,7 @@ impl Backend for Dynamixel {
                 status_error_name(raw & 0x7F)
             )));
         }
-        let mut stale = false;
-        for k in 0..n {
-            if self.fresh[k] {
-                let conv = &self.channels[k].conv;
-                self.position[k] = conv.position(self.raw_position[k]);
-                self.velocity[k] = conv.velocity(self.raw_velocity[k]);
-            } else {
-                // Last known values; the flag tells the runtime they are old.
-                stale = true;
-            }
-        }
-        out.position.copy_from_slice(&self.position);
-        out.velocity.copy_from_slice(&self.velocity);
-        out.stale = stale;
+        self.publish(out);
         Ok(())
     }
 

@@ -89,6 +89,31 @@ impl fmt::Display for UrdfError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use UrdfError::*;
         match self {
+            Io { .. } | TooLarge { .. } | Parse { .. } | UnknownLink { .. } => self.fmt_file(f),
+            DuplicateLink { .. }
+            | DuplicateJoint { .. }
+            | NotAncestor { .. }
+            | TwoParents { .. }
+            | Cycle { .. } => self.fmt_tree(f),
+            UnsupportedJoint { .. }
+            | MissingLimit { .. }
+            | BadLimits { .. }
+            | NonFinite { .. }
+            | ZeroAxis { .. }
+            | NonFiniteTipOffset { .. } => self.fmt_joint(f),
+            MimicUnknownSource { .. }
+            | MimicSourceOffChain { .. }
+            | MimicSourceNotMoving { .. }
+            | MimicCycle { .. } => self.fmt_mimic(f),
+        }
+    }
+}
+
+impl UrdfError {
+    /// The file itself: unreadable, too large, not a URDF, no such link.
+    fn fmt_file(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use UrdfError::*;
+        match self {
             Io {
                 path,
                 kind,
@@ -125,6 +150,15 @@ impl fmt::Display for UrdfError {
                 }
                 Ok(())
             }
+            // The other variants are written by their own group.
+            _ => Ok(()),
+        }
+    }
+
+    /// The links and joints do not form a tree, or the chain is not on one path.
+    fn fmt_tree(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use UrdfError::*;
+        match self {
             DuplicateLink { name } => write!(
                 f,
                 "two <link> elements are named `{name}`; link names must be unique"
@@ -154,6 +188,15 @@ impl fmt::Display for UrdfError {
                  URDF's links must form a tree",
                 quoted(joints)
             ),
+            // The other variants are written by their own group.
+            _ => Ok(()),
+        }
+    }
+
+    /// A joint of the chain (or the tool offset) has a value the chain cannot take.
+    fn fmt_joint(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use UrdfError::*;
+        match self {
             UnsupportedJoint { joint, kind } => write!(
                 f,
                 "joint `{joint}` on the chain is `{kind}`; a chain supports revolute, \
@@ -187,6 +230,21 @@ impl fmt::Display for UrdfError {
                 "joint `{joint}` has axis {axis:?}, of (near) zero length; a moving joint needs \
                  a nonzero <axis xyz=\"..\"/> (its direction is used, normalized)"
             ),
+            NonFiniteTipOffset { offset } => write!(
+                f,
+                "the tip offset (translation {:?}, rpy {:?}) is not finite; give finite numbers",
+                offset.translation, offset.rpy
+            ),
+
+            // The other variants are written by their own group.
+            _ => Ok(()),
+        }
+    }
+
+    /// A `<mimic>` relation that cannot be followed.
+    fn fmt_mimic(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use UrdfError::*;
+        match self {
             MimicUnknownSource { joint, source } => write!(
                 f,
                 "joint `{joint}` mimics `{source}`, which is no joint of the file; name an \
@@ -212,11 +270,8 @@ impl fmt::Display for UrdfError {
                  without <mimic>",
                 quoted(joints)
             ),
-            NonFiniteTipOffset { offset } => write!(
-                f,
-                "the tip offset (translation {:?}, rpy {:?}) is not finite; give finite numbers",
-                offset.translation, offset.rpy
-            ),
+            // The other variants are written by their own group.
+            _ => Ok(()),
         }
     }
 }
