@@ -340,6 +340,17 @@ enum Attempt {
 /// costs a warm solve without a factorization.
 pub const PROXIMAL_STEPS: usize = 3;
 
+/// A reduced right-hand side `h − g·y_p` within the rounding of its terms (`size`: |h| +
+/// Σ|g_j y_p,j|) is 0: the solver judges a row against the size of the numbers it sees,
+/// and a level with next to nothing to do (an objective of 10⁻¹⁸) would read a remainder
+/// of 10⁻²³ from terms of 10⁻⁷ as a violation no step can fix (the differential harness's
+/// finding, suture_slu mixed seed 1 index 5508).
+fn snap_rounding(h: &mut f64, size: f64) {
+    if h.abs() <= 8.0 * f64::EPSILON * size {
+        *h = 0.0;
+    }
+}
+
 /// A reduced row `g_z·z ≥ h` that the level above's answer (`g_z·z_above = at_start`)
 /// violates by no more than `allowed` (the dense tolerance of the row's terms, which the
 /// level above was held to) is relaxed to hold there exactly: the level's feasible set then
@@ -777,6 +788,8 @@ impl DenseSolver {
                 g[i * free + c] = dot(gi, space.direction(c));
             }
             h[i] = self.h[i] - dot(gi, y_p);
+            let at_point: f64 = gi.iter().zip(y_p).map(|(a, b)| (a * b).abs()).sum();
+            snap_rounding(&mut h[i], self.h[i].abs() + at_point);
             let terms: f64 = gi.iter().zip(y_above).map(|(a, b)| (a * b).abs()).sum();
             let at_start = dot(&g[i * free..(i + 1) * free], start);
             met_at_start(&mut h[i], at_start, tol * (self.h[i].abs() + terms));
@@ -792,6 +805,8 @@ impl DenseSolver {
             }
             h[lo] = self.lb[j] - y_p[j];
             h[hi] = y_p[j] - self.ub[j];
+            snap_rounding(&mut h[lo], self.lb[j].abs() + y_p[j].abs());
+            snap_rounding(&mut h[hi], self.ub[j].abs() + y_p[j].abs());
             let at_start = dot(&g[lo * free..(lo + 1) * free], start);
             met_at_start(
                 &mut h[lo],

@@ -434,6 +434,12 @@ impl DenseQp {
     /// Sizes, capacities, and the bounds (cheap O(n) checks up front; NaNs in
     /// the big arrays are caught where they surface, at no cost when absent).
     fn check_input(&self, prob: &Problem, x: &[f64]) -> Result<(), QpError> {
+        self.check_sizes(prob, x)?;
+        check_bounds(prob)
+    }
+
+    /// Every slice's length and the workspace's capacity.
+    fn check_sizes(&self, prob: &Problem, x: &[f64]) -> Result<(), QpError> {
         let (n, m) = (prob.n, prob.m);
         let len = |what, expected: usize, got: usize| {
             if expected == got {
@@ -492,57 +498,6 @@ impl DenseQp {
         }
         if !prob.ub.is_empty() {
             len("ub", n, prob.ub.len())?;
-        }
-        // One branch-free pass flags any bad bound; only then find which.
-        let (lb, ub) = (prob.lb, prob.ub);
-        let bad = |lo: f64, hi: f64| {
-            lo > hi || lo.is_nan() || hi.is_nan() || lo == f64::INFINITY || hi == f64::NEG_INFINITY
-        };
-        let any_bad = match (lb.is_empty(), ub.is_empty()) {
-            (false, false) => lb
-                .iter()
-                .zip(ub)
-                .fold(false, |a, (&lo, &hi)| a | bad(lo, hi)),
-            (false, true) => lb.iter().fold(false, |a, &lo| a | bad(lo, f64::INFINITY)),
-            (true, false) => ub
-                .iter()
-                .fold(false, |a, &hi| a | bad(f64::NEG_INFINITY, hi)),
-            (true, true) => false,
-        };
-        if any_bad {
-            for j in 0..n {
-                let lo = lb.get(j).copied().unwrap_or(f64::NEG_INFINITY);
-                let hi = ub.get(j).copied().unwrap_or(f64::INFINITY);
-                if lo.is_nan() {
-                    return Err(QpError::NonFinite {
-                        what: "lb",
-                        index: j,
-                    });
-                }
-                if hi.is_nan() {
-                    return Err(QpError::NonFinite {
-                        what: "ub",
-                        index: j,
-                    });
-                }
-                if bad(lo, hi) {
-                    return Err(QpError::Infeasible {
-                        constraint: if lo == f64::INFINITY {
-                            Constraint::Lower(j)
-                        } else {
-                            Constraint::Upper(j)
-                        },
-                        // x ≥ +∞ (or ≤ −∞) is violated by any point, infinitely.
-                        violation: if lo == f64::INFINITY || hi == f64::NEG_INFINITY {
-                            f64::INFINITY
-                        } else {
-                            lo - hi
-                        },
-                        certificate_residual: 0.0,
-                        distance_bound: f64::INFINITY,
-                    });
-                }
-            }
         }
         Ok(())
     }
@@ -1398,6 +1353,71 @@ impl DenseQp {
 /// ‖x0‖))`. 10⁻⁵ puts the floor at 10⁻¹⁴ of the normwise scale with the default
 /// tolerance (≈ 50ε: the rounding of x, not a looser tolerance).
 const FLOOR: f64 = 1e-5;
+
+/// A bound pair no point meets, or a NaN.
+#[inline(always)]
+fn bad(lo: f64, hi: f64) -> bool {
+    lo > hi || lo.is_nan() || hi.is_nan() || lo == f64::INFINITY || hi == f64::NEG_INFINITY
+}
+
+/// The bounds: a NaN, `lb > ub`, `lb = +∞` or `ub = −∞` is refused, naming the unknown.
+fn check_bounds(prob: &Problem) -> Result<(), QpError> {
+    // One branch-free pass flags any bad bound; only then find which.
+    let (n, lb, ub) = (prob.n, prob.lb, prob.ub);
+    let any_bad = match (lb.is_empty(), ub.is_empty()) {
+        (false, false) => lb
+            .iter()
+            .zip(ub)
+            .fold(false, |a, (&lo, &hi)| a | bad(lo, hi)),
+        (false, true) => lb.iter().fold(false, |a, &lo| a | bad(lo, f64::INFINITY)),
+        (true, false) => ub
+            .iter()
+            .fold(false, |a, &hi| a | bad(f64::NEG_INFINITY, hi)),
+        (true, true) => false,
+    };
+    match any_bad.then(|| bound_error(lb, ub, n)).flatten() {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// Which bound of a set that [`check_bounds`] found bad, and why (the first).
+fn bound_error(lb: &[f64], ub: &[f64], n: usize) -> Option<QpError> {
+    for j in 0..n {
+        let lo = lb.get(j).copied().unwrap_or(f64::NEG_INFINITY);
+        let hi = ub.get(j).copied().unwrap_or(f64::INFINITY);
+        if lo.is_nan() {
+            return Some(QpError::NonFinite {
+                what: "lb",
+                index: j,
+            });
+        }
+        if hi.is_nan() {
+            return Some(QpError::NonFinite {
+                what: "ub",
+                index: j,
+            });
+        }
+        if bad(lo, hi) {
+            return Some(QpError::Infeasible {
+                constraint: if lo == f64::INFINITY {
+                    Constraint::Lower(j)
+                } else {
+                    Constraint::Upper(j)
+                },
+                // x ≥ +∞ (or ≤ −∞) is violated by any point, infinitely.
+                violation: if lo == f64::INFINITY || hi == f64::NEG_INFINITY {
+                    f64::INFINITY
+                } else {
+                    lo - hi
+                },
+                certificate_residual: 0.0,
+                distance_bound: f64::INFINITY,
+            });
+        }
+    }
+    None
+}
 
 /// Σ|aᵢ·bᵢ|, with the same four-way split as [`dot`] so it pipelines.
 #[inline(always)]
