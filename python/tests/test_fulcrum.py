@@ -146,6 +146,21 @@ def test_live_changes_are_applied_or_refused_as_over_zenoh():
     info = ctl.explain()
     assert info["status"] == "Solved"
     assert set(info["active_per_task"]) >= {"suture"}
+    # One level (the paper's problem), solved, its tasks named.
+    [level] = info["levels"]
+    assert level["level"] == 0 and level["solved"] and "suture" in level["tasks"]
+    assert level["residual"] >= 0.0
+
+
+def test_explain_says_which_levels_the_answer_meets_and_which_it_never_reaches():
+    """The brief's example: the suture alone at level 0 (met exactly), the LARS's least
+    motion at 1, the SLU's at 2, which levels 0 and 1 leave nothing to choose."""
+    ctl = fulcrum.load(REPO / "tasks" / "bench" / "levels_3_dense.toml").controller()
+    ctl.tick(ctl.start)
+    levels = ctl.explain()["levels"]
+    assert [l["level"] for l in levels] == [0, 1, 2]
+    assert levels[0]["tasks"] == ["suture"] and levels[0]["residual"] <= 1e-20
+    assert [l["solved"] for l in levels] == [True, True, False]
 
 
 def test_a_bad_state_raises_naming_the_joint():

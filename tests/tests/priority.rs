@@ -170,3 +170,40 @@ fn the_dense_solver_holds_a_higher_levels_values_exactly_whatever_the_band() {
         );
     }
 }
+
+/// The levels explained (issue 23): the brief's example (the suture alone at level 0, the
+/// LARS's least motion at 1, the SLU's at 2) meets level 0 exactly, level 1 as well as it
+/// can (residual > 0), and never reaches level 2 (levels 0 and 1 fix all eight rates);
+/// levels_3 (the paper's full-rank level 0) reaches neither level below it. The same
+/// report is `fulcrum check`'s level lines and Python's `explain()["levels"]`.
+#[test]
+fn the_level_report_says_which_levels_are_met_and_which_are_never_reached() {
+    let report = |file: &str| {
+        let path = fulcrum_tests::repo_root().join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        let mut b = build_text(&name, &text).unwrap();
+        let q = b.start.clone();
+        b.controller.start(&q).unwrap();
+        let mut sdot = DVector::zeros(q.len());
+        let o = b.controller.tick(&q, 0.0, 0, &mut sdot).unwrap();
+        assert_eq!(o.status, fulcrum_core::SolveStatus::Solved, "{}", o.detail);
+        b.controller.level_report(&sdot)
+    };
+    let brief = report("tasks/bench/levels_3_dense.toml");
+    println!("{brief:?}");
+    assert_eq!(brief.len(), 3);
+    assert_eq!(brief[0].tasks, ["suture"]);
+    // The suture's weighted rows are 1e3-scale: met to rounding.
+    assert!(brief[0].residual <= 1e-20, "{brief:?}");
+    assert!(
+        brief[0].solved && brief[1].solved && !brief[2].solved,
+        "{brief:?}"
+    );
+    assert!(brief[1].residual > 0.0, "{brief:?}");
+    let full = report("tasks/bench/levels_3.toml");
+    assert!(
+        full[0].solved && !full[1].solved && !full[2].solved,
+        "{full:?}"
+    );
+}

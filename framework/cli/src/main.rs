@@ -669,8 +669,9 @@ fn first_tick(scene: &Scene, b: &mut fulcrum_host::assemble::Built) -> Result<St
             };
             match &o.status {
                 SolveStatus::Solved => Ok(format!(
-                    "solved{rescued}, {} row(s) active at the answer",
-                    o.active_rows
+                    "solved{rescued}, {} row(s) active at the answer{}",
+                    o.active_rows,
+                    levels_words(&c.level_report(&sdot))
                 )),
                 SolveStatus::Infeasible => Err(infeasible_start(scene, &o)),
                 // A solver's own failure (a cap, a budget) is the run's to count and hold.
@@ -681,6 +682,29 @@ fn first_tick(scene: &Scene, b: &mut fulcrum_host::assemble::Built) -> Result<St
                 )),
             }
         })
+}
+
+/// Each priority level's residual at tick 0, when there is more than one: which levels the
+/// answer meets exactly, and which a level above fixed before they were reached.
+fn levels_words(levels: &[fulcrum_core::LevelReport]) -> String {
+    if levels.len() < 2 {
+        return String::new();
+    }
+    let mut s = String::new();
+    for l in levels {
+        s.push_str(&format!(
+            "\n  level {} ({}): residual {:.3e}{}",
+            l.level,
+            l.tasks.join(", "),
+            l.residual,
+            if l.solved {
+                ""
+            } else {
+                ", not solved: the levels above fix the joint rates"
+            }
+        ));
+    }
+    s
 }
 
 /// The refusal of an infeasible tick 0: located at the first conflicting task.

@@ -236,6 +236,21 @@ struct Level {
     rate: f64,
 }
 
+/// One priority level at the last tick, for explanations ([`Controller::level_report`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelReport {
+    /// The scene's level number.
+    pub level: usize,
+    /// The tasks whose objective rows make it.
+    pub tasks: Vec<String>,
+    /// `½‖W (A ṡ − b)‖²` of its weighted objective rows at the answer sent: 0 where the
+    /// level is met exactly.
+    pub residual: f64,
+    /// Whether it was solved; `false`: a level above had a single optimum, which fixed
+    /// ṡ before this level was reached (or the tick failed above it).
+    pub solved: bool,
+}
+
 /// The optimizer of one chain and its tasks.
 pub struct Controller {
     chain: Chain,
@@ -456,6 +471,37 @@ impl Controller {
     /// The levels solved at the last tick (see [`Controller::level_qps`]).
     pub fn levels_solved(&self) -> usize {
         self.answer + 1
+    }
+
+    /// Every level at the last tick, with its residual at `sdot` (the answer sent; zero
+    /// when the tick held) computed from the tasks' rows and weights, whatever was solved.
+    pub fn level_report(&self, sdot: &DVector<f64>) -> Vec<LevelReport> {
+        self.levels
+            .iter()
+            .enumerate()
+            .map(|(k, level)| {
+                let mut residual = 0.0;
+                for &(ti, _) in &level.tasks {
+                    let rows = &self.rows[ti];
+                    let wt = self.tasks[ti].weight;
+                    for i in 0..rows.b.len() {
+                        let ax: f64 = (0..sdot.len()).map(|j| rows.a[(i, j)] * sdot[j]).sum();
+                        let r = rows.w[i] * wt * (ax - rows.b[i]);
+                        residual += 0.5 * r * r;
+                    }
+                }
+                LevelReport {
+                    level: level.id,
+                    tasks: level
+                        .tasks
+                        .iter()
+                        .map(|&(ti, _)| self.tasks[ti].name.clone())
+                        .collect(),
+                    residual,
+                    solved: k <= self.answer,
+                }
+            })
+            .collect()
     }
     /// Constraint rows per tick: inequality rows, two bound rows per joint if any task
     /// bounds the rates, and cone rows.

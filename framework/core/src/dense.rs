@@ -340,16 +340,21 @@ enum Attempt {
 /// costs a warm solve without a factorization.
 pub const PROXIMAL_STEPS: usize = 3;
 
-/// A reduced right-hand side `h − g·y_p` within the rounding of its terms (`size`: |h| +
-/// Σ|g_j y_p,j|) is 0: the solver judges a row against the size of the numbers it sees,
-/// and a level with next to nothing to do (an objective of 10⁻¹⁸) would read a remainder
-/// of 10⁻²³ from terms of 10⁻⁷ as a violation no step can fix (the differential harness's
-/// finding, suture_slu mixed seed 1 index 5508).
-fn snap_rounding(h: &mut f64, size: f64) {
-    if h.abs() <= 8.0 * f64::EPSILON * size {
-        *h = 0.0;
-    }
+/// A reduced right-hand side `h − g·y_p` relaxed by the rounding of its terms (`size`:
+/// |h| + Σ|g_j y_p,j|, `n` of them): the solver judges a row against the size of the
+/// numbers it sees, and two rows that meet at the level above's answer and turn opposite
+/// in the free directions (their difference is in the held rows' span) would otherwise
+/// contradict each other by that rounding — 10⁻²² from terms of 10⁻⁷ read as a
+/// violation no step can fix (the differential harness's findings, suture_slu mixed).
+fn relax_rounding(h: &mut f64, size: f64, n: usize) {
+    *h -= 4.0 * n as f64 * f64::EPSILON * size;
 }
+
+/// How far (relative to a row's terms) the level above's answer may miss a row and still
+/// count as meeting it: its own solve held it to 10⁻⁹ in its own column scaling, which
+/// differs from this level's by the ratio of the levels' column scales; the controller's
+/// row check (10⁻⁶) judges the answer sent.
+pub const HELD_SLACK: f64 = 1e-7;
 
 /// A reduced row `g_z·z ≥ h` that the level above's answer (`g_z·z_above = at_start`)
 /// violates by no more than `allowed` (the dense tolerance of the row's terms, which the
@@ -697,7 +702,8 @@ impl DenseSolver {
     /// them; it does unless the levels above answered wrongly).
     fn take_point(&mut self, m0: usize, pairs: usize, x: &mut DVector<f64>) -> Attempt {
         let n = self.n;
-        let tol = self.solver.settings().primal_tol;
+        // The answer above met these rows in its own column scaling (see HELD_SLACK).
+        let tol = HELD_SLACK;
         let held = self.held.as_ref().expect("a level with held rows");
         // The point is the level above's answer, which the solve above left exactly in its
         // bounds; the held rows' point is that answer only up to their conditioning. So
@@ -789,10 +795,10 @@ impl DenseSolver {
             }
             h[i] = self.h[i] - dot(gi, y_p);
             let at_point: f64 = gi.iter().zip(y_p).map(|(a, b)| (a * b).abs()).sum();
-            snap_rounding(&mut h[i], self.h[i].abs() + at_point);
+            relax_rounding(&mut h[i], self.h[i].abs() + at_point, n);
             let terms: f64 = gi.iter().zip(y_above).map(|(a, b)| (a * b).abs()).sum();
             let at_start = dot(&g[i * free..(i + 1) * free], start);
-            met_at_start(&mut h[i], at_start, tol * (self.h[i].abs() + terms));
+            met_at_start(&mut h[i], at_start, HELD_SLACK * (self.h[i].abs() + terms));
             let gn = dot(gi, gi).sqrt();
             disable_if_fixed(&mut g[i * free..(i + 1) * free], &mut h[i], gn);
         }
@@ -805,8 +811,8 @@ impl DenseSolver {
             }
             h[lo] = self.lb[j] - y_p[j];
             h[hi] = y_p[j] - self.ub[j];
-            snap_rounding(&mut h[lo], self.lb[j].abs() + y_p[j].abs());
-            snap_rounding(&mut h[hi], self.ub[j].abs() + y_p[j].abs());
+            relax_rounding(&mut h[lo], self.lb[j].abs() + y_p[j].abs(), 1);
+            relax_rounding(&mut h[hi], self.ub[j].abs() + y_p[j].abs(), 1);
             let at_start = dot(&g[lo * free..(lo + 1) * free], start);
             met_at_start(
                 &mut h[lo],

@@ -37,6 +37,8 @@ pub struct HeldSpace {
     /// The least-norm point of the set.
     y_p: Vec<f64>,
     rank: usize,
+    /// Per unit vector e_j, its squared norm outside the directions found so far.
+    left: Vec<f64>,
 }
 
 impl HeldSpace {
@@ -52,6 +54,7 @@ impl HeldSpace {
             z: vec![0.0; n * n],
             y_p: vec![0.0; n],
             rank: 0,
+            left: vec![0.0; n],
         }
     }
 
@@ -149,39 +152,43 @@ impl HeldSpace {
     }
 
     /// The free directions: unit vectors with the basis (and the directions already
-    /// found) projected out twice, the most independent first.
+    /// found) projected out twice, the most independent first. What is left of unit
+    /// vector e_j after projecting out orthonormal directions is 1 − Σ q[j]² of its
+    /// squared norm, so the choice costs O(n) per direction, not a projection per
+    /// candidate.
     fn complete(&mut self) {
         let n = self.n;
-        for c in 0..n - self.rank {
-            let mut best = (0.0, 0);
-            for e in 0..n {
-                self.unit_projected(e, c, 1);
-                let len = norm(&self.z[c * n..(c + 1) * n]);
-                if len > best.0 {
-                    best = (len, e);
+        let HeldSpace {
+            basis,
+            z,
+            left,
+            rank,
+            ..
+        } = self;
+        let (rank, basis) = (*rank, &basis[..*rank * n]);
+        for (j, r) in left.iter_mut().enumerate() {
+            *r = 1.0 - basis.chunks_exact(n).map(|q| q[j] * q[j]).sum::<f64>();
+        }
+        for c in 0..n - rank {
+            let mut best = (f64::NEG_INFINITY, 0);
+            for (j, &r) in left.iter().enumerate() {
+                if r > best.0 {
+                    best = (r, j);
                 }
             }
-            self.unit_projected(best.1, c, 2);
-            let v = &mut self.z[c * n..(c + 1) * n];
+            let (found, rest) = z.split_at_mut(c * n);
+            let v = &mut rest[..n];
+            v.fill(0.0);
+            v[best.1] = 1.0;
+            for _ in 0..2 {
+                for q in basis.chunks_exact(n).chain(found.chunks_exact(n)) {
+                    axpy(-dot(q, v), q, v);
+                }
+            }
             let len = norm(v);
             v.iter_mut().for_each(|x| *x /= len);
-        }
-    }
-
-    /// Free slot `c` ← unit vector `e` with the basis and the first `c` free directions
-    /// projected out `passes` times.
-    fn unit_projected(&mut self, e: usize, c: usize, passes: usize) {
-        let n = self.n;
-        let (found, rest) = self.z.split_at_mut(c * n);
-        let v = &mut rest[..n];
-        v.fill(0.0);
-        v[e] = 1.0;
-        for _ in 0..passes {
-            for q in self.basis[..self.rank * n].chunks_exact(n) {
-                axpy(-dot(q, v), q, v);
-            }
-            for q in found.chunks_exact(n) {
-                axpy(-dot(q, v), q, v);
+            for (r, vj) in left.iter_mut().zip(v.iter()) {
+                *r -= vj * vj;
             }
         }
     }

@@ -692,6 +692,16 @@ impl PyController {
         d.set_item("active_per_task", per_task)?;
         d.set_item("rows_per_task", rows)?;
         d.set_item("conflicting_tasks", self.conflicting.clone())?;
+        let levels = pyo3::types::PyList::empty(py);
+        for l in c.level_report(&self.sdot) {
+            let e = PyDict::new(py);
+            e.set_item("level", l.level)?;
+            e.set_item("tasks", l.tasks)?;
+            e.set_item("residual", l.residual)?;
+            e.set_item("solved", l.solved)?;
+            levels.append(e)?;
+        }
+        d.set_item("levels", levels)?;
         Ok(d)
     }
 }
