@@ -28,7 +28,7 @@ use fulcrum_core::{
 use nalgebra::{DMatrix, DVector, IsometryMatrix3};
 
 /// Agreement asked of every level's optimal value `½‖A_k x − b_k‖²`, relative to
-/// `max(1, value)`: the target. Measured over 10,000 hierarchies, 31 of 27,867
+/// `max(1, value)`: the target. Measured over 10,000 hierarchies, 43 of 27,872
 /// levels are beyond it (worst 3.5·10⁻⁷, docs/dense-qp.md "Priority levels"): counted and
 /// printed, and held below [`BOUND`].
 const AGREEMENT: f64 = 1e-9;
