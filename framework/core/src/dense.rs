@@ -340,15 +340,20 @@ enum Attempt {
 /// costs a warm solve without a factorization.
 pub const PROXIMAL_STEPS: usize = 3;
 
-/// A reduced right-hand side `h − g·y_p` relaxed by the rounding of its terms (`size`:
-/// |h| + Σ|g_j y_p,j|, `n` of them): the solver judges a row against the size of the
-/// numbers it sees, and two rows that meet at the level above's answer and turn opposite
-/// in the free directions (their difference is in the held rows' span) would otherwise
-/// contradict each other by that rounding — 10⁻²² from terms of 10⁻⁷ read as a
-/// violation no step can fix (the differential harness's findings, suture_slu mixed).
-fn relax_rounding(h: &mut f64, size: f64, n: usize) {
-    *h -= 4.0 * n as f64 * f64::EPSILON * size;
+/// A reduced right-hand side `h − g·y_p` relaxed by [`REDUCED_SLACK`] of its terms
+/// (`size`: |h| + Σ|g_j y_p,j|): the solver judges a row against the size of the numbers it
+/// sees, and rows that meet at the level above's answer (a joint at its limit under active
+/// facet rows, two rows turned opposite in the free directions) otherwise contradict each
+/// other by the rounding of `y_p` and of the held rows (10⁻²²–10⁻¹⁴ where the terms are
+/// 10⁻⁷–10⁻¹: the differential harness's findings).
+fn relax_rounding(h: &mut f64, size: f64) {
+    *h -= REDUCED_SLACK * size;
 }
+
+/// How much a reduced row is relaxed, relative to its terms: far above the rounding of
+/// `y_p` (ε·cond of the held rows), far below the solver's own tolerance (10⁻⁹) and the
+/// row check's (10⁻⁶), which judges the answer sent against the rows as they are.
+pub const REDUCED_SLACK: f64 = 1e-12;
 
 /// How far (relative to a row's terms) the level above's answer may miss a row and still
 /// count as meeting it: its own solve held it to 10⁻⁹ in its own column scaling, which
@@ -592,9 +597,34 @@ impl DenseSolver {
         for c in 0..free {
             held.start[c] = dot(held.space.direction(c), &held.above);
         }
-        if free == 0 {
-            return self.take_point(m0, pairs, x);
+        let attempt = if free == 0 {
+            self.take_point(m0, pairs, x)
+        } else {
+            self.solve_in_free_directions(qp, m0, x)
+        };
+        match attempt {
+            // The elimination read the level as infeasible, or the held point off a row,
+            // where the level above's answer met the same rows: rounding of the held
+            // set, not a property of the level (the differential harness's findings).
+            // The level is solved as before the elimination, the held rows as bands.
+            Attempt::Refused(_)
+            | Attempt::Solved {
+                result: Err(QpError::Infeasible { .. }),
+                ..
+            } => self.solve_full(qp, x),
+            other => other,
         }
+    }
+
+    /// The level in the free directions of its held rows (at least one).
+    fn solve_in_free_directions(&mut self, qp: &Qp, m0: usize, x: &mut DVector<f64>) -> Attempt {
+        let n = self.n;
+        let free = self
+            .held
+            .as_ref()
+            .expect("a level with held rows")
+            .space
+            .free();
         self.reduce(qp, m0);
         let rows = qp.ls.as_ref().map_or(n, |(a, _)| a.nrows());
         // As in `solve_full`: regularized only where singular, here in the free directions
@@ -795,7 +825,7 @@ impl DenseSolver {
             }
             h[i] = self.h[i] - dot(gi, y_p);
             let at_point: f64 = gi.iter().zip(y_p).map(|(a, b)| (a * b).abs()).sum();
-            relax_rounding(&mut h[i], self.h[i].abs() + at_point, n);
+            relax_rounding(&mut h[i], self.h[i].abs() + at_point);
             let terms: f64 = gi.iter().zip(y_above).map(|(a, b)| (a * b).abs()).sum();
             let at_start = dot(&g[i * free..(i + 1) * free], start);
             met_at_start(&mut h[i], at_start, HELD_SLACK * (self.h[i].abs() + terms));
@@ -811,8 +841,8 @@ impl DenseSolver {
             }
             h[lo] = self.lb[j] - y_p[j];
             h[hi] = y_p[j] - self.ub[j];
-            relax_rounding(&mut h[lo], self.lb[j].abs() + y_p[j].abs(), 1);
-            relax_rounding(&mut h[hi], self.ub[j].abs() + y_p[j].abs(), 1);
+            relax_rounding(&mut h[lo], self.lb[j].abs() + y_p[j].abs());
+            relax_rounding(&mut h[hi], self.ub[j].abs() + y_p[j].abs());
             let at_start = dot(&g[lo * free..(lo + 1) * free], start);
             met_at_start(
                 &mut h[lo],
