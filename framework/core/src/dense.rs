@@ -6,6 +6,13 @@
 //! (`x = D y`, `D_j = 1/√P_jj`), which changes nothing of the argmin but makes the solver's
 //! absolute tolerances (primal 1e-9) mean the same thing whatever the units of the joints:
 //! in SI a prismatic column is 10³ times a revolute one.
+//!
+//! A level below the first holds the levels above exactly: its held rows
+//! ([`Qp::held_pairs`]) are eliminated ([`crate::held`]) and the level is solved in the
+//! directions they leave free; a singular level is regularized in least-squares form and
+//! moved by proximal steps to an exact optimum; a level whose answer is unique says so
+//! ([`Solver::answer_is_unique`]). docs/dense-qp.md, "Priority levels", has the why and
+//! the figures.
 
 use fulcrum_dense_qp::{DenseQp, Problem, QpError};
 use nalgebra::DVector;
@@ -283,8 +290,8 @@ impl Solver for DenseSolver {
     }
 
     fn answer_is_unique(&mut self, qp: &Qp) -> bool {
-        // Not regularized: the objective's factor has no pivot below SINGULAR of its
-        // diagonal in the free directions, so its optimum is a single point.
+        // Not regularized, and no pivot of the objective's factor below UNIQUE of its
+        // diagonal in the free directions: its optimum is a single point.
         let free = match &self.held {
             Some(h) if qp.held_pairs > 0 => h.space.free(),
             _ => self.n,
@@ -409,17 +416,13 @@ fn settled(y: &[f64], prev: &[f64]) -> bool {
         .all(|(a, b)| (a - b).abs() <= 4.0 * f64::EPSILON * size)
 }
 
-/// A pivot below this fraction of its diagonal marks the level's objective as singular
-/// to rounding (rows repeated or combined). The shipped scenes' smallest pivots, scaled:
-/// suture_slu 2.7·10⁻⁵, channel_slu 1.2·10⁻⁹, dof_24 1.0·10⁻¹², dual_panda 1.5·10⁻¹³
-/// (none is regularized by this test).
-pub const SINGULAR: f64 = 1e-12;
-
 /// A level's answer is claimed to be its only optimum ([`Solver::answer_is_unique`]) only
-/// when no pivot of its factor is below this fraction of its diagonal: between
-/// [`SINGULAR`] and this, the level is solved as it is but the level below is solved too
-/// (it finds the directions left free by its own rank-revealing factorization of the held
-/// rows), since a pivot of 10⁻¹³ may be rounding of an exact zero.
+/// when no pivot of its factor is below this fraction of its diagonal: below it, the
+/// level below is solved too (it finds the directions left free by its own rank-revealing
+/// factorization of the held rows), since a pivot of 10⁻¹³ may be rounding of an exact
+/// zero (rows repeated, which a Cholesky factor survives). The shipped scenes' smallest
+/// scaled pivots: suture_slu 2.7·10⁻⁵, channel_slu 1.2·10⁻⁹, dof_24 1.0·10⁻¹², dual_panda
+/// 1.5·10⁻¹³.
 pub const UNIQUE: f64 = 1e-10;
 
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
@@ -443,11 +446,12 @@ impl DenseSolver {
             return self.regularized_full(qp, x);
         }
         let result = self.solve_filled(qp, x);
-        // Numerically singular shows as a failed pivot, as a final KKT check that cannot
+        // Numerically singular shows as a failed pivot or as a final KKT check that cannot
         // be met (an almost empty level under held rows: the differential harness's
-        // finding), or, when rows repeated or combined leave P singular to rounding, as a
-        // factor that survives with a pivot of rounding size (diagonal 1: scaled).
-        if numerically_singular(&result) || self.tiny_pivot(|_| 1.0) {
+        // finding). A factor that survives on rows repeated (a pivot of rounding size) is
+        // not regularized: its answer meets the checks, and the uniqueness test (UNIQUE)
+        // keeps the levels below from taking it as the only optimum.
+        if numerically_singular(&result) {
             return self.regularized_full(qp, x);
         }
         Attempt::Solved {
@@ -564,15 +568,6 @@ impl DenseSolver {
         }
     }
 
-    /// Whether the last factorization has a pivot below [`SINGULAR`] of its diagonal
-    /// (`diag(k)`, the factored matrix's): the objective is singular to rounding.
-    fn tiny_pivot(&self, diag: impl Fn(usize) -> f64) -> bool {
-        self.solver
-            .pivots()
-            .enumerate()
-            .any(|(k, pivot)| pivot < SINGULAR * diag(k))
-    }
-
     /// A level below the first: the held rows (the optimal task values of the levels
     /// above) kept exactly at their centres, by solving in the directions they leave free
     /// ([`HeldSpace`]). The band `τ` of [`Qp::held_pairs`] is then not used: the row check
@@ -633,9 +628,7 @@ impl DenseSolver {
             return self.regularized_reduced(qp, m0, x);
         }
         let result = self.solve_reduced(qp, m0, x);
-        let held = self.held.as_ref().expect("a level with held rows");
-        let diag = |k: usize| held.p[k * free + k];
-        if numerically_singular(&result) || self.tiny_pivot(diag) {
+        if numerically_singular(&result) {
             return self.regularized_reduced(qp, m0, x);
         }
         Attempt::Solved {

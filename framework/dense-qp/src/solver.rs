@@ -1099,15 +1099,7 @@ impl DenseQp {
         self.x[..n].copy_from_slice(&self.x0[..n]);
 
         if warm && self.warm_len > 0 {
-            // Rebuild the old working set for the new data and solve its
-            // equality problem: on a tick where it is still optimal this and
-            // one feasibility scan are the whole solve.
-            self.warm_rebuild(dim, prob);
-            self.eqp(dim);
-            if self.mult[..self.nact].iter().any(|&u| u < 0.0) {
-                self.make_dual_feasible(dim, prob);
-            }
-            self.snap_bounds(prob, n);
+            self.start_from_warm(dim, prob);
         }
 
         while let Some(p) = self.find_violation(dim, prob)? {
@@ -1128,18 +1120,7 @@ impl DenseQp {
                 let dependent = d2 <= dep2 * dd || d2 == 0.0;
                 self.solve_r(dim);
 
-                // Dual step bound: the first working-set multiplier to hit 0.
-                let mut t1 = f64::INFINITY;
-                let mut l = usize::MAX;
-                for (j, (&rj, &uj)) in self.r[..q].iter().zip(&self.mult[..q]).enumerate() {
-                    if rj > 0.0 {
-                        let t = uj / rj;
-                        if t < t1 {
-                            t1 = t;
-                            l = j;
-                        }
-                    }
-                }
+                let (t1, l) = self.dual_step_bound(q);
                 let sp = slack(prob, n, p, &self.x[..n]);
                 // Full step: the one that makes p hold with equality. A slack
                 // that rounding has pushed to ≥ 0 after partial steps gives a
@@ -1150,43 +1131,13 @@ impl DenseQp {
                     (-sp).max(0.0) / d2
                 };
                 if t1.min(t2) == f64::INFINITY {
-                    // p cannot be satisfied without violating the working
-                    // set: with r = R⁻¹d₁ ≤ 0, nₚ = Σ rⱼnⱼ is a Farkas
-                    // certificate — if the residual really is that small.
-                    let (res, rho1) = self.certificate_residual(dim, prob, p);
-                    let xinf = self.x[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    let distance = (-sp).max(0.0) / rho1;
-                    if d2 == 0.0 || res <= CERTIFICATE_NOISE || distance > FAR * (1.0 + xinf) {
-                        if sp >= 0.0 {
-                            // Rounding made p hold after partial steps while
-                            // it is (numerically) dependent on W: fold back
-                            // to a consistent point and rescan.
-                            self.make_dual_feasible(dim, prob);
-                            self.snap_bounds(prob, n);
-                            break;
-                        }
-                        return Err(QpError::Infeasible {
-                            constraint: self.constraint(p),
-                            violation: -sp,
-                            certificate_residual: res,
-                            distance_bound: distance,
-                        });
+                    match self.blocked(dim, prob, p, sp, d2)? {
+                        Blocked::Rescan => break,
+                        Blocked::LongStep(t) => t2 = t,
                     }
-                    // Only nearly dependent: take the long primal step.
-                    t2 = (-sp).max(0.0) / d2;
                 }
                 let t = t1.min(t2);
-                if t2.is_finite() {
-                    // x += t·z, z = J₂d₂.
-                    let x = &mut self.x[..n];
-                    let jt = &self.jt[..n * n];
-                    for (dc, col) in self.d[q..n].iter().zip(jt[q * n..].chunks_exact(n)) {
-                        axpy(t * dc, col, x);
-                    }
-                }
-                for (uj, &rj) in self.mult[..q].iter_mut().zip(&self.r[..q]) {
-                    *uj = (*uj - t * rj).max(0.0);
-                }
+                self.step(n, q, t, t2.is_finite());
                 up += t;
                 if t2 <= t1 {
                     self.add(dim, p, up);
@@ -1198,6 +1149,90 @@ impl DenseQp {
             }
         }
         Ok(())
+    }
+
+    /// Rebuilds the old working set for the new data and solves its equality
+    /// problem: on a tick where it is still optimal this and one feasibility
+    /// scan are the whole solve.
+    #[inline(always)]
+    fn start_from_warm<D: Dim>(&mut self, dim: D, prob: &Problem) {
+        self.warm_rebuild(dim, prob);
+        self.eqp(dim);
+        if self.mult[..self.nact].iter().any(|&u| u < 0.0) {
+            self.make_dual_feasible(dim, prob);
+        }
+        self.snap_bounds(prob, dim.n());
+    }
+
+    /// Dual step bound: the first of the `q` working-set multipliers to hit 0
+    /// (its step and position; ∞ and `usize::MAX` when none does).
+    #[inline(always)]
+    fn dual_step_bound(&self, q: usize) -> (f64, usize) {
+        let mut t1 = f64::INFINITY;
+        let mut l = usize::MAX;
+        for (j, (&rj, &uj)) in self.r[..q].iter().zip(&self.mult[..q]).enumerate() {
+            if rj > 0.0 {
+                let t = uj / rj;
+                if t < t1 {
+                    t1 = t;
+                    l = j;
+                }
+            }
+        }
+        (t1, l)
+    }
+
+    /// Constraint `p` (slack `sp`, transformed normal outside the working set
+    /// `d2`) cannot be satisfied without violating the working set: with
+    /// r = R⁻¹d₁ ≤ 0, nₚ = Σ rⱼnⱼ is a Farkas certificate — if the residual
+    /// really is that small. Otherwise only nearly dependent: the long primal
+    /// step.
+    #[inline(always)]
+    fn blocked<D: Dim>(
+        &mut self,
+        dim: D,
+        prob: &Problem,
+        p: usize,
+        sp: f64,
+        d2: f64,
+    ) -> Result<Blocked, QpError> {
+        let n = dim.n();
+        let (res, rho1) = self.certificate_residual(dim, prob, p);
+        let xinf = self.x[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let distance = (-sp).max(0.0) / rho1;
+        if d2 == 0.0 || res <= CERTIFICATE_NOISE || distance > FAR * (1.0 + xinf) {
+            if sp >= 0.0 {
+                // Rounding made p hold after partial steps while it is
+                // (numerically) dependent on W: fold back to a consistent
+                // point and rescan.
+                self.make_dual_feasible(dim, prob);
+                self.snap_bounds(prob, n);
+                return Ok(Blocked::Rescan);
+            }
+            return Err(QpError::Infeasible {
+                constraint: self.constraint(p),
+                violation: -sp,
+                certificate_residual: res,
+                distance_bound: distance,
+            });
+        }
+        Ok(Blocked::LongStep((-sp).max(0.0) / d2))
+    }
+
+    /// A step of length `t`: x += t·z (z = J₂d₂, when the primal step is
+    /// finite) and the `q` multipliers along −r, kept ≥ 0.
+    #[inline(always)]
+    fn step(&mut self, n: usize, q: usize, t: f64, primal: bool) {
+        if primal {
+            let x = &mut self.x[..n];
+            let jt = &self.jt[..n * n];
+            for (dc, col) in self.d[q..n].iter().zip(jt[q * n..].chunks_exact(n)) {
+                axpy(t * dc, col, x);
+            }
+        }
+        for (uj, &rj) in self.mult[..q].iter_mut().zip(&self.r[..q]) {
+            *uj = (*uj - t * rj).max(0.0);
+        }
     }
 
     /// For ρ = nₚ − Σ rⱼnⱼ (r = R⁻¹d₁ in `self.r`): ‖ρ‖∞ relative to the
@@ -1243,70 +1278,17 @@ impl DenseQp {
     /// multipliers are ≥ 0 by construction). Returns the stationarity figure.
     fn kkt_check<D: Dim>(&mut self, dim: D, prob: &Problem) -> Result<f64, QpError> {
         let n = dim.n();
-        let m = prob.m;
         let x = &self.x[..n];
         let (res, scale) = (&mut self.s1[..n], &mut self.s2[..n]);
-        match prob.ls {
-            Some(ls) => {
-                // ∇ = Aᵀ(Ax − b); the scale bounds the rounding of both products.
-                res.iter_mut().for_each(|v| *v = 0.0);
-                scale.iter_mut().for_each(|v| *v = 0.0);
-                for (a, &b) in ls.a.chunks_exact(n).zip(ls.b) {
-                    let e = dot(a, x) - b;
-                    let ea = dot_abs(a, x) + b.abs();
-                    for ((rv, sv), &aj) in res.iter_mut().zip(scale.iter_mut()).zip(a) {
-                        *rv += e * aj;
-                        *sv += ea * aj.abs();
-                    }
-                }
-            }
-            None => {
-                // A first, cheaper scale: max(|(Px)ᵢ|, |qᵢ|) ≤ Σⱼ|Pᵢⱼxⱼ| + |qᵢ|.
-                // Passing against it implies passing against the full one,
-                // which is computed below only if this does not suffice.
-                for (((rv, sv), prow), &qi) in res
-                    .iter_mut()
-                    .zip(scale.iter_mut())
-                    .zip(prob.p[..n * n].chunks_exact(n))
-                    .zip(&prob.q[..n])
-                {
-                    let px = dot(prow, x);
-                    *rv = px + qi;
-                    *sv = px.abs().max(qi.abs());
-                }
-            }
-        }
-        let mut primal = 0.0f64;
-        let tol_p = self.settings.primal_tol;
+        objective_gradient(prob, x, res, scale);
         // Normwise, unlike the scan: an active row is held by the equality
         // solve, and its residual is that solve's rounding, of order
         // ε·cond·‖g‖(‖x‖ + ‖x0‖) — componentwise it reads 2·10⁻⁹ on feasible
         // QPs of the differential harness. This check catches breakdowns; the
         // scan's componentwise test is what keeps inactive rows honest.
         let xnorm = dot(x, x).sqrt() + self.x0norm;
-        for (&k, &u) in self.act[..self.nact].iter().zip(&self.mult[..self.nact]) {
-            let s = slack(prob, n, k, x);
-            let size;
-            if k < m {
-                let g = &prob.g[k * n..(k + 1) * n];
-                for ((rv, sv), &gj) in res.iter_mut().zip(scale.iter_mut()).zip(g) {
-                    *rv -= u * gj;
-                    *sv += (u * gj).abs();
-                }
-                size = dot(g, g).sqrt() * xnorm + prob.h[k].abs();
-            } else if k < m + n {
-                res[k - m] -= u;
-                scale[k - m] += u;
-                size = xnorm + prob.lb[k - m].abs();
-            } else {
-                res[k - m - n] += u;
-                scale[k - m - n] += u;
-                size = xnorm + prob.ub[k - m - n].abs();
-            }
-            if size > 0.0 {
-                primal = primal.max(s.abs() / size);
-            }
-        }
+        let working = (&self.act[..self.nact], &self.mult[..self.nact]);
+        let primal = subtract_working_set(prob, x, xnorm, working, res, scale);
         // Normwise: the largest residual component against the largest
         // magnitude summed into any component. (Component-wise, a variable
         // whose gradient terms are all tiny can show a relative residual of
@@ -1315,29 +1297,12 @@ impl DenseQp {
         // catch breakdowns, not to grade the last digits.)
         let tol = self.settings.stationarity_tol;
         let rmax = res.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let ratio = |smax: f64| {
-            if smax > 0.0 {
-                rmax / smax
-            } else if rmax == 0.0 {
-                0.0
-            } else {
-                f64::INFINITY
-            }
-        };
-        let mut stat = ratio(scale.iter().fold(0.0f64, |a, v| a.max(*v)));
+        let mut stat = residual_ratio(rmax, scale.iter().fold(0.0f64, |a, v| a.max(*v)));
         if prob.ls.is_none() && (stat.is_nan() || stat > tol) {
             // The cheap scale did not suffice: the full Σ|terms| one.
-            let mut smax = 0.0f64;
-            for (i, prow) in prob.p[..n * n].chunks_exact(n).enumerate() {
-                let mut si = dot_abs(prow, x) + prob.q[i].abs();
-                for (&k, &u) in self.act[..self.nact].iter().zip(&self.mult[..self.nact]) {
-                    si += u * normal_entry(prob, n, k, i).abs();
-                }
-                smax = smax.max(si);
-            }
-            stat = ratio(smax);
+            stat = residual_ratio(rmax, full_hessian_scale(prob, x, working));
         }
-        if stat.is_nan() || stat > tol || primal.is_nan() || primal > tol_p {
+        if stat.is_nan() || stat > tol || primal.is_nan() || primal > self.settings.primal_tol {
             return Err(QpError::KktCheckFailed {
                 stationarity: stat,
                 primal,
@@ -1346,6 +1311,117 @@ impl DenseQp {
         }
         Ok(stat)
     }
+}
+
+/// The objective's gradient at `x` into `res` and a bound on its rounding into `scale`:
+/// in least-squares form ∇ = Aᵀ(Ax − b), with the scale of both products; in Hessian
+/// form a first, cheaper scale, max(|(Px)ᵢ|, |qᵢ|) ≤ Σⱼ|Pᵢⱼxⱼ| + |qᵢ| (passing against it
+/// implies passing against the full one, which the caller computes only if this does
+/// not suffice).
+#[inline(always)]
+fn objective_gradient(prob: &Problem, x: &[f64], res: &mut [f64], scale: &mut [f64]) {
+    let n = x.len();
+    match prob.ls {
+        Some(ls) => {
+            res.iter_mut().for_each(|v| *v = 0.0);
+            scale.iter_mut().for_each(|v| *v = 0.0);
+            for (a, &b) in ls.a.chunks_exact(n).zip(ls.b) {
+                let e = dot(a, x) - b;
+                let ea = dot_abs(a, x) + b.abs();
+                for ((rv, sv), &aj) in res.iter_mut().zip(scale.iter_mut()).zip(a) {
+                    *rv += e * aj;
+                    *sv += ea * aj.abs();
+                }
+            }
+        }
+        None => {
+            for (((rv, sv), prow), &qi) in res
+                .iter_mut()
+                .zip(scale.iter_mut())
+                .zip(prob.p[..n * n].chunks_exact(n))
+                .zip(&prob.q[..n])
+            {
+                let px = dot(prow, x);
+                *rv = px + qi;
+                *sv = px.abs().max(qi.abs());
+            }
+        }
+    }
+}
+
+/// The working set's terms `uₖnₖ` subtracted from the gradient (and added to its
+/// scale); returns the largest normwise residual of a working-set row, `|slack|` over
+/// `‖g‖(‖x‖ + ‖x0‖) + |h|` (`xnorm` is the bracket).
+#[inline(always)]
+fn subtract_working_set(
+    prob: &Problem,
+    x: &[f64],
+    xnorm: f64,
+    (act, mult): (&[usize], &[f64]),
+    res: &mut [f64],
+    scale: &mut [f64],
+) -> f64 {
+    let (n, m) = (x.len(), prob.m);
+    let mut primal = 0.0f64;
+    for (&k, &u) in act.iter().zip(mult) {
+        let s = slack(prob, n, k, x);
+        let size;
+        if k < m {
+            let g = &prob.g[k * n..(k + 1) * n];
+            for ((rv, sv), &gj) in res.iter_mut().zip(scale.iter_mut()).zip(g) {
+                *rv -= u * gj;
+                *sv += (u * gj).abs();
+            }
+            size = dot(g, g).sqrt() * xnorm + prob.h[k].abs();
+        } else if k < m + n {
+            res[k - m] -= u;
+            scale[k - m] += u;
+            size = xnorm + prob.lb[k - m].abs();
+        } else {
+            res[k - m - n] += u;
+            scale[k - m - n] += u;
+            size = xnorm + prob.ub[k - m - n].abs();
+        }
+        if size > 0.0 {
+            primal = primal.max(s.abs() / size);
+        }
+    }
+    primal
+}
+
+/// `rmax` relative to `smax` (0 over 0 is 0, anything over 0 is ∞).
+#[inline(always)]
+fn residual_ratio(rmax: f64, smax: f64) -> f64 {
+    if smax > 0.0 {
+        rmax / smax
+    } else if rmax == 0.0 {
+        0.0
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The full Σ|terms| scale of the stationarity residual in Hessian form: per component
+/// Σⱼ|Pᵢⱼxⱼ| + |qᵢ| + Σₖ uₖ|nₖᵢ|, the largest.
+fn full_hessian_scale(prob: &Problem, x: &[f64], (act, mult): (&[usize], &[f64])) -> f64 {
+    let n = x.len();
+    let mut smax = 0.0f64;
+    for (i, prow) in prob.p[..n * n].chunks_exact(n).enumerate() {
+        let mut si = dot_abs(prow, x) + prob.q[i].abs();
+        for (&k, &u) in act.iter().zip(mult) {
+            si += u * normal_entry(prob, n, k, i).abs();
+        }
+        smax = smax.max(si);
+    }
+    smax
+}
+
+/// What a blocked constraint leaves the iteration ([`DenseQp::blocked`]).
+enum Blocked {
+    /// Rounding made it hold: rescan from a consistent point.
+    Rescan,
+    /// Only nearly dependent: the primal step of this length.
+    LongStep(f64),
 }
 
 /// The normwise floor of the primal scale, relative to the componentwise one: a row
