@@ -17,7 +17,7 @@
 use fulcrum_dense_qp::{DenseQp, Problem, QpError};
 use nalgebra::DVector;
 
-use crate::held::{HeldSpace, DEPENDENT};
+use crate::held::{dot, HeldSpace, DEPENDENT};
 use crate::qp::{Qp, SolveInfo, SolveStatus, Solver};
 
 /// Which form of the objective the dense solver factors.
@@ -44,7 +44,8 @@ pub struct DenseSolver {
     ub: Vec<f64>,
     d: Vec<f64>,
     y: Vec<f64>,
-    /// The proximal steps' linear term before the shift, and the last answer.
+    /// The proximal steps' linear term before the shift, and the last answer (of the
+    /// full problem, or of the reduced one in its first `free` entries).
     q0: Vec<f64>,
     prev: Vec<f64>,
     /// A regularized level's stacked least-squares rows `[A; √λ I]` and right-hand side.
@@ -76,11 +77,9 @@ struct Held {
     /// The level above's answer (scaled), and in the free directions.
     above: Vec<f64>,
     start: Vec<f64>,
-    /// The answer in the free directions, and for the proximal steps the linear term
-    /// before the shift and the last answer.
+    /// The answer in the free directions (the proximal steps keep the last one and the
+    /// linear term before the shift in the solver's `prev` and `q0`).
     z: Vec<f64>,
-    q0: Vec<f64>,
-    prev: Vec<f64>,
 }
 
 impl Held {
@@ -101,8 +100,6 @@ impl Held {
             above: vec![0.0; n],
             start: vec![0.0; n],
             z: vec![0.0; n],
-            q0: vec![0.0; n],
-            prev: vec![0.0; n],
         }
     }
 }
@@ -311,10 +308,6 @@ impl Solver for DenseSolver {
                     .enumerate()
                     .all(|(k, pivot)| pivot >= UNIQUE * diag(k)))
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Whether a failed solve says the Hessian is singular to working precision.
@@ -670,20 +663,17 @@ impl DenseSolver {
             if result.is_err() {
                 break;
             }
-            let held = self.held.as_mut().expect("a level with held rows");
-            held.prev[..free].copy_from_slice(&held.z[..free]);
-            centre_at(&mut self.reg_b[r..r + free], &held.prev[..free]);
+            let z = &self.held.as_ref().expect("a level with held rows").z;
+            self.prev[..free].copy_from_slice(&z[..free]);
+            centre_at(&mut self.reg_b[r..r + free], &self.prev[..free]);
             match self.solve_reduced_stacked(qp, m0, r, x) {
                 Ok(info) => result = Ok(info),
                 Err(_) => {
-                    let held = self.held.as_mut().expect("a level with held rows");
-                    held.z[..free].copy_from_slice(&held.prev[..free]);
-                    self.map_back(x);
+                    self.restore_reduced(free, x);
                     break;
                 }
             }
-            let held = self.held.as_ref().expect("a level with held rows");
-            if settled(&held.z[..free], &held.prev[..free]) {
+            if settled(&self.reduced_answer()[..free], &self.prev[..free]) {
                 break;
             }
         }
@@ -870,29 +860,39 @@ impl DenseSolver {
         x: &mut DVector<f64>,
         result: &mut Result<fulcrum_dense_qp::SolveInfo, QpError>,
     ) {
-        let held = self.held.as_mut().expect("a level with held rows");
+        let held = self.held.as_ref().expect("a level with held rows");
         let free = held.space.free();
-        held.q0[..free].copy_from_slice(&held.q[..free]);
+        self.q0[..free].copy_from_slice(&held.q[..free]);
         for _ in 0..PROXIMAL_STEPS {
+            let z = &self.held.as_ref().expect("a level with held rows").z;
+            self.prev[..free].copy_from_slice(&z[..free]);
             let held = self.held.as_mut().expect("a level with held rows");
-            held.prev[..free].copy_from_slice(&held.z[..free]);
             for c in 0..free {
-                held.q[c] = held.q0[c] - REGULARIZATION * held.prev[c];
+                held.q[c] = self.q0[c] - REGULARIZATION * self.prev[c];
             }
             match self.solve_reduced(qp, m0, x) {
                 Ok(info) => *result = Ok(info),
                 Err(_) => {
-                    let held = self.held.as_mut().expect("a level with held rows");
-                    held.z[..free].copy_from_slice(&held.prev[..free]);
-                    self.map_back(x);
+                    self.restore_reduced(free, x);
                     break;
                 }
             }
-            let held = self.held.as_ref().expect("a level with held rows");
-            if settled(&held.z[..free], &held.prev[..free]) {
+            if settled(&self.reduced_answer()[..free], &self.prev[..free]) {
                 break;
             }
         }
+    }
+
+    /// The reduced problem's last answer `z`.
+    fn reduced_answer(&self) -> &[f64] {
+        &self.held.as_ref().expect("a level with held rows").z
+    }
+
+    /// A proximal step failed: back to the last answer that solved (kept in `prev`).
+    fn restore_reduced(&mut self, free: usize, x: &mut DVector<f64>) {
+        let held = self.held.as_mut().expect("a level with held rows");
+        held.z[..free].copy_from_slice(&self.prev[..free]);
+        self.map_back(x);
     }
 
     fn regularize_reduced(&mut self) {

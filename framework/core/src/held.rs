@@ -194,7 +194,8 @@ impl HeldSpace {
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+/// `a·b`, summed in order (the dense adapter's reductions use it too).
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
