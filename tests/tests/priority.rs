@@ -201,6 +201,25 @@ fn the_level_report_says_which_levels_are_met_and_which_are_never_reached() {
         "{brief:?}"
     );
     assert!(brief[1].residual > 0.0, "{brief:?}");
+    // A tick that fails solves no level, whatever the level count.
+    let path = fulcrum_tests::repo_root().join("tests/scenes/conflicting_fixtures.toml");
+    let mut b = build_text(
+        "conflicting_fixtures",
+        &std::fs::read_to_string(path).unwrap(),
+    )
+    .unwrap();
+    let q = b.start.clone();
+    b.controller.start(&q).unwrap();
+    let mut sdot = DVector::zeros(q.len());
+    let o = b.controller.tick(&q, 0.0, 0, &mut sdot).unwrap();
+    assert_eq!(
+        o.status,
+        fulcrum_core::SolveStatus::Infeasible,
+        "{}",
+        o.detail
+    );
+    let failed = b.controller.level_report(&sdot);
+    assert!(failed.iter().all(|l| !l.solved), "{failed:?}");
     let full = report("tasks/bench/levels_3.toml");
     assert!(
         full[0].solved && !full[1].solved && !full[2].solved,

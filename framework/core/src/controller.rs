@@ -247,7 +247,8 @@ pub struct LevelReport {
     /// level is met exactly.
     pub residual: f64,
     /// Whether it was solved; `false`: a level above had a single optimum, which fixed
-    /// ṡ before this level was reached (or the tick failed above it).
+    /// ṡ before this level was reached, or this level or one above it failed (a tick
+    /// refused before its solve solves none).
     pub solved: bool,
 }
 
@@ -275,6 +276,8 @@ pub struct Controller {
     /// The level whose answer the last tick took: the last level, or the first whose
     /// answer was its only optimum (the levels below it had nothing left to choose).
     answer: usize,
+    /// Levels the last tick solved (it stops at `answer`, or before a level that failed).
+    reached: usize,
 }
 
 impl Controller {
@@ -358,6 +361,7 @@ impl Controller {
         let task_tool = vec![Some(0); tasks.len()];
         Ok(Controller {
             answer: levels.len() - 1,
+            reached: 0,
             inputs: vec![crate::OperatorInput::silent()],
             task_tool,
             chain,
@@ -498,7 +502,7 @@ impl Controller {
                         .map(|&(ti, _)| self.tasks[ti].name.clone())
                         .collect(),
                     residual,
-                    solved: k <= self.answer,
+                    solved: k < self.reached,
                 }
             })
             .collect()
@@ -714,6 +718,7 @@ impl Controller {
         };
         let n_levels = self.levels.len();
         self.answer = n_levels - 1;
+        self.reached = 0;
         for k in 0..n_levels {
             // Level 0's assembly starts where the shared assembly ended (one clock read
             // fewer per tick).
@@ -763,6 +768,7 @@ impl Controller {
                 s.failed_level = Some(k);
                 break;
             }
+            self.reached = k + 1;
             // The only optimum: the levels below would find the same ṡ.
             if unique {
                 self.answer = k;
@@ -940,6 +946,7 @@ impl Controller {
 
     fn refused(&mut self, why: String) -> TickOutcome {
         self.task_active.fill(0);
+        self.reached = 0;
         TickOutcome {
             status: SolveStatus::Failed(why.clone()),
             detail: format!("tick refused: {why}"),
