@@ -154,13 +154,16 @@ def test_live_changes_are_applied_or_refused_as_over_zenoh():
 
 def test_explain_says_which_levels_the_answer_meets_and_which_it_never_reaches():
     """The brief's example: the suture alone at level 0 (met exactly), the LARS's least
-    motion at 1, the SLU's at 2, which levels 0 and 1 leave nothing to choose."""
+    motion at 1 (held back by the suture), the SLU's at 2, which levels 0 and 1 leave
+    nothing to choose."""
     ctl = fulcrum.load(REPO / "tasks" / "bench" / "levels_3_dense.toml").controller()
     ctl.tick(ctl.start)
     levels = ctl.explain()["levels"]
     assert [l["level"] for l in levels] == [0, 1, 2]
     assert levels[0]["tasks"] == ["suture"] and levels[0]["residual"] <= 1e-20
     assert [l["solved"] for l in levels] == [True, True, False]
+    # What holds each level back: nothing the suture; the suture, the LARS's motion.
+    assert levels[0]["blocked_by"] == [] and levels[1]["blocked_by"] == ["suture (level 0)"]
 
 
 def test_a_bad_state_raises_naming_the_joint():

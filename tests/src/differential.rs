@@ -757,9 +757,18 @@ pub fn solve_scenario(sc: &Scenario, tol: &Tolerances) -> Vec<QpResult> {
                 clar.resize_with(level + 1, || None);
             }
             let w = warm[level].get_or_insert_with(|| DenseSolver::new(qp, DenseForm::Hessian));
-            let warm_answer = solve(w, qp, tol);
             let mut fresh = DenseSolver::new(qp, DenseForm::Hessian);
-            let cold_answer = solve(&mut fresh, qp, tol);
+            // Which solve goes first alternates: the first pays for bringing the QP's
+            // rows into cache, which made the warm solve (always first before) read
+            // slower than the cold one.
+            let (warm_answer, cold_answer) =
+                if (sc.index + t.tick as u64 + level as u64).is_multiple_of(2) {
+                    let w_a = solve(w, qp, tol);
+                    (w_a, solve(&mut fresh, qp, tol))
+                } else {
+                    let c_a = solve(&mut fresh, qp, tol);
+                    (solve(w, qp, tol), c_a)
+                };
             let c = clar[level].get_or_insert_with(ClarabelSolver::new);
             let banded = Qp {
                 held_pairs: 0,

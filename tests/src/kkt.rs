@@ -237,7 +237,7 @@ pub fn certify(qp: &Qp, x: &DVector<f64>, tol: &Tolerances) -> Certificate {
         a.set_column(c, &(scaled / norms[c]));
     }
     let b = grad.component_mul(&d);
-    let v = nnls(&a, &b);
+    let v = multipliers(qp, &active, &a, &b);
     let u: Vec<f64> = v.iter().zip(&norms).map(|(v, s)| v / s).collect();
     let mut resid = grad.clone();
     let mut denom = terms.clone();
@@ -287,6 +287,83 @@ pub fn certify(qp: &Qp, x: &DVector<f64>, tol: &Tolerances) -> Certificate {
         objective_scale: quad.abs() + lin.abs(),
         passes: feasible && stationarity.is_finite() && stationarity <= tol.stationarity,
     }
+}
+
+/// The multipliers of the active constraints (columns of `a`, scaled and normalised) that
+/// fit `b` best, non-negative but for the held pairs: a pair (both rows active anywhere in
+/// its band, module docs step 2) is one column of free sign, taken out first by projecting
+/// `b` and the other columns on the complement of the pairs' span, then fitted by least
+/// squares to what the others leave. Fed to [`nnls`] as two opposite columns (`u₁a −
+/// u₂a`), the pairs make the passive set's least squares rank-deficient by construction,
+/// and where the held rows are ill-conditioned (cond 10⁵ in the scaled variables) its
+/// cut-off left 10⁻⁸–10⁻⁷ of a gradient that an exact KKT point balances to 10⁻¹⁶ (issue
+/// 23's channel_slu findings, checked by enumerating the active sets). The pair's free
+/// multiplier μ is reported on its first row if μ ≥ 0, on the second as −μ otherwise.
+fn multipliers(
+    qp: &Qp,
+    active: &[(Constraint, DVector<f64>)],
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+) -> DVector<f64> {
+    let is_pair_first = |c: &Constraint| match c {
+        Constraint::Row(i) => held_partner(qp, *i).is_some_and(|(partner, _)| {
+            partner > *i && active.iter().any(|(c, _)| *c == Constraint::Row(partner))
+        }),
+        _ => false,
+    };
+    let is_pair_second = |c: &Constraint| match c {
+        Constraint::Row(i) => held_partner(qp, *i).is_some_and(|(partner, _)| {
+            partner < *i && active.iter().any(|(c, _)| *c == Constraint::Row(partner))
+        }),
+        _ => false,
+    };
+    let free: Vec<usize> = (0..active.len())
+        .filter(|&c| is_pair_first(&active[c].0))
+        .collect();
+    if free.is_empty() || std::env::var_os("DIFF_STRICT").is_some() {
+        return nnls(a, b);
+    }
+    let signed: Vec<usize> = (0..active.len())
+        .filter(|&c| !is_pair_first(&active[c].0) && !is_pair_second(&active[c].0))
+        .collect();
+    let f = DMatrix::from_fn(a.nrows(), free.len(), |r, c| a[(r, free[c])]);
+    let svd = f.svd(true, true);
+    let cut = 1e-12 * svd.singular_values.max();
+    let u_full = svd.u.as_ref().expect("U was asked for");
+    let rank = svd.singular_values.iter().filter(|&&s| s > cut).count();
+    let basis = u_full.columns(0, rank).into_owned();
+    let project = |v: &DVector<f64>| v - &basis * (basis.tr_mul(v));
+    let an = DMatrix::from_fn(a.nrows(), signed.len(), |r, c| a[(r, signed[c])]);
+    let mut an_proj = an.clone();
+    for c in 0..signed.len() {
+        let col = project(&an.column(c).into_owned());
+        an_proj.set_column(c, &col);
+    }
+    let vn = nnls(&an_proj, &project(b));
+    let rest = b - &an * &vn;
+    let mu = svd
+        .solve(&rest, cut)
+        .unwrap_or_else(|_| DVector::zeros(free.len()));
+    let mut v = DVector::zeros(active.len());
+    for (k, &c) in signed.iter().enumerate() {
+        v[c] = vn[k];
+    }
+    for (k, &c) in free.iter().enumerate() {
+        if mu[k] >= 0.0 {
+            v[c] = mu[k];
+        } else {
+            let Constraint::Row(i) = active[c].0 else {
+                unreachable!("a held pair is a row")
+            };
+            let partner = held_partner(qp, i).expect("a held row").0;
+            let second = active
+                .iter()
+                .position(|(c, _)| *c == Constraint::Row(partner))
+                .expect("the partner is active");
+            v[second] = -mu[k];
+        }
+    }
+    v
 }
 
 /// Lawson–Hanson non-negative least squares: `argmin ‖A v − b‖₂` over `v ≥ 0`.
@@ -442,5 +519,35 @@ mod tests {
         };
         let c = certify(&plain, &DVector::from_vec(vec![0.3, 1.0]), &tol);
         assert!(!c.passes, "as plain rows the centre is not optimal: {c:?}");
+    }
+
+    /// tests/corpus/certificate/README.md: exact KKT points of levels with ill-conditioned
+    /// held rows, which the fit with each pair as two non-negative columns read at
+    /// 2·10⁻⁸–1.3·10⁻⁷ (the tolerance is 10⁻⁸).
+    #[test]
+    fn ill_conditioned_held_pairs_are_certified() {
+        let dir = crate::repo_root().join("tests/corpus/certificate");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect();
+        files.sort();
+        assert_eq!(files.len(), 3, "{files:?}");
+        let tol = Tolerances::default();
+        for f in &files {
+            let (_, insts) = fulcrum_core::qpfile::read(f).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(insts.len(), 1, "{}", f.display());
+            let inst = &insts[0];
+            assert!(inst.qp.held_pairs > 0, "{}", f.display());
+            let x = inst.extra["dense_cold"]["x"]
+                .as_array()
+                .expect("the dense answer")
+                .iter()
+                .map(|v| v.as_f64().expect("a number"))
+                .collect::<Vec<_>>();
+            let c = certify(&inst.qp, &DVector::from_vec(x), &tol);
+            assert!(c.passes && c.stationarity < 1e-12, "{}: {c:?}", f.display());
+        }
     }
 }

@@ -225,4 +225,91 @@ fn the_level_report_says_which_levels_are_met_and_which_are_never_reached() {
         full[0].solved && !full[1].solved && !full[2].solved,
         "{full:?}"
     );
+    // The brief's example: the LARS's least motion gives way to the suture above it.
+    assert_eq!(brief[1].blocked_by, ["suture (level 0)"], "{brief:?}");
+    assert!(brief[0].blocked_by.is_empty(), "{brief:?}");
+}
+
+/// The conflict set across levels: channel_slu with the reach alone at level 0 and the
+/// least motions at level 1. While the gripper slides along a fixture, the fixture is what
+/// keeps the reach from being met, and the reach (level 0) is what keeps the least motion
+/// from being met; before any fixture binds, nothing holds the reach back.
+#[test]
+fn the_level_report_names_what_holds_each_level_back() {
+    let path = fulcrum_tests::repo_root().join("tasks/channel_slu.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace(
+            "name = \"lars_motion\"\n",
+            "name = \"lars_motion\"\nlevel = 1\n",
+        )
+        .replace(
+            "name = \"slu_motion\"\n",
+            "name = \"slu_motion\"\nlevel = 1\n",
+        );
+    assert_eq!(
+        text.matches("level = 1").count(),
+        2,
+        "the scene's task names changed"
+    );
+    let mut b = build_text("channel_two_levels", &text).unwrap();
+    let mut q = b.start.clone();
+    b.controller.start(&q).unwrap();
+    let mut sdot = DVector::zeros(q.len());
+    let mut seen_free = false;
+    let mut seen_fixture = None;
+    for tick in 0..1500u64 {
+        let t = tick as f64 * 0.01;
+        let o = b.controller.tick(&q, t, tick, &mut sdot).unwrap();
+        assert_eq!(o.status, fulcrum_core::SolveStatus::Solved, "{}", o.detail);
+        let levels = b.controller.level_report(&sdot);
+        assert_eq!(levels.len(), 2);
+        assert!(levels[1].solved, "{levels:?}");
+        let reach = &levels[0].blocked_by;
+        if reach.is_empty() && levels[0].residual <= 1e-20 {
+            seen_free = true;
+        }
+        if reach.iter().any(|n| n == "throat" || n == "lump") {
+            assert!(
+                levels[1].blocked_by.iter().any(|n| n == "reach (level 0)"),
+                "tick {tick}: {levels:?}"
+            );
+            seen_fixture = Some((tick, levels));
+            break;
+        }
+        for (qi, v) in q.iter_mut().zip(sdot.iter()) {
+            *qi += v * 0.01;
+        }
+    }
+    assert!(seen_free, "the reach was never met freely");
+    let (tick, levels) = seen_fixture.expect("no fixture ever held the reach back");
+    println!("tick {tick}: {levels:?}");
+}
+
+/// The run's summary says, for the last tick, each level's residual, whether it was solved
+/// and what held it back (`levels_at_end`), as `fulcrum check` does for tick 0.
+#[test]
+fn the_summary_names_what_held_each_level_back_at_the_end() {
+    let out = fulcrum_tests::temp_dir("priority-levels-at-end");
+    let text = fulcrum_tests::run_scene(
+        &fulcrum_tests::repo_root().join("tasks/bench/levels_3_dense.toml"),
+        &out,
+        &["--duration", "0.2s", "--no-plots"],
+    );
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let levels = summary["levels_at_end"].as_array().expect("levels_at_end");
+    assert_eq!(levels.len(), 3, "{levels:?}");
+    assert_eq!(levels[0]["tasks"], serde_json::json!(["suture"]));
+    assert_eq!(levels[0]["blocked_by"], serde_json::json!([]));
+    assert_eq!(
+        levels[1]["blocked_by"],
+        serde_json::json!(["suture (level 0)"])
+    );
+    assert_eq!(
+        levels
+            .iter()
+            .map(|l| l["solved"].as_bool().unwrap())
+            .collect::<Vec<_>>(),
+        [true, true, false]
+    );
 }

@@ -42,6 +42,10 @@ fn the_python_package_passes_its_pytest_suite() {
     std::fs::create_dir_all(&work).unwrap();
     let out = Command::new(python())
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        // pytest's tmp_path folders inside this test's own (removed with it), not under
+        // the temp directory's pytest-of-USER, which pytest keeps three runs of.
+        .arg("--basetemp")
+        .arg(dir.join("pytest"))
         .arg(repo_root().join("python/tests"))
         .env("PYTHONPATH", &path)
         .env("PYTHONDONTWRITEBYTECODE", "1")

@@ -703,6 +703,9 @@ fn levels_words(levels: &[fulcrum_core::LevelReport]) -> String {
                 ", not solved: the levels above fix the joint rates"
             }
         ));
+        if !l.blocked_by.is_empty() {
+            s.push_str(&format!(", held back by {}", l.blocked_by.join(", ")));
+        }
     }
     s
 }

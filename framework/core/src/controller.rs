@@ -250,6 +250,11 @@ pub struct LevelReport {
     /// ṡ before this level was reached, or this level or one above it failed (a tick
     /// refused before its solve solves none).
     pub solved: bool,
+    /// What keeps a solved level from being met, the strongest first
+    /// ([`crate::blocking`]): tasks of the levels above (`suture (level 0)`) whose
+    /// optimal values it must hold, and constraint tasks active at the answer (their rows
+    /// or rate bounds). Empty where the level is met, or was not solved.
+    pub blocked_by: Vec<String>,
 }
 
 /// The optimizer of one chain and its tasks.
@@ -494,6 +499,7 @@ impl Controller {
                         residual += 0.5 * r * r;
                     }
                 }
+                let solved = k < self.reached;
                 LevelReport {
                     level: level.id,
                     tasks: level
@@ -502,11 +508,79 @@ impl Controller {
                         .map(|&(ti, _)| self.tasks[ti].name.clone())
                         .collect(),
                     residual,
-                    solved: k < self.reached,
+                    solved,
+                    blocked_by: if solved {
+                        self.blocked_by(k, sdot)
+                    } else {
+                        Vec::new()
+                    },
                 }
             })
             .collect()
     }
+    /// The conflict set of level `k` at `sdot` ([`LevelReport::blocked_by`]): its
+    /// objective's gradient against the rows of the levels above and the constraint rows
+    /// and rate bounds active at `sdot` (to 10⁻⁹ of their terms).
+    fn blocked_by(&self, k: usize, sdot: &DVector<f64>) -> Vec<String> {
+        let n = sdot.len();
+        let mut grad = DVector::<f64>::zeros(n);
+        let mut terms = DVector::<f64>::zeros(n);
+        for &(ti, _) in &self.levels[k].tasks {
+            let rows = &self.rows[ti];
+            let wt = self.tasks[ti].weight;
+            for i in 0..rows.b.len() {
+                let w2 = (rows.w[i] * wt).powi(2);
+                let ax: f64 = (0..n).map(|j| rows.a[(i, j)] * sdot[j]).sum();
+                let size: f64 = (0..n).map(|j| (rows.a[(i, j)] * sdot[j]).abs()).sum();
+                for j in 0..n {
+                    grad[j] += rows.a[(i, j)] * w2 * (ax - rows.b[i]);
+                    terms[j] += rows.a[(i, j)].abs() * w2 * (size + rows.b[i].abs());
+                }
+            }
+        }
+        let mut normals: Vec<(String, DVector<f64>)> = Vec::new();
+        for upper in &self.levels[..k] {
+            for &(ti, _) in &upper.tasks {
+                let name = format!("{} (level {})", self.tasks[ti].name, upper.id);
+                let a = &self.rows[ti].a;
+                for i in 0..a.nrows() {
+                    normals.push((name.clone(), a.row(i).transpose()));
+                }
+            }
+        }
+        let qp = &self.levels[k].qp;
+        for i in 0..self.m_ineq {
+            let g = qp.g.row(i);
+            let gx: f64 = (0..n).map(|j| g[j] * sdot[j]).sum();
+            let size: f64 = (0..n).map(|j| (g[j] * sdot[j]).abs()).sum::<f64>() + qp.h[i].abs();
+            if qp.h[i].is_finite() && gx - qp.h[i] <= 1e-9 * size {
+                normals.push((self.tasks[self.row_task[i]].name.clone(), g.transpose()));
+            }
+        }
+        for j in 0..n {
+            for (bound, sign) in [(qp.lb[j], 1.0), (qp.ub[j], -1.0)] {
+                if !bound.is_finite()
+                    || sign * (sdot[j] - bound) > 1e-9 * (bound.abs() + sdot[j].abs())
+                {
+                    continue;
+                }
+                let owner = self.rows.iter().position(|r| {
+                    if sign > 0.0 {
+                        r.lower[j] == bound
+                    } else {
+                        r.upper[j] == bound
+                    }
+                });
+                if let Some(ti) = owner {
+                    let mut e = DVector::zeros(n);
+                    e[j] = sign;
+                    normals.push((self.tasks[ti].name.clone(), e));
+                }
+            }
+        }
+        crate::blocking::blockers(&grad, terms.norm(), &normals)
+    }
+
     /// Constraint rows per tick: inequality rows, two bound rows per joint if any task
     /// bounds the rates, and cone rows.
     pub fn rows_per_tick(&self) -> usize {

@@ -18,6 +18,7 @@ use fulcrum_dense_qp::{DenseQp, Problem, QpError};
 use nalgebra::DVector;
 
 use crate::held::{dot, HeldSpace, DEPENDENT};
+use crate::polish::{Polish, Polished};
 use crate::qp::{Qp, SolveInfo, SolveStatus, Solver};
 
 /// Which form of the objective the dense solver factors.
@@ -53,6 +54,8 @@ pub struct DenseSolver {
     reg_b: Vec<f64>,
     /// A level below the first: its held rows and its problem in the free directions.
     held: Option<Held>,
+    /// The exact optimum of a regularized level on its working set.
+    polish: Polish,
     /// The last solve's answer is the level's only optimum (see [`Solver::answer_is_unique`]).
     unique: bool,
 }
@@ -95,8 +98,8 @@ impl Held {
             b: vec![0.0; r],
             g: vec![0.0; rows * n],
             h: vec![0.0; rows],
-            pz: vec![0.0; n * n],
-            pyq: vec![0.0; n],
+            pz: vec![0.0; n.max(r) * n],
+            pyq: vec![0.0; n.max(r)],
             above: vec![0.0; n],
             start: vec![0.0; n],
             z: vec![0.0; n],
@@ -119,6 +122,7 @@ impl DenseSolver {
         DenseSolver {
             solver: DenseQp::new(n.max(1), m_cap, r + n),
             held: (pairs > 0).then(|| Held::new(n, m, r, pairs)),
+            polish: Polish::new(n, r),
             unique: false,
             form,
             n,
@@ -477,6 +481,12 @@ impl DenseSolver {
         regularization_rows(&mut self.reg_a[r * n..(r + n) * n], n);
         self.reg_b[r..r + n].fill(0.0);
         let mut result = self.solve_stacked(qp, r, x);
+        if result.is_ok() && self.polish_full(qp, r, x) == Polished::Optimal {
+            return Attempt::Solved {
+                result,
+                regularized: true,
+            };
+        }
         for _ in 0..PROXIMAL_STEPS {
             if result.is_err() {
                 break;
@@ -502,6 +512,24 @@ impl DenseSolver {
             result,
             regularized: true,
         }
+    }
+
+    /// [`Polish`] of a regularized level without held rows: the level as it is (the
+    /// stacked rows' first `r`, without √λ I), the regularized solve's working set.
+    fn polish_full(&mut self, qp: &Qp, r: usize, x: &mut DVector<f64>) -> Polished {
+        let n = self.n;
+        let prob = Problem::new(n, qp.m(), &self.p, &self.q, &self.g, &self.h)
+            .with_bounds(&self.lb, &self.ub)
+            .with_least_squares(&self.reg_a[..r * n], &self.reg_b[..r], r);
+        let tol = self.solver.settings().primal_tol;
+        let active = self.solver.active_set().map(|(c, _)| c);
+        let found = self.polish.run(&prob, active, tol, &mut self.y);
+        if found == Polished::Optimal {
+            for j in 0..n {
+                x[j] = self.d[j] * self.y[j];
+            }
+        }
+        found
     }
 
     /// The full problem with the stacked regularized rows (`r` of the objective's).
@@ -659,6 +687,12 @@ impl DenseSolver {
         regularization_rows(&mut self.reg_a[r * free..(r + free) * free], free);
         self.reg_b[r..r + free].fill(0.0);
         let mut result = self.solve_reduced_stacked(qp, m0, r, x);
+        if result.is_ok() && self.polish_reduced(m0, r, x) == Polished::Optimal {
+            return Attempt::Solved {
+                result,
+                regularized: true,
+            };
+        }
         for _ in 0..PROXIMAL_STEPS {
             if result.is_err() {
                 break;
@@ -681,6 +715,30 @@ impl DenseSolver {
             result,
             regularized: true,
         }
+    }
+
+    /// [`Polish`] of a regularized level in its free directions (its bounds are rows).
+    fn polish_reduced(&mut self, m0: usize, r: usize, x: &mut DVector<f64>) -> Polished {
+        let n = self.n;
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        let mr = m0 + 2 * n;
+        let prob = Problem::new(
+            free,
+            mr,
+            &held.p[..free * free],
+            &held.q[..free],
+            &held.g[..mr * free],
+            &held.h[..mr],
+        )
+        .with_least_squares(&self.reg_a[..r * free], &self.reg_b[..r], r);
+        let tol = self.solver.settings().primal_tol;
+        let active = self.solver.active_set().map(|(c, _)| c);
+        let found = self.polish.run(&prob, active, tol, &mut held.z[..free]);
+        if found == Polished::Optimal {
+            self.map_back(x);
+        }
+        found
     }
 
     /// The reduced problem with the stacked regularized rows (`r` of the objective's).
@@ -787,19 +845,48 @@ impl DenseSolver {
         let y_above: &[f64] = above;
         let free = space.free();
         let y_p = space.point();
-        for i in 0..n {
-            let row = &self.p[i * n..(i + 1) * n];
-            for c in 0..free {
-                pz[i * free + c] = dot(row, space.direction(c));
+        match &qp.ls {
+            // From the least-squares rows: `(AZ)ᵀ(AZ)` and `(AZ)ᵀ(A y_p − b)`. Through P,
+            // `Zᵀ(P y_p + q)` is the difference of two terms of the objective's scale
+            // (10¹³ where a 10⁶ s/m weight meets 25 rad/s held above), whose rounding
+            // swamps the gradient in a direction the objective barely weighs: the
+            // differential harness's channel_slu findings (answers off by 10⁻¹ in the
+            // flat direction, stationarity 0.34). Here the error of each entry scales
+            // with ‖A Z_c‖, the direction's own weight.
+            Some((a_ls, b_ls)) if a_ls.nrows() > 0 => {
+                let r = a_ls.nrows();
+                scale_transpose(&mut self.reg_a[..r * n], a_ls.as_slice(), &self.d, r, n);
+                let az = &mut pz[..r * free];
+                for k in 0..r {
+                    let ak = &self.reg_a[k * n..(k + 1) * n];
+                    for c in 0..free {
+                        az[k * free + c] = dot(ak, space.direction(c));
+                    }
+                    pyq[k] = dot(ak, y_p) - b_ls[k];
+                }
+                for i in 0..free {
+                    for c in 0..free {
+                        p[i * free + c] = (0..r).map(|k| az[k * free + i] * az[k * free + c]).sum();
+                    }
+                    q[i] = (0..r).map(|k| az[k * free + i] * pyq[k]).sum();
+                }
             }
-            pyq[i] = dot(row, y_p) + self.q[i];
-        }
-        for r in 0..free {
-            let zr = space.direction(r);
-            for c in 0..free {
-                p[r * free + c] = (0..n).map(|i| zr[i] * pz[i * free + c]).sum();
+            _ => {
+                for i in 0..n {
+                    let row = &self.p[i * n..(i + 1) * n];
+                    for c in 0..free {
+                        pz[i * free + c] = dot(row, space.direction(c));
+                    }
+                    pyq[i] = dot(row, y_p) + self.q[i];
+                }
+                for r in 0..free {
+                    let zr = space.direction(r);
+                    for c in 0..free {
+                        p[r * free + c] = (0..n).map(|i| zr[i] * pz[i * free + c]).sum();
+                    }
+                    q[r] = dot(zr, pyq);
+                }
             }
-            q[r] = dot(zr, pyq);
         }
         for i in 0..m0 {
             let gi = &self.g[i * n..(i + 1) * n];

@@ -58,6 +58,16 @@ impl HeldSpace {
         }
     }
 
+    /// Works on the first `n` unknowns from now on (at most the `n` it was made for).
+    pub fn set_dimension(&mut self, n: usize) {
+        assert!(
+            n <= self.y_p.len(),
+            "HeldSpace made for {} unknowns",
+            self.y_p.len()
+        );
+        self.n = n;
+    }
+
     /// Rank of the held rows (the number of directions they fix).
     pub fn rank(&self) -> usize {
         self.rank
@@ -75,7 +85,7 @@ impl HeldSpace {
 
     /// The least-norm point of the set.
     pub fn point(&self) -> &[f64] {
-        &self.y_p
+        &self.y_p[..self.n]
     }
 
     /// Factors the held rows: `rows` row-major (`k × n`), `rhs` their k right-hand sides.
@@ -165,7 +175,16 @@ impl HeldSpace {
             rank,
             ..
         } = self;
+        if *rank == 0 {
+            // Nothing held: the free directions are the unit vectors.
+            z[..n * n].fill(0.0);
+            for j in 0..n {
+                z[j * n + j] = 1.0;
+            }
+            return;
+        }
         let (rank, basis) = (*rank, &basis[..*rank * n]);
+        let left = &mut left[..n];
         for (j, r) in left.iter_mut().enumerate() {
             *r = 1.0 - basis.chunks_exact(n).map(|q| q[j] * q[j]).sum::<f64>();
         }

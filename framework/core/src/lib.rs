@@ -10,6 +10,7 @@
 //! [`model::RobotModel`]s, the runtime schedules the ticks.
 
 pub mod backend;
+pub mod blocking;
 pub mod chain;
 pub mod controller;
 pub mod dense;
@@ -17,6 +18,7 @@ pub mod held;
 pub mod input;
 pub mod jacobian_check;
 pub mod model;
+pub mod polish;
 pub mod qp;
 pub mod qpfile;
 pub mod task;

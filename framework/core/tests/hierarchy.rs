@@ -462,6 +462,8 @@ struct Tally {
     worst: f64,
     worst_values: f64,
     beyond_target: usize,
+    /// (seed, level, relative difference of the optimal value) beyond the target.
+    beyond: Vec<(u64, usize, f64)>,
     disagreements: Vec<String>,
 }
 
@@ -531,6 +533,7 @@ fn run_one(seed: u64, tally: &mut Tally) {
         tally.worst_values = tally.worst_values.max(diff);
         if value_diff > AGREEMENT {
             tally.beyond_target += 1;
+            tally.beyond.push((seed, k, value_diff));
         }
         if value_diff > BOUND || diff > TASK_VALUES {
             tally.disagreements.push(format!(
@@ -567,6 +570,11 @@ fn random_hierarchies_match_the_lexicographic_reference() {
     );
     for d in tally.disagreements.iter().take(20) {
         println!("  {d}");
+    }
+    let mut beyond = tally.beyond.clone();
+    beyond.sort_by(|a, b| b.2.total_cmp(&a.2));
+    for (seed, level, diff) in beyond.iter().take(10) {
+        println!("  beyond {AGREEMENT:e}: seed {seed} level {level}: {diff:.2e} (FULCRUM_HIERARCHY_SEED={seed} prints it)");
     }
     // The generator must produce what the test claims to cover.
     assert!(

@@ -201,6 +201,17 @@ fn normal_dot(prob: &Problem, n: usize, k: usize, v: &[f64]) -> f64 {
     }
 }
 
+/// Σᵢ |nₖ,ᵢ vᵢ|: the terms of nₖᵀv.
+#[inline(always)]
+fn normal_dot_abs(prob: &Problem, n: usize, k: usize, v: &[f64]) -> f64 {
+    let m = prob.m;
+    if k < m {
+        dot_abs(&prob.g[k * n..(k + 1) * n], &v[..n])
+    } else {
+        v[(k - m) % n].abs()
+    }
+}
+
 /// Entry i of the normal nₖ.
 #[inline(always)]
 fn normal_entry(prob: &Problem, n: usize, k: usize, i: usize) -> f64 {
@@ -573,6 +584,7 @@ impl DenseQp {
     /// Returns the relative stationarity residual.
     fn attempt<D: Dim>(&mut self, dim: D, prob: &Problem, warm: bool) -> Result<f64, QpError> {
         self.run(dim, prob, warm)?;
+        self.refine(dim, prob);
         self.clamp_to_bounds(dim, prob);
         match self.kkt_check(dim, prob) {
             Err(e @ QpError::KktCheckFailed { .. }) if self.resolve_multipliers(dim, prob) => {
@@ -583,6 +595,55 @@ impl DenseQp {
                 self.kkt_check(dim, prob).map_err(|_| e)
             }
             r => r,
+        }
+    }
+
+    /// One step of iterative refinement on the working set, where its rows' residuals at
+    /// the answer exceed [`REFINE`] of their terms. The iterate is x0 plus corrections, so
+    /// it carries an error of ε‖x0‖, which is rounding only while ‖x0‖ is of the answer's
+    /// size: where the unconstrained minimizer lies far out (a gradient of 10⁷ along a
+    /// direction the objective barely weighs, pushing against a bound of 10⁻⁷; a proximal
+    /// centre far from the answer), an active row comes out missed by a fraction of its
+    /// own value, the multiplier of a bound never balances the gradient, and the KKT point
+    /// is off (the differential harness's channel_slu findings of issue 23). The step
+    /// solves the working set's equalities again from the answer's residuals,
+    /// `w = R⁻ᵀ(b − Nᵀx)`, `x += J₁w`, `u += R⁻¹w`, whose rounding is that of the
+    /// correction. Below the threshold nothing changes (the answers of the shipped scenes
+    /// stay bit for bit).
+    fn refine<D: Dim>(&mut self, dim: D, prob: &Problem) {
+        let n = dim.n();
+        let q = self.nact;
+        let mut off = false;
+        for j in 0..q {
+            let k = self.act[j];
+            let b = rhs(prob, n, k);
+            let terms = b.abs() + normal_dot_abs(prob, n, k, &self.x[..n]);
+            let r = b - normal_dot(prob, n, k, &self.x[..n]);
+            self.bx0[j] = r;
+            off |= r.abs() > REFINE * terms;
+        }
+        if !off {
+            return;
+        }
+        // eqp computes x0 + J₁w and R⁻¹w: the answer stands in for x0 for one call.
+        self.ms_b[..n].copy_from_slice(&self.x0[..n]);
+        self.s2[..q].copy_from_slice(&self.mult[..q]);
+        self.d[..n].copy_from_slice(&self.x[..n]);
+        self.x0[..n].copy_from_slice(&self.x[..n]);
+        self.eqp(dim);
+        self.x0[..n].copy_from_slice(&self.ms_b[..n]);
+        for (u, &u_old) in self.mult[..q].iter_mut().zip(&self.s2[..q]) {
+            *u += u_old;
+        }
+        self.snap_bounds(prob, n);
+        // The step moves x by up to its residuals: it is kept only if every multiplier
+        // stays non-negative and no row or bound outside the working set is violated
+        // (the KKT check that follows tests the working set only).
+        let moved_badly = self.mult[..q].iter().any(|&u| u < 0.0 || u.is_nan())
+            || !matches!(self.find_violation(dim, prob), Ok(None));
+        if moved_badly {
+            self.x[..n].copy_from_slice(&self.d[..n]);
+            self.mult[..q].copy_from_slice(&self.s2[..q]);
         }
     }
 
@@ -1429,6 +1490,11 @@ enum Blocked {
 /// ‖x0‖))`. 10⁻⁵ puts the floor at 10⁻¹⁴ of the normwise scale with the default
 /// tolerance (≈ 50ε: the rounding of x, not a looser tolerance).
 const FLOOR: f64 = 1e-5;
+
+/// A working-set row's residual at the answer, relative to its terms, above which
+/// [`DenseQp::refine`] corrects it: 10⁴ε, far above the rounding of an iterate of the
+/// answer's own size (≈ nε), far below the primal tolerance (10⁻⁹).
+const REFINE: f64 = 1e4 * f64::EPSILON;
 
 /// A bound pair no point meets, or a NaN.
 #[inline(always)]

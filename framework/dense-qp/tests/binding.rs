@@ -135,3 +135,37 @@ fn warm_sequences_into_a_zero_bound_satisfy_kkt() {
     }
     println!("worst KKT residual {worst:.2e}");
 }
+
+/// An unconstrained minimizer far out along a direction that a tiny row stops (the
+/// differential harness's channel_slu findings of issue 23: a gradient of 2.5·10⁷ in the
+/// scaled variables against a bound of 2·10⁻⁷, written as a general row). The iterate is
+/// x0 plus a correction of x0's size, so without the working set's refinement the active
+/// row came out missed by ε‖x0‖ ≈ 4·10⁻⁹, 2 % of its own value, and the multiplier then
+/// failed to balance the gradient by as much.
+#[test]
+fn an_active_row_far_from_the_unconstrained_minimizer_holds_to_rounding() {
+    use fulcrum_dense_qp::{DenseQp, Problem};
+    let (p, q) = ([1.0, 0.0, 0.0, 1.0], [1963.0, -2.46e7]);
+    // −x₁ ≥ −1.97·10⁻⁷ and x₀ + x₁ ≥ −1963 (inactive at the optimum x₀ = −1963 + ...).
+    let g = [0.0, -1.0, 1.0, 1.0];
+    let h = [-1.97e-7, -1e4];
+    let prob = Problem::new(2, 2, &p, &q, &g, &h);
+    let mut qp = DenseQp::new(2, 2, 0);
+    let mut x = [0.0; 2];
+    qp.solve(&prob, &mut x).unwrap();
+    let miss = (x[1] - 1.97e-7).abs() / 1.97e-7;
+    assert!(
+        miss <= 4.0 * f64::EPSILON,
+        "x₁ = {:e}, off its row by {miss:.1e} of it",
+        x[1]
+    );
+    assert_eq!(x[0], -1963.0);
+    let u: Vec<_> = qp.active_set().collect();
+    assert_eq!(u.len(), 1, "{u:?}");
+    // Stationarity along x₁: the multiplier balances the gradient x₁ − 2.46·10⁷.
+    let grad = x[1] - 2.46e7;
+    assert!(
+        (u[0].1 + grad).abs() <= 4.0 * f64::EPSILON * grad.abs(),
+        "{u:?} against {grad:e}"
+    );
+}

@@ -8,11 +8,34 @@ use crate::crc32::crc32;
 use crate::format::{op, MAGIC};
 use crate::{read, read_bytes, repair, Layout, Problem, Repair, RunLog, TickLog, MAX_LOG_BYTES};
 
-fn temp(name: &str) -> PathBuf {
+/// A test's own folder under the temp directory, removed when the test ends (passing or
+/// not: a panic unwinds through the drop), so that no run leaves folders behind.
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn temp(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("fulcrum-log-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 fn layout(measured: bool) -> Layout {

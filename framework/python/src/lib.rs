@@ -699,6 +699,7 @@ impl PyController {
             e.set_item("tasks", l.tasks)?;
             e.set_item("residual", l.residual)?;
             e.set_item("solved", l.solved)?;
+            e.set_item("blocked_by", l.blocked_by)?;
             levels.append(e)?;
         }
         d.set_item("levels", levels)?;

@@ -886,6 +886,10 @@ fn outcome_fields(
             "tick": x.tick, "t": x.t, "status": x.status, "detail": x.detail,
             "conflicting_tasks": x.conflicting_tasks,
         })),
+        "levels_at_end": report.levels_at_end.iter().map(|l| json!({
+            "level": l.level, "tasks": l.tasks, "residual": l.residual, "solved": l.solved,
+            "blocked_by": l.blocked_by,
+        })).collect::<Vec<_>>(),
         "fallback": {
             "primary": primary,
             "primary_failures": report.primary_failures,

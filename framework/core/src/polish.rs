@@ -1,0 +1,576 @@
+//! The exact optimum of a singular least-squares level from the working set of its
+//! regularized solve.
+//!
+//! The dense solver (Goldfarb–Idnani) needs a positive definite Hessian, so a level whose
+//! objective leaves directions free is solved with `λ‖y − c‖²` added ([`crate::dense`]).
+//! That answer is off the level's optimum by O(λ/σ) along every direction of curvature σ;
+//! proximal steps shrink the error by λ/(σ + λ) per step, which is slow where σ is near λ
+//! and, with a constraint active along such a direction, leaves task values 10⁻⁸ off (the
+//! random hierarchies of issue 23). The regularized solve's working set is, however,
+//! almost always the level's: on it the level is an equality-constrained least-squares
+//! problem, which this module solves without λ and with a rank-revealing factorization —
+//! the working set's rows eliminated by [`HeldSpace`] (`y = y_p + Z w`), then `A Z` by a
+//! one-sided Jacobi SVD, singular values below [`RANK_CUT`] of the largest taken as zero
+//! and the free part of `w` kept at the regularized answer (the same tie-break, towards
+//! the least scaled step). The point is taken only if it is a KKT point of the level:
+//! every row and bound holds to the solver's primal tolerance and every working-set
+//! multiplier is non-negative. Where one is not, the member with the most negative
+//! multiplier leaves, or the most violated row joins, and the equality problem is solved
+//! again, for at most [`PASSES`] changes (a primal active-set method started at the
+//! regularized working set); past them the regularized answer stands.
+
+use fulcrum_dense_qp::{Constraint, Problem};
+
+use crate::held::{dot, HeldSpace};
+
+/// `y += a·x`.
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// Singular values of `A Z` below this fraction of the largest count as zero: exact
+/// rank deficiency reads ≈ 10⁻¹⁶ in the unit-diagonal scaling, the shipped scenes'
+/// weakest directions 10⁻⁶ (dof_24, a pivot of 10⁻¹² of P), both on the right side.
+pub const RANK_CUT: f64 = 1e-10;
+
+/// Working-set changes tried before the regularized answer is kept.
+pub const PASSES: usize = 8;
+
+/// Buffers of the polish, sized once for `n` unknowns and `r` objective rows.
+pub(crate) struct Polish {
+    /// The unknowns of the problem being polished (at most `n_max`).
+    n: usize,
+    n_max: usize,
+    space: HeldSpace,
+    /// The working set: members and their rows (`q × n`) and right-hand sides.
+    members: Vec<Constraint>,
+    rows: Vec<f64>,
+    rhs: Vec<f64>,
+    /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
+    az: Vec<f64>,
+    v: Vec<f64>,
+    /// `b − A y_p − A Z w_ref`, then scratch of the objective's residual.
+    t: Vec<f64>,
+    w: Vec<f64>,
+    /// `Mᵀ` for the wide case's SVD, and the QR step's solution.
+    mt: Vec<f64>,
+    d: Vec<f64>,
+    /// `az` and `t` kept for the SVD when the QR step finds M rank-deficient.
+    az_copy: Vec<f64>,
+    t_copy: Vec<f64>,
+    y: Vec<f64>,
+    /// The objective's gradient at y, and the multipliers' normal equations.
+    grad: Vec<f64>,
+    gram: Vec<f64>,
+    u: Vec<f64>,
+}
+
+/// What the polish found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Polished {
+    /// An exact KKT point of the level, in the caller's `y`.
+    Optimal,
+    /// None within [`PASSES`] working-set changes: `y` untouched.
+    Kept,
+}
+
+impl Polish {
+    pub(crate) fn new(n: usize, r: usize) -> Self {
+        Polish {
+            n,
+            n_max: n,
+            space: HeldSpace::new(n, n),
+            members: Vec::with_capacity(n + 1),
+            rows: vec![0.0; (n + 1) * n],
+            rhs: vec![0.0; n + 1],
+            az: vec![0.0; r.max(1) * n],
+            v: vec![0.0; n * n],
+            t: vec![0.0; r.max(n)],
+            w: vec![0.0; n],
+            mt: vec![0.0; n * n],
+            d: vec![0.0; n],
+            az_copy: vec![0.0; r.max(1) * n],
+            t_copy: vec![0.0; r.max(n)],
+            y: vec![0.0; n],
+            grad: vec![0.0; n],
+            gram: vec![0.0; (n + 1) * (n + 1)],
+            u: vec![0.0; n + 1],
+        }
+    }
+
+    /// Polishes `y` (the regularized answer of `prob`, which must be in least-squares
+    /// form) on the working set `active`, to the primal tolerance `tol`.
+    pub(crate) fn run(
+        &mut self,
+        prob: &Problem,
+        active: impl Iterator<Item = Constraint>,
+        tol: f64,
+        y: &mut [f64],
+    ) -> Polished {
+        let Some(ls) = prob.ls else {
+            return Polished::Kept;
+        };
+        if prob.n > self.n_max || ls.r * prob.n > self.az.len() || ls.r > self.t.len() {
+            return Polished::Kept;
+        }
+        self.n = prob.n;
+        self.space.set_dimension(prob.n);
+        self.members.clear();
+        self.members.extend(active.take(self.n));
+        for _ in 0..PASSES {
+            if !self.equality_optimum(prob, y) {
+                return Polished::Kept;
+            }
+            match self.check(prob, tol) {
+                Verdict::Optimal => {
+                    y.copy_from_slice(&self.y[..self.n]);
+                    return Polished::Optimal;
+                }
+                Verdict::Drop(k) => {
+                    self.members.remove(k);
+                }
+                // A member read as missed is its own rounding: adding it again changes
+                // nothing, so the polish gives up rather than loop.
+                Verdict::Add(c) if self.members.contains(&c) => return Polished::Kept,
+                Verdict::Add(c) if self.members.len() < self.n => self.members.push(c),
+                Verdict::Add(_) | Verdict::Unsure => return Polished::Kept,
+            }
+        }
+        Polished::Kept
+    }
+
+    /// The least-squares optimum with the working set's rows as equalities, nearest to
+    /// `y_ref` among the optima, into `self.y`; false if the rows contradict each other.
+    fn equality_optimum(&mut self, prob: &Problem, y_ref: &[f64]) -> bool {
+        let n = self.n;
+        let q = self.members.len();
+        for (k, &c) in self.members.iter().enumerate() {
+            let (row, rhs) = (&mut self.rows[k * n..(k + 1) * n], &mut self.rhs[k]);
+            *rhs = member_row(prob, c, row);
+        }
+        self.space.factor(&self.rows[..q * n], &self.rhs[..q]);
+        // Dependent members must agree with the others at the point.
+        let y_p = self.space.point();
+        for k in 0..q {
+            let row = &self.rows[k * n..(k + 1) * n];
+            let terms =
+                self.rhs[k].abs() + row.iter().zip(y_p).map(|(a, b)| (a * b).abs()).sum::<f64>();
+            if (dot(row, y_p) - self.rhs[k]).abs() > 1e-12 * terms.max(f64::MIN_POSITIVE) {
+                return false;
+            }
+        }
+        let free = self.space.free();
+        let ls = prob.ls.expect("checked by run");
+        let r = ls.r;
+        // w_ref: the regularized answer's coordinates in the free directions.
+        for c in 0..free {
+            let z = self.space.direction(c);
+            self.w[c] = (0..n).map(|j| z[j] * (y_ref[j] - y_p[j])).sum();
+        }
+        // A Z by columns, and t = b − A(y_p + Z w_ref).
+        if q == 0 {
+            // Z = I (HeldSpace's unit vectors in order).
+            for c in 0..free {
+                for k in 0..r {
+                    self.az[c * r + k] = ls.a[k * n + c];
+                }
+            }
+        } else {
+            for c in 0..free {
+                let z = self.space.direction(c);
+                for k in 0..r {
+                    self.az[c * r + k] = dot(&ls.a[k * n..(k + 1) * n], z);
+                }
+            }
+        }
+        for k in 0..r {
+            let ak = &ls.a[k * n..(k + 1) * n];
+            let at_ref: f64 = (0..free).map(|c| self.az[c * r + k] * self.w[c]).sum();
+            self.t[k] = ls.b[k] - dot(ak, y_p) - at_ref;
+        }
+        self.least_squares_step(r, free);
+        let y_p = self.space.point();
+        for j in 0..n {
+            self.y[j] = y_p[j]
+                + (0..free)
+                    .map(|c| self.space.direction(c)[j] * self.w[c])
+                    .sum::<f64>();
+        }
+        self.y[..n].iter().all(|v| v.is_finite())
+    }
+
+    /// `w += M⁺ t` for `M = A Z` (`az`, `free` columns of length `r`): the least-squares
+    /// step of least norm, i.e. from `w_ref` the nearest optimum. A tall `M` of full rank
+    /// (the common case: a level made singular only by the working set's count) by
+    /// Householder QR; otherwise by a one-sided Jacobi SVD of `M`, or of `Mᵀ` when that has
+    /// fewer columns, singular values below [`RANK_CUT`] of the largest taken as zero.
+    fn least_squares_step(&mut self, r: usize, free: usize) {
+        if free == 0 {
+            return;
+        }
+        if free <= r {
+            self.az_copy[..free * r].copy_from_slice(&self.az[..free * r]);
+            self.t_copy[..r].copy_from_slice(&self.t[..r]);
+            if self.qr_step(r, free) {
+                return;
+            }
+            self.az[..free * r].copy_from_slice(&self.az_copy[..free * r]);
+            self.t[..r].copy_from_slice(&self.t_copy[..r]);
+        }
+        if free <= r {
+            jacobi_svd(
+                &mut self.az[..free * r],
+                &mut self.v[..free * free],
+                r,
+                free,
+            );
+            let sigma_max = (0..free)
+                .map(|c| column_norm(&self.az, r, c))
+                .fold(0.0, f64::max);
+            for c in 0..free {
+                let col = &self.az[c * r..(c + 1) * r];
+                let s2 = dot(col, col);
+                if s2 == 0.0 || s2.sqrt() <= RANK_CUT * sigma_max {
+                    continue;
+                }
+                let coef = dot(col, &self.t[..r]) / s2;
+                axpy(coef, &self.v[c * free..(c + 1) * free], &mut self.w[..free]);
+            }
+            return;
+        }
+        // Mᵀ by columns (r columns of length free): Mᵀ W = Ũ Σ, so M⁺ t =
+        // Σ_j (MᵀW)_j (W_jᵀ t) / σ_j².
+        for c in 0..free {
+            for k in 0..r {
+                self.mt[k * free + c] = self.az[c * r + k];
+            }
+        }
+        jacobi_svd(&mut self.mt[..r * free], &mut self.v[..r * r], free, r);
+        let sigma_max = (0..r)
+            .map(|k| column_norm(&self.mt, free, k))
+            .fold(0.0, f64::max);
+        for k in 0..r {
+            let col = &self.mt[k * free..(k + 1) * free];
+            let s2 = dot(col, col);
+            if s2 == 0.0 || s2.sqrt() <= RANK_CUT * sigma_max {
+                continue;
+            }
+            let coef = dot(&self.v[k * r..(k + 1) * r], &self.t[..r]) / s2;
+            axpy(coef, col, &mut self.w[..free]);
+        }
+    }
+
+    /// The tall case by Householder QR of `M` in place; false (and `az`, `t` spoiled) if
+    /// a diagonal of R is below [`RANK_CUT`] of the largest column norm.
+    fn qr_step(&mut self, r: usize, free: usize) -> bool {
+        let biggest = (0..free)
+            .map(|c| column_norm(&self.az, r, c))
+            .fold(0.0, f64::max);
+        let (a, t) = (&mut self.az[..free * r], &mut self.t[..r]);
+        for j in 0..free {
+            let (left, right) = a.split_at_mut((j + 1) * r);
+            let col = &mut left[j * r..];
+            let norm = dot(&col[j..], &col[j..]).sqrt();
+            if norm <= RANK_CUT * biggest || norm == 0.0 {
+                return false;
+            }
+            let beta = if col[j] >= 0.0 { -norm } else { norm };
+            // Reflector v = (col[j] − β, col[j+1..]), H = I − v vᵀ / (β (β − col[j])).
+            col[j] -= beta;
+            let scale = 1.0 / (beta * (beta - (col[j] + beta)));
+            let v = &col[j..];
+            for other in right.chunks_exact_mut(r).take(free - j - 1) {
+                let s = dot(v, &other[j..]) * scale;
+                axpy(-s, v, &mut other[j..]);
+            }
+            let s = dot(v, &t[j..]) * scale;
+            axpy(-s, v, &mut t[j..]);
+            col[j] = beta;
+        }
+        // R δ = (Qᵀ t)[..free], R's column c at a[c·r..c·r + c + 1].
+        for i in (0..free).rev() {
+            let mut v = t[i];
+            for c in i + 1..free {
+                v -= a[c * r + i] * self.d[c];
+            }
+            self.d[i] = v / a[i * r + i];
+        }
+        for c in 0..free {
+            self.w[c] += self.d[c];
+        }
+        true
+    }
+
+    /// Whether `self.y` is a KKT point of `prob`, or which working-set change to try.
+    fn check(&mut self, prob: &Problem, tol: f64) -> Verdict {
+        // A row missed by more than rounding joins, although the solver's tolerance would
+        // let it pass: the exact optimum is on it, and the level below would otherwise
+        // take the missed part as room (10⁻⁹ of a row buys 10⁻⁸ of the next level's
+        // objective in the random hierarchies).
+        let tol = tol.min(FEASIBLE);
+        if let Some(c) = most_violated(prob, &self.y[..self.n], tol) {
+            return Verdict::Add(c);
+        }
+        match self.most_negative_multiplier(prob) {
+            Multipliers::Negative(k) => Verdict::Drop(k),
+            Multipliers::NonNegative => Verdict::Optimal,
+            Multipliers::Unknown => Verdict::Unsure,
+        }
+    }
+
+    /// The working-set member whose multiplier is negative beyond rounding, the most
+    /// negative, from `Σ u_k n_k = ∇f(y)` solved by its normal equations (the members
+    /// are independent: the dense solver's working set is, and a change keeps it so or
+    /// is refused by `equality_optimum`).
+    fn most_negative_multiplier(&mut self, prob: &Problem) -> Multipliers {
+        let n = self.n;
+        let q = self.members.len();
+        let ls = prob.ls.expect("checked by run");
+        self.grad[..n].fill(0.0);
+        // The gradient's terms Σ_k |a_k|·(|a_k·y| + |b_k|), per unknown, for the scale of
+        // the stationarity test (in `az`, free after the step).
+        let terms = &mut self.az[..n];
+        terms.fill(0.0);
+        for k in 0..ls.r {
+            let ak = &ls.a[k * n..(k + 1) * n];
+            let ay = dot(ak, &self.y[..n]);
+            let res = ay - ls.b[k];
+            let size = ay.abs() + ls.b[k].abs();
+            for j in 0..n {
+                self.grad[j] += res * ak[j];
+                terms[j] += ak[j].abs() * size;
+            }
+        }
+        let scale = terms.iter().fold(0.0f64, |a, v| a.max(*v));
+        if q == 0 {
+            let off = self.grad[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            return if off <= STATIONARY * scale {
+                Multipliers::NonNegative
+            } else {
+                Multipliers::Unknown
+            };
+        }
+        let rows = &self.rows[..q * n];
+        for i in 0..q {
+            for k in 0..=i {
+                self.gram[i * q + k] = dot(&rows[i * n..(i + 1) * n], &rows[k * n..(k + 1) * n]);
+            }
+            self.u[i] = dot(&rows[i * n..(i + 1) * n], &self.grad[..n]);
+        }
+        if !cholesky_solve(&mut self.gram[..q * q], &mut self.u[..q], q) {
+            return Multipliers::Unknown;
+        }
+        // Σ u_k n_k must give back the gradient (the step's optimality on the set).
+        for j in 0..n {
+            let fit: f64 = (0..q).map(|k| self.u[k] * rows[k * n + j]).sum();
+            if (self.grad[j] - fit).abs() > STATIONARY * scale {
+                return Multipliers::Unknown;
+            }
+        }
+        let gnorm = self.grad[..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let scale = self.u[..q]
+            .iter()
+            .enumerate()
+            .map(|(k, u)| {
+                (u * dot(&rows[k * n..(k + 1) * n], &rows[k * n..(k + 1) * n]).sqrt()).abs()
+            })
+            .fold(gnorm, f64::max);
+        let mut worst = Multipliers::NonNegative;
+        let mut most = -DUAL_TOL * scale;
+        for k in 0..q {
+            let size = self.u[k] * dot(&rows[k * n..(k + 1) * n], &rows[k * n..(k + 1) * n]).sqrt();
+            if size < most {
+                most = size;
+                worst = Multipliers::Negative(k);
+            }
+        }
+        worst
+    }
+}
+
+/// A row or bound counts as met by the polished point when it is missed by no more than
+/// this fraction of its terms (rounding of a point of ~10 terms).
+const FEASIBLE: f64 = 1e-13;
+
+/// A multiplier counts as negative below this fraction of the gradient's scale.
+const DUAL_TOL: f64 = 1e-9;
+
+enum Verdict {
+    Optimal,
+    Drop(usize),
+    Add(Constraint),
+    /// The multipliers could not be solved for, or do not balance the gradient.
+    Unsure,
+}
+
+/// What the working set's multipliers say.
+enum Multipliers {
+    NonNegative,
+    /// The member with the most negative one.
+    Negative(usize),
+    /// Not solved (a singular Gram matrix), or `Σ u_k n_k` misses `∇f(y)` beyond
+    /// [`STATIONARY`] of its scale (an SVD not converged, a step near [`RANK_CUT`]).
+    Unknown,
+}
+
+/// Stationarity residual `‖∇f − Σ u_k n_k‖∞` allowed, relative to the gradient's terms.
+const STATIONARY: f64 = 1e-9;
+
+/// Row `c` of `prob` as `n · y ≥ rhs` into `row`; returns `rhs`.
+fn member_row(prob: &Problem, c: Constraint, row: &mut [f64]) -> f64 {
+    let n = prob.n;
+    match c {
+        Constraint::Row(i) => {
+            row.copy_from_slice(&prob.g[i * n..(i + 1) * n]);
+            prob.h[i]
+        }
+        Constraint::Lower(j) => {
+            row.fill(0.0);
+            row[j] = 1.0;
+            prob.lb[j]
+        }
+        Constraint::Upper(j) => {
+            row.fill(0.0);
+            row[j] = -1.0;
+            -prob.ub[j]
+        }
+    }
+}
+
+/// The row or bound of `prob` that `y` violates most beyond `tol` of its terms.
+fn most_violated(prob: &Problem, y: &[f64], tol: f64) -> Option<Constraint> {
+    let n = prob.n;
+    let mut worst = None;
+    let mut most = 0.0;
+    for i in 0..prob.m {
+        let h = prob.h[i];
+        if h == f64::NEG_INFINITY {
+            continue;
+        }
+        let g = &prob.g[i * n..(i + 1) * n];
+        let terms = h.abs() + g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum::<f64>();
+        let short = (h - dot(g, y)) / terms.max(f64::MIN_POSITIVE);
+        if short > tol && short > most {
+            most = short;
+            worst = Some(Constraint::Row(i));
+        }
+    }
+    for j in 0..n {
+        if let Some(&lo) = prob.lb.get(j) {
+            let short = (lo - y[j]) / (lo.abs() + y[j].abs()).max(f64::MIN_POSITIVE);
+            if lo.is_finite() && short > tol && short > most {
+                most = short;
+                worst = Some(Constraint::Lower(j));
+            }
+        }
+        if let Some(&hi) = prob.ub.get(j) {
+            let short = (y[j] - hi) / (hi.abs() + y[j].abs()).max(f64::MIN_POSITIVE);
+            if hi.is_finite() && short > tol && short > most {
+                most = short;
+                worst = Some(Constraint::Upper(j));
+            }
+        }
+    }
+    worst
+}
+
+fn column_norm(a: &[f64], r: usize, c: usize) -> f64 {
+    let col = &a[c * r..(c + 1) * r];
+    dot(col, col).sqrt()
+}
+
+/// Sweeps of the Jacobi SVD before it stops (it converges quadratically: 6–10 on these
+/// sizes).
+const SWEEPS: usize = 30;
+
+/// One-sided Jacobi (Hestenes) SVD: rotates the columns of `a` (`k` columns of length
+/// `r`) until they are orthogonal, `a ← A V`, accumulating `v` (`k × k`, by columns).
+/// Column c of the result is σ_c u_c; accurate to ε relative to each σ, which is what a
+/// rank decision at 10⁻¹⁰ needs.
+fn jacobi_svd(a: &mut [f64], v: &mut [f64], r: usize, k: usize) {
+    v.fill(0.0);
+    for c in 0..k {
+        v[c * k + c] = 1.0;
+    }
+    // A column of rounding size (a zero singular value) is left alone: against it the
+    // orthogonality test never settles, and rotating it changes nothing that matters.
+    let frob2: f64 = a[..r * k].iter().map(|v| v * v).sum();
+    let negligible = (f64::EPSILON * f64::EPSILON) * frob2;
+    for _sweep in 0..SWEEPS {
+        let mut rotated = false;
+        for p in 0..k {
+            for q in p + 1..k {
+                let (alpha, beta, gamma) = {
+                    let (cp, cq) = (&a[p * r..(p + 1) * r], &a[q * r..(q + 1) * r]);
+                    (dot(cp, cp), dot(cq, cq), dot(cp, cq))
+                };
+                if gamma == 0.0
+                    || alpha <= negligible
+                    || beta <= negligible
+                    || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
+                {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let s = c * t;
+                rotate_columns(a, r, p, q, c, s);
+                rotate_columns(v, k, p, q, c, s);
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+}
+
+/// Columns p, q of `a` (length `r`) ← (c·a_p − s·a_q, s·a_p + c·a_q).
+fn rotate_columns(a: &mut [f64], r: usize, p: usize, q: usize, c: f64, s: f64) {
+    for i in 0..r {
+        let (x, y) = (a[p * r + i], a[q * r + i]);
+        a[p * r + i] = c * x - s * y;
+        a[q * r + i] = s * x + c * y;
+    }
+}
+
+/// Solves `G u = b` in place for the symmetric positive definite `G` (`q × q`, lower
+/// triangle filled, row-major); false if a pivot is not positive.
+fn cholesky_solve(g: &mut [f64], b: &mut [f64], q: usize) -> bool {
+    for j in 0..q {
+        let mut d = g[j * q + j];
+        for k in 0..j {
+            d -= g[j * q + k] * g[j * q + k];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        g[j * q + j] = d;
+        for i in j + 1..q {
+            let mut s = g[i * q + j];
+            for k in 0..j {
+                s -= g[i * q + k] * g[j * q + k];
+            }
+            g[i * q + j] = s / d;
+        }
+    }
+    for i in 0..q {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= g[i * q + k] * b[k];
+        }
+        b[i] = s / g[i * q + i];
+    }
+    for i in (0..q).rev() {
+        let mut s = b[i];
+        for k in i + 1..q {
+            s -= g[k * q + i] * b[k];
+        }
+        b[i] = s / g[i * q + i];
+    }
+    true
+}
