@@ -265,6 +265,46 @@ fn a_real_time_run_counts_every_over_budget_tick_and_loses_none() {
     }
 }
 
+/// A real-time run whose optimizer falls more than a period behind just before its end
+/// (the fixture task `slow_task`, tests/fixtures, sleeps 35 ms in tick 48 of 50, so tick
+/// 49 starts after the nominal end, 0.5 s) logs times that never go back: the final
+/// state's row is dated at the late tick, not before it. (CI found this on a loaded
+/// machine: the final row took the nominal end while the last tick's row took the wall
+/// clock. Before the fix this run's rows went 0.48, 0.515, 0.5.)
+#[test]
+fn a_late_last_tick_in_real_time_keeps_the_logs_times_in_order() {
+    let text = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml"))
+        .unwrap()
+        .replacen(
+            "[scene]\n",
+            &format!(
+                "[scene]\nplugin_path = [{:?}]\n",
+                fixture_dir().display().to_string()
+            ),
+            1,
+        )
+        + "\n[[task]]\nname = \"slow\"\nplugin = \"slow_task\"\n\
+           parameters = { tick = 48, stall = \"35 ms\" }\n";
+    let dir = temp_dir("rt_late_last_tick");
+    let scene = fulcrum_tests::write_scene(&dir, "late.toml", &text);
+    let out = dir.join("out");
+    let s = run(
+        &scene,
+        &out,
+        &["--realtime", "--duration", "0.5s", "--no-plots"],
+    );
+    assert_eq!(s["ended"], "completed", "{}", s["ended_reason"]);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    fulcrum_tests::realtime::assert_rows_match_the_summary(&s, &csv, 50);
+    let t = fulcrum_tests::csv_column(&csv, "t");
+    let (last_tick, final_row) = (t[t.len() - 2], t[t.len() - 1]);
+    assert!(
+        last_tick > 0.5,
+        "tick 49 started at {last_tick} s, not after the nominal end: the stall did not bite"
+    );
+    assert_eq!(final_row, last_tick, "the final row's time");
+}
+
 /// A robot that is not where the scene starts it is planned from where it is, and the
 /// warning says so by joint name and in the scene's units (mm, deg) beside SI: here
 /// one-count-per-turn encoders read d1 (started at 3 mm) and theta_l (45 deg) as 0.

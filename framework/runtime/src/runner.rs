@@ -246,6 +246,9 @@ pub struct RunReport {
     pub changes_applied: u64,
     /// Live parameter changes refused (nothing changed).
     pub changes_refused: u64,
+    /// Each priority level at the last tick: its residual, whether it was solved, and
+    /// what held it back (`fulcrum_core::LevelReport`; computed once, at the end).
+    pub levels_at_end: Vec<fulcrum_core::LevelReport>,
 }
 
 /// The first failed tick of a run: where, how, and, when a level was infeasible, the
@@ -307,6 +310,10 @@ struct Optimizer {
     dumps: Vec<QpDump>,
     /// Ticks stepped so far.
     ticks_run: u64,
+    /// The time of the last tick stepped (its record's `t`): the final record is never
+    /// before it, so a real-time run whose last tick started late still logs times that
+    /// never go back.
+    last_t: f64,
     /// The outputs of the last tick (the final record repeats them).
     last_outputs: [f64; MAX_OUTPUTS],
     /// The operator's input, checked before each tick.
@@ -408,6 +415,7 @@ impl Optimizer {
         let n = self.plan.len();
         let mut rec = Record::empty(t, tick, servo_state);
         self.ticks_run = tick + 1;
+        self.last_t = t;
         rec.measured[..n].copy_from_slice(measured);
         self.record_measured_pose(&mut rec, measured);
         if servo_state == OperatingState::Fault {
@@ -704,7 +712,9 @@ impl Optimizer {
 
     /// The record of the state the run ended in: the plan after the last tick, the last
     /// measurement, the last tick's task outputs; nothing is solved. `status` is
-    /// [`STATUS_FINAL`] after a completed run, [`STATUS_FAULT`] after a FAULT.
+    /// [`STATUS_FINAL`] after a completed run, [`STATUS_FAULT`] after a FAULT. Its time
+    /// is `t` or the last tick's, whichever is later: in real time the last tick may start
+    /// more than a period late, after the duration's nominal end.
     fn final_record(
         &mut self,
         t: f64,
@@ -714,6 +724,7 @@ impl Optimizer {
         status: u8,
     ) -> Record {
         let n = self.plan.len();
+        let t = t.max(self.last_t);
         // Nothing was solved: a pose the chain cannot give stays NaN, not zero.
         let mut rec = Record {
             gripper_cmd: [f64::NAN; 3],
@@ -1058,6 +1069,7 @@ impl Optimizer {
             dump_ticks: config.dump_ticks,
             dumps: Vec::new(),
             ticks_run: 0,
+            last_t: 0.0,
             last_outputs: [0.0; MAX_OUTPUTS],
             input: inputs.operator,
             tool_frames: inputs.tool_frames,
@@ -1436,6 +1448,7 @@ impl Loops {
             }),
             changes_applied: opt.changes_applied,
             changes_refused: opt.changes_refused,
+            levels_at_end: opt.controller.level_report(&opt.sdot),
         }
     }
 }
