@@ -10,12 +10,15 @@
 //! cargo build --release --workspace      # the plugins, loaded from target/release
 //! cargo run --release -p fulcrum-tests --example differential -- --instances 100000
 //! cargo run --release -p fulcrum-tests --example differential -- --seed 7 --replay 1234
+//! cargo run --release -p fulcrum-tests --example differential -- --instances 0 --hierarchies 10000
 //! ```
 //!
 //! Options: `--instances N` (QPs, default 100000), `--seed S` (default 1), `--first I`
 //! (first scenario index, default 0), `--out DIR` (default `tests/corpus/differential`),
 //! `--no-save`, `--replay I` (print scenario I of the seed, its scene text, states and
-//! every QP's answers, and stop).
+//! every QP's answers, and stop), `--hierarchies N` (the hierarchy family,
+//! `fulcrum_tests::hierarchy`: N random hierarchies through the controller with both
+//! solvers against the lexicographic reference; default 10000, 0 for none).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -32,7 +35,8 @@ const USAGE: &str =
   --first I      first scenario index (default 0)
   --out DIR      where QPs with findings are saved (default tests/corpus/differential)
   --no-save      save nothing
-  --replay I     print scenario I of the seed in full and stop";
+  --replay I     print scenario I of the seed in full and stop
+  --hierarchies N  random hierarchies against the lexicographic reference (default 10000)";
 
 struct Args {
     instances: usize,
@@ -41,6 +45,7 @@ struct Args {
     out: PathBuf,
     save: bool,
     replay: Option<u64>,
+    hierarchies: u64,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -51,6 +56,7 @@ fn parse_args() -> Result<Args, String> {
         out: repo_root().join("tests/corpus/differential"),
         save: true,
         replay: None,
+        hierarchies: 10_000,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -67,6 +73,7 @@ fn parse_args() -> Result<Args, String> {
             "--out" => a.out = PathBuf::from(val()?),
             "--no-save" => a.save = false,
             "--replay" => a.replay = Some(num(val()?)?),
+            "--hierarchies" => a.hierarchies = num(val()?)?,
             "--help" | "-h" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -143,6 +150,10 @@ fn main() {
             std::process::exit(2);
         }
     };
+    if args.instances == 0 && args.replay.is_none() {
+        hierarchies(args.hierarchies);
+        return;
+    }
     let mut generator = match Generator::new(&build_dir()) {
         Ok(g) => g,
         Err(e) => {
@@ -215,4 +226,17 @@ fn main() {
             println!("  {}", p.display());
         }
     }
+    hierarchies(args.hierarchies);
+}
+
+/// The hierarchy family: `count` random hierarchies against the lexicographic reference.
+fn hierarchies(count: u64) {
+    if count == 0 {
+        return;
+    }
+    let t0 = Instant::now();
+    let tally = fulcrum_tests::hierarchy::run(1..=count);
+    println!("hierarchy family (seeds 1..={count}):");
+    print!("{}", tally.report());
+    println!("time: {:.1} s", t0.elapsed().as_secs_f64());
 }

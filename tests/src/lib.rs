@@ -2,9 +2,11 @@
 //! plugins and the `fulcrum` binary, scenes written to temporary files, a small
 //! deterministic PRNG, and finite-difference Jacobians; and the differential test harness
 //! of the per-tick QPs ([`qpgen`] generates them from the scenes, [`kkt`] certifies
-//! answers, [`differential`] runs both solvers and compares).
+//! answers, [`differential`] runs both solvers and compares, [`hierarchy`] the random
+//! hierarchies against a lexicographic reference).
 
 pub mod differential;
+pub mod hierarchy;
 pub mod kkt;
 pub mod python;
 pub mod qpgen;

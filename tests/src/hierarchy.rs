@@ -1,11 +1,14 @@
 //! Random hierarchies through the controller, against an independent lexicographic
-//! reference.
+//! reference: the hierarchy family of the differential harness (issue 23), run by the test
+//! `tests/tests/hierarchy.rs` and by the bench (`--hierarchies N` of
+//! `tests/examples/differential.rs`).
 //!
 //! Each hierarchy has 2-4 levels of least-squares tasks on 2-4 unknowns (rank-deficient
 //! objectives on purpose: rows repeated or scaled, columns left empty), inequality tasks
 //! and rate bounds at any level (hard at every level, as in a scene), and, now and then,
-//! constraints that contradict each other. The controller solves it with the dense solver
-//! (the levels below the first in the directions the levels above leave free).
+//! constraints that contradict each other. The controller solves it twice: with the dense
+//! solver (the levels below the first in the directions the levels above leave free) and
+//! with clarabel (the levels above held as equalities).
 //!
 //! The reference solves each level again by another method: every set of at most n
 //! constraints taken as equalities, with the levels above held at the reference's own
@@ -16,10 +19,10 @@
 //! rank, so those are compared, level by level, relative to their scale
 //! (`max(1, ‖y‖∞)`); a hierarchy with no KKT point is infeasible and the controller must
 //! say so.
-//!
-//! `FULCRUM_HIERARCHIES=N` sets the count (default 2000 for the test suite; the figures in
-//! docs/dense-qp.md are of 10,000 in release).
 
+use std::fmt::Write;
+
+use fulcrum_clarabel::ClarabelSolver;
 use fulcrum_core::dense::{DenseForm, DenseSolver};
 use fulcrum_core::{
     Chain, Controller, ControllerConfig, Coord, Link, ModelError, Motion, RobotEval, RobotModel,
@@ -27,20 +30,30 @@ use fulcrum_core::{
 };
 use nalgebra::{DMatrix, DVector, IsometryMatrix3};
 
-/// Agreement asked of every level's optimal value `½‖A_k x − b_k‖²`, relative to
-/// `max(1, value)`: the issue's target. Measured over 10,000 hierarchies, 43 of 27,872
-/// levels are beyond it (worst 3.5·10⁻⁷, docs/dense-qp.md "Priority levels"): counted and
-/// printed, and held below [`BOUND`].
-const AGREEMENT: f64 = 1e-9;
+/// Agreement asked of the dense solver on every level's optimal value `½‖A_k x − b_k‖²`,
+/// relative to `max(1, value)`: the issue's target. Measured over 10,000 hierarchies: see
+/// docs/dense-qp.md ("Priority levels"); the levels beyond it are counted and printed, and
+/// held below [`BOUND`].
+pub const AGREEMENT: f64 = 1e-9;
 
-/// What every level's optimal value must meet (three times the worst measured).
-const BOUND: f64 = 1e-6;
+/// What the dense solver's optimal value of every level must meet (eight times the worst
+/// measured over 10,000 hierarchies, 1.25·10⁻⁹).
+pub const BOUND: f64 = 1e-8;
 
-/// Agreement asked of every level's task values `A_k x`, relative to `max(1, ‖y‖∞)`. The
-/// optimal value pins them only to its square root: `f(y) − f(y*) ≥ ½‖y − y*‖²`, so a
-/// value equal to rounding (10⁻¹⁶) leaves them free to 10⁻⁸; measured worst: see
-/// docs/dense-qp.md ("Priority levels").
-const TASK_VALUES: f64 = 1e-6;
+/// Agreement asked of the dense solver on every level's task values `A_k x`, relative to
+/// `max(1, ‖y‖∞)`. The optimal value pins them only to its square root:
+/// `f(y) − f(y*) ≥ ½‖y − y*‖²`, so a value equal to rounding (10⁻¹⁶) leaves them free to
+/// 10⁻⁸.
+pub const TASK_VALUES: f64 = 1e-6;
+
+/// What clarabel's optimal values must meet, relative as [`BOUND`]: an interior-point
+/// answer to its gap tolerance (10⁻⁸ relative), each level's inaccuracy held as an
+/// equality by the levels below it.
+pub const CLARABEL_BOUND: f64 = 1e-5;
+
+/// What clarabel's task values must meet, relative as [`TASK_VALUES`] (the square root of
+/// [`CLARABEL_BOUND`]'s order, as there).
+pub const CLARABEL_TASK_VALUES: f64 = 1e-3;
 
 struct Xorshift(u64);
 
@@ -425,7 +438,16 @@ fn reference(hy: &Hierarchy) -> Option<Vec<DVector<f64>>> {
     Some(values)
 }
 
-fn controller(hy: &Hierarchy) -> Controller {
+/// The solver a controller runs the hierarchy with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Which {
+    /// The dense active-set solver, held levels eliminated.
+    Dense,
+    /// clarabel, held levels as equalities.
+    Clarabel,
+}
+
+fn controller(hy: &Hierarchy, solver: Which) -> Controller {
     let joints = (0..hy.n)
         .map(|j| Coord::new(format!("j{j}"), Motion::Linear))
         .collect();
@@ -447,143 +469,227 @@ fn controller(hy: &Hierarchy) -> Controller {
             model: Box::new(t.clone()),
         })
         .collect();
-    Controller::new(chain, slots, ControllerConfig::default(), |qp| {
-        Box::new(DenseSolver::new(qp, DenseForm::Hessian))
-    })
+    Controller::new(
+        chain,
+        slots,
+        ControllerConfig::default(),
+        |qp| match solver {
+            Which::Dense => Box::new(DenseSolver::new(qp, DenseForm::Hessian)),
+            Which::Clarabel => Box::new(ClarabelSolver::new()),
+        },
+    )
     .expect("controller")
 }
 
-#[derive(Default, Debug)]
-struct Tally {
-    hierarchies: usize,
-    infeasible: usize,
-    rank_deficient_levels: usize,
-    levels_compared: usize,
-    worst: f64,
-    worst_values: f64,
-    beyond_target: usize,
-    /// (seed, level, relative difference of the optimal value) beyond the target.
-    beyond: Vec<(u64, usize, f64)>,
-    disagreements: Vec<String>,
+/// One solver's agreement with the reference over the hierarchies run.
+#[derive(Default, Debug, Clone)]
+pub struct Comparison {
+    /// Levels compared (of feasible hierarchies the solver solved).
+    pub levels: usize,
+    /// Worst optimal value, relative to `max(1, value)`.
+    pub worst_value: f64,
+    /// Worst task values, relative to `max(1, ‖y‖∞)`.
+    pub worst_task_values: f64,
+    /// (seed, level, relative difference of the optimal value) beyond [`AGREEMENT`].
+    pub beyond_target: Vec<(u64, usize, f64)>,
+    /// Every disagreement beyond the solver's bounds, and every feasibility verdict that
+    /// differs from the reference's.
+    pub disagreements: Vec<String>,
+    /// Hierarchies the reference solved and the solver did not (failed or infeasible).
+    pub unsolved: usize,
+    /// Hierarchies the reference finds infeasible and the solver solved.
+    pub solved_infeasible: usize,
+    /// Hierarchies solved by both whose levels differ beyond the solver's bounds.
+    pub off: usize,
 }
 
-fn run_one(seed: u64, tally: &mut Tally) {
+/// What the hierarchies run gave.
+#[derive(Default, Debug, Clone)]
+pub struct Tally {
+    /// Hierarchies run.
+    pub hierarchies: usize,
+    /// Of those, the ones the reference finds infeasible.
+    pub infeasible: usize,
+    /// Levels (of feasible hierarchies) whose objective rows have rank below n.
+    pub rank_deficient_levels: usize,
+    /// The dense solver's agreement.
+    pub dense: Comparison,
+    /// clarabel's.
+    pub clarabel: Comparison,
+}
+
+/// Runs hierarchy `seed` through both solvers and the reference, and counts it.
+pub fn run_one(seed: u64, tally: &mut Tally) {
     let mut rng = Xorshift(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
     let hy = hierarchy(&mut rng);
     tally.hierarchies += 1;
     let reference = reference(&hy);
-    let mut ctl = controller(&hy);
+    match &reference {
+        None => tally.infeasible += 1,
+        Some(_) => {
+            tally.rank_deficient_levels += (0..hy.levels)
+                .filter(|&k| {
+                    let (a, _) = level_rows(&hy, k);
+                    a.rank(1e-12 * a.abs().max().max(1e-300)) < hy.n
+                })
+                .count();
+        }
+    }
+    for which in [Which::Dense, Which::Clarabel] {
+        let (sdot, status, detail) = solve(&hy, which);
+        if which == Which::Dense
+            && std::env::var("FULCRUM_HIERARCHY_SEED").ok() == Some(seed.to_string())
+        {
+            print_hierarchy(&hy, &sdot, &reference);
+        }
+        let (cmp, bounds) = match which {
+            Which::Dense => (&mut tally.dense, (BOUND, TASK_VALUES)),
+            Which::Clarabel => (&mut tally.clarabel, (CLARABEL_BOUND, CLARABEL_TASK_VALUES)),
+        };
+        let solved = status == SolveStatus::Solved;
+        match &reference {
+            None if solved => {
+                cmp.solved_infeasible += 1;
+                cmp.disagreements.push(format!(
+                    "seed {seed}: the reference finds no point, the controller solved"
+                ));
+            }
+            None => {}
+            Some(_) if !solved => {
+                cmp.unsolved += 1;
+                cmp.disagreements.push(format!(
+                    "seed {seed}: the controller says {status:?} ({detail}), the reference solved"
+                ));
+            }
+            Some(values) => {
+                let before = cmp.disagreements.len();
+                compare(seed, &hy, values, &sdot, bounds, cmp);
+                cmp.off += usize::from(cmp.disagreements.len() > before);
+            }
+        }
+    }
+}
+
+/// The hierarchy through the controller with `which`: its answer, status and detail.
+fn solve(hy: &Hierarchy, which: Which) -> (DVector<f64>, SolveStatus, String) {
+    let mut ctl = controller(hy, which);
     let q = vec![0.0; hy.n];
     ctl.start(&q).expect("start");
     let mut sdot = DVector::zeros(hy.n);
     let out = ctl.tick(&q, 0.0, 0, &mut sdot).expect("tick");
-    if std::env::var("FULCRUM_HIERARCHY_SEED").ok() == Some(seed.to_string()) {
-        for (l, t) in &hy.tasks {
-            println!(
-                "level {l}: A {} b {:?} G {} h {:?} lower {:?} upper {:?}",
-                t.a, t.b, t.g, t.h, t.lower, t.upper
-            );
-        }
-        println!(
-            "outcome {out:?}\nsdot {sdot}\nreference {reference:?}\nlevels solved {}",
-            ctl.levels_solved()
-        );
-        let (c, d) = hard_rows(&hy);
-        let viol = (&c * &sdot - &d).min();
-        println!("controller: least slack {viol:e}");
-        if let Some(vals) = &reference {
-            for k in 0..hy.levels {
-                let (a, b) = level_rows(&hy, k);
-                let fc = 0.5 * (&a * &sdot - &b).norm_squared();
-                let fr = 0.5 * (&vals[k] - &b).norm_squared();
-                println!("level {k}: objective controller {fc:.17e} reference {fr:.17e}");
-            }
-        }
-    }
-    let Some(values) = reference else {
-        tally.infeasible += 1;
-        if out.status == SolveStatus::Solved {
-            tally.disagreements.push(format!(
-                "seed {seed}: the reference finds no point, the controller solved"
-            ));
-        }
-        return;
-    };
-    if out.status != SolveStatus::Solved {
-        tally.disagreements.push(format!(
-            "seed {seed}: the controller says {:?} ({}), the reference solved",
-            out.status, out.detail
-        ));
-        return;
-    }
-    // Level by level, first decided: the optimal value (the lexicographic order), then
-    // the task values.
+    (sdot, out.status, out.detail)
+}
+
+/// Level by level, first decided: the optimal value (the lexicographic order), then the
+/// task values, against the reference's `values` within `(value, task values)` bounds.
+fn compare(
+    seed: u64,
+    hy: &Hierarchy,
+    values: &[DVector<f64>],
+    sdot: &DVector<f64>,
+    (value_bound, task_bound): (f64, f64),
+    cmp: &mut Comparison,
+) {
     for (k, y_ref) in values.iter().enumerate() {
-        let (a, b) = level_rows(&hy, k);
-        if a.rank(1e-12 * a.abs().max().max(1e-300)) < hy.n {
-            tally.rank_deficient_levels += 1;
-        }
-        let y = &a * &sdot;
+        let (a, b) = level_rows(hy, k);
+        let y = &a * sdot;
         let f = 0.5 * (&y - &b).norm_squared();
         let f_ref = 0.5 * (y_ref - &b).norm_squared();
         let value_diff = (f - f_ref).abs() / f_ref.max(1.0);
         let diff = (&y - y_ref).amax() / y_ref.amax().max(1.0);
-        tally.levels_compared += 1;
-        tally.worst = tally.worst.max(value_diff);
-        tally.worst_values = tally.worst_values.max(diff);
+        cmp.levels += 1;
+        cmp.worst_value = cmp.worst_value.max(value_diff);
+        cmp.worst_task_values = cmp.worst_task_values.max(diff);
         if value_diff > AGREEMENT {
-            tally.beyond_target += 1;
-            tally.beyond.push((seed, k, value_diff));
+            cmp.beyond_target.push((seed, k, value_diff));
         }
-        if value_diff > BOUND || diff > TASK_VALUES {
-            tally.disagreements.push(format!(
-                "seed {seed}: level {k} of {}: optimal value {f:e} against {f_ref:e} ({value_diff:.2e} \
-                 of scale), task values differ by {diff:.2e} of scale",
+        if value_diff > value_bound || diff > task_bound {
+            cmp.disagreements.push(format!(
+                "seed {seed}: level {k} of {}: optimal value {f:e} against {f_ref:e} \
+                 ({value_diff:.2e} of scale), task values differ by {diff:.2e} of scale",
                 hy.levels
             ));
         }
     }
 }
 
-#[test]
-fn random_hierarchies_match_the_lexicographic_reference() {
-    let count: u64 = std::env::var("FULCRUM_HIERARCHIES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000);
+/// The hierarchy, the dense answer and the reference in full (`FULCRUM_HIERARCHY_SEED`).
+fn print_hierarchy(hy: &Hierarchy, sdot: &DVector<f64>, reference: &Option<Vec<DVector<f64>>>) {
+    for (l, t) in &hy.tasks {
+        println!(
+            "level {l}: A {} b {:?} G {} h {:?} lower {:?} upper {:?}",
+            t.a, t.b, t.g, t.h, t.lower, t.upper
+        );
+    }
+    println!("sdot {sdot}\nreference {reference:?}");
+    let (c, d) = hard_rows(hy);
+    println!("controller: least slack {:e}", (&c * sdot - &d).min());
+    if let Some(vals) = reference {
+        for (k, v) in vals.iter().enumerate() {
+            let (a, b) = level_rows(hy, k);
+            let fc = 0.5 * (&a * sdot - &b).norm_squared();
+            let fr = 0.5 * (v - &b).norm_squared();
+            println!("level {k}: objective controller {fc:.17e} reference {fr:.17e}");
+        }
+    }
+}
+
+/// Runs hierarchies `seeds`.
+pub fn run(seeds: std::ops::RangeInclusive<u64>) -> Tally {
     let mut tally = Tally::default();
-    for seed in 1..=count {
+    for seed in seeds {
         run_one(seed, &mut tally);
     }
-    println!(
-        "{} hierarchies ({} infeasible), {} levels compared ({} rank-deficient), worst \
-         optimal value {:.2e} of scale, worst task values {:.2e} of scale, {} levels' values \
-         beyond {AGREEMENT:e}, {} disagreements beyond {BOUND:e} / {TASK_VALUES:e}",
-        tally.hierarchies,
-        tally.infeasible,
-        tally.levels_compared,
-        tally.rank_deficient_levels,
-        tally.worst,
-        tally.worst_values,
-        tally.beyond_target,
-        tally.disagreements.len()
-    );
-    for d in tally.disagreements.iter().take(20) {
-        println!("  {d}");
+    tally
+}
+
+impl Tally {
+    /// The summary: counts, each solver's worst figures and disagreements, the dense
+    /// solver's levels beyond the target with their seeds.
+    pub fn report(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{} hierarchies ({} infeasible), {} rank-deficient levels",
+            self.hierarchies, self.infeasible, self.rank_deficient_levels
+        );
+        for (name, c, bounds) in [
+            ("dense", &self.dense, (BOUND, TASK_VALUES)),
+            (
+                "clarabel",
+                &self.clarabel,
+                (CLARABEL_BOUND, CLARABEL_TASK_VALUES),
+            ),
+        ] {
+            let _ = writeln!(
+                s,
+                "  {name}: {} levels compared, worst optimal value {:.2e} of scale, worst task \
+                 values {:.2e} of scale, {} levels beyond {AGREEMENT:e}; {} hierarchies the \
+                 reference solved left unsolved, {} infeasible ones solved, {} solved beyond \
+                 {:e} / {:e}",
+                c.levels,
+                c.worst_value,
+                c.worst_task_values,
+                c.beyond_target.len(),
+                c.unsolved,
+                c.solved_infeasible,
+                c.off,
+                bounds.0,
+                bounds.1
+            );
+            for d in c.disagreements.iter().take(10) {
+                let _ = writeln!(s, "    {d}");
+            }
+        }
+        let mut beyond = self.dense.beyond_target.clone();
+        beyond.sort_by(|a, b| b.2.total_cmp(&a.2));
+        for (seed, level, diff) in beyond.iter().take(10) {
+            let _ = writeln!(
+                s,
+                "  dense beyond {AGREEMENT:e}: seed {seed} level {level}: {diff:.2e} \
+                 (FULCRUM_HIERARCHY_SEED={seed} prints it)"
+            );
+        }
+        s
     }
-    let mut beyond = tally.beyond.clone();
-    beyond.sort_by(|a, b| b.2.total_cmp(&a.2));
-    for (seed, level, diff) in beyond.iter().take(10) {
-        println!("  beyond {AGREEMENT:e}: seed {seed} level {level}: {diff:.2e} (FULCRUM_HIERARCHY_SEED={seed} prints it)");
-    }
-    // The generator must produce what the test claims to cover.
-    assert!(
-        tally.infeasible > 0 && tally.rank_deficient_levels > 0,
-        "{tally:?}"
-    );
-    assert!(
-        tally.disagreements.is_empty(),
-        "{} disagreements",
-        tally.disagreements.len()
-    );
 }
