@@ -203,8 +203,8 @@ fn fulcrum_report_remakes_the_summary_from_the_log_alone() {
 }
 
 /// The fields summary.json and report.json share (`fulcrum_report::common_fields`, the one
-/// function that writes them for both).
-const COMMON: [&str; 20] = [
+/// function that writes them for both; `levels_at_end`, which the log's `/levels` holds).
+const COMMON: [&str; 21] = [
     "scene",
     "ticks",
     "ticks_run",
@@ -225,6 +225,7 @@ const COMMON: [&str; 20] = [
     "final_state",
     "task_outputs",
     "units",
+    "levels_at_end",
 ];
 
 /// One summary, one set of fields, from either path: a short run's summary.json and the

@@ -287,7 +287,9 @@ fn the_level_report_names_what_holds_each_level_back() {
 }
 
 /// The run's summary says, for the last tick, each level's residual, whether it was solved
-/// and what held it back (`levels_at_end`), as `fulcrum check` does for tick 0.
+/// and what held it back (`levels_at_end`), as `fulcrum check` does for tick 0; the log
+/// says the same at its close (`/levels`), and every tick's `/solver` message carries each
+/// level's residual and the levels solved, the last tick's equal to the summary's.
 #[test]
 fn the_summary_names_what_held_each_level_back_at_the_end() {
     let out = fulcrum_tests::temp_dir("priority-levels-at-end");
@@ -312,4 +314,35 @@ fn the_summary_names_what_held_each_level_back_at_the_end() {
             .collect::<Vec<_>>(),
         [true, true, false]
     );
+    let log = fulcrum_log::read(&out.join("run.mcap")).expect("run.mcap");
+    let at_close: Vec<&serde_json::Value> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/levels")
+        .map(|m| &m.value["levels"])
+        .collect();
+    assert_eq!(at_close, [&summary["levels_at_end"]], "the log's /levels");
+    let ticks: Vec<&serde_json::Value> = log
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/solver" && m.value["status"] != "final")
+        .map(|m| &m.value)
+        .collect();
+    assert_eq!(ticks.len(), 20, "/solver messages of the ticks");
+    for m in &ticks {
+        assert_eq!(
+            m["level_residuals"].as_array().map(Vec::len),
+            Some(3),
+            "{m}"
+        );
+        // levels_3_dense: level 1's answer is unique, so level 2 is never solved.
+        assert_eq!(m["levels_reached"], 2, "{m}");
+    }
+    let last = ticks.last().unwrap();
+    for (k, l) in levels.iter().enumerate() {
+        assert_eq!(
+            last["level_residuals"][k], l["residual"],
+            "level {k}: the last tick's residual"
+        );
+    }
 }

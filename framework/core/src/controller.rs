@@ -489,16 +489,7 @@ impl Controller {
             .iter()
             .enumerate()
             .map(|(k, level)| {
-                let mut residual = 0.0;
-                for &(ti, _) in &level.tasks {
-                    let rows = &self.rows[ti];
-                    let wt = self.tasks[ti].weight;
-                    for i in 0..rows.b.len() {
-                        let ax: f64 = (0..sdot.len()).map(|j| rows.a[(i, j)] * sdot[j]).sum();
-                        let r = rows.w[i] * wt * (ax - rows.b[i]);
-                        residual += 0.5 * r * r;
-                    }
-                }
+                let residual = self.level_residual(k, sdot.as_slice());
                 let solved = k < self.reached;
                 LevelReport {
                     level: level.id,
@@ -518,6 +509,28 @@ impl Controller {
             })
             .collect()
     }
+    /// Level `k`'s residual `½ Σ (w·wt·(a·ṡ − b))²` at `sdot`, from its tasks' rows and
+    /// weights (allocates nothing: the per-tick log's figure).
+    pub fn level_residual(&self, k: usize, sdot: &[f64]) -> f64 {
+        let mut residual = 0.0;
+        for &(ti, _) in &self.levels[k].tasks {
+            let rows = &self.rows[ti];
+            let wt = self.tasks[ti].weight;
+            for i in 0..rows.b.len() {
+                let ax: f64 = (0..sdot.len()).map(|j| rows.a[(i, j)] * sdot[j]).sum();
+                let r = rows.w[i] * wt * (ax - rows.b[i]);
+                residual += 0.5 * r * r;
+            }
+        }
+        residual
+    }
+
+    /// Levels the last tick solved: it stops at the level whose answer was its only
+    /// optimum, or before a level that failed (0: level 0 failed, or the tick was refused).
+    pub fn levels_reached(&self) -> usize {
+        self.reached
+    }
+
     /// The conflict set of level `k` at `sdot` ([`LevelReport::blocked_by`]): its
     /// objective's gradient against the rows of the levels above and the constraint rows
     /// and rate bounds active at `sdot` (to 10⁻⁹ of their terms).

@@ -152,6 +152,11 @@ pub struct TickLog<'a> {
     pub task_active: &'a [u32],
     /// Solver wall time, µs.
     pub solve_us: f64,
+    /// Levels the tick solved.
+    pub levels_reached: u8,
+    /// Each priority level's residual `½‖W (A ṡ − b)‖²` at the rates commanded, in level
+    /// order (empty for the final state).
+    pub level_residuals: &'a [f64],
     /// Task outputs, in [`Layout::outputs`] order.
     pub outputs: &'a [f64],
     /// The suture frame's pose from the commanded joints (written when
@@ -175,6 +180,7 @@ struct Ids {
     faults: u16,
     events: u16,
     input: u16,
+    levels: u16,
 }
 
 /// An open run log. What it holds is fixed at [`RunLog::create`] (the schemas, the
@@ -249,6 +255,7 @@ impl RunLog {
                 faults: 0,
                 events: 0,
                 input: 0,
+                levels: 0,
             },
             schemas: Vec::new(),
             channels: Vec::new(),
@@ -365,7 +372,16 @@ impl RunLog {
                 "t": {"type": "number"}, "tick": {"type": "integer"},
                 "status": {"type": "string"}, "active_rows": {"type": "integer"},
                 "active": {"type": "object", "description": "per task with inequality rows, cones or bounds, its rows active at the answer", "properties": active},
-                "solve_us": {"type": "number"}}}),
+                "solve_us": {"type": "number"},
+                "levels_reached": {"type": "integer", "description": "priority levels the tick solved"},
+                "level_residuals": {"type": "array", "items": {"type": "number"}, "description": "per priority level, in level order, its residual 1/2 |W (A sdot - b)|^2 at the rates commanded (empty for the final state)"}}}),
+        )?;
+        let levels = self.channel(
+            "/levels",
+            "fulcrum.Levels",
+            &json!({"type": "object", "title": "fulcrum.Levels",
+                "description": "each priority level at the run's end (written once, as it closes): its tasks, residual, whether its last tick solved it, and what held it back (summary.json levels_at_end)",
+                "properties": {"t": {"type": "number"}, "levels": {"type": "array", "items": {"type": "object"}}}}),
         )?;
         let state = self.channel(
             "/operating_state",
@@ -412,6 +428,7 @@ impl RunLog {
             faults,
             events,
             input,
+            levels,
         })
     }
 
@@ -515,13 +532,21 @@ impl RunLog {
             active.insert(name.clone(), json!(a));
         }
         let v = json!({"t": k.t, "tick": k.tick, "status": k.status,
-            "active_rows": k.active_rows, "active": active, "solve_us": k.solve_us});
+            "active_rows": k.active_rows, "active": active, "solve_us": k.solve_us,
+            "levels_reached": k.levels_reached, "level_residuals": k.level_residuals});
         self.put(self.ids.solver, k.t, &v)?;
         self.ticks += 1;
         if self.ticks.is_multiple_of(FLUSH_EVERY) {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// Logs each priority level at the run's end (`levels`: summary.json's
+    /// `levels_at_end`).
+    pub fn levels(&mut self, t: f64, levels: &Value) -> Result<(), String> {
+        let v = json!({"t": t, "levels": levels});
+        self.put(self.ids.levels, t, &v)
     }
 
     /// Logs the operating state when it changed.

@@ -71,6 +71,8 @@ fn tick(log: &mut RunLog, i: u64, measured: bool) {
         active_rows: 3,
         task_active: &[3],
         solve_us: 12.5,
+        levels_reached: 1,
+        level_residuals: &[0.25],
         outputs: &[1e-9 * t],
         suture: None,
         suture_measured: None,
@@ -310,7 +312,7 @@ fn a_log_reads_back_as_written() {
         .iter()
         .filter(|r| r.op == op::CHANNEL)
         .count();
-    assert_eq!((schemas, channels), (8, 10));
+    assert_eq!((schemas, channels), (9, 11));
 }
 
 #[test]

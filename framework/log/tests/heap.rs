@@ -77,6 +77,8 @@ fn heap_after(marks: &[u64], path: &Path) -> Vec<isize> {
             active_rows: 3,
             task_active: &[3],
             solve_us: 12.5,
+            levels_reached: 1,
+            level_residuals: &[0.25],
             outputs: &[1e-9, 0.5],
             suture: None,
             suture_measured: None,

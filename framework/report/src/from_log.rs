@@ -188,6 +188,10 @@ pub fn report(
     let mut report = log_fields(&file, &log, last_t, faults, repaired);
     if let Value::Object(r) = &mut report {
         r.extend(common);
+        // Written as the run closed: a killed run's log has none.
+        if let Some(m) = log.messages.iter().rev().find(|m| m.topic == "/levels") {
+            r.insert("levels_at_end".into(), m.value["levels"].clone());
+        }
     }
     let path = dir.join("report.json");
     std::fs::write(

@@ -87,6 +87,9 @@ pub struct Layout {
     /// The tasks whose active rows the records carry (those with inequality rows, cones
     /// or bounds): trajectory.csv's `TASK.active` columns, the log's `/solver` `active`.
     pub active_tasks: Vec<String>,
+    /// The priority levels whose residuals the records carry (the log's `/solver`
+    /// `level_residuals`): the scene's, at most [`fulcrum_runtime::MAX_LEVELS`].
+    pub levels: usize,
     /// Whether the measured columns and channels are written (false over the ideal
     /// backend, where they equal the commanded ones).
     pub measured: bool,
@@ -117,6 +120,7 @@ impl Layout {
             joints: launch.joints.clone(),
             outputs: launch.outputs.clone(),
             active_tasks: launch.active_tasks.clone(),
+            levels: launch.controller.levels().min(fulcrum_runtime::MAX_LEVELS),
             measured: !launch.backend.ideal,
             progress: std::io::stderr().is_terminal().then_some(ticks),
             ticks,
@@ -345,6 +349,11 @@ impl Reporter {
             Err(e) => self.log.fault(report.end_t, e),
             Ok(_) => Ok(()),
         })
+        // After the fault, which goes to disk first.
+        .and_then(|_| {
+            self.log
+                .levels(report.end_t, &levels_json(&report.levels_at_end))
+        })
         .and_then(|_| self.log.finish());
         if let Err(e) = closed {
             self.error.get_or_insert(e);
@@ -496,6 +505,13 @@ impl Reporter {
                 active_rows: r.active_rows,
                 task_active: active,
                 solve_us: r.solve_us,
+                levels_reached: r.levels_reached,
+                // The final state solves nothing.
+                level_residuals: if status == "final" {
+                    &[]
+                } else {
+                    &r.level_residuals[..self.layout.levels]
+                },
                 outputs: &r.outputs[..k],
                 suture: own.then(|| suture_pose(sc, sdc, rows(&r.suture_cmd))),
                 suture_measured: (own && self.layout.measured)
@@ -872,6 +888,20 @@ fn insert_tracking_error(h: &mut Map<String, Value>, info: &RunInfo, report: &Ru
     }
 }
 
+/// Each priority level at the run's end as summary.json's `levels_at_end` and the log's
+/// `/levels` say it.
+fn levels_json(levels: &[fulcrum_core::LevelReport]) -> Value {
+    levels
+        .iter()
+        .map(|l| {
+            json!({
+                "level": l.level, "tasks": l.tasks, "residual": l.residual, "solved": l.solved,
+                "blocked_by": l.blocked_by,
+            })
+        })
+        .collect()
+}
+
 /// The summary's fields on how the run went: its failures and fallbacks, the row check,
 /// the fault, the loops' timing, live changes, the input, warnings and resources.
 fn outcome_fields(
@@ -886,10 +916,7 @@ fn outcome_fields(
             "tick": x.tick, "t": x.t, "status": x.status, "detail": x.detail,
             "conflicting_tasks": x.conflicting_tasks,
         })),
-        "levels_at_end": report.levels_at_end.iter().map(|l| json!({
-            "level": l.level, "tasks": l.tasks, "residual": l.residual, "solved": l.solved,
-            "blocked_by": l.blocked_by,
-        })).collect::<Vec<_>>(),
+        "levels_at_end": levels_json(&report.levels_at_end),
         "fallback": {
             "primary": primary,
             "primary_failures": report.primary_failures,

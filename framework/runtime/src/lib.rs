@@ -20,7 +20,7 @@ pub use group::{BackendGroup, Member};
 pub use operator::{CommandBounds, InputCounts, Operator, MAX_TOOLS};
 pub use runner::{
     run, Ended, Inputs, Mode, PlanBasis, Record, RunConfig, RunReport, Sink, ThreadPolicy,
-    MAX_ACTIVE_TASKS, MAX_OUTPUTS, STOP_BY_OPERATOR,
+    MAX_ACTIVE_TASKS, MAX_LEVELS, MAX_OUTPUTS, STOP_BY_OPERATOR,
 };
 pub use servo::{Fault, Gains, OperatingState, Segment, Servo, ServoConfig, MAX_DOF};
 pub use stats::{Decimated, Histogram};

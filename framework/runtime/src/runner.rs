@@ -33,6 +33,10 @@ pub const MAX_OUTPUTS: usize = 16;
 /// rows, cones or bounds, in task order).
 pub const MAX_ACTIVE_TASKS: usize = 32;
 
+/// Most priority levels whose residuals a telemetry record carries (the first, in level
+/// order).
+pub const MAX_LEVELS: usize = 8;
+
 /// Where the optimizer plans from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PlanBasis {
@@ -123,6 +127,11 @@ pub struct Record {
     /// Per task with inequality rows, cones or bounds (in task order, the first
     /// [`MAX_ACTIVE_TASKS`]), its rows active at the answer.
     pub task_active: [u32; MAX_ACTIVE_TASKS],
+    /// Per priority level (the first [`MAX_LEVELS`]), its residual `½‖W (A ṡ − b)‖²` at
+    /// the rates commanded (zero motion when the tick held); NaN past the scene's levels.
+    pub level_residuals: [f64; MAX_LEVELS],
+    /// Levels the tick solved ([`fulcrum_core::Controller::levels_reached`]).
+    pub levels_reached: u8,
     /// Solver time, µs (wall clock: not deterministic).
     pub solve_us: f64,
     /// Chain evaluation and tick buffers, µs (wall clock).
@@ -352,6 +361,8 @@ impl Record {
             state,
             active_rows: 0,
             task_active: [0; MAX_ACTIVE_TASKS],
+            level_residuals: [f64::NAN; MAX_LEVELS],
+            levels_reached: 0,
             solve_us: 0.0,
             kinematics_us: 0.0,
             assembly_us: 0.0,
@@ -527,6 +538,11 @@ impl Optimizer {
         for (slot, &i) in rec.task_active.iter_mut().zip(&self.active_tasks) {
             *slot = per_task[i] as u32;
         }
+        let levels = self.controller.levels().min(MAX_LEVELS);
+        for (k, r) in rec.level_residuals[..levels].iter_mut().enumerate() {
+            *r = self.controller.level_residual(k, self.sdot.as_slice());
+        }
+        rec.levels_reached = self.controller.levels_reached() as u8;
         rec.solve_us = outcome.solve_us;
         rec.kinematics_us = outcome.kinematics_us;
         rec.assembly_us = outcome.assembly_us;
