@@ -107,6 +107,26 @@ impl Held {
     }
 }
 
+/// The reduced problem over `Held`'s slices: `free` unknowns, `mr` general rows (the
+/// level's own, then its bounds as rows). A function of the slices, not a method, so that
+/// the caller can still write the answer into `Held::z`.
+fn reduced_problem<'a>(
+    (free, mr): (usize, usize),
+    p: &'a [f64],
+    q: &'a [f64],
+    g: &'a [f64],
+    h: &'a [f64],
+) -> Problem<'a> {
+    Problem::new(
+        free,
+        mr,
+        &p[..free * free],
+        &q[..free],
+        &g[..mr * free],
+        &h[..mr],
+    )
+}
+
 impl DenseSolver {
     /// A solver sized for problems shaped like `qp`.
     pub fn new(qp: &Qp, form: DenseForm) -> Self {
@@ -720,21 +740,24 @@ impl DenseSolver {
     /// [`Polish`] of a regularized level in its free directions (its bounds are rows).
     fn polish_reduced(&mut self, m0: usize, r: usize, x: &mut DVector<f64>) -> Polished {
         let n = self.n;
-        let held = self.held.as_mut().expect("a level with held rows");
-        let free = held.space.free();
-        let mr = m0 + 2 * n;
-        let prob = Problem::new(
-            free,
-            mr,
-            &held.p[..free * free],
-            &held.q[..free],
-            &held.g[..mr * free],
-            &held.h[..mr],
-        )
-        .with_least_squares(&self.reg_a[..r * free], &self.reg_b[..r], r);
+        let Held {
+            space,
+            p,
+            q,
+            g,
+            h,
+            z,
+            ..
+        } = self.held.as_mut().expect("a level with held rows");
+        let free = space.free();
+        let prob = reduced_problem((free, m0 + 2 * n), p, q, g, h).with_least_squares(
+            &self.reg_a[..r * free],
+            &self.reg_b[..r],
+            r,
+        );
         let tol = self.solver.settings().primal_tol;
         let active = self.solver.active_set().map(|(c, _)| c);
-        let found = self.polish.run(&prob, active, tol, &mut held.z[..free]);
+        let found = self.polish.run(&prob, active, tol, &mut z[..free]);
         if found == Polished::Optimal {
             self.map_back(x);
         }
@@ -751,19 +774,23 @@ impl DenseSolver {
     ) -> Result<fulcrum_dense_qp::SolveInfo, QpError> {
         let _ = qp;
         let n = self.n;
-        let held = self.held.as_mut().expect("a level with held rows");
-        let free = held.space.free();
-        let (mr, rr) = (m0 + 2 * n, r + free);
-        let prob = Problem::new(
-            free,
-            mr,
-            &held.p[..free * free],
-            &held.q[..free],
-            &held.g[..mr * free],
-            &held.h[..mr],
-        )
-        .with_least_squares(&self.reg_a[..rr * free], &self.reg_b[..rr], rr);
-        let info = self.solver.solve(&prob, &mut held.z[..free])?;
+        let Held {
+            space,
+            p,
+            q,
+            g,
+            h,
+            z,
+            ..
+        } = self.held.as_mut().expect("a level with held rows");
+        let free = space.free();
+        let rr = r + free;
+        let prob = reduced_problem((free, m0 + 2 * n), p, q, g, h).with_least_squares(
+            &self.reg_a[..rr * free],
+            &self.reg_b[..rr],
+            rr,
+        );
+        let info = self.solver.solve(&prob, &mut z[..free])?;
         self.map_back(x);
         Ok(info)
     }
@@ -998,22 +1025,24 @@ impl DenseSolver {
         x: &mut DVector<f64>,
     ) -> Result<fulcrum_dense_qp::SolveInfo, QpError> {
         let n = self.n;
-        let held = self.held.as_mut().expect("a level with held rows");
-        let free = held.space.free();
-        let mr = m0 + 2 * n;
-        let mut prob = Problem::new(
-            free,
-            mr,
-            &held.p[..free * free],
-            &held.q[..free],
-            &held.g[..mr * free],
-            &held.h[..mr],
-        );
+        let Held {
+            space,
+            p,
+            q,
+            a,
+            b,
+            g,
+            h,
+            z,
+            ..
+        } = self.held.as_mut().expect("a level with held rows");
+        let free = space.free();
+        let mut prob = reduced_problem((free, m0 + 2 * n), p, q, g, h);
         let rows = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
         if self.form == DenseForm::LeastSquares && rows > 0 {
-            prob = prob.with_least_squares(&held.a[..rows * free], &held.b[..rows], rows);
+            prob = prob.with_least_squares(&a[..rows * free], &b[..rows], rows);
         }
-        let info = self.solver.solve(&prob, &mut held.z[..free])?;
+        let info = self.solver.solve(&prob, &mut z[..free])?;
         self.map_back(x);
         Ok(info)
     }

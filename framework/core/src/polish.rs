@@ -226,15 +226,7 @@ impl Polish {
                 r,
                 free,
             );
-            let sigma_max = (0..free)
-                .map(|c| column_norm(&self.az, r, c))
-                .fold(0.0, f64::max);
-            for c in 0..free {
-                let col = &self.az[c * r..(c + 1) * r];
-                let s2 = dot(col, col);
-                if s2 == 0.0 || s2.sqrt() <= RANK_CUT * sigma_max {
-                    continue;
-                }
+            for (c, col, s2) in kept_columns(&self.az[..free * r], r, free) {
                 let coef = dot(col, &self.t[..r]) / s2;
                 axpy(coef, &self.v[c * free..(c + 1) * free], &mut self.w[..free]);
             }
@@ -248,15 +240,7 @@ impl Polish {
             }
         }
         jacobi_svd(&mut self.mt[..r * free], &mut self.v[..r * r], free, r);
-        let sigma_max = (0..r)
-            .map(|k| column_norm(&self.mt, free, k))
-            .fold(0.0, f64::max);
-        for k in 0..r {
-            let col = &self.mt[k * free..(k + 1) * free];
-            let s2 = dot(col, col);
-            if s2 == 0.0 || s2.sqrt() <= RANK_CUT * sigma_max {
-                continue;
-            }
+        for (k, col, s2) in kept_columns(&self.mt[..r * free], free, r) {
             let coef = dot(&self.v[k * r..(k + 1) * r], &self.t[..r]) / s2;
             axpy(coef, col, &mut self.w[..free]);
         }
@@ -484,6 +468,24 @@ fn column_norm(a: &[f64], r: usize, c: usize) -> f64 {
 /// Sweeps of the Jacobi SVD before it stops (it converges quadratically: 6–10 on these
 /// sizes).
 const SWEEPS: usize = 30;
+
+/// The columns of a one-sided Jacobi SVD's `U Σ` (`count` columns of length `len`) whose
+/// σ is above [`RANK_CUT`] of the largest: (index, column, σ²). The others are taken as
+/// zero singular values, outside the pseudo-inverse.
+fn kept_columns(
+    cols: &[f64],
+    len: usize,
+    count: usize,
+) -> impl Iterator<Item = (usize, &[f64], f64)> {
+    let sigma_max = (0..count)
+        .map(|c| column_norm(cols, len, c))
+        .fold(0.0, f64::max);
+    (0..count).filter_map(move |c| {
+        let col = &cols[c * len..(c + 1) * len];
+        let s2 = dot(col, col);
+        (s2 != 0.0 && s2.sqrt() > RANK_CUT * sigma_max).then_some((c, col, s2))
+    })
+}
 
 /// One-sided Jacobi (Hestenes) SVD: rotates the columns of `a` (`k` columns of length
 /// `r`) until they are orthogonal, `a ← A V`, accumulating `v` (`k × k`, by columns).
