@@ -164,6 +164,8 @@ def test_explain_says_which_levels_the_answer_meets_and_which_it_never_reaches()
     assert [l["solved"] for l in levels] == [True, True, False]
     # What holds each level back: nothing the suture; the suture, the LARS's motion.
     assert levels[0]["blocked_by"] == [] and levels[1]["blocked_by"] == ["suture (level 0)"]
+    # Every level reached was solved: no lower level failed.
+    assert ctl.explain()["lower_level_failure"] is None
 
 
 def test_a_bad_state_raises_naming_the_joint():

@@ -25,8 +25,8 @@ use std::fmt::Write;
 use fulcrum_clarabel::ClarabelSolver;
 use fulcrum_core::dense::{DenseForm, DenseSolver};
 use fulcrum_core::{
-    Chain, Controller, ControllerConfig, Coord, Link, ModelError, Motion, RobotEval, RobotModel,
-    SolveStatus, TaskModel, TaskRows, TaskShape, TaskSlot, TickData,
+    Chain, Controller, ControllerConfig, Coord, Link, LowerLevelFailure, ModelError, Motion,
+    RobotEval, RobotModel, SolveStatus, TaskModel, TaskRows, TaskShape, TaskSlot, TickData,
 };
 use nalgebra::{DMatrix, DVector, IsometryMatrix3};
 
@@ -447,7 +447,7 @@ pub enum Which {
     Clarabel,
 }
 
-fn controller(hy: &Hierarchy, solver: Which) -> Controller {
+fn controller(hy: &Hierarchy, solver: Which, lower: LowerLevelFailure) -> Controller {
     let joints = (0..hy.n)
         .map(|j| Coord::new(format!("j{j}"), Motion::Linear))
         .collect();
@@ -472,7 +472,10 @@ fn controller(hy: &Hierarchy, solver: Which) -> Controller {
     Controller::new(
         chain,
         slots,
-        ControllerConfig::default(),
+        ControllerConfig {
+            lower_level_failure: lower,
+            ..ControllerConfig::default()
+        },
         |qp| match solver {
             Which::Dense => Box::new(DenseSolver::new(qp, DenseForm::Hessian)),
             Which::Clarabel => Box::new(ClarabelSolver::new()),
@@ -501,6 +504,13 @@ pub struct Comparison {
     pub solved_infeasible: usize,
     /// Hierarchies solved by both whose levels differ beyond the solver's bounds.
     pub off: usize,
+    /// Hierarchies solved with the answer of the level above one that failed
+    /// (`LowerLevelFailure::KeepAbove`, the default): only the levels above the failed one
+    /// are compared.
+    pub lower_level_failures: usize,
+    /// Hierarchies the reference solved and the solver did not with
+    /// `LowerLevelFailure::Hold`: every lower-level failure, and every failure of level 0.
+    pub unsolved_holding: usize,
 }
 
 /// What the hierarchies run gave.
@@ -536,7 +546,12 @@ pub fn run_one(seed: u64, tally: &mut Tally) {
         }
     }
     for which in [Which::Dense, Which::Clarabel] {
-        let (sdot, status, detail) = solve(&hy, which);
+        let Solved {
+            sdot,
+            status,
+            detail,
+            lower,
+        } = solve(&hy, which, LowerLevelFailure::KeepAbove);
         if which == Which::Dense
             && std::env::var("FULCRUM_HIERARCHY_SEED").ok() == Some(seed.to_string())
         {
@@ -563,21 +578,41 @@ pub fn run_one(seed: u64, tally: &mut Tally) {
             }
             Some(values) => {
                 let before = cmp.disagreements.len();
-                compare(seed, &hy, values, &sdot, bounds, cmp);
+                // The levels the answer is for: those above a level that failed.
+                let upto = lower.map_or(values.len(), |k| k);
+                cmp.lower_level_failures += usize::from(lower.is_some());
+                compare(seed, &hy, &values[..upto], &sdot, bounds, cmp);
                 cmp.off += usize::from(cmp.disagreements.len() > before);
+                let holding = solve(&hy, which, LowerLevelFailure::Hold);
+                cmp.unsolved_holding += usize::from(holding.status != SolveStatus::Solved);
             }
         }
     }
 }
 
-/// The hierarchy through the controller with `which`: its answer, status and detail.
-fn solve(hy: &Hierarchy, which: Which) -> (DVector<f64>, SolveStatus, String) {
-    let mut ctl = controller(hy, which);
+/// A controller's answer to one hierarchy.
+struct Solved {
+    sdot: DVector<f64>,
+    status: SolveStatus,
+    detail: String,
+    /// The level that failed below the answer's (`LowerLevelFailure::KeepAbove`).
+    lower: Option<usize>,
+}
+
+/// The hierarchy through the controller with `which`, a failure below level 0 handled as
+/// `lower` says.
+fn solve(hy: &Hierarchy, which: Which, lower: LowerLevelFailure) -> Solved {
+    let mut ctl = controller(hy, which, lower);
     let q = vec![0.0; hy.n];
     ctl.start(&q).expect("start");
     let mut sdot = DVector::zeros(hy.n);
     let out = ctl.tick(&q, 0.0, 0, &mut sdot).expect("tick");
-    (sdot, out.status, out.detail)
+    Solved {
+        sdot,
+        status: out.status,
+        detail: out.detail,
+        lower: out.lower_level_failure.map(|(k, _)| k),
+    }
 }
 
 /// Level by level, first decided: the optimal value (the lexicographic order), then the
@@ -666,7 +701,7 @@ impl Tally {
                 "  {name}: {} levels compared, worst optimal value {:.2e} of scale, worst task \
                  values {:.2e} of scale, {} levels beyond {AGREEMENT:e}; {} hierarchies the \
                  reference solved left unsolved, {} infeasible ones solved, {} solved beyond \
-                 {:e} / {:e}",
+                 {:e} / {:e}; {} solved past a failed lower level (unsolved holding: {})",
                 c.levels,
                 c.worst_value,
                 c.worst_task_values,
@@ -675,7 +710,9 @@ impl Tally {
                 c.solved_infeasible,
                 c.off,
                 bounds.0,
-                bounds.1
+                bounds.1,
+                c.lower_level_failures,
+                c.unsolved_holding
             );
             for d in c.disagreements.iter().take(10) {
                 let _ = writeln!(s, "    {d}");

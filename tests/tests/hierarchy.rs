@@ -28,20 +28,34 @@ fn random_hierarchies_match_the_lexicographic_reference() {
         "dense: {} disagreements",
         tally.dense.disagreements.len()
     );
-    // clarabel's cascade never claims a point where there is none. It leaves some
-    // feasible hierarchies unsolved (a level's optimum held as an equality at an
-    // interior-point answer meets its active inequalities only to 10⁻⁸, and the next
-    // level's set is then empty or nearly so) and solves a few off: a known limitation
-    // (docs/dense-qp.md, "Priority levels"), measured at 0.87 % of 10,000 hierarchies
-    // (80 unsolved, 7 off beyond 10⁻⁵) and held here at 1 %.
+    assert_eq!(
+        tally.dense.lower_level_failures, 0,
+        "dense: a lower level failed"
+    );
+    // clarabel's cascade never claims a point where there is none. A level's optimum held
+    // as an equality at an interior-point answer meets that level's active inequalities
+    // only to 10⁻⁸, and the next level's set is then empty or a sliver: that level fails,
+    // and the tick is solved with the answer of the level above (`keep_above`, the
+    // default), which meets the reference on every level it is for; with `hold` exactly
+    // those ticks fail. Beyond that, clarabel leaves a few hierarchies unsolved at level 0
+    // or solves a lower level off beyond 10⁻⁵: measured 8 of 10,000 (docs/dense-qp.md,
+    // "Priority levels"), held here at 0.2 %.
     let c = &tally.clarabel;
     assert_eq!(
         c.solved_infeasible, 0,
         "clarabel solved an infeasible hierarchy"
     );
     assert!(
-        (c.unsolved + c.off) * 100 <= tally.hierarchies,
-        "clarabel: {} unsolved and {} off of {} hierarchies, beyond 1 %",
+        c.lower_level_failures > 0,
+        "the family no longer makes a lower level fail"
+    );
+    assert_eq!(
+        c.unsolved_holding, c.lower_level_failures,
+        "clarabel: the ticks `hold` fails are the ticks `keep_above` solved past a lower level"
+    );
+    assert!(
+        (c.unsolved + c.off) * 500 <= tally.hierarchies,
+        "clarabel: {} unsolved and {} off of {} hierarchies, beyond 0.2 %",
         c.unsolved,
         c.off,
         tally.hierarchies

@@ -314,7 +314,15 @@ fn the_summary_names_what_held_each_level_back_at_the_end() {
             .collect::<Vec<_>>(),
         [true, true, false]
     );
+    assert_eq!(
+        summary["lower_level_failures"],
+        serde_json::json!({"ticks": 0, "first": null}),
+        "no level failed"
+    );
     let log = fulcrum_log::read(&out.join("run.mcap")).expect("run.mcap");
+    let optimizer: serde_json::Value =
+        serde_json::from_str(&log.metadata["optimizer"]).expect("the log's optimizer");
+    assert_eq!(optimizer["lower_level_failure"], "keep_above");
     let at_close: Vec<&serde_json::Value> = log
         .messages
         .iter()

@@ -175,7 +175,8 @@ fn clarabel_with_two_and_three_levels_passes_the_row_check() {
 
 /// `fulcrum check` refuses, at the key's location, what `run` refuses: a NaN in a task's
 /// parameter, a count past its declared bound (which used to abort on a 192 GB
-/// allocation), a duration no run can have, an unknown fallback, a zero iteration cap.
+/// allocation), a duration no run can have, an unknown fallback, a zero iteration cap, an
+/// unknown answer to a lower level's failure.
 #[test]
 fn check_refuses_what_run_refuses_at_the_keys_location() {
     let base = std::fs::read_to_string(repo_root().join("tasks/suture_slu.toml")).unwrap();
@@ -217,6 +218,12 @@ fn check_refuses_what_run_refuses_at_the_keys_location() {
             r#"solver = "auto""#,
             "solver = \"auto\"\nmax_iterations = 0",
             "`max_iterations`",
+        ),
+        (
+            "lower_level_failure",
+            r#"solver = "auto""#,
+            "solver = \"auto\"\nlower_level_failure = \"skip\"",
+            "one of: keep_above, hold",
         ),
     ];
     for (name, from, to, says) in cases {

@@ -51,6 +51,24 @@ pub struct ControllerConfig {
     /// Wall-time budget of one tick's solves (every level, the fallback included), s; a
     /// tick over it holds with [`SolveStatus::OverBudget`]. `f64::INFINITY`: no budget.
     pub max_solve_time: f64,
+    /// What a tick does when a level below the first fails (its fallback included).
+    pub lower_level_failure: LowerLevelFailure,
+}
+
+/// What a tick does when a level below the first fails. Every level has every task's
+/// constraints (they are hard at all levels), so the answer of the level above the failed
+/// one meets them all and holds the levels above it at their optima: only the failed
+/// level and those below it go unmet. A level that can fail there is one whose held rows
+/// leave it a sliver of a feasible set (an interior-point solver at its tolerance), or one
+/// that runs out of iterations; a conflict among the constraints fails level 0 first.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LowerLevelFailure {
+    /// The tick is solved with the answer of the last level solved; the outcome says
+    /// which level failed and why ([`TickOutcome::lower_level_failure`]). The default.
+    #[default]
+    KeepAbove,
+    /// The tick fails and holds (ṡ = 0), as a failure of level 0 does.
+    Hold,
 }
 
 impl Default for ControllerConfig {
@@ -60,6 +78,7 @@ impl Default for ControllerConfig {
             priority_tolerance: 1e-8,
             check_tolerance: 1e-6,
             max_solve_time: f64::INFINITY,
+            lower_level_failure: LowerLevelFailure::KeepAbove,
         }
     }
 }
@@ -135,6 +154,10 @@ pub struct TickOutcome {
     /// (no proper subset of them does), by instance name; `level K optimum` stands for the
     /// held optimal values of a higher level K. Empty otherwise.
     pub conflicting_tasks: Vec<String>,
+    /// A level below the first that failed while the tick was solved with the answer of
+    /// the level above it ([`LowerLevelFailure::KeepAbove`]): the level and the solver's
+    /// words. `None` when every level reached was solved.
+    pub lower_level_failure: Option<(usize, String)>,
 }
 
 /// The row check's tally: the largest scaled violation and the rows active.
@@ -150,6 +173,8 @@ struct Solve {
     detail: String,
     fallback: Option<FallbackUse>,
     failed_level: Option<usize>,
+    /// A lower level's failure the tick was solved past (level, words, infeasible?).
+    lower_level_failure: Option<(usize, String, bool)>,
     solve_us: f64,
     assembly_extra: f64,
 }
@@ -757,6 +782,21 @@ impl Controller {
                 conflicting_tasks.join(", ")
             );
         }
+        let lower_level_failure = s.lower_level_failure.take().map(|(k, words, infeasible)| {
+            let conflict = if infeasible {
+                self.conflicting_tasks(k)
+            } else {
+                Vec::new()
+            };
+            if conflict.is_empty() {
+                (k, words)
+            } else {
+                (
+                    k,
+                    format!("{words}; conflicting tasks: {}", conflict.join(", ")),
+                )
+            }
+        });
         Ok(TickOutcome {
             status: s.status,
             detail: s.detail,
@@ -767,6 +807,7 @@ impl Controller {
             max_violation,
             fallback: s.fallback,
             conflicting_tasks,
+            lower_level_failure,
         })
     }
 
@@ -800,6 +841,7 @@ impl Controller {
             detail: String::new(),
             fallback: None,
             failed_level: None,
+            lower_level_failure: None,
             solve_us: 0.0,
             assembly_extra: 0.0,
         };
@@ -853,6 +895,14 @@ impl Controller {
                     _ => format!("{} at level {k}", info.detail),
                 };
                 s.failed_level = Some(k);
+                if k > 0 && self.config.lower_level_failure == LowerLevelFailure::KeepAbove {
+                    // The level above's answer meets every constraint (see
+                    // LowerLevelFailure): the tick is solved with it.
+                    let infeasible = s.status == SolveStatus::Infeasible;
+                    s.lower_level_failure = Some((k, std::mem::take(&mut s.detail), infeasible));
+                    s.status = SolveStatus::Solved;
+                    self.answer = k - 1;
+                }
                 break;
             }
             self.reached = k + 1;
@@ -1044,6 +1094,7 @@ impl Controller {
             max_violation: 0.0,
             fallback: None,
             conflicting_tasks: Vec::new(),
+            lower_level_failure: None,
         }
     }
 

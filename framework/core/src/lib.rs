@@ -26,7 +26,8 @@ pub mod task;
 pub use backend::BackendModel;
 pub use chain::{Chain, ChainError, FrameInfo, Link};
 pub use controller::{
-    Controller, ControllerConfig, ControllerError, FallbackUse, LevelReport, TaskSlot, TickOutcome,
+    Controller, ControllerConfig, ControllerError, FallbackUse, LevelReport, LowerLevelFailure,
+    TaskSlot, TickOutcome,
 };
 pub use fulcrum_types::{
     BackendShape, CommandFrame, CommandMode, Coord, Dimension, InputState, Motion, OperatorCommand,

@@ -755,6 +755,7 @@ fn build_controller(
         // The virtual clock's budget; a real-time run sets its own
         // (`Controller::set_solve_budget` with `OptimizerSpec::solve_budget(true)`).
         max_solve_time: opt.solve_budget(false),
+        lower_level_failure: opt.lower_level_failure,
     };
     let mut solver_error = None;
     let solver_name = opt.solver.0.clone();

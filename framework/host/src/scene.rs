@@ -452,7 +452,13 @@ pub struct OptimizerSpec {
     pub change_max_speed: Option<f64>,
     /// The same for an angular joint, rad/s (`change_max_angular_speed`).
     pub change_max_angular_speed: Option<f64>,
+    /// What a tick does when a level below the first fails (`lower_level_failure`:
+    /// `keep_above`, the default, or `hold`; [`fulcrum_core::LowerLevelFailure`]).
+    pub lower_level_failure: fulcrum_core::LowerLevelFailure,
 }
+
+/// The values of `[optimizer] lower_level_failure`.
+pub const LOWER_LEVEL_FAILURE_NAMES: &[&str] = &["keep_above", "hold"];
 
 /// The default real-time solve budget as a fraction of the optimizer period: the rest of a
 /// tick (kinematics, assembly, the row check) takes microseconds, and a tenth of the period
@@ -533,6 +539,7 @@ impl Default for OptimizerSpec {
             max_iterations: None,
             change_max_speed: None,
             change_max_angular_speed: None,
+            lower_level_failure: fulcrum_core::LowerLevelFailure::KeepAbove,
         }
     }
 }
@@ -1369,6 +1376,7 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
             "max_iterations",
             "change_max_speed",
             "change_max_angular_speed",
+            "lower_level_failure",
         ],
     )?;
     let mut o = OptimizerSpec::default();
@@ -1440,6 +1448,13 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
     }
     if let Some(choice) = one_of(src, &t, "solver", SOLVER_NAMES)? {
         o.solver = choice;
+    }
+    if let Some((choice, _)) = one_of(src, &t, "lower_level_failure", LOWER_LEVEL_FAILURE_NAMES)? {
+        o.lower_level_failure = if choice == "hold" {
+            fulcrum_core::LowerLevelFailure::Hold
+        } else {
+            fulcrum_core::LowerLevelFailure::KeepAbove
+        };
     }
     Ok(o)
 }

@@ -228,8 +228,8 @@ pub fn figure_lines(summary: &Value) -> Vec<String> {
     lines
 }
 
-/// What went wrong in a run, from its summary: fallbacks (a finding even when every tick
-/// ended solved) and the first failed tick.
+/// What went wrong in a run, from its summary: fallbacks and lower levels that failed (each
+/// a finding even when every tick ended solved) and the first failed tick.
 pub fn failure_lines(summary: &Value) -> Vec<String> {
     let mut lines = Vec::new();
     let fb = &summary["fallback"];
@@ -243,6 +243,20 @@ pub fn failure_lines(summary: &Value) -> Vec<String> {
             first["tick"],
             first["t"],
             first["primary"].as_str().unwrap_or("")
+        ));
+    }
+    let lower = &summary["lower_level_failures"];
+    let lt = lower["ticks"].as_u64().unwrap_or(0);
+    if lt > 0 {
+        let first = &lower["first"];
+        lines.push(format!(
+            "  LOWER LEVEL FAILED on {lt} ticks, each sent the answer of the level above it \
+             (every constraint met, the levels above at their optima); first at tick {} \
+             (t = {} s), level {}: {}",
+            first["tick"],
+            first["t"],
+            first["level"],
+            first["detail"].as_str().unwrap_or("")
         ));
     }
     let f = &summary["first_failure"];

@@ -427,6 +427,7 @@ impl Scene {
             active_rows: 0,
             max_violation: f64::NAN,
             conflicting: Vec::new(),
+            lower_level_failure: None,
         })
     }
 
@@ -545,6 +546,8 @@ struct PyController {
     max_violation: f64,
     /// The last tick's conflicting tasks (an infeasible level's minimal set).
     conflicting: Vec<String>,
+    /// The last tick's failed lower level, if it was solved past one (level, words).
+    lower_level_failure: Option<(usize, String)>,
 }
 
 /// `task.parameter` split at its first dot.
@@ -589,6 +592,7 @@ impl PyController {
         self.active_rows = outcome.active_rows;
         self.max_violation = outcome.max_violation;
         self.conflicting = outcome.conflicting_tasks;
+        self.lower_level_failure = outcome.lower_level_failure;
         Ok(vector(py, &self.sdot))
     }
 
@@ -674,7 +678,8 @@ impl PyController {
     /// answer in all and per task, the rows per task, the largest scaled violation, and
     /// when a level was infeasible the tasks that conflict (a minimal set: no proper
     /// subset of them conflicts; `level K optimum` stands for a higher level's held
-    /// optimum), else an empty list.
+    /// optimum), else an empty list; `lower_level_failure`: `(level, words)` when a level
+    /// below the first failed and the tick sent the answer of the level above, else `None`.
     fn explain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = &self.b.controller;
         let d = PyDict::new(py);
@@ -692,6 +697,7 @@ impl PyController {
         d.set_item("active_per_task", per_task)?;
         d.set_item("rows_per_task", rows)?;
         d.set_item("conflicting_tasks", self.conflicting.clone())?;
+        d.set_item("lower_level_failure", self.lower_level_failure.clone())?;
         let levels = pyo3::types::PyList::empty(py);
         for l in c.level_report(&self.sdot) {
             let e = PyDict::new(py);

@@ -205,6 +205,10 @@ pub fn setup_metadata(
         "rows_per_tick": c.rows_per_tick(),
         "priority_tolerance": cfg.priority_tolerance,
         "check_tolerance": cfg.check_tolerance,
+        "lower_level_failure": match cfg.lower_level_failure {
+            fulcrum_core::LowerLevelFailure::KeepAbove => "keep_above",
+            fulcrum_core::LowerLevelFailure::Hold => "hold",
+        },
         "max_solve_time": finite_json(cfg.max_solve_time),
         "max_iterations": launch.optimizer.max_iterations,
         "qp_failures_to_fault": launch.config.max_qp_failures,
@@ -917,6 +921,12 @@ fn outcome_fields(
             "conflicting_tasks": x.conflicting_tasks,
         })),
         "levels_at_end": levels_json(&report.levels_at_end),
+        "lower_level_failures": {
+            "ticks": report.lower_level_failures,
+            "first": report.first_lower_level_failure.as_ref().map(|(k, t, level, words)| json!({
+                "tick": k, "t": t, "level": level, "detail": words,
+            })),
+        },
         "fallback": {
             "primary": primary,
             "primary_failures": report.primary_failures,

@@ -233,6 +233,11 @@ pub struct RunReport {
     pub fallback_successes: u64,
     /// The first primary failure: (tick, t, what the primary said).
     pub first_primary_failure: Option<(u64, f64, String)>,
+    /// Ticks solved with the answer of a level above one that failed
+    /// ([`fulcrum_core::LowerLevelFailure::KeepAbove`]).
+    pub lower_level_failures: u64,
+    /// The first of them: (tick, t, the level that failed, the solver's words).
+    pub first_lower_level_failure: Option<(u64, f64, usize, String)>,
     /// The first tick that did not end solved (after any fallback).
     pub first_failure: Option<TickFailure>,
     /// Largest scaled row violation over the solved ticks (≤ 0: every row held);
@@ -312,6 +317,8 @@ struct Optimizer {
     primary_failures: u64,
     fallback_successes: u64,
     first_primary_failure: Option<(u64, f64, String)>,
+    lower_level_failures: u64,
+    first_lower_level_failure: Option<(u64, f64, usize, String)>,
     first_failure: Option<TickFailure>,
     max_violation: f64,
     check_refused: u64,
@@ -616,6 +623,12 @@ impl Optimizer {
             }
             if self.first_primary_failure.is_none() {
                 self.first_primary_failure = Some((tick, t, f.primary.clone()));
+            }
+        }
+        if let Some((level, words)) = &outcome.lower_level_failure {
+            self.lower_level_failures += 1;
+            if self.first_lower_level_failure.is_none() {
+                self.first_lower_level_failure = Some((tick, t, *level, words.clone()));
             }
         }
     }
@@ -1079,6 +1092,8 @@ impl Optimizer {
             primary_failures: 0,
             fallback_successes: 0,
             first_primary_failure: None,
+            lower_level_failures: 0,
+            first_lower_level_failure: None,
             first_failure: None,
             max_violation: f64::NEG_INFINITY,
             check_refused: 0,
@@ -1445,6 +1460,8 @@ impl Loops {
             primary_failures: opt.primary_failures,
             fallback_successes: opt.fallback_successes,
             first_primary_failure: opt.first_primary_failure.clone(),
+            lower_level_failures: opt.lower_level_failures,
+            first_lower_level_failure: opt.first_lower_level_failure.clone(),
             first_failure: opt.first_failure.clone(),
             max_violation: opt.max_violation,
             check_refused: opt.check_refused,
