@@ -1,4 +1,4 @@
-//! (b) Each Fulcrum solver on the two corpus files (`shared/qp-corpus/`), warm along each
+//! (b) Each Fulcrum solver on the two corpus files (`tests/qp-corpus/`), warm along each
 //! file's 200-instance sequence, the solve alone.
 //!
 //! `cargo bench -p fulcrum-bench --bench corpus`. First a table: every instance 1..199

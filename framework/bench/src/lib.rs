@@ -33,7 +33,7 @@ pub fn build_dir() -> PathBuf {
     dir.to_path_buf()
 }
 
-/// The repository root (`/work/main` in the project's layout).
+/// The repository root (two folders above this crate).
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../..")

@@ -671,7 +671,7 @@ fn first_tick(scene: &Scene, b: &mut fulcrum_host::assemble::Built) -> Result<St
                 SolveStatus::Solved => Ok(format!(
                     "solved{rescued}, {} row(s) active at the answer{}",
                     o.active_rows,
-                    levels_words(&c.level_report(&sdot))
+                    levels_words(&c.level_report(&sdot), o.lower_level_failure.as_ref())
                 )),
                 SolveStatus::Infeasible => Err(infeasible_start(scene, &o)),
                 // A solver's own failure (a cap, a budget) is the run's to count and hold.
@@ -685,23 +685,31 @@ fn first_tick(scene: &Scene, b: &mut fulcrum_host::assemble::Built) -> Result<St
 }
 
 /// Each priority level's residual at tick 0, when there is more than one: which levels the
-/// answer meets exactly, and which a level above fixed before they were reached.
-fn levels_words(levels: &[fulcrum_core::LevelReport]) -> String {
+/// answer meets exactly, which a level above fixed before they were reached, and which
+/// failed (`failed`: a level below the first, whose failure sent the level above's answer).
+fn levels_words(
+    levels: &[fulcrum_core::LevelReport],
+    failed: Option<&(usize, String)>,
+) -> String {
     if levels.len() < 2 {
         return String::new();
     }
     let mut s = String::new();
-    for l in levels {
+    for (k, l) in levels.iter().enumerate() {
+        let why = match failed {
+            Some((f, words)) if k == *f => format!(
+                ", failed ({words}): the answer sent is level {}'s",
+                levels[k - 1].level
+            ),
+            Some((f, _)) if k > *f => format!(", not reached: level {} failed", levels[*f].level),
+            _ if l.solved => String::new(),
+            _ => ", not solved: the levels above fix the joint rates".to_string(),
+        };
         s.push_str(&format!(
-            "\n  level {} ({}): residual {:.3e}{}",
+            "\n  level {} ({}): residual {:.3e}{why}",
             l.level,
             l.tasks.join(", "),
             l.residual,
-            if l.solved {
-                ""
-            } else {
-                ", not solved: the levels above fix the joint rates"
-            }
         ));
         if !l.blocked_by.is_empty() {
             s.push_str(&format!(", held back by {}", l.blocked_by.join(", ")));

@@ -1,4 +1,4 @@
-"""Flatten a corpus file (shared/qp-corpus/FORMAT.md) for harness.c:
+"""Flatten a corpus file (tests/qp-corpus, its format in docs/qp-format.md) for harness.c:
 header (count, n, m, m_gen) as int32, then per instance P, q, G[:m_gen],
 bupper = [ub; 1e30], blower = [lb; h[:m_gen]], x_ref as float64 (daqp's
 layout, as peers.py builds it). Usage: python3 dump.py FILE.json OUT.bin"""
