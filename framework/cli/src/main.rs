@@ -687,10 +687,7 @@ fn first_tick(scene: &Scene, b: &mut fulcrum_host::assemble::Built) -> Result<St
 /// Each priority level's residual at tick 0, when there is more than one: which levels the
 /// answer meets exactly, which a level above fixed before they were reached, and which
 /// failed (`failed`: a level below the first, whose failure sent the level above's answer).
-fn levels_words(
-    levels: &[fulcrum_core::LevelReport],
-    failed: Option<&(usize, String)>,
-) -> String {
+fn levels_words(levels: &[fulcrum_core::LevelReport], failed: Option<&(usize, String)>) -> String {
     if levels.len() < 2 {
         return String::new();
     }
