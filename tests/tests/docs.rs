@@ -94,6 +94,57 @@ fn the_docs_cite_no_file_a_clone_lacks() {
     );
 }
 
+/// Every text file of the repository (sources, scripts, scenes, docs; not `target/`, not
+/// `.git/`), with its path from the root.
+fn repository_texts(
+    dir: &std::path::Path,
+    root: &std::path::Path,
+    out: &mut Vec<(String, String)>,
+) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        let name = e.file_name().to_string_lossy().to_string();
+        if p.is_dir() {
+            if name != "target" && name != ".git" {
+                repository_texts(&p, root, out);
+            }
+        } else if let Ok(text) = std::fs::read_to_string(&p) {
+            out.push((p.strip_prefix(root).unwrap().display().to_string(), text));
+        }
+    }
+}
+
+/// No file of the repository names a path of the machine it was written on (the project's
+/// own checkout, the maintainers' `shared/` folder beside it): a clone has neither. (Two
+/// source comments and a benchmark table did, and the docs test above reads docs only.)
+#[test]
+fn no_file_names_a_path_of_the_maintainers_machine() {
+    let root = repo_root();
+    let mut texts = Vec::new();
+    repository_texts(&root, &root, &mut texts);
+    assert!(texts.len() > 200, "only {} files read", texts.len());
+    let this = "tests/tests/docs.rs";
+    let mut bad = Vec::new();
+    for (file, text) in texts.iter().filter(|(f, _)| f != this) {
+        for (n, line) in text.lines().enumerate() {
+            for needle in [
+                "/work/main",
+                "/work/shared",
+                "../shared",
+                "shared/qp-corpus",
+            ] {
+                if line.contains(needle) {
+                    bad.push(format!("{file}:{}: `{needle}`", n + 1));
+                }
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
 #[test]
 fn the_architecture_names_every_workspace_crate() {
     let root = repo_root();
