@@ -94,13 +94,17 @@ fn the_docs_cite_no_file_a_clone_lacks() {
     );
 }
 
-/// Every text file of the repository (sources, scripts, scenes, docs; not `target/`, not
-/// `.git/`), with its path from the root.
+/// Every source, script, scene and doc of the repository (by extension, and the CI's and
+/// the tests' scripts), with its path from the root: not `target/`, hidden folders but
+/// `.ci/`, or what a test run leaves in the tree (`__pycache__`).
 fn repository_texts(
     dir: &std::path::Path,
     root: &std::path::Path,
     out: &mut Vec<(String, String)>,
 ) {
+    const KINDS: [&str; 11] = [
+        "rs", "md", "py", "toml", "sh", "c", "h", "txt", "json", "urdf", "yml",
+    ];
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
@@ -108,11 +112,18 @@ fn repository_texts(
         let p = e.path();
         let name = e.file_name().to_string_lossy().to_string();
         if p.is_dir() {
-            if name != "target" && name != ".git" {
+            let skip = name == "target" || name == "__pycache__" || name.starts_with('.');
+            if !skip || name == ".ci" {
                 repository_texts(&p, root, out);
             }
-        } else if let Ok(text) = std::fs::read_to_string(&p) {
-            out.push((p.strip_prefix(root).unwrap().display().to_string(), text));
+            continue;
+        }
+        let script = name == "run" && (dir.ends_with(".ci") || dir.ends_with("tests"));
+        let kind = p.extension().is_some_and(|x| KINDS.iter().any(|k| x == *k));
+        if kind || script {
+            if let Ok(text) = std::fs::read_to_string(&p) {
+                out.push((p.strip_prefix(root).unwrap().display().to_string(), text));
+            }
         }
     }
 }
