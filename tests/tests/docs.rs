@@ -118,7 +118,7 @@ fn repository_texts(
             }
             continue;
         }
-        let script = name == "run" && (dir.ends_with(".ci") || dir.ends_with("tests"));
+        let script = name == "run" && (dir == root.join(".ci") || dir == root.join("tests"));
         let kind = p.extension().is_some_and(|x| KINDS.iter().any(|k| x == *k));
         if kind || script {
             if let Ok(text) = std::fs::read_to_string(&p) {
