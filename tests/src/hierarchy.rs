@@ -607,6 +607,15 @@ fn solve(hy: &Hierarchy, which: Which, lower: LowerLevelFailure) -> Solved {
     ctl.start(&q).expect("start");
     let mut sdot = DVector::zeros(hy.n);
     let out = ctl.tick(&q, 0.0, 0, &mut sdot).expect("tick");
+    if let Some((k, _)) = &out.lower_level_failure {
+        // The failed level's QP is the last one kept (for dumps and replay); the answer
+        // is the level above's.
+        assert_eq!(
+            (ctl.level_qps().len(), ctl.levels_solved()),
+            (k + 1, *k),
+            "level {k} failed: the QPs kept and the levels solved"
+        );
+    }
     Solved {
         sdot,
         status: out.status,

@@ -308,6 +308,9 @@ pub struct Controller {
     answer: usize,
     /// Levels the last tick solved (it stops at `answer`, or before a level that failed).
     reached: usize,
+    /// The level below the first that failed at the last tick, whose answer was then the
+    /// level above's ([`LowerLevelFailure::KeepAbove`]).
+    lower_failed: Option<usize>,
 }
 
 impl Controller {
@@ -392,6 +395,7 @@ impl Controller {
         Ok(Controller {
             answer: levels.len() - 1,
             reached: 0,
+            lower_failed: None,
             inputs: vec![crate::OperatorInput::silent()],
             task_tool,
             chain,
@@ -497,9 +501,12 @@ impl Controller {
     }
     /// The QP of each level solved at the last tick, as assembled (for dumps and
     /// replay): every level, unless a level's answer was its only optimum, which ends the
-    /// tick's levels there (see [`Solver::answer_is_unique`]).
+    /// tick's levels there (see [`Solver::answer_is_unique`]), or a level below the first
+    /// failed, which ends them with it (its QP is the last; the answer is the level above's,
+    /// [`Controller::levels_solved`]).
     pub fn level_qps(&self) -> Vec<&Qp> {
-        self.levels[..=self.answer].iter().map(|l| &l.qp).collect()
+        let last = self.lower_failed.unwrap_or(self.answer);
+        self.levels[..=last].iter().map(|l| &l.qp).collect()
     }
 
     /// The levels solved at the last tick (see [`Controller::level_qps`]).
@@ -848,6 +855,7 @@ impl Controller {
         let n_levels = self.levels.len();
         self.answer = n_levels - 1;
         self.reached = 0;
+        self.lower_failed = None;
         for k in 0..n_levels {
             // Level 0's assembly starts where the shared assembly ended (one clock read
             // fewer per tick).
@@ -902,6 +910,7 @@ impl Controller {
                     s.lower_level_failure = Some((k, std::mem::take(&mut s.detail), infeasible));
                     s.status = SolveStatus::Solved;
                     self.answer = k - 1;
+                    self.lower_failed = Some(k);
                 }
                 break;
             }
@@ -1084,6 +1093,7 @@ impl Controller {
     fn refused(&mut self, why: String) -> TickOutcome {
         self.task_active.fill(0);
         self.reached = 0;
+        self.lower_failed = None;
         TickOutcome {
             status: SolveStatus::Failed(why.clone()),
             detail: format!("tick refused: {why}"),

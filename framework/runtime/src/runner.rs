@@ -601,7 +601,8 @@ impl Optimizer {
             }
         }
         if self.dump_ticks.is_some_and(|(a, b)| tick >= a && tick < b) {
-            let levels = self.controller.levels();
+            // The answer is the last level solved's (not the level below it that failed).
+            let answer = self.controller.levels_solved();
             let solved = outcome.status == SolveStatus::Solved;
             for (level, qp) in self.controller.level_qps().into_iter().enumerate() {
                 self.dumps.push(QpDump {
@@ -611,7 +612,7 @@ impl Optimizer {
                     status: STATUS_NAMES[rec.status as usize],
                     s: self.plan.clone(),
                     qp: qp.clone(),
-                    x: (level + 1 == levels && solved).then(|| self.sdot.iter().copied().collect()),
+                    x: (level + 1 == answer && solved).then(|| self.sdot.iter().copied().collect()),
                     solve_us: outcome.solve_us,
                 });
             }
