@@ -552,10 +552,10 @@ pub fn run_one(seed: u64, tally: &mut Tally) {
             detail,
             lower,
         } = solve(&hy, which, LowerLevelFailure::KeepAbove);
-        if which == Which::Dense
-            && std::env::var("FULCRUM_HIERARCHY_SEED").ok() == Some(seed.to_string())
-        {
+        if std::env::var("FULCRUM_HIERARCHY_SEED").ok() == Some(seed.to_string()) {
+            println!("--- {which:?}: {status:?} {detail} (lower level failed: {lower:?})");
             print_hierarchy(&hy, &sdot, &reference);
+            print_level_qps(&hy, which);
         }
         let (cmp, bounds) = match which {
             Which::Dense => (&mut tally.dense, (BOUND, TASK_VALUES)),
@@ -674,6 +674,42 @@ fn print_hierarchy(hy: &Hierarchy, sdot: &DVector<f64>, reference: &Option<Vec<D
             let fc = 0.5 * (&a * sdot - &b).norm_squared();
             let fr = 0.5 * (v - &b).norm_squared();
             println!("level {k}: objective controller {fc:.17e} reference {fr:.17e}");
+        }
+    }
+}
+
+/// Each level's QP as the controller with `which` assembled it, solved again by a fresh
+/// dense solver and a fresh clarabel, each answer certified: which solver errs on which
+/// level (`FULCRUM_HIERARCHY_SEED`).
+fn print_level_qps(hy: &Hierarchy, which: Which) {
+    use fulcrum_core::Solver;
+    let mut ctl = controller(hy, which, LowerLevelFailure::KeepAbove);
+    let q = vec![0.0; hy.n];
+    ctl.start(&q).expect("start");
+    let mut sdot = DVector::zeros(hy.n);
+    let _ = ctl.tick(&q, 0.0, 0, &mut sdot);
+    let tol = crate::kkt::Tolerances::default();
+    for (k, qp) in ctl.level_qps().into_iter().enumerate() {
+        for (name, mut solver) in [
+            (
+                "dense",
+                Box::new(DenseSolver::new(qp, DenseForm::Hessian)) as Box<dyn Solver>,
+            ),
+            ("clarabel", Box::new(ClarabelSolver::new())),
+        ] {
+            let mut x = DVector::zeros(hy.n);
+            let info = solver.solve(qp, &mut x);
+            let c = crate::kkt::certify(qp, &x, &tol);
+            println!(
+                "  level {k} ({} held pairs) {name}: {:?} {} x {:?}: primal {:.2e} stationarity {:.2e} objective {:.12e}",
+                qp.held_pairs,
+                info.status,
+                info.detail,
+                x.as_slice(),
+                c.primal,
+                c.stationarity,
+                c.objective
+            );
         }
     }
 }
