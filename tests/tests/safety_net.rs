@@ -268,7 +268,10 @@ fn check_lists_tasks_levels_and_the_fallback() {
             "{task} at level {level} not listed:\n{out}"
         );
     }
-    assert!(out.contains("3 priority level(s)"), "{out}");
+    assert!(
+        out.contains("3 priority level(s) (a failed lower level sends the level above's answer)"),
+        "{out}"
+    );
     assert!(
         out.contains("solver clarabel / clarabel / clarabel"),
         "{out}"

@@ -602,11 +602,18 @@ fn print_optimizer(b: &fulcrum_host::assemble::Built) {
     let solvers = b.controller.solver_names();
     let fallbacks = b.controller.fallback_names();
     outln!(
-        "optimizer: dt {} s, duration {} s ({} ticks), {} priority level(s), {} rows per tick, solver {}, fallback {}, solve budget {}",
+        "optimizer: dt {} s, duration {} s ({} ticks), {} priority level(s){}, {} rows per tick, solver {}, fallback {}, solve budget {}",
         o.dt,
         o.duration,
         (o.duration / o.dt).round(),
         b.controller.levels(),
+        match (b.controller.levels() > 1, o.lower_level_failure) {
+            (false, _) => "",
+            (true, fulcrum_core::LowerLevelFailure::KeepAbove) => {
+                " (a failed lower level sends the level above's answer)"
+            }
+            (true, fulcrum_core::LowerLevelFailure::Hold) => " (a failed lower level holds)",
+        },
         b.controller.rows_per_tick(),
         solvers.join(" / "),
         if fallbacks.is_empty() {
