@@ -156,6 +156,68 @@ fn no_file_names_a_path_of_the_maintainers_machine() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// Every row of docs/reliability.md is held by a test that exists: its last cell names at
+/// least one test function of the repository, and every name there that reads as a test
+/// function (three underscores or more; `name…` for a prefix) is one (`fn` in Rust, `def`
+/// in Python). A renamed or deleted test leaves its promise unheld, and this says which.
+#[test]
+fn every_reliability_row_names_tests_that_exist() {
+    let root = repo_root();
+    let doc = std::fs::read_to_string(root.join("docs/reliability.md")).unwrap();
+    let mut texts = Vec::new();
+    repository_texts(&root, &root, &mut texts);
+    let code: String = texts
+        .iter()
+        .filter(|(f, _)| f.ends_with(".rs") || f.ends_with(".py"))
+        .map(|(_, t)| t.as_str())
+        .collect();
+    let defined = |name: &str| {
+        let prefix = name.strip_suffix('…');
+        let base = prefix.unwrap_or(name);
+        ["fn ", "def "].iter().any(|kw| {
+            code.match_indices(&format!("{kw}{base}")).any(|(i, m)| {
+                let next = code[i + m.len()..].chars().next();
+                prefix.is_some() || !next.is_some_and(|c| c.is_alphanumeric() || c == '_')
+            })
+        })
+    };
+    let mut rows = 0;
+    let mut bad = Vec::new();
+    for line in doc.lines().filter(|l| {
+        l.starts_with("| ") && l[2..].chars().next().is_some_and(|c| c.is_ascii_digit())
+    }) {
+        rows += 1;
+        let row = line.split('|').nth(1).unwrap_or("").trim().to_string();
+        let held = line
+            .trim_end()
+            .trim_end_matches('|')
+            .rsplit('|')
+            .next()
+            .unwrap_or("");
+        let names: Vec<&str> = held
+            .split('`')
+            .skip(1)
+            .step_by(2)
+            .filter(|n| {
+                n.matches('_').count() >= 3
+                    && n.chars().all(|c| {
+                        c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || c == '…'
+                    })
+            })
+            .collect();
+        if names.is_empty() {
+            bad.push(format!("row {row}: names no test"));
+        }
+        for n in names {
+            if !defined(n) {
+                bad.push(format!("row {row}: `{n}` is no test function"));
+            }
+        }
+    }
+    assert!(rows >= 36, "only {rows} rows read");
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
 #[test]
 fn the_architecture_names_every_workspace_crate() {
     let root = repo_root();

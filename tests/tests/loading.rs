@@ -107,6 +107,31 @@ fn a_panic_through_a_scene_is_located_in_the_scene() {
     );
 }
 
+/// A library in use is never unloaded, and one no longer in use neither: an instance keeps
+/// working after its registry and every handle to its library are gone, and the library is
+/// still mapped after the instance is gone too (`/proc/self/maps`). Unloading a Rust cdylib
+/// with live thread-locals or statics crashes later, somewhere else (loader.rs).
+#[test]
+fn a_library_is_never_unloaded_while_in_use_or_after() {
+    let path = fixture("panicky").canonicalize().unwrap();
+    let mut robot = {
+        let mut reg = Registry::new();
+        let lib = reg.load(&path).unwrap();
+        PluginRobot::new(&lib, &[ParamValue::Text("never".into())]).unwrap()
+        // `lib` and `reg` dropped here.
+    };
+    let mut out = RobotEval::new(1, 0);
+    robot.evaluate(&[0.25], &mut out).unwrap();
+    assert_eq!(out.pose[12], 0.25, "the instance after its registry");
+    drop(robot);
+    let maps = std::fs::read_to_string("/proc/self/maps").unwrap();
+    assert!(
+        maps.contains(&path.display().to_string()),
+        "{} was unmapped",
+        path.display()
+    );
+}
+
 #[test]
 fn a_library_without_the_descriptor_is_not_a_plugin() {
     let path = fixture("no_symbol");
