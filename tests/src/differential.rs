@@ -503,6 +503,8 @@ pub struct Cell {
     pub dense_problems: usize,
     /// QPs neither solver could solve (infeasible, both say so or fail).
     pub unsolved: usize,
+    /// Total dense solve time, µs: warm along the scenario, and cold.
+    pub dense_micros: [f64; 2],
 }
 
 /// The figures of a run.
@@ -556,6 +558,8 @@ impl Summary {
     pub fn record(&mut self, r: &QpResult) -> Vec<Finding> {
         let cell = self.cells.entry((r.scene, r.case)).or_default();
         cell.qps += 1;
+        cell.dense_micros[0] += r.warm.micros;
+        cell.dense_micros[1] += r.cold.micros;
         self.qps += 1;
         if !r.unique {
             self.not_unique += 1;
@@ -660,20 +664,32 @@ impl Summary {
         );
         let _ = writeln!(
             s,
-            "{:<22} {:<13} {:>9} {:>7} {:>8} {:>9} {:>8}",
-            "scene", "case", "scenarios", "QPs", "disagree", "dense bad", "unsolved"
+            "{:<22} {:<13} {:>9} {:>7} {:>8} {:>9} {:>8} {:>15}",
+            "scene",
+            "case",
+            "scenarios",
+            "QPs",
+            "disagree",
+            "dense bad",
+            "unsolved",
+            "warm/cold µs"
         );
         for ((scene, case), c) in &self.cells {
             let _ = writeln!(
                 s,
-                "{:<22} {:<13} {:>9} {:>7} {:>8} {:>9} {:>8}",
+                "{:<22} {:<13} {:>9} {:>7} {:>8} {:>9} {:>8} {:>15}",
                 scene,
                 case.name(),
                 c.scenarios,
                 c.qps,
                 c.disagreements,
                 c.dense_problems,
-                c.unsolved
+                c.unsolved,
+                format!(
+                    "{:.1}/{:.1}",
+                    c.dense_micros[0] / c.qps.max(1) as f64,
+                    c.dense_micros[1] / c.qps.max(1) as f64
+                )
             );
         }
         let _ = writeln!(
