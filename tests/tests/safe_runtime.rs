@@ -266,11 +266,23 @@ fn a_silent_bus_faults_after_its_time_out_in_seconds_and_the_run_stops_at_once()
         .unwrap_or_else(|| panic!("no silence figure in `{msg}`"));
     // At the time-out, within one slow cycle: the 5 ms read time-out and the 1 ms period
     // (53.8 ms on a quiet machine), plus what this machine's measured jitter adds to a
-    // cycle; the old cycle count would have said 20 ms and faulted after ~200 ms.
-    let slack = 20.0 + 2.0 * jitter().max.as_secs_f64() * 1e3;
+    // cycle, plus how far this run's servo loop was behind its schedule at worst (its own
+    // figure, `loops` of the summary: a host that stalls the servo thread 25 ms while the
+    // bus is silent delays the check by as much; CI found 77.5 ms with the servo 35 ms
+    // behind). The old cycle count would have said 20 ms and faulted after ~200 ms with
+    // the loop on time.
+    let behind_ms = s["loops"]
+        .as_array()
+        .and_then(|l| l.iter().find(|l| l["loop"] == "servo"))
+        .and_then(|l| l["behind_max_us"].as_f64())
+        .expect("the servo loop's figures")
+        / 1e3;
+    let slack = 20.0 + 2.0 * jitter().max.as_secs_f64() * 1e3 + behind_ms;
+    eprintln!("faulted after {ms} ms of silence, the servo {behind_ms} ms behind at worst");
     assert!(
         (50.0..=55.0 + slack).contains(&ms),
-        "faulted after {ms} ms of silence (jitter {:?}): {msg}",
+        "faulted after {ms} ms of silence (jitter {:?}, the servo {behind_ms} ms behind at \
+         worst): {msg}",
         jitter()
     );
     assert!(msg.contains("over its 50.0 ms time-out"), "{msg}");
