@@ -71,6 +71,26 @@ pub enum LowerLevelFailure {
     Hold,
 }
 
+impl LowerLevelFailure {
+    /// Every choice, as a scene names it.
+    pub const NAMES: &'static [&'static str] = &["keep_above", "hold"];
+
+    /// The name a scene and the log give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LowerLevelFailure::KeepAbove => "keep_above",
+            LowerLevelFailure::Hold => "hold",
+        }
+    }
+
+    /// The choice a scene names, if it is one of [`LowerLevelFailure::NAMES`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [LowerLevelFailure::KeepAbove, LowerLevelFailure::Hold]
+            .into_iter()
+            .find(|c| c.name() == name)
+    }
+}
+
 impl Default for ControllerConfig {
     fn default() -> Self {
         ControllerConfig {

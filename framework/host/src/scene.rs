@@ -457,9 +457,6 @@ pub struct OptimizerSpec {
     pub lower_level_failure: fulcrum_core::LowerLevelFailure,
 }
 
-/// The values of `[optimizer] lower_level_failure`.
-pub const LOWER_LEVEL_FAILURE_NAMES: &[&str] = &["keep_above", "hold"];
-
 /// The default real-time solve budget as a fraction of the optimizer period: the rest of a
 /// tick (kinematics, assembly, the row check) takes microseconds, and a tenth of the period
 /// is left for the loop's own lateness.
@@ -1449,12 +1446,12 @@ fn parse_optimizer(src: &Source, v: &Value) -> Result<OptimizerSpec, SceneError>
     if let Some(choice) = one_of(src, &t, "solver", SOLVER_NAMES)? {
         o.solver = choice;
     }
-    if let Some((choice, _)) = one_of(src, &t, "lower_level_failure", LOWER_LEVEL_FAILURE_NAMES)? {
-        o.lower_level_failure = if choice == "hold" {
-            fulcrum_core::LowerLevelFailure::Hold
-        } else {
-            fulcrum_core::LowerLevelFailure::KeepAbove
-        };
+    let names = fulcrum_core::LowerLevelFailure::NAMES;
+    if let Some((choice, _)) = one_of(src, &t, "lower_level_failure", names)? {
+        // `one_of` refused any other name.
+        if let Some(c) = fulcrum_core::LowerLevelFailure::from_name(&choice) {
+            o.lower_level_failure = c;
+        }
     }
     Ok(o)
 }

@@ -205,10 +205,7 @@ pub fn setup_metadata(
         "rows_per_tick": c.rows_per_tick(),
         "priority_tolerance": cfg.priority_tolerance,
         "check_tolerance": cfg.check_tolerance,
-        "lower_level_failure": match cfg.lower_level_failure {
-            fulcrum_core::LowerLevelFailure::KeepAbove => "keep_above",
-            fulcrum_core::LowerLevelFailure::Hold => "hold",
-        },
+        "lower_level_failure": cfg.lower_level_failure.name(),
         "max_solve_time": finite_json(cfg.max_solve_time),
         "max_iterations": launch.optimizer.max_iterations,
         "qp_failures_to_fault": launch.config.max_qp_failures,
