@@ -303,22 +303,26 @@ fn least_norm(
     Some((x, z))
 }
 
-/// The reference's optimum of one level: min ½‖A x − b‖² s.t. E x = f, C x ≥ d, by
-/// active-set enumeration with a KKT certificate. `None`: no KKT point (infeasible).
-fn reference_level(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    e: &DMatrix<f64>,
-    f: &DVector<f64>,
-    c: &DMatrix<f64>,
-    d: &DVector<f64>,
-) -> Option<DVector<f64>> {
-    let n = a.ncols();
-    let m = c.nrows();
+/// One level as the reference solves it: min ½‖A x − b‖² s.t. E x = f (the levels above
+/// held), C x ≥ d (every hard row).
+struct Level<'a> {
+    a: &'a DMatrix<f64>,
+    b: &'a DVector<f64>,
+    e: &'a DMatrix<f64>,
+    f: &'a DVector<f64>,
+    c: &'a DMatrix<f64>,
+    d: &'a DVector<f64>,
+}
+
+/// The reference's optimum of one level by active-set enumeration with a KKT certificate.
+/// `None`: no KKT point (infeasible).
+fn reference_level(level: &Level) -> Option<DVector<f64>> {
+    let n = level.a.ncols();
+    let m = level.c.nrows();
     for size in 0..=n.min(m) {
         let mut subset: Vec<usize> = (0..size).collect();
         loop {
-            if let Some(x) = try_active(a, b, e, f, c, d, &subset) {
+            if let Some(x) = try_active(level, &subset) {
                 return Some(x);
             }
             if !next_subset(&mut subset, m) {
@@ -345,15 +349,8 @@ fn next_subset(s: &mut [usize], m: usize) -> bool {
 
 /// The optimum with the rows of `active` as equalities, if it is feasible and its
 /// multipliers certify it.
-fn try_active(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    e: &DMatrix<f64>,
-    f: &DVector<f64>,
-    c: &DMatrix<f64>,
-    d: &DVector<f64>,
-    active: &[usize],
-) -> Option<DVector<f64>> {
+fn try_active(level: &Level, active: &[usize]) -> Option<DVector<f64>> {
+    let Level { a, b, e, f, c, d } = *level;
     let n = a.ncols();
     let k = e.nrows() + active.len();
     let mut eq = DMatrix::zeros(k, n);
@@ -416,7 +413,15 @@ fn reference(hy: &Hierarchy) -> Option<Vec<DVector<f64>>> {
     let mut values = Vec::new();
     for k in 0..hy.levels {
         let (a, b) = level_rows(hy, k);
-        let x = reference_level(&a, &b, &e, &f, &c, &d)?;
+        let level = Level {
+            a: &a,
+            b: &b,
+            e: &e,
+            f: &f,
+            c: &c,
+            d: &d,
+        };
+        let x = reference_level(&level)?;
         values.push(&a * &x);
         let r0 = stacked.nrows();
         stacked = stacked.resize_vertically(r0 + a.nrows(), 0.0);
