@@ -36,7 +36,9 @@ const USAGE: &str =
   --out DIR      where QPs with findings are saved (default tests/corpus/differential)
   --no-save      save nothing
   --replay I     print scenario I of the seed in full and stop
-  --hierarchies N  random hierarchies against the lexicographic reference (default 10000)";
+  --hierarchies N  random hierarchies against the lexicographic reference (default 10000)
+  --first-hierarchy F  the hierarchies' first seed (default 1; with FULCRUM_HIERARCHY_SEED=F
+                 and --hierarchies 1, one hierarchy printed in full)";
 
 struct Args {
     instances: usize,
@@ -46,6 +48,7 @@ struct Args {
     save: bool,
     replay: Option<u64>,
     hierarchies: u64,
+    first_hierarchy: u64,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -57,6 +60,7 @@ fn parse_args() -> Result<Args, String> {
         save: true,
         replay: None,
         hierarchies: 10_000,
+        first_hierarchy: 1,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -74,6 +78,7 @@ fn parse_args() -> Result<Args, String> {
             "--no-save" => a.save = false,
             "--replay" => a.replay = Some(num(val()?)?),
             "--hierarchies" => a.hierarchies = num(val()?)?,
+            "--first-hierarchy" => a.first_hierarchy = num(val()?)?,
             "--help" | "-h" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -151,7 +156,7 @@ fn main() {
         }
     };
     if args.instances == 0 && args.replay.is_none() {
-        hierarchies(args.hierarchies);
+        hierarchies(args.first_hierarchy, args.hierarchies);
         return;
     }
     let mut generator = match Generator::new(&build_dir()) {
@@ -226,17 +231,19 @@ fn main() {
             println!("  {}", p.display());
         }
     }
-    hierarchies(args.hierarchies);
+    hierarchies(args.first_hierarchy, args.hierarchies);
 }
 
-/// The hierarchy family: `count` random hierarchies against the lexicographic reference.
-fn hierarchies(count: u64) {
+/// The hierarchy family: `count` random hierarchies, seeds from `first`, against the
+/// lexicographic reference.
+fn hierarchies(first: u64, count: u64) {
     if count == 0 {
         return;
     }
     let t0 = Instant::now();
-    let tally = fulcrum_tests::hierarchy::run(1..=count);
-    println!("hierarchy family (seeds 1..={count}):");
+    let last = first + count - 1;
+    let tally = fulcrum_tests::hierarchy::run(first..=last);
+    println!("hierarchy family (seeds {first}..={last}):");
     print!("{}", tally.report());
     println!("time: {:.1} s", t0.elapsed().as_secs_f64());
 }

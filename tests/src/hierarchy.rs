@@ -36,8 +36,9 @@ use nalgebra::{DMatrix, DVector, IsometryMatrix3};
 /// held below [`BOUND`].
 pub const AGREEMENT: f64 = 1e-9;
 
-/// What the dense solver's optimal value of every level must meet (eight times the worst
-/// measured over 10,000 hierarchies, 1.25·10⁻⁹).
+/// What the dense solver's optimal value of every level must meet everywhere the family
+/// runs (tests/tests/hierarchy.rs asserts [`AGREEMENT`] besides; 10,000 hierarchies
+/// measured 5.9·10⁻¹⁰ at worst).
 pub const BOUND: f64 = 1e-8;
 
 /// Agreement asked of the dense solver on every level's task values `A_k x`, relative to

@@ -8,7 +8,10 @@
 //! docs/dense-qp.md are of 10,000 in release, as `--hierarchies 10000` of the differential
 //! bench prints them).
 
+use fulcrum_core::dense::{DenseForm, DenseSolver};
+use fulcrum_core::{Qp, SolveStatus, Solver};
 use fulcrum_tests::hierarchy;
+use nalgebra::{DMatrix, DVector};
 
 #[test]
 fn random_hierarchies_match_the_lexicographic_reference() {
@@ -27,6 +30,14 @@ fn random_hierarchies_match_the_lexicographic_reference() {
         tally.dense.disagreements.is_empty(),
         "dense: {} disagreements",
         tally.dense.disagreements.len()
+    );
+    // The target: every level's optimal value within 10⁻⁹ of scale (seed 787 is
+    // 1.25·10⁻⁹ off without the refinement of ill-conditioned held levels).
+    assert!(
+        tally.dense.beyond_target.is_empty(),
+        "dense: levels beyond {:e}: {:?}",
+        hierarchy::AGREEMENT,
+        tally.dense.beyond_target
     );
     assert_eq!(
         tally.dense.lower_level_failures, 0,
@@ -60,4 +71,55 @@ fn random_hierarchies_match_the_lexicographic_reference() {
         c.off,
         tally.hierarchies
     );
+}
+
+/// Level 0 of the family's seed 787: a square, full-rank objective with cond(A) = 6.8·10³,
+/// met exactly (Ax = b) at ‖x‖ ≈ 4·10³. In Hessian form P = fl(AᵀA) moves the answer by
+/// cond(A)²·ε; a level the levels below hold (`set_held_below`) is refined once from the
+/// least-squares rows and lands at cond(A)·ε. Against the LU solution of Ax = b (partial
+/// pivoting, a second method).
+#[test]
+fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(4, 4, &[
+        0.375, -0.875, -0.75, 1.25,
+        1.25, 1.625, 0.125, 0.25,
+        0.625, 0.75, 0.5, -1.75,
+        0.375, -0.25, 0.0, -0.875,
+    ]);
+    let b = DVector::from_vec(vec![0.75, -0.25, 1.0, -1.375]);
+    let exact = a.clone().lu().solve(&b).expect("A is invertible");
+    let mut qp = Qp::zeros(4, 0, 4, Vec::new());
+    qp.lb.fill(f64::NEG_INFINITY);
+    qp.ub.fill(f64::INFINITY);
+    qp.ls = Some((a, b));
+    qp.update_from_ls();
+    let error = |held_below: bool| {
+        let mut solver = DenseSolver::new(&qp, DenseForm::Hessian);
+        solver.set_held_below(held_below);
+        let mut x = DVector::zeros(4);
+        let info = solver.solve(&qp, &mut x);
+        assert_eq!(info.status, SolveStatus::Solved, "{}", info.detail);
+        (&x - &exact).amax() / exact.amax()
+    };
+    let (plain, refined) = (error(false), error(true));
+    println!("relative error of x: Hessian form {plain:.2e}, refined {refined:.2e}");
+    assert!(refined <= 1e-12, "refined: {refined:e}");
+    // The effect the refinement is for is there to see without it.
+    assert!(plain > 1e-11, "unrefined: {plain:e}");
+}
+
+/// Seeds the default 2,000 do not reach whose findings were mended: 74385 (found at 10⁵: a
+/// level's task parallel to the level above's left a reduced Hessian of 10⁻³⁴, taken as
+/// positive definite, and an answer of 10¹⁷; `zero_if_fixed` in framework/core/src/dense.rs).
+#[test]
+fn hierarchies_found_beyond_the_default_count_stay_mended() {
+    for seed in [74385] {
+        let tally = hierarchy::run(seed..=seed);
+        assert!(
+            tally.dense.disagreements.is_empty() && tally.dense.beyond_target.is_empty(),
+            "seed {seed}: {}",
+            tally.report()
+        );
+    }
 }

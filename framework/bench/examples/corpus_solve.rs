@@ -1,6 +1,7 @@
 //! Solves a corpus file warm along its sequence, `PASSES` times, with the raw
 //! `fulcrum_dense_qp` solver (P,q + lb/ub) or the `DenseSolver` of the framework, for
-//! profilers:
+//! profilers (`stats` instead of `raw`: the raw solver, each solve's iterations, working
+//! set size and warm start printed):
 //!
 //! ```sh
 //! valgrind --tool=callgrind target/release/examples/corpus_solve slu 100 raw
@@ -45,7 +46,17 @@ fn main() {
     for _ in 0..passes {
         for (p, q, g, h, lb, ub) in &rows {
             let prob = Problem::new(n, m, p, q, g, h).with_bounds(lb, ub);
-            s.solve(&prob, &mut x).expect("solve");
+            let info = s.solve(&prob, &mut x).expect("solve");
+            if mode == "stats" {
+                println!(
+                    "it {} act {} warm {} fb {} scans {}",
+                    info.iterations,
+                    info.active_set_size,
+                    info.warm,
+                    info.cold_fallback,
+                    info.full_scans
+                );
+            }
         }
     }
     println!("{x:?}");

@@ -410,6 +410,11 @@ impl Controller {
             });
             held += r;
         }
+        // Every level but the last is held by the levels below it.
+        let last = levels.len().saturating_sub(1);
+        for level in &mut levels[..last] {
+            level.solver.set_held_below(true);
+        }
         let tick = TickData::new(&chain, config.dt);
         let task_tool = vec![Some(0); tasks.len()];
         Ok(Controller {
@@ -438,9 +443,11 @@ impl Controller {
     /// refuses). `make` is called once per level with its QP, as the primary's factory is;
     /// `None` leaves that level without one.
     pub fn set_fallback(&mut self, mut make: impl FnMut(&Qp) -> Option<Box<dyn Solver>>) {
-        for level in &mut self.levels {
+        let last = self.levels.len().saturating_sub(1);
+        for (k, level) in self.levels.iter_mut().enumerate() {
             level.fallback = make(&level.qp).map(|mut s| {
                 s.set_time_limit(self.config.max_solve_time);
+                s.set_held_below(k < last);
                 s
             });
         }

@@ -58,6 +58,14 @@ pub struct DenseSolver {
     polish: Polish,
     /// The last solve's answer is the level's only optimum (see [`Solver::answer_is_unique`]).
     unique: bool,
+    /// Levels below hold this level's optimum ([`Solver::set_held_below`]): an
+    /// ill-conditioned level is refined ([`REFINE_PIVOT`]).
+    held_below: bool,
+    /// The refinement's buffers: the least-squares residual (r), the correction (n), the
+    /// general rows' right-hand sides before the shift (m).
+    ls_res: Vec<f64>,
+    delta: Vec<f64>,
+    h0: Vec<f64>,
 }
 
 /// What a level with held rows ([`Qp::held_pairs`]) needs besides the full problem: the
@@ -144,6 +152,10 @@ impl DenseSolver {
             held: (pairs > 0).then(|| Held::new(n, m, r, pairs)),
             polish: Polish::new(n, r),
             unique: false,
+            held_below: false,
+            ls_res: vec![0.0; r],
+            delta: vec![0.0; n],
+            h0: vec![0.0; m],
             form,
             n,
             p: vec![0.0; n * n],
@@ -310,6 +322,10 @@ impl Solver for DenseSolver {
         }
     }
 
+    fn set_held_below(&mut self, held: bool) {
+        self.held_below = held;
+    }
+
     fn answer_is_unique(&mut self, qp: &Qp) -> bool {
         // Not regularized, and no pivot of the objective's factor below UNIQUE of its
         // diagonal in the free directions: its optimum is a single point.
@@ -410,6 +426,20 @@ fn disable_if_fixed(g_z: &mut [f64], h: &mut f64, full: f64) {
     }
 }
 
+/// A least-squares row in the free directions `a_z = A_k Z` within [`DEPENDENT`] of zero
+/// (relative to the full row's norm `full`) is a task value the held rows fix: it is made
+/// exactly zero. Left as the rounding of an exact zero (10⁻¹⁷ where a level's task is
+/// parallel to one above it), it gave a reduced Hessian of 10⁻³⁴ that a Cholesky factor
+/// takes as positive definite (its pivot test is relative to its own diagonal) and a
+/// linear term of 10⁻¹⁷: an answer of 10¹⁷ along a direction the level does not weigh
+/// (the random hierarchies' seed 74385, found at 10⁵). Zeroed, the level is singular in
+/// that direction and is regularized like any other such level.
+fn zero_if_fixed(a_z: &mut [f64], full: f64) {
+    if dot(a_z, a_z).sqrt() <= DEPENDENT * full {
+        a_z.fill(0.0);
+    }
+}
+
 /// `rows` (`k × k`, row-major) ← √λ I.
 fn regularization_rows(rows: &mut [f64], k: usize) {
     rows.fill(0.0);
@@ -442,6 +472,12 @@ fn settled(y: &[f64], prev: &[f64]) -> bool {
 /// 1.5·10⁻¹³.
 pub const UNIQUE: f64 = 1e-10;
 
+/// A level that the levels below hold ([`Solver::set_held_below`]) is refined once
+/// ([`DenseSolver::refine_objective`]) when its scaled factor's least pivot is below this
+/// (cond(P) above 10⁶, where the normal equations' cond(P)·ε passes 10⁻¹⁰) and not
+/// below [`UNIQUE`].
+pub const REFINE_PIVOT: f64 = 1e-6;
+
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
 /// diagonal.
 pub const REGULARIZATION: f64 = 1e-10;
@@ -471,10 +507,76 @@ impl DenseSolver {
         if numerically_singular(&result) {
             return self.regularized_full(qp, x);
         }
+        let mut result = result;
+        if self.held_below && result.is_ok() {
+            self.refine_objective(qp, x, &mut result);
+        }
         Attempt::Solved {
             result,
             regularized: false,
         }
+    }
+
+    /// One step of iterative refinement of a full-rank level in Hessian form whose factor
+    /// is ill-conditioned (its least pivot between [`UNIQUE`] and [`REFINE_PIVOT`] of its
+    /// unit diagonal): P =
+    /// fl(AᵀA) carries a relative error of ε, which moves the answer by cond(A)²·ε (the
+    /// random hierarchies' seed 787: cond(A) = 6.8·10³, the levels below 1.25·10⁻⁹ off).
+    /// The step solves for a correction δ with the same factor — the gradient taken from
+    /// the least-squares rows themselves, Aᵀ(Ax − b), the constraints shifted to the
+    /// answer (`Gδ ≥ h − Gy`, `lb − y ≤ δ ≤ ub − y`) — so that P's error scales δ, not
+    /// the answer: cond(A)²·ε becomes (cond(A)²·ε)² plus the residual's own rounding,
+    /// cond(A)·ε. Kept only if the corrected problem solves; the answer stands otherwise.
+    fn refine_objective(
+        &mut self,
+        qp: &Qp,
+        x: &mut DVector<f64>,
+        result: &mut Result<fulcrum_dense_qp::SolveInfo, QpError>,
+    ) {
+        let Some((a, b)) = &qp.ls else { return };
+        // Below UNIQUE the level may be singular (rows repeated): its error then lies
+        // along directions the task values do not see, and a correction along them
+        // would be amplified by 1/pivot, so only the range between is refined.
+        let least = self.solver.pivots().fold(f64::INFINITY, f64::min);
+        if self.form != DenseForm::Hessian || !(UNIQUE..REFINE_PIVOT).contains(&least) {
+            return;
+        }
+        let (n, m, r) = (self.n, qp.m(), a.nrows());
+        // The residual and the gradient in the original units, then scaled: ∇_y = D Aᵀe.
+        let (a, x_now) = (a.as_slice(), x.as_slice());
+        for (i, e) in self.ls_res[..r].iter_mut().enumerate() {
+            *e = (0..n).map(|j| a[j * r + i] * x_now[j]).sum::<f64>() - b[i];
+        }
+        for j in 0..n {
+            let col = &a[j * r..(j + 1) * r];
+            self.q0[j] = self.q[j];
+            self.q[j] = self.d[j] * dot(col, &self.ls_res[..r]);
+            self.lb[j] -= self.y[j];
+            self.ub[j] -= self.y[j];
+        }
+        self.h0[..m].copy_from_slice(&self.h[..m]);
+        for (i, h) in self.h[..m].iter_mut().enumerate() {
+            *h -= dot(&self.g[i * n..(i + 1) * n], &self.y[..n]);
+        }
+        let prob =
+            Problem::new(n, m, &self.p, &self.q, &self.g, &self.h).with_bounds(&self.lb, &self.ub);
+        if let Ok(info) = self.solver.solve(&prob, &mut self.delta) {
+            for j in 0..n {
+                self.y[j] += self.delta[j];
+                x[j] = self.d[j] * self.y[j];
+            }
+            if let Ok(first) = result {
+                first.iterations += info.iterations;
+                first.stationarity = info.stationarity;
+            }
+        }
+        // The level's own problem again, for whoever reads it after the solve.
+        for j in 0..n {
+            self.q[j] = self.q0[j];
+            self.lb[j] = qp.lb[j] / self.d[j];
+            self.ub[j] = qp.ub[j] / self.d[j];
+        }
+        self.h[..m].copy_from_slice(&self.h0[..m]);
     }
 
     /// A singular level without held rows, regularized: in least-squares form
@@ -702,6 +804,10 @@ impl DenseSolver {
             for c in 0..free {
                 self.reg_a[k * free + c] = dot(ak, held.space.direction(c));
             }
+            zero_if_fixed(
+                &mut self.reg_a[k * free..(k + 1) * free],
+                dot(ak, ak).sqrt(),
+            );
             self.reg_b[k] = b[k] - dot(ak, held.space.point());
         }
         regularization_rows(&mut self.reg_a[r * free..(r + free) * free], free);
@@ -889,6 +995,7 @@ impl DenseSolver {
                     for c in 0..free {
                         az[k * free + c] = dot(ak, space.direction(c));
                     }
+                    zero_if_fixed(&mut az[k * free..(k + 1) * free], dot(ak, ak).sqrt());
                     pyq[k] = dot(ak, y_p) - b_ls[k];
                 }
                 for i in 0..free {
@@ -961,6 +1068,7 @@ impl DenseSolver {
                 for c in 0..free {
                     a[k * free + c] = dot(ak, space.direction(c));
                 }
+                zero_if_fixed(&mut a[k * free..(k + 1) * free], dot(ak, ak).sqrt());
                 b[k] = self.b[k] - dot(ak, y_p);
             }
         }

@@ -152,6 +152,10 @@ pub trait Solver: Send {
     /// Caps the solver's iterations per solve (working-set changes for an active-set
     /// method, interior-point steps for clarabel); past it the solve fails.
     fn set_iteration_limit(&mut self, _iterations: usize) {}
+    /// Tells the solver that levels below hold this level's optimum (its task values become
+    /// their held rows, so its rounding becomes theirs): a solver that can buy accuracy
+    /// at some cost spends it then. Off by default.
+    fn set_held_below(&mut self, _held: bool) {}
     /// Whether the last solve's answer is its level's only optimum: the objective is
     /// strictly convex on what the held rows of the levels above leave free, so a level
     /// below has nothing left to choose and the controller does not solve it. `false`
