@@ -24,6 +24,7 @@ use std::fmt::Write;
 
 use fulcrum_clarabel::ClarabelSolver;
 use fulcrum_core::dense::{DenseForm, DenseSolver};
+use fulcrum_core::svd::Svd;
 use fulcrum_core::{
     Chain, Controller, ControllerConfig, Coord, Link, LowerLevelFailure, ModelError, Motion,
     RobotEval, RobotModel, SolveStatus, TaskModel, TaskRows, TaskShape, TaskSlot, TickData,
@@ -279,10 +280,10 @@ fn least_norm(
     if m.nrows() == 0 {
         return Some((DVector::zeros(n), DMatrix::identity(n, n)));
     }
-    let svd = m.clone().svd(true, true);
+    let svd = Svd::new(m);
     let smax = svd.singular_values.max();
     let tol = 1e-11 * smax.max(1e-300) * n as f64;
-    let x = svd.solve(v, tol).ok()?;
+    let x = svd.solve(v, tol);
     let resid = (m * &x - v).amax();
     let scale = v.amax().max(1.0) + m.abs().max() * x.amax();
     if resid > 1e-10 * scale {
@@ -290,8 +291,8 @@ fn least_norm(
     }
     // Null space: the right singular vectors of (numerically) zero singular values, and
     // every direction beyond the rows when M has fewer rows than n.
-    let full = m.clone().resize(n.max(m.nrows()), n, 0.0).svd(false, true);
-    let vt = full.v_t.expect("v_t");
+    let full = Svd::new(&m.clone().resize(n.max(m.nrows()), n, 0.0));
+    let vt = full.v_t;
     let basis: Vec<DVector<f64>> = (0..n)
         .filter(|&i| full.singular_values[i] <= tol)
         .map(|i| vt.row(i).transpose())
@@ -370,7 +371,7 @@ fn try_active(level: &Level, active: &[usize]) -> Option<DVector<f64>> {
     } else {
         let az = a * &z;
         let r = b - a * &x0;
-        let w = az.svd(true, true).solve(&r, 1e-11).ok()?;
+        let w = Svd::new(&az).solve(&r, 1e-11);
         x0 + &z * w
     };
     // Feasible, every row.
@@ -429,11 +430,8 @@ fn reference(hy: &Hierarchy) -> Option<Vec<DVector<f64>>> {
         for i in 0..a.nrows() {
             stacked.set_row(r0 + i, &a.row(i));
         }
-        let svd = stacked
-            .clone()
-            .resize(stacked.nrows().max(n), n, 0.0)
-            .svd(false, true);
-        let vt = svd.v_t.expect("v_t");
+        let svd = Svd::new(&stacked.clone().resize(stacked.nrows().max(n), n, 0.0));
+        let vt = svd.v_t;
         let smax = svd.singular_values.max();
         let keep: Vec<usize> = (0..n)
             .filter(|&i| svd.singular_values[i] > 1e-10 * smax)
@@ -546,7 +544,7 @@ pub fn run_one(seed: u64, tally: &mut Tally) {
             tally.rank_deficient_levels += (0..hy.levels)
                 .filter(|&k| {
                     let (a, _) = level_rows(&hy, k);
-                    a.rank(1e-12 * a.abs().max().max(1e-300)) < hy.n
+                    Svd::new(&a).rank(1e-12 * a.abs().max().max(1e-300)) < hy.n
                 })
                 .count();
         }

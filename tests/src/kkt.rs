@@ -37,6 +37,7 @@
 //! `f(z) − f(x) ≥ −Σ uᵢ sᵢ − ‖r‖·‖z − x‖`, with the slacks sᵢ of the active constraints
 //! below the activity tolerance; it does not bound ‖x − x*‖, which cond(P) may amplify.
 
+use fulcrum_core::svd::Svd;
 use fulcrum_core::Qp;
 use nalgebra::{DMatrix, DVector};
 
@@ -327,9 +328,9 @@ fn multipliers(
         .filter(|&c| !is_pair_first(&active[c].0) && !is_pair_second(&active[c].0))
         .collect();
     let f = DMatrix::from_fn(a.nrows(), free.len(), |r, c| a[(r, free[c])]);
-    let svd = f.svd(true, true);
+    let svd = Svd::new(&f);
     let cut = 1e-12 * svd.singular_values.max();
-    let u_full = svd.u.as_ref().expect("U was asked for");
+    let u_full = &svd.u;
     let rank = svd.singular_values.iter().filter(|&&s| s > cut).count();
     let basis = u_full.columns(0, rank).into_owned();
     let project = |v: &DVector<f64>| v - &basis * (basis.tr_mul(v));
@@ -341,9 +342,7 @@ fn multipliers(
     }
     let vn = nnls(&an_proj, &project(b));
     let rest = b - &an * &vn;
-    let mu = svd
-        .solve(&rest, cut)
-        .unwrap_or_else(|_| DVector::zeros(free.len()));
+    let mu = svd.solve(&rest, cut);
     let mut v = DVector::zeros(active.len());
     for (k, &c) in signed.iter().enumerate() {
         v[c] = vn[k];
@@ -433,12 +432,11 @@ fn passive_ls(a: &DMatrix<f64>, b: &DVector<f64>, passive: &[bool]) -> DVector<f
         return z;
     }
     let sub = DMatrix::from_fn(a.nrows(), cols.len(), |r, c| a[(r, cols[c])]);
-    let svd = sub.svd(true, true);
+    let svd = Svd::new(&sub);
     let cut = 1e-12 * svd.singular_values.max();
-    if let Ok(sol) = svd.solve(b, cut) {
-        for (c, &i) in cols.iter().enumerate() {
-            z[i] = sol[c];
-        }
+    let sol = svd.solve(b, cut);
+    for (c, &i) in cols.iter().enumerate() {
+        z[i] = sol[c];
     }
     z
 }

@@ -14,6 +14,7 @@
 
 use std::path::{Path, PathBuf};
 
+use fulcrum_core::svd::Svd;
 use fulcrum_core::{Controller, Qp, SolveStatus};
 use fulcrum_host::assemble::Built;
 use fulcrum_host::{Registry, Scene};
@@ -785,11 +786,9 @@ fn point_motion(
         }
         r0 += tr.b.len();
     }
-    let svd = a.svd(true, true);
+    let svd = Svd::new(&a);
     let tol = 1e-12 * svd.singular_values.max();
-    let Ok(x) = svd.solve(&b, tol) else {
-        return (p, Vector3::zeros());
-    };
+    let x = svd.solve(&b, tol);
     let jac = chain.jacobian(f);
     let v_o = jac.rows(0, 3) * &x;
     let w = jac.rows(3, 3) * &x;

@@ -109,15 +109,25 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
     assert!(plain > 1e-11, "unrefined: {plain:e}");
 }
 
-/// Seeds the default 2,000 do not reach whose findings were mended: 74385 (found at 10⁵: a
-/// level's task parallel to the level above's left a reduced Hessian of 10⁻³⁴, taken as
-/// positive definite, and an answer of 10¹⁷; `zero_if_fixed` in framework/core/src/dense.rs).
+/// Seeds the default 2,000 do not reach whose findings (at 10⁵) were mended:
+/// - 74385: a level's task parallel to the level above's left a reduced Hessian of 10⁻³⁴,
+///   taken as positive definite, and an answer of 10¹⁷ (`zero_if_fixed`,
+///   framework/core/src/dense.rs);
+/// - 37443: the polish of a singular level judged the rank of `A Z` against itself, where
+///   the working set left only directions A does not weigh: an answer of 3·10¹⁶, which the
+///   row check refused (`RANK_CUT`, framework/core/src/polish.rs);
+/// - 14608 (and 16279, 22833, 66878): the reference found no point in a hierarchy without
+///   a single constraint, through nalgebra's SVD, which decomposed its level 0 wrongly
+///   (`fulcrum_core::svd`).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
-    for seed in [74385] {
+    for seed in [74385, 37443, 14608, 16279, 22833, 66878] {
         let tally = hierarchy::run(seed..=seed);
         assert!(
-            tally.dense.disagreements.is_empty() && tally.dense.beyond_target.is_empty(),
+            tally.hierarchies == 1
+                && tally.infeasible == 0
+                && tally.dense.disagreements.is_empty()
+                && tally.dense.beyond_target.is_empty(),
             "seed {seed}: {}",
             tally.report()
         );

@@ -15,6 +15,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::svd::Svd;
+
 /// A normal counts as blocking when its share is above this fraction of the largest.
 pub const SHARE: f64 = 1e-6;
 
@@ -39,11 +41,9 @@ pub fn blockers(
             a.set_column(c, &(v / len));
         }
     }
-    let svd = a.svd(true, true);
+    let svd = Svd::new(&a);
     let cut = 1e-12 * svd.singular_values.max();
-    let Ok(mu) = svd.solve(grad, cut) else {
-        return Vec::new();
-    };
+    let mu = svd.solve(grad, cut);
     let largest = mu.amax();
     if largest == 0.0 {
         return Vec::new();

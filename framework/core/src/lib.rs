@@ -1,7 +1,8 @@
 //! The engine's floor: robot models as the core sees them ([`model`]), generic serial
 //! composition of robots into one chain with world-frame poses and Jacobians of every
-//! frame ([`chain`]) and their check against finite differences ([`jacobian_check`]), the QP as solvers see it and the solver trait ([`qp`]), and QP
-//! instance files for replay ([`qpfile`]).
+//! frame ([`chain`]) and their check against finite differences ([`jacobian_check`]), the QP as solvers see it and the solver trait ([`qp`]), QP
+//! instance files for replay ([`qpfile`]), and a singular value decomposition that
+//! holds where nalgebra's does not ([`svd`]).
 //!
 //! The value types it shares with plugins (`Coord`, `Motion`, `TaskShape`,
 //! `BackendShape`, ...) are `fulcrum-types`', re-exported here.
@@ -21,6 +22,7 @@ pub mod model;
 pub mod polish;
 pub mod qp;
 pub mod qpfile;
+pub mod svd;
 pub mod task;
 
 pub use backend::BackendModel;

@@ -22,6 +22,7 @@
 use fulcrum_dense_qp::{Constraint, Problem};
 
 use crate::held::{dot, HeldSpace};
+use crate::svd::jacobi;
 
 /// `y += a·x`.
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
@@ -30,7 +31,11 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// Singular values of `A Z` below this fraction of the largest count as zero: exact
+/// Singular values of `A Z` below this fraction of the largest count as zero — the largest
+/// of `A Z` or, where that is larger, the largest column norm of A itself: where the
+/// working set leaves only directions A does not weigh, `A Z` is the rounding of a zero
+/// (10⁻¹⁷) and, judged against itself, looked of full rank (the random hierarchies' seed
+/// 37443, found at 10⁵: an answer of 3·10¹⁶ along a direction the level does not see). Exact
 /// rank deficiency reads ≈ 10⁻¹⁶ in the unit-diagonal scaling, the shipped scenes'
 /// weakest directions 10⁻⁶ (dof_24, a pivot of 10⁻¹² of P), both on the right side.
 pub const RANK_CUT: f64 = 1e-10;
@@ -65,6 +70,9 @@ pub(crate) struct Polish {
     grad: Vec<f64>,
     gram: Vec<f64>,
     u: Vec<f64>,
+    /// The largest column norm of the level's own A: the scale the rank cuts of `A Z` are
+    /// taken against (see [`RANK_CUT`]).
+    a_scale: f64,
 }
 
 /// What the polish found.
@@ -97,6 +105,7 @@ impl Polish {
             grad: vec![0.0; n],
             gram: vec![0.0; (n + 1) * (n + 1)],
             u: vec![0.0; n + 1],
+            a_scale: 0.0,
         }
     }
 
@@ -169,6 +178,9 @@ impl Polish {
             let z = self.space.direction(c);
             self.w[c] = (0..n).map(|j| z[j] * (y_ref[j] - y_p[j])).sum();
         }
+        self.a_scale = (0..n)
+            .map(|j| (0..r).map(|k| ls.a[k * n + j].powi(2)).sum::<f64>().sqrt())
+            .fold(0.0, f64::max);
         // A Z by columns, and t = b − A(y_p + Z w_ref).
         if q == 0 {
             // Z = I (HeldSpace's unit vectors in order).
@@ -220,13 +232,13 @@ impl Polish {
             self.t[..r].copy_from_slice(&self.t_copy[..r]);
         }
         if free <= r {
-            jacobi_svd(
+            jacobi(
                 &mut self.az[..free * r],
                 &mut self.v[..free * free],
                 r,
                 free,
             );
-            for (c, col, s2) in kept_columns(&self.az[..free * r], r, free) {
+            for (c, col, s2) in kept_columns(&self.az[..free * r], r, free, self.a_scale) {
                 let coef = dot(col, &self.t[..r]) / s2;
                 axpy(coef, &self.v[c * free..(c + 1) * free], &mut self.w[..free]);
             }
@@ -239,8 +251,8 @@ impl Polish {
                 self.mt[k * free + c] = self.az[c * r + k];
             }
         }
-        jacobi_svd(&mut self.mt[..r * free], &mut self.v[..r * r], free, r);
-        for (k, col, s2) in kept_columns(&self.mt[..r * free], free, r) {
+        jacobi(&mut self.mt[..r * free], &mut self.v[..r * r], free, r);
+        for (k, col, s2) in kept_columns(&self.mt[..r * free], free, r, self.a_scale) {
             let coef = dot(&self.v[k * r..(k + 1) * r], &self.t[..r]) / s2;
             axpy(coef, col, &mut self.w[..free]);
         }
@@ -251,7 +263,7 @@ impl Polish {
     fn qr_step(&mut self, r: usize, free: usize) -> bool {
         let biggest = (0..free)
             .map(|c| column_norm(&self.az, r, c))
-            .fold(0.0, f64::max);
+            .fold(self.a_scale, f64::max);
         let (a, t) = (&mut self.az[..free * r], &mut self.t[..r]);
         for j in 0..free {
             let (left, right) = a.split_at_mut((j + 1) * r);
@@ -465,78 +477,24 @@ fn column_norm(a: &[f64], r: usize, c: usize) -> f64 {
     dot(col, col).sqrt()
 }
 
-/// Sweeps of the Jacobi SVD before it stops (it converges quadratically: 6–10 on these
-/// sizes).
-const SWEEPS: usize = 30;
-
 /// The columns of a one-sided Jacobi SVD's `U Σ` (`count` columns of length `len`) whose
-/// σ is above [`RANK_CUT`] of the largest: (index, column, σ²). The others are taken as
-/// zero singular values, outside the pseudo-inverse.
+/// σ is above [`RANK_CUT`] of the largest, or of `floor` (the level's own scale) where
+/// that is larger: (index, column, σ²). The others are taken as zero singular values,
+/// outside the pseudo-inverse.
 fn kept_columns(
     cols: &[f64],
     len: usize,
     count: usize,
+    floor: f64,
 ) -> impl Iterator<Item = (usize, &[f64], f64)> {
     let sigma_max = (0..count)
         .map(|c| column_norm(cols, len, c))
-        .fold(0.0, f64::max);
+        .fold(floor, f64::max);
     (0..count).filter_map(move |c| {
         let col = &cols[c * len..(c + 1) * len];
         let s2 = dot(col, col);
         (s2 != 0.0 && s2.sqrt() > RANK_CUT * sigma_max).then_some((c, col, s2))
     })
-}
-
-/// One-sided Jacobi (Hestenes) SVD: rotates the columns of `a` (`k` columns of length
-/// `r`) until they are orthogonal, `a ← A V`, accumulating `v` (`k × k`, by columns).
-/// Column c of the result is σ_c u_c; accurate to ε relative to each σ, which is what a
-/// rank decision at 10⁻¹⁰ needs.
-fn jacobi_svd(a: &mut [f64], v: &mut [f64], r: usize, k: usize) {
-    v.fill(0.0);
-    for c in 0..k {
-        v[c * k + c] = 1.0;
-    }
-    // A column of rounding size (a zero singular value) is left alone: against it the
-    // orthogonality test never settles, and rotating it changes nothing that matters.
-    let frob2: f64 = a[..r * k].iter().map(|v| v * v).sum();
-    let negligible = (f64::EPSILON * f64::EPSILON) * frob2;
-    for _sweep in 0..SWEEPS {
-        let mut rotated = false;
-        for p in 0..k {
-            for q in p + 1..k {
-                let (alpha, beta, gamma) = {
-                    let (cp, cq) = (&a[p * r..(p + 1) * r], &a[q * r..(q + 1) * r]);
-                    (dot(cp, cp), dot(cq, cq), dot(cp, cq))
-                };
-                if gamma == 0.0
-                    || alpha <= negligible
-                    || beta <= negligible
-                    || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
-                {
-                    continue;
-                }
-                rotated = true;
-                let zeta = (beta - alpha) / (2.0 * gamma);
-                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
-                let c = 1.0 / (1.0 + t * t).sqrt();
-                let s = c * t;
-                rotate_columns(a, r, p, q, c, s);
-                rotate_columns(v, k, p, q, c, s);
-            }
-        }
-        if !rotated {
-            break;
-        }
-    }
-}
-
-/// Columns p, q of `a` (length `r`) ← (c·a_p − s·a_q, s·a_p + c·a_q).
-fn rotate_columns(a: &mut [f64], r: usize, p: usize, q: usize, c: f64, s: f64) {
-    for i in 0..r {
-        let (x, y) = (a[p * r + i], a[q * r + i]);
-        a[p * r + i] = c * x - s * y;
-        a[q * r + i] = s * x + c * y;
-    }
 }
 
 /// Solves `G u = b` in place for the symmetric positive definite `G` (`q × q`, lower
