@@ -100,6 +100,12 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
         let mut x = DVector::zeros(4);
         let info = solver.solve(&qp, &mut x);
         assert_eq!(info.status, SolveStatus::Solved, "{}", info.detail);
+        assert_eq!(
+            info.detail.contains("refined"),
+            held_below,
+            "{}",
+            info.detail
+        );
         (&x - &exact).amax() / exact.amax()
     };
     let (plain, refined) = (error(false), error(true));

@@ -61,6 +61,8 @@ pub struct DenseSolver {
     /// Levels below hold this level's optimum ([`Solver::set_held_below`]): an
     /// ill-conditioned level is refined ([`REFINE_PIVOT`]).
     held_below: bool,
+    /// The last solve was refined ([`DenseSolver::refine_objective`]); its detail says so.
+    refined: bool,
     /// The refinement's buffers: the least-squares residual (r), the correction (n), the
     /// general rows' right-hand sides before the shift (m).
     ls_res: Vec<f64>,
@@ -153,6 +155,7 @@ impl DenseSolver {
             polish: Polish::new(n, r),
             unique: false,
             held_below: false,
+            refined: false,
             ls_res: vec![0.0; r],
             delta: vec![0.0; n],
             h0: vec![0.0; m],
@@ -281,6 +284,7 @@ impl Solver for DenseSolver {
         }
         self.fill(qp);
         self.unique = false;
+        self.refined = false;
         let attempt = match &self.held {
             Some(_) if qp.held_pairs > 0 => self.solve_held(qp, x),
             _ => self.solve_full(qp, x),
@@ -305,11 +309,13 @@ impl Solver for DenseSolver {
             Ok(info) => SolveInfo {
                 status: SolveStatus::Solved,
                 iterations: info.iterations,
-                detail: match (info.warm, regularized) {
-                    (true, false) => "Solved (warm)",
-                    (false, false) => "Solved (cold)",
-                    (true, true) => "Solved (warm, regularized)",
-                    (false, true) => "Solved (cold, regularized)",
+                detail: match (info.warm, regularized, self.refined) {
+                    (true, false, false) => "Solved (warm)",
+                    (false, false, false) => "Solved (cold)",
+                    (true, false, true) => "Solved (warm, refined)",
+                    (false, false, true) => "Solved (cold, refined)",
+                    (true, true, _) => "Solved (warm, regularized)",
+                    (false, true, _) => "Solved (cold, regularized)",
                 }
                 .into(),
             },
@@ -561,6 +567,7 @@ impl DenseSolver {
         let prob =
             Problem::new(n, m, &self.p, &self.q, &self.g, &self.h).with_bounds(&self.lb, &self.ub);
         if let Ok(info) = self.solver.solve(&prob, &mut self.delta) {
+            self.refined = true;
             for j in 0..n {
                 self.y[j] += self.delta[j];
                 x[j] = self.d[j] * self.y[j];
