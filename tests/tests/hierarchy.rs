@@ -115,7 +115,7 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
     assert!(plain > 1e-11, "unrefined: {plain:e}");
 }
 
-/// Seeds the default 2,000 do not reach whose findings (at 10⁵) were mended:
+/// Seeds the default 2,000 do not reach whose findings (at 10⁵ and 10⁶) were mended:
 /// - 74385: a level's task parallel to the level above's left a reduced Hessian of 10⁻³⁴,
 ///   taken as positive definite, and an answer of 10¹⁷ (`zero_if_fixed`,
 ///   framework/core/src/dense.rs);
@@ -124,10 +124,13 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   row check refused (`RANK_CUT`, framework/core/src/polish.rs);
 /// - 14608 (and 16279, 22833, 66878): the reference found no point in a hierarchy without
 ///   a single constraint, through nalgebra's SVD, which decomposed its level 0 wrongly
-///   (`fulcrum_core::svd`).
+///   (`fulcrum_core::svd`);
+/// - 409180 (10⁶): a free direction no row of the level weighs (every row's first two
+///   entries equal, held with a row that has them too): its column of `A Z` was rounding,
+///   the answer 10¹⁶ along it (`rows_in_free_directions`, framework/core/src/dense.rs).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
-    for seed in [74385, 37443, 14608, 16279, 22833, 66878] {
+    for seed in [74385, 37443, 14608, 16279, 22833, 66878, 409180] {
         let tally = hierarchy::run(seed..=seed);
         assert!(
             tally.hierarchies == 1

@@ -446,6 +446,38 @@ fn zero_if_fixed(a_z: &mut [f64], full: f64) {
     }
 }
 
+/// `out` (`r × free`, row-major) ← the rows of `a` (`r × n`, row-major) in the free
+/// directions of `space`, the rounding of exact zeros made zero: a row the held rows fix
+/// ([`zero_if_fixed`]), and a free direction no row weighs beyond [`DEPENDENT`] of the
+/// largest row's norm — its column of `A Z` is rounding, whose square a Cholesky factor
+/// takes as a pivot of its own size, and the answer along it was 10¹⁶ (the random
+/// hierarchies' seed 409180, found at 10⁶: a level whose rows all have equal first two
+/// entries, held with a row that has them too). Zeroed, the direction is free, and the
+/// level is regularized along it like any singular level.
+fn rows_in_free_directions(a: &[f64], n: usize, r: usize, space: &HeldSpace, out: &mut [f64]) {
+    let free = space.free();
+    let mut scale = 0.0f64;
+    for k in 0..r {
+        let ak = &a[k * n..(k + 1) * n];
+        let full = dot(ak, ak).sqrt();
+        scale = scale.max(full);
+        let row = &mut out[k * free..(k + 1) * free];
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = dot(ak, space.direction(c));
+        }
+        zero_if_fixed(row, full);
+    }
+    for c in 0..free {
+        let weight = (0..r)
+            .map(|k| out[k * free + c].powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if weight <= DEPENDENT * scale {
+            (0..r).for_each(|k| out[k * free + c] = 0.0);
+        }
+    }
+}
+
 /// `rows` (`k × k`, row-major) ← √λ I.
 fn regularization_rows(rows: &mut [f64], k: usize) {
     rows.fill(0.0);
@@ -806,16 +838,9 @@ impl DenseSolver {
         scale_transpose(&mut self.a[..r * n], a.as_slice(), &self.d, r, n);
         let held = self.held.as_mut().expect("a level with held rows");
         let free = held.space.free();
+        rows_in_free_directions(&self.a, n, r, &held.space, &mut self.reg_a[..r * free]);
         for k in 0..r {
-            let ak = &self.a[k * n..(k + 1) * n];
-            for c in 0..free {
-                self.reg_a[k * free + c] = dot(ak, held.space.direction(c));
-            }
-            zero_if_fixed(
-                &mut self.reg_a[k * free..(k + 1) * free],
-                dot(ak, ak).sqrt(),
-            );
-            self.reg_b[k] = b[k] - dot(ak, held.space.point());
+            self.reg_b[k] = b[k] - dot(&self.a[k * n..(k + 1) * n], held.space.point());
         }
         regularization_rows(&mut self.reg_a[r * free..(r + free) * free], free);
         self.reg_b[r..r + free].fill(0.0);
@@ -997,13 +1022,9 @@ impl DenseSolver {
                 let r = a_ls.nrows();
                 scale_transpose(&mut self.reg_a[..r * n], a_ls.as_slice(), &self.d, r, n);
                 let az = &mut pz[..r * free];
+                rows_in_free_directions(&self.reg_a, n, r, space, az);
                 for k in 0..r {
-                    let ak = &self.reg_a[k * n..(k + 1) * n];
-                    for c in 0..free {
-                        az[k * free + c] = dot(ak, space.direction(c));
-                    }
-                    zero_if_fixed(&mut az[k * free..(k + 1) * free], dot(ak, ak).sqrt());
-                    pyq[k] = dot(ak, y_p) - b_ls[k];
+                    pyq[k] = dot(&self.reg_a[k * n..(k + 1) * n], y_p) - b_ls[k];
                 }
                 for i in 0..free {
                     for c in 0..free {
@@ -1070,13 +1091,9 @@ impl DenseSolver {
         }
         if self.form == DenseForm::LeastSquares {
             let rows = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
+            rows_in_free_directions(&self.a, n, rows, space, &mut a[..rows * free]);
             for k in 0..rows {
-                let ak = &self.a[k * n..(k + 1) * n];
-                for c in 0..free {
-                    a[k * free + c] = dot(ak, space.direction(c));
-                }
-                zero_if_fixed(&mut a[k * free..(k + 1) * free], dot(ak, ak).sqrt());
-                b[k] = self.b[k] - dot(ak, y_p);
+                b[k] = self.b[k] - dot(&self.a[k * n..(k + 1) * n], y_p);
             }
         }
     }
