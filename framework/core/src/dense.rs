@@ -15,7 +15,7 @@
 //! the figures.
 
 use fulcrum_dense_qp::{DenseQp, Problem, QpError};
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use crate::held::{dot, HeldSpace, DEPENDENT};
 use crate::polish::{Polish, Polished};
@@ -45,7 +45,7 @@ pub struct DenseSolver {
     ub: Vec<f64>,
     d: Vec<f64>,
     y: Vec<f64>,
-    /// The proximal steps' linear term before the shift, and the last answer (of the
+    /// The linear term before a shift (the proximal steps', the refinement's), and the last answer (of the
     /// full problem, or of the reduced one in its first `free` entries).
     q0: Vec<f64>,
     prev: Vec<f64>,
@@ -58,8 +58,8 @@ pub struct DenseSolver {
     polish: Polish,
     /// The last solve's answer is the level's only optimum (see [`Solver::answer_is_unique`]).
     unique: bool,
-    /// Levels below hold this level's optimum ([`Solver::set_held_below`]): an
-    /// ill-conditioned level is refined ([`REFINE_PIVOT`]).
+    /// Levels below hold this level's optimum ([`Solver::set_held_below`]): solved without
+    /// held rows and ill-conditioned, it is refined ([`REFINE_PIVOT`]).
     held_below: bool,
     /// The last solve was refined ([`DenseSolver::refine_objective`]); its detail says so.
     refined: bool,
@@ -449,7 +449,9 @@ fn zero_if_fixed(a_z: &mut [f64], full: f64) {
 /// `out` (`r × free`, row-major) ← the rows of `a` (`r × n`, row-major) in the free
 /// directions of `space`, the rounding of exact zeros made zero: a row the held rows fix
 /// ([`zero_if_fixed`]), and a free direction no row weighs beyond [`DEPENDENT`] of the
-/// largest row's norm — its column of `A Z` is rounding, whose square a Cholesky factor
+/// largest row's norm (the rows' scale, as each row's own test uses its norm; the
+/// rounding of `a_k·z` is ε‖a_k‖, so a column below DEPENDENT of the largest row holds
+/// nothing but rounding whatever r is) — its column of `A Z` is rounding, whose square a Cholesky factor
 /// takes as a pivot of its own size, and the answer along it was 10¹⁶ (the random
 /// hierarchies' seed 409180, found at 10⁶: a level whose rows all have equal first two
 /// entries, held with a row that has them too). Zeroed, the direction is free, and the
@@ -510,8 +512,9 @@ fn settled(y: &[f64], prev: &[f64]) -> bool {
 /// 1.5·10⁻¹³.
 pub const UNIQUE: f64 = 1e-10;
 
-/// A level that the levels below hold ([`Solver::set_held_below`]) is refined once
-/// ([`DenseSolver::refine_objective`]) when its scaled factor's least pivot is below this
+/// A level without held rows that the levels below hold ([`Solver::set_held_below`]) is
+/// refined once ([`DenseSolver::refine_objective`]) when its scaled factor's least pivot is
+/// below this
 /// (cond(P) above 10⁶, where the normal equations' cond(P)·ε passes 10⁻¹⁰) and not
 /// below [`UNIQUE`].
 pub const REFINE_PIVOT: f64 = 1e-6;
@@ -555,16 +558,16 @@ impl DenseSolver {
         }
     }
 
-    /// One step of iterative refinement of a full-rank level in Hessian form whose factor
-    /// is ill-conditioned (its least pivot between [`UNIQUE`] and [`REFINE_PIVOT`] of its
-    /// unit diagonal): P =
-    /// fl(AᵀA) carries a relative error of ε, which moves the answer by cond(A)²·ε (the
-    /// random hierarchies' seed 787: cond(A) = 6.8·10³, the levels below 1.25·10⁻⁹ off).
-    /// The step solves for a correction δ with the same factor — the gradient taken from
-    /// the least-squares rows themselves, Aᵀ(Ax − b), the constraints shifted to the
-    /// answer (`Gδ ≥ h − Gy`, `lb − y ≤ δ ≤ ub − y`) — so that P's error scales δ, not
-    /// the answer: cond(A)²·ε becomes (cond(A)²·ε)² plus the residual's own rounding,
-    /// cond(A)·ε. Kept only if the corrected problem solves; the answer stands otherwise.
+    /// One step of iterative refinement of a full-rank level without held rows, in Hessian
+    /// form, whose factor is ill-conditioned (its least pivot between [`UNIQUE`] and
+    /// [`REFINE_PIVOT`] of its unit diagonal): P = fl(AᵀA) carries a relative error of ε,
+    /// which moves the answer by cond(A)²·ε (the random hierarchies' seed 787: cond(A) =
+    /// 6.8·10³, the levels below 1.25·10⁻⁹ off). The step solves for a correction δ with
+    /// the same factor — the gradient taken from the least-squares rows themselves,
+    /// Aᵀ(Ax − b), the constraints shifted to the answer ([`Self::shift_to_answer`]) — so
+    /// that P's error scales δ, not the answer: cond(A)²·ε becomes (cond(A)²·ε)² plus the
+    /// residual's own rounding, cond(A)·ε. Kept only if the corrected problem solves; the
+    /// answer stands otherwise (and, the solve having failed, the next tick starts cold).
     fn refine_objective(
         &mut self,
         qp: &Qp,
@@ -576,26 +579,14 @@ impl DenseSolver {
         // along directions the task values do not see, and a correction along them
         // would be amplified by 1/pivot, so only the range between is refined.
         let least = self.solver.pivots().fold(f64::INFINITY, f64::min);
-        if self.form != DenseForm::Hessian || !(UNIQUE..REFINE_PIVOT).contains(&least) {
+        if self.form != DenseForm::Hessian
+            || !(UNIQUE..REFINE_PIVOT).contains(&least)
+            || a.nrows() != self.ls_res.len()
+        {
             return;
         }
-        let (n, m, r) = (self.n, qp.m(), a.nrows());
-        // The residual and the gradient in the original units, then scaled: ∇_y = D Aᵀe.
-        let (a, x_now) = (a.as_slice(), x.as_slice());
-        for (i, e) in self.ls_res[..r].iter_mut().enumerate() {
-            *e = (0..n).map(|j| a[j * r + i] * x_now[j]).sum::<f64>() - b[i];
-        }
-        for j in 0..n {
-            let col = &a[j * r..(j + 1) * r];
-            self.q0[j] = self.q[j];
-            self.q[j] = self.d[j] * dot(col, &self.ls_res[..r]);
-            self.lb[j] -= self.y[j];
-            self.ub[j] -= self.y[j];
-        }
-        self.h0[..m].copy_from_slice(&self.h[..m]);
-        for (i, h) in self.h[..m].iter_mut().enumerate() {
-            *h -= dot(&self.g[i * n..(i + 1) * n], &self.y[..n]);
-        }
+        self.shift_to_answer(a, b, x);
+        let (n, m) = (self.n, qp.m());
         let prob =
             Problem::new(n, m, &self.p, &self.q, &self.g, &self.h).with_bounds(&self.lb, &self.ub);
         if let Ok(info) = self.solver.solve(&prob, &mut self.delta) {
@@ -609,8 +600,35 @@ impl DenseSolver {
                 first.stationarity = info.stationarity;
             }
         }
-        // The level's own problem again, for whoever reads it after the solve.
+        self.restore_level(qp);
+    }
+
+    /// The scaled problem in the correction δ from the answer `x` (= D y): linear term the
+    /// true gradient D Aᵀ(Ax − b), `h − G y`, bounds less y. The level's own `q` and `h` are
+    /// kept in `q0` and `h0` ([`Self::restore_level`]).
+    fn shift_to_answer(&mut self, a: &DMatrix<f64>, b: &DVector<f64>, x: &DVector<f64>) {
+        let (n, r, m) = (self.n, a.nrows(), self.h.len());
+        let (a, x) = (a.as_slice(), x.as_slice());
+        for (i, e) in self.ls_res[..r].iter_mut().enumerate() {
+            *e = (0..n).map(|j| a[j * r + i] * x[j]).sum::<f64>() - b[i];
+        }
         for j in 0..n {
+            self.q0[j] = self.q[j];
+            self.q[j] = self.d[j] * dot(&a[j * r..(j + 1) * r], &self.ls_res[..r]);
+            self.lb[j] -= self.y[j];
+            self.ub[j] -= self.y[j];
+        }
+        self.h0[..m].copy_from_slice(&self.h[..m]);
+        for (i, h) in self.h[..m].iter_mut().enumerate() {
+            *h -= dot(&self.g[i * n..(i + 1) * n], &self.y[..n]);
+        }
+    }
+
+    /// The level's own scaled problem again after [`Self::shift_to_answer`], for whoever
+    /// reads it after the solve (bounds recomputed from `qp`, as `fill` made them).
+    fn restore_level(&mut self, qp: &Qp) {
+        let m = self.h.len();
+        for j in 0..self.n {
             self.q[j] = self.q0[j];
             self.lb[j] = qp.lb[j] / self.d[j];
             self.ub[j] = qp.ub[j] / self.d[j];

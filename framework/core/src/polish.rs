@@ -32,7 +32,9 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 }
 
 /// Singular values of `A Z` below this fraction of the largest count as zero — the largest
-/// of `A Z` or, where that is larger, the largest column norm of A itself: where the
+/// of `A Z` or, where that is larger, the largest column norm of the polished problem's own
+/// least-squares matrix (the level's A, or for a level with held rows its A in their free
+/// directions; a single-level problem's regularized polish too): where the
 /// working set leaves only directions A does not weigh, `A Z` is the rounding of a zero
 /// (10⁻¹⁷) and, judged against itself, looked of full rank (the random hierarchies' seed
 /// 37443, found at 10⁵: an answer of 3·10¹⁶ along a direction the level does not see). Exact
@@ -70,8 +72,8 @@ pub(crate) struct Polish {
     grad: Vec<f64>,
     gram: Vec<f64>,
     u: Vec<f64>,
-    /// The largest column norm of the level's own A: the scale the rank cuts of `A Z` are
-    /// taken against (see [`RANK_CUT`]).
+    /// The largest column norm of the polished problem's least-squares matrix: the scale the
+    /// rank cuts of `A Z` are taken against (see [`RANK_CUT`]).
     a_scale: f64,
 }
 
@@ -217,7 +219,8 @@ impl Polish {
     /// step of least norm, i.e. from `w_ref` the nearest optimum. A tall `M` of full rank
     /// (the common case: a level made singular only by the working set's count) by
     /// Householder QR; otherwise by a one-sided Jacobi SVD of `M`, or of `Mᵀ` when that has
-    /// fewer columns, singular values below [`RANK_CUT`] of the largest taken as zero.
+    /// fewer columns, singular values below [`RANK_CUT`] of the larger of `M`'s largest and
+    /// `a_scale` taken as zero.
     fn least_squares_step(&mut self, r: usize, free: usize) {
         if free == 0 {
             return;
@@ -259,7 +262,8 @@ impl Polish {
     }
 
     /// The tall case by Householder QR of `M` in place; false (and `az`, `t` spoiled) if
-    /// a diagonal of R is below [`RANK_CUT`] of the largest column norm.
+    /// a diagonal of R is below [`RANK_CUT`] of the largest column norm (of `M`, or
+    /// `a_scale` where larger).
     fn qr_step(&mut self, r: usize, free: usize) -> bool {
         let biggest = (0..free)
             .map(|c| column_norm(&self.az, r, c))

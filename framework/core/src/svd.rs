@@ -69,9 +69,10 @@ fn rotate_columns(a: &mut [f64], r: usize, p: usize, q: usize, c: f64, s: f64) {
 }
 
 /// The thin SVD `A = U Σ Vᵀ` of an m × n matrix, k = min(m, n): `u` m × k,
-/// `singular_values` k, largest first, `v_t` k × n; the vectors of the non-zero σ are
-/// orthonormal, those of a zero σ are zero on the side the rotations did not accumulate
-/// (U's column when m ≥ n, Vᵀ's row otherwise).
+/// `singular_values` k, largest first, `v_t` k × n; the vectors of the σ above ε‖A‖_F are
+/// orthonormal (a column of rounding size is left unrotated by [`jacobi`]), those of a
+/// zero σ are zero on the side the rotations did not accumulate (U's column when m ≥ n,
+/// Vᵀ's row otherwise).
 #[derive(Clone, Debug)]
 pub struct Svd {
     pub u: DMatrix<f64>,
