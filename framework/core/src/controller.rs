@@ -72,11 +72,14 @@ pub enum LowerLevelFailure {
 }
 
 impl LowerLevelFailure {
+    /// Every choice.
+    const ALL: [Self; 2] = [LowerLevelFailure::KeepAbove, LowerLevelFailure::Hold];
+
     /// Every choice, as a scene names it.
-    pub const NAMES: &'static [&'static str] = &["keep_above", "hold"];
+    pub const NAMES: &'static [&'static str] = &[Self::ALL[0].name(), Self::ALL[1].name()];
 
     /// The name a scene and the log give it.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             LowerLevelFailure::KeepAbove => "keep_above",
             LowerLevelFailure::Hold => "hold",
@@ -85,9 +88,7 @@ impl LowerLevelFailure {
 
     /// The choice a scene names, if it is one of [`LowerLevelFailure::NAMES`].
     pub fn from_name(name: &str) -> Option<Self> {
-        [LowerLevelFailure::KeepAbove, LowerLevelFailure::Hold]
-            .into_iter()
-            .find(|c| c.name() == name)
+        Self::ALL.into_iter().find(|c| c.name() == name)
     }
 }
 

@@ -45,8 +45,9 @@ pub struct DenseSolver {
     ub: Vec<f64>,
     d: Vec<f64>,
     y: Vec<f64>,
-    /// The linear term before a shift (the proximal steps', the refinement's), and the last answer (of the
-    /// full problem, or of the reduced one in its first `free` entries).
+    /// The linear term before a shift (the proximal steps', the refinement's), and the
+    /// last answer (of the full problem, or of the reduced one in its first `free`
+    /// entries).
     q0: Vec<f64>,
     prev: Vec<f64>,
     /// A regularized level's stacked least-squares rows `[A; √λ I]` and right-hand side.
@@ -199,18 +200,25 @@ impl DenseSolver {
         }
         for i in 0..n {
             self.q[i] = d[i] * qp.q[i];
-            self.lb[i] = qp.lb[i] / d[i];
-            self.ub[i] = qp.ub[i] / d[i];
         }
+        self.scale_bounds(qp);
         let m = qp.m();
-        scale_transpose(&mut self.g, qp.g.as_slice(), d, m, n);
+        scale_transpose(&mut self.g, qp.g.as_slice(), &self.d, m, n);
         self.h.copy_from_slice(qp.h.as_slice());
         // The least-squares rows only when the solver factors them.
         if self.form == DenseForm::LeastSquares {
             if let Some((a, b)) = &qp.ls {
-                scale_transpose(&mut self.a, a.as_slice(), d, a.nrows(), n);
+                scale_transpose(&mut self.a, a.as_slice(), &self.d, a.nrows(), n);
                 self.b.copy_from_slice(b.as_slice());
             }
+        }
+    }
+
+    /// The bounds in the scaled unknowns y = D⁻¹x.
+    fn scale_bounds(&mut self, qp: &Qp) {
+        for i in 0..self.n {
+            self.lb[i] = qp.lb[i] / self.d[i];
+            self.ub[i] = qp.ub[i] / self.d[i];
         }
     }
 }
@@ -451,11 +459,11 @@ fn zero_if_fixed(a_z: &mut [f64], full: f64) {
 /// ([`zero_if_fixed`]), and a free direction no row weighs beyond [`DEPENDENT`] of the
 /// largest row's norm (the rows' scale, as each row's own test uses its norm; the
 /// rounding of `a_k·z` is ε‖a_k‖, so a column below DEPENDENT of the largest row holds
-/// nothing but rounding whatever r is) — its column of `A Z` is rounding, whose square a Cholesky factor
-/// takes as a pivot of its own size, and the answer along it was 10¹⁶ (the random
-/// hierarchies' seed 409180, found at 10⁶: a level whose rows all have equal first two
-/// entries, held with a row that has them too). Zeroed, the direction is free, and the
-/// level is regularized along it like any singular level.
+/// nothing but rounding whatever r is) — its column of `A Z` is rounding, whose square a
+/// Cholesky factor takes as a pivot of its own size, and the answer along it was 10¹⁶
+/// (the random hierarchies' seed 409180, found at 10⁶: a level whose rows all have equal
+/// first two entries, held with a row that has them too). Zeroed, the direction is free,
+/// and the level is regularized along it like any singular level.
 fn rows_in_free_directions(a: &[f64], n: usize, r: usize, space: &HeldSpace, out: &mut [f64]) {
     let free = space.free();
     let mut scale = 0.0f64;
@@ -514,9 +522,8 @@ pub const UNIQUE: f64 = 1e-10;
 
 /// A level without held rows that the levels below hold ([`Solver::set_held_below`]) is
 /// refined once ([`DenseSolver::refine_objective`]) when its scaled factor's least pivot is
-/// below this
-/// (cond(P) above 10⁶, where the normal equations' cond(P)·ε passes 10⁻¹⁰) and not
-/// below [`UNIQUE`].
+/// below this (cond(P) above 10⁶, where the normal equations' cond(P)·ε passes 10⁻¹⁰) and
+/// not below [`UNIQUE`].
 pub const REFINE_PIVOT: f64 = 1e-6;
 
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
@@ -625,14 +632,11 @@ impl DenseSolver {
     }
 
     /// The level's own scaled problem again after [`Self::shift_to_answer`], for whoever
-    /// reads it after the solve (bounds recomputed from `qp`, as `fill` made them).
+    /// reads it after the solve (the bounds scaled from `qp` again, as `fill` made them).
     fn restore_level(&mut self, qp: &Qp) {
-        let m = self.h.len();
-        for j in 0..self.n {
-            self.q[j] = self.q0[j];
-            self.lb[j] = qp.lb[j] / self.d[j];
-            self.ub[j] = qp.ub[j] / self.d[j];
-        }
+        let (n, m) = (self.n, self.h.len());
+        self.q[..n].copy_from_slice(&self.q0[..n]);
+        self.scale_bounds(qp);
         self.h[..m].copy_from_slice(&self.h0[..m]);
     }
 

@@ -34,11 +34,11 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 /// Singular values of `A Z` below this fraction of the largest count as zero — the largest
 /// of `A Z` or, where that is larger, the largest column norm of the polished problem's own
 /// least-squares matrix (the level's A, or for a level with held rows its A in their free
-/// directions; a single-level problem's regularized polish too): where the
-/// working set leaves only directions A does not weigh, `A Z` is the rounding of a zero
-/// (10⁻¹⁷) and, judged against itself, looked of full rank (the random hierarchies' seed
-/// 37443, found at 10⁵: an answer of 3·10¹⁶ along a direction the level does not see). Exact
-/// rank deficiency reads ≈ 10⁻¹⁶ in the unit-diagonal scaling, the shipped scenes'
+/// directions; a single-level problem's regularized polish too): where the working set
+/// leaves only directions A does not weigh, `A Z` is the rounding of a zero (10⁻¹⁷) and,
+/// judged against itself, looked of full rank (the random hierarchies' seed 37443, found at
+/// 10⁵: an answer of 3·10¹⁶ along a direction the level does not see). Exact rank
+/// deficiency reads ≈ 10⁻¹⁶ in the unit-diagonal scaling, the shipped scenes'
 /// weakest directions 10⁻⁶ (dof_24, a pivot of 10⁻¹² of P), both on the right side.
 pub const RANK_CUT: f64 = 1e-10;
 
