@@ -61,9 +61,12 @@ pub(crate) struct Polish {
     /// `b − A y_p − A Z w_ref`, then scratch of the objective's residual.
     t: Vec<f64>,
     w: Vec<f64>,
-    /// `Mᵀ` for the wide case's SVD, and the QR step's solution.
+    /// `Mᵀ` for the wide case's QR or SVD, and the QR steps' solution.
     mt: Vec<f64>,
     d: Vec<f64>,
+    /// The wide case's reflectors: their scales and R's diagonal.
+    tau: Vec<f64>,
+    beta: Vec<f64>,
     /// `az` and `t` kept for the SVD when the QR step finds M rank-deficient.
     az_copy: Vec<f64>,
     t_copy: Vec<f64>,
@@ -101,6 +104,8 @@ impl Polish {
             w: vec![0.0; n],
             mt: vec![0.0; n * n],
             d: vec![0.0; n],
+            tau: vec![0.0; n],
+            beta: vec![0.0; n],
             az_copy: vec![0.0; r.max(1) * n],
             t_copy: vec![0.0; r.max(n)],
             y: vec![0.0; n],
@@ -216,11 +221,12 @@ impl Polish {
     }
 
     /// `w += M⁺ t` for `M = A Z` (`az`, `free` columns of length `r`): the least-squares
-    /// step of least norm, i.e. from `w_ref` the nearest optimum. A tall `M` of full rank
-    /// (the common case: a level made singular only by the working set's count) by
-    /// Householder QR; otherwise by a one-sided Jacobi SVD of `M`, or of `Mᵀ` when that has
-    /// fewer columns, singular values below [`RANK_CUT`] of the larger of `M`'s largest and
-    /// `a_scale` taken as zero.
+    /// step of least norm, i.e. from `w_ref` the nearest optimum. `M` of full rank by
+    /// Householder QR: of `M` where it is tall (a level made singular only by the working
+    /// set's count), of `Mᵀ` where it is wide (a level with fewer rows than free
+    /// directions: the brief's suture alone at level 0); otherwise by a one-sided Jacobi
+    /// SVD of `M`, or of `Mᵀ` when that has fewer columns, singular values below
+    /// [`RANK_CUT`] of the larger of `M`'s largest and `a_scale` taken as zero.
     fn least_squares_step(&mut self, r: usize, free: usize) {
         if free == 0 {
             return;
@@ -249,11 +255,11 @@ impl Polish {
         }
         // Mᵀ by columns (r columns of length free): Mᵀ W = Ũ Σ, so M⁺ t =
         // Σ_j (MᵀW)_j (W_jᵀ t) / σ_j².
-        for c in 0..free {
-            for k in 0..r {
-                self.mt[k * free + c] = self.az[c * r + k];
-            }
+        self.transpose_m(r, free);
+        if self.lq_step(r, free) {
+            return;
         }
+        self.transpose_m(r, free);
         jacobi(&mut self.mt[..r * free], &mut self.v[..r * r], free, r);
         for (k, col, s2) in kept_columns(&self.mt[..r * free], free, r, self.a_scale) {
             let coef = dot(&self.v[k * r..(k + 1) * r], &self.t[..r]) / s2;
@@ -299,6 +305,68 @@ impl Polish {
         }
         for c in 0..free {
             self.w[c] += self.d[c];
+        }
+        true
+    }
+
+    /// `mt ← Mᵀ` by columns (r columns of length `free`) from `az`.
+    fn transpose_m(&mut self, r: usize, free: usize) {
+        for c in 0..free {
+            for k in 0..r {
+                self.mt[k * free + c] = self.az[c * r + k];
+            }
+        }
+    }
+
+    /// The wide case (`r < free`) by Householder QR of `Mᵀ` in place (`mt`): `Mᵀ = Q R`,
+    /// so `M = Rᵀ Qᵀ` and the least-norm `δ` with `M δ = t` is `Q R⁻ᵀ t` — `r` reflectors
+    /// of length `free` where the SVD rotates until `Mᵀ`'s columns are orthogonal (six to
+    /// ten sweeps of `r(r − 1)/2` pairs). False (and `mt` spoiled) under the rank test of
+    /// [`Polish::qr_step`]: a diagonal of R below [`RANK_CUT`] of the largest row norm of
+    /// `M` (or `a_scale` where larger).
+    fn lq_step(&mut self, r: usize, free: usize) -> bool {
+        let biggest = (0..r)
+            .map(|k| column_norm(&self.mt, free, k))
+            .fold(self.a_scale, f64::max);
+        let a = &mut self.mt[..r * free];
+        for j in 0..r {
+            let (left, right) = a.split_at_mut((j + 1) * free);
+            let col = &mut left[j * free..];
+            let norm = dot(&col[j..], &col[j..]).sqrt();
+            if norm <= RANK_CUT * biggest || norm == 0.0 {
+                return false;
+            }
+            let beta = if col[j] >= 0.0 { -norm } else { norm };
+            // The reflector as in `qr_step`, kept in place (v's first entry in col[j]):
+            // δ needs it after the triangular solve.
+            col[j] -= beta;
+            let scale = 1.0 / (beta * (beta - (col[j] + beta)));
+            let v = &col[j..];
+            for other in right.chunks_exact_mut(free).take(r - j - 1) {
+                let s = dot(v, &other[j..]) * scale;
+                axpy(-s, v, &mut other[j..]);
+            }
+            self.tau[j] = scale;
+            self.beta[j] = beta;
+        }
+        // Rᵀ y = t (R's column i above its diagonal at a[i·free..i·free + i]), y into d.
+        let u = &mut self.d[..free];
+        for i in 0..r {
+            let mut v = self.t[i];
+            for c in 0..i {
+                v -= a[i * free + c] * u[c];
+            }
+            u[i] = v / self.beta[i];
+        }
+        u[r..].fill(0.0);
+        // δ = Q (y, 0) = H₀ ⋯ H_{r−1} (y, 0).
+        for j in (0..r).rev() {
+            let v = &a[j * free + j..(j + 1) * free];
+            let s = dot(v, &u[j..]) * self.tau[j];
+            axpy(-s, v, &mut u[j..]);
+        }
+        for c in 0..free {
+            self.w[c] += u[c];
         }
         true
     }
@@ -537,4 +605,75 @@ fn cholesky_solve(g: &mut [f64], b: &mut [f64], q: usize) -> bool {
         b[i] = s / g[i * q + i];
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// The least-norm solution of the full-row-rank `M δ = t`, `Mᵀ (M Mᵀ)⁻¹ t`, by nalgebra's
+    /// Cholesky: an implementation independent of the polish's QR and SVD.
+    fn least_norm(m: &DMatrix<f64>, t: &DVector<f64>) -> DVector<f64> {
+        let gram = m * m.transpose();
+        m.transpose() * gram.cholesky().expect("full row rank").solve(t)
+    }
+
+    /// A polish whose `A Z` is `m` (r × free) and `t` its right-hand side, `w` from 0.
+    fn step(m: &DMatrix<f64>, t: &DVector<f64>) -> (Vec<f64>, bool) {
+        let (r, free) = m.shape();
+        let mut p = Polish::new(free, r);
+        for c in 0..free {
+            for k in 0..r {
+                p.az[c * r + k] = m[(k, c)];
+            }
+        }
+        p.t[..r].copy_from_slice(t.as_slice());
+        p.a_scale = 0.0;
+        p.transpose_m(r, free);
+        let by_qr = p.lq_step(r, free);
+        p.w.fill(0.0);
+        p.least_squares_step(r, free);
+        (p.w[..free].to_vec(), by_qr)
+    }
+
+    #[test]
+    fn a_wide_full_rank_step_is_the_least_norm_solution_by_qr() {
+        // 3 rows, 7 free directions: the brief's suture-alone level has 6 on 8.
+        let m = DMatrix::from_fn(3, 7, |i, j| {
+            ((i * 7 + j) as f64 * 0.37).sin() + 0.1 * j as f64
+        });
+        let t = DVector::from_vec(vec![0.3, -1.2, 2.5]);
+        let (w, by_qr) = step(&m, &t);
+        assert!(by_qr, "a full-rank wide M is taken by the QR of Mᵀ");
+        let reference = least_norm(&m, &t);
+        let err = (DVector::from_vec(w.clone()) - &reference).amax() / reference.amax();
+        assert!(err <= 1e-14, "QR step {w:?} against {reference}: {err:e}");
+        let residual = (&m * DVector::from_vec(w) - &t).amax();
+        assert!(residual <= 1e-14 * t.amax(), "M δ − t = {residual:e}");
+    }
+
+    #[test]
+    fn a_wide_rank_deficient_step_falls_back_to_the_svd() {
+        // Row 2 = row 0 + row 1, t consistent: rank 2; the least-norm solution is that of
+        // the first two rows.
+        let mut m = DMatrix::from_fn(3, 6, |i, j| {
+            ((i * 6 + j) as f64 * 0.53).cos() - 0.2 * i as f64
+        });
+        let sum = m.row(0) + m.row(1);
+        m.set_row(2, &sum);
+        let t = DVector::from_vec(vec![0.7, -0.4, 0.3]);
+        let (w, by_qr) = step(&m, &t);
+        assert!(
+            !by_qr,
+            "a rank-deficient wide M is refused by the QR's rank test"
+        );
+        let top = m.rows(0, 2).into_owned();
+        let reference = least_norm(&top, &t.rows(0, 2).into_owned());
+        let err = (DVector::from_vec(w) - &reference).amax() / reference.amax();
+        assert!(
+            err <= 1e-12,
+            "SVD step against the least-norm solution: {err:e}"
+        );
+    }
 }
