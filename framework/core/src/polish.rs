@@ -276,21 +276,11 @@ impl Polish {
             .fold(self.a_scale, f64::max);
         let (a, t) = (&mut self.az[..free * r], &mut self.t[..r]);
         for j in 0..free {
-            let (left, right) = a.split_at_mut((j + 1) * r);
-            let col = &mut left[j * r..];
-            let norm = dot(&col[j..], &col[j..]).sqrt();
-            if norm <= RANK_CUT * biggest || norm == 0.0 {
+            let Some((beta, scale)) = reflect(a, r, free, j, RANK_CUT * biggest) else {
                 return false;
-            }
-            let beta = if col[j] >= 0.0 { -norm } else { norm };
-            // Reflector v = (col[j] − β, col[j+1..]), H = I − v vᵀ / (β (β − col[j])).
-            col[j] -= beta;
-            let scale = 1.0 / (beta * (beta - (col[j] + beta)));
+            };
+            let col = &mut a[j * r..(j + 1) * r];
             let v = &col[j..];
-            for other in right.chunks_exact_mut(r).take(free - j - 1) {
-                let s = dot(v, &other[j..]) * scale;
-                axpy(-s, v, &mut other[j..]);
-            }
             let s = dot(v, &t[j..]) * scale;
             axpy(-s, v, &mut t[j..]);
             col[j] = beta;
@@ -330,22 +320,11 @@ impl Polish {
             .fold(self.a_scale, f64::max);
         let a = &mut self.mt[..r * free];
         for j in 0..r {
-            let (left, right) = a.split_at_mut((j + 1) * free);
-            let col = &mut left[j * free..];
-            let norm = dot(&col[j..], &col[j..]).sqrt();
-            if norm <= RANK_CUT * biggest || norm == 0.0 {
-                return false;
-            }
-            let beta = if col[j] >= 0.0 { -norm } else { norm };
-            // The reflector as in `qr_step`, kept in place (v's first entry in col[j]):
+            // The reflector stays in place (v's first entry in column j's diagonal slot):
             // δ needs it after the triangular solve.
-            col[j] -= beta;
-            let scale = 1.0 / (beta * (beta - (col[j] + beta)));
-            let v = &col[j..];
-            for other in right.chunks_exact_mut(free).take(r - j - 1) {
-                let s = dot(v, &other[j..]) * scale;
-                axpy(-s, v, &mut other[j..]);
-            }
+            let Some((beta, scale)) = reflect(a, free, r, j, RANK_CUT * biggest) else {
+                return false;
+            };
             self.tau[j] = scale;
             self.beta[j] = beta;
         }
@@ -542,6 +521,29 @@ fn most_violated(prob: &Problem, y: &[f64], tol: f64) -> Option<Constraint> {
         }
     }
     worst
+}
+
+/// Householder step `j` of the QR of `a` (`count` columns of length `len`, in place):
+/// the reflector `v = (a_jj − β, a_j+1..,j)` of column j's part from row j, written over
+/// it, and `H = I − v vᵀ / (β (β − a_jj))` applied to the columns after it. Returns
+/// `(β, 1 / (β (β − a_jj)))` (R's diagonal and the reflector's scale), or `None` (nothing
+/// changed) where that part's norm is at or below `cut`: rank deficient to the caller.
+fn reflect(a: &mut [f64], len: usize, count: usize, j: usize, cut: f64) -> Option<(f64, f64)> {
+    let (left, right) = a.split_at_mut((j + 1) * len);
+    let col = &mut left[j * len..];
+    let norm = dot(&col[j..], &col[j..]).sqrt();
+    if norm <= cut || norm == 0.0 {
+        return None;
+    }
+    let beta = if col[j] >= 0.0 { -norm } else { norm };
+    col[j] -= beta;
+    let scale = 1.0 / (beta * (beta - (col[j] + beta)));
+    let v = &col[j..];
+    for other in right.chunks_exact_mut(len).take(count - j - 1) {
+        let s = dot(v, &other[j..]) * scale;
+        axpy(-s, v, &mut other[j..]);
+    }
+    Some((beta, scale))
 }
 
 fn column_norm(a: &[f64], r: usize, c: usize) -> f64 {
