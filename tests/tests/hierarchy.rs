@@ -141,3 +141,72 @@ fn hierarchies_found_beyond_the_default_count_stay_mended() {
         );
     }
 }
+
+/// Level 0 of the shipped two-operator scene (12 rows on 16 joints: singular, solved
+/// regularized and then polished) at the three ticks where the polish used to give up
+/// (`tests/corpus/differential/two_slu_two_operators-level0-t153-t159-t171.json`; docs/
+/// dense-qp.md, "Open findings"): the answer must be the level's exact optimum. Judged by
+/// stationarity in least-squares form, `Aᵀ(Ax − b) = Σ uᵢnᵢ` with `u ≥ 0` on the active
+/// constraints (non-negative least squares, the harness's `kkt::nnls`), relative to the
+/// gradient's own terms `Σ|a_kj||r_k|`: the harness's certificate measures against
+/// `|Px| + |q|`, which here are 10¹⁰ times the gradient (the operators' twists weigh
+/// 10³ s/mm), and passes the regularized answers too, whose values were 1.2–2.2× the
+/// optimum's (cold).
+#[test]
+fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
+    use fulcrum_tests::kkt::{nnls, slack, Constraint};
+    let file = fulcrum_tests::repo_root()
+        .join("tests/corpus/differential/two_slu_two_operators-level0-t153-t159-t171.json");
+    let (_, insts) = fulcrum_core::qpfile::read(&file).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(insts.len(), 3, "{}", file.display());
+    for (k, inst) in insts.iter().enumerate() {
+        let qp = &inst.qp;
+        let mut solver = DenseSolver::new(qp, DenseForm::Hessian);
+        let mut x = DVector::zeros(qp.n());
+        let info = solver.solve(qp, &mut x);
+        assert_eq!(
+            info.status,
+            SolveStatus::Solved,
+            "instance {k}: {}",
+            info.detail
+        );
+        let (a, b) = qp.ls.as_ref().expect("a least-squares level");
+        let r = a * &x - b;
+        let grad = a.transpose() * &r;
+        let terms = a.abs().transpose() * r.abs();
+        let scale = terms.amax();
+        // Active: within 10⁻⁹ of the constraint's own terms.
+        let mut normals = Vec::new();
+        for i in 0..qp.m() {
+            let terms = qp.h[i].abs() + qp.g.row(i).abs().transpose().dot(&x.abs());
+            if qp.h[i].is_finite() && slack(qp, Constraint::Row(i), &x) <= 1e-9 * terms {
+                normals.push(qp.g.row(i).transpose());
+            }
+        }
+        for j in 0..qp.n() {
+            let mut e = DVector::zeros(qp.n());
+            if slack(qp, Constraint::Lower(j), &x) <= 1e-9 * (qp.lb[j].abs() + x[j].abs()) {
+                e[j] = 1.0;
+                normals.push(e.clone());
+            }
+            if slack(qp, Constraint::Upper(j), &x) <= 1e-9 * (qp.ub[j].abs() + x[j].abs()) {
+                e[j] = -1.0;
+                normals.push(e);
+            }
+        }
+        let n_mat = DMatrix::from_columns(&normals);
+        let u = nnls(&n_mat, &grad);
+        let off = (&grad - &n_mat * &u).amax();
+        // 10⁻⁵: the polish accepts a point at 10⁻⁹ of the gradient's full terms
+        // (|a_k·x| + |b_k| rather than |r_k|: 10⁴ times these here), which reads 4·10⁻⁷ to
+        // 2.6·10⁻⁶ on this measure (rounding alone: 10⁻¹⁰); the regularized answers the
+        // polish used to leave read 1.2·10⁻² on all three.
+        assert!(
+            off <= 1e-5 * scale,
+            "instance {k} (tick {:?}): stationarity off by {off:e} against gradient terms {scale:e} ({} active): not the level's optimum ({})",
+            inst.extra.get("tick"),
+            normals.len(),
+            info.detail
+        );
+    }
+}

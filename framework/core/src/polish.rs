@@ -42,8 +42,12 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
 /// weakest directions 10⁻⁶ (dof_24, a pivot of 10⁻¹² of P), both on the right side.
 pub const RANK_CUT: f64 = 1e-10;
 
-/// Working-set changes tried before the regularized answer is kept.
-pub const PASSES: usize = 8;
+/// Working-set changes tried before the regularized answer is kept. Most levels need one
+/// or two; where two joints sit in narrow rate intervals with multipliers of 10⁻⁶ against
+/// 6 for the task's row, the changes wander between their bounds for 9–20 passes
+/// (two_slu_two_operators, ticks 153 and 159: with 8 the regularized answer stood, level 0
+/// 21–28 % above its optimum). A pass costs one equality solve of the level.
+pub const PASSES: usize = 32;
 
 /// Buffers of the polish, sized once for `n` unknowns and `r` objective rows.
 pub(crate) struct Polish {
@@ -135,10 +139,13 @@ impl Polish {
         self.space.set_dimension(prob.n);
         self.members.clear();
         self.members.extend(active.take(self.n));
+        let mut added = false;
         for _ in 0..PASSES {
-            if !self.equality_optimum(prob, y) {
+            let consistent = self.equality_optimum(prob, y) || (added && self.make_room(prob, y));
+            if !consistent {
                 return Polished::Kept;
             }
+            added = false;
             match self.check(prob, tol) {
                 Verdict::Optimal => {
                     y.copy_from_slice(&self.y[..self.n]);
@@ -150,11 +157,32 @@ impl Polish {
                 // A member read as missed is its own rounding: adding it again changes
                 // nothing, so the polish gives up rather than loop.
                 Verdict::Add(c) if self.members.contains(&c) => return Polished::Kept,
-                Verdict::Add(c) if self.members.len() < self.n => self.members.push(c),
+                Verdict::Add(c) if self.members.len() < self.n => {
+                    self.members.push(c);
+                    added = true;
+                }
                 Verdict::Add(_) | Verdict::Unsure => return Polished::Kept,
             }
         }
         Polished::Kept
+    }
+
+    /// The member just added contradicts the others (it depends on them, and the point
+    /// they fix misses it): one of them must leave for it, as in a dual step. The latest
+    /// first, the first removal that leaves a consistent set is kept; false (the set as it
+    /// was) if none does (two_slu_two_operators, tick 171: a general row depending on
+    /// the members, whose point missed it; the polish gave up, and level 0 kept its
+    /// regularized answer, 11 % above its optimum).
+    fn make_room(&mut self, prob: &Problem, y: &[f64]) -> bool {
+        let last = self.members.len() - 1;
+        for k in (0..last).rev() {
+            let out = self.members.remove(k);
+            if self.equality_optimum(prob, y) {
+                return true;
+            }
+            self.members.insert(k, out);
+        }
+        false
     }
 
     /// The least-squares optimum with the working set's rows as equalities, nearest to
