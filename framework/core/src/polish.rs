@@ -57,8 +57,6 @@ pub(crate) struct Polish {
     space: HeldSpace,
     /// The working set: members and their rows (`q × n`) and right-hand sides.
     members: Vec<Constraint>,
-    /// The member added by the last change, if the last change added one.
-    fresh: Option<Constraint>,
     rows: Vec<f64>,
     rhs: Vec<f64>,
     /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
@@ -102,7 +100,6 @@ impl Polish {
             n_max: n,
             space: HeldSpace::new(n, n),
             members: Vec::with_capacity(n + 1),
-            fresh: None,
             rows: vec![0.0; (n + 1) * n],
             rhs: vec![0.0; n + 1],
             az: vec![0.0; r.max(1) * n],
@@ -142,15 +139,14 @@ impl Polish {
         self.space.set_dimension(prob.n);
         self.members.clear();
         self.members.extend(active.take(self.n));
-        self.fresh = None;
+        let mut added = false;
         for _ in 0..PASSES {
-            let consistent = self.equality_optimum(prob, y) || self.make_room(prob, y);
+            let consistent = self.equality_optimum(prob, y) || (added && self.make_room(prob, y));
             if !consistent {
                 return Polished::Kept;
             }
-            let verdict = self.check(prob, tol);
-            self.fresh = None;
-            match verdict {
+            added = false;
+            match self.check(prob, tol) {
                 Verdict::Optimal => {
                     y.copy_from_slice(&self.y[..self.n]);
                     return Polished::Optimal;
@@ -163,7 +159,7 @@ impl Polish {
                 Verdict::Add(c) if self.members.contains(&c) => return Polished::Kept,
                 Verdict::Add(c) if self.members.len() < self.n => {
                     self.members.push(c);
-                    self.fresh = Some(c);
+                    added = true;
                 }
                 Verdict::Add(_) | Verdict::Unsure => return Polished::Kept,
             }
@@ -171,17 +167,15 @@ impl Polish {
         Polished::Kept
     }
 
-    /// The members contradict each other (one depends on the others, and the point they
-    /// fix misses it): one must leave, as in a dual step. The latest first, except the
-    /// member that just joined (it is why the set changed), the first removal that leaves a
-    /// consistent set is kept; false (the set as it was) if none does. Measured on
-    /// two_slu_two_operators: a general row joining at tick 171 depended on the members,
-    /// and at tick 207 the regularized solve's working set held two dependent rows whose
-    /// right-hand sides differ by rounding; the polish gave up on both, level 0 kept its
-    /// regularized answer (11 % above its optimum; 1.7·10⁻⁴ where 10⁻²⁴ is reachable).
+    /// The member just added contradicts the others (it depends on them, and the point
+    /// they fix misses it): one of them must leave for it, as in a dual step. The latest
+    /// first, the first removal that leaves a consistent set is kept; false (the set as it
+    /// was) if none does (two_slu_two_operators, tick 171: a general row depending on
+    /// the members, whose point missed it; the polish gave up, and level 0 kept its
+    /// regularized answer, 11 % above its optimum).
     fn make_room(&mut self, prob: &Problem, y: &[f64]) -> bool {
-        let keep = usize::from(self.fresh.is_some());
-        for k in (0..self.members.len().saturating_sub(keep)).rev() {
+        let last = self.members.len() - 1;
+        for k in (0..last).rev() {
             let out = self.members.remove(k);
             if self.equality_optimum(prob, y) {
                 return true;
@@ -462,14 +456,7 @@ impl Polish {
         let mut most = -DUAL_TOL * scale;
         for k in 0..q {
             let size = self.u[k] * dot(&rows[k * n..(k + 1) * n], &rows[k * n..(k + 1) * n]).sqrt();
-            // The member that just joined because the point without it missed its row has a
-            // multiplier ≥ 0 in exact arithmetic (f convex: the optimum on the other members
-            // lies past the row, so the row binds); read as negative it is rounding. Dropped,
-            // the point would miss the row again and the row rejoin, until the passes ran
-            // out (two_slu_two_operators, tick 132: a multiplier of −5·10⁻⁷ at a gradient of
-            // 9·10⁻¹³, level 0 left at its regularized answer, value 3·10⁻⁷ where 4·10⁻²⁵ is
-            // reachable).
-            if size < most && self.fresh != Some(self.members[k]) {
+            if size < most {
                 most = size;
                 worst = Multipliers::Negative(k);
             }
