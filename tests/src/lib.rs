@@ -6,6 +6,7 @@
 //! hierarchies against a lexicographic reference).
 
 pub mod differential;
+pub mod fresh;
 pub mod hierarchy;
 pub mod kkt;
 pub mod python;
@@ -20,7 +21,16 @@ use fulcrum_host::{assemble, Assembled, Registry, Scene};
 /// The build folder holding the plugin libraries and `fulcrum` (`target/<profile>`):
 /// the parent of the `deps` (tests) or `examples` (the differential bench) folder the
 /// executable runs from.
+///
+/// Checked once per process to be the build of this tree ([`fresh::assert_fresh`]).
 pub fn build_dir() -> PathBuf {
+    static CHECKED: std::sync::Once = std::sync::Once::new();
+    let dir = profile_dir();
+    CHECKED.call_once(|| fresh::assert_fresh(&dir));
+    dir
+}
+
+fn profile_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
     let deps = exe.parent().expect("exe folder");
     let dir = if deps
