@@ -45,8 +45,8 @@ pub const RANK_CUT: f64 = 1e-10;
 /// Working-set changes tried before the regularized answer is kept. Most levels need one
 /// or two; where two joints sit in narrow rate intervals with multipliers of 10⁻⁶ against
 /// 6 for the task's row, the changes wander between their bounds for 9–20 passes
-/// (two_slu_two_operators, ticks 153 and 159: with 8 the regularized answer stood, level 0
-/// 21–28 % above its optimum). A pass costs one equality solve of the level.
+/// (two_slu_two_operators, ticks 153 and 159: with 8 the regularized answer stood, level
+/// 0's value 1.2–1.4× its optimum's). A pass costs one equality solve of the level.
 pub const PASSES: usize = 32;
 
 /// Buffers of the polish, sized once for `n` unknowns and `r` objective rows.
@@ -172,7 +172,7 @@ impl Polish {
     /// first, the first removal that leaves a consistent set is kept; false (the set as it
     /// was) if none does (two_slu_two_operators, tick 171: a general row depending on
     /// the members, whose point missed it; the polish gave up, and level 0 kept its
-    /// regularized answer, 11 % above its optimum).
+    /// regularized answer, 2.2× its optimum's value).
     fn make_room(&mut self, prob: &Problem, y: &[f64]) -> bool {
         let last = self.members.len() - 1;
         for k in (0..last).rev() {
