@@ -137,6 +137,11 @@ impl Polish {
         }
         self.n = prob.n;
         self.space.set_dimension(prob.n);
+        // The problem's own, the same on every pass.
+        let (n, r) = (prob.n, ls.r);
+        self.a_scale = (0..n)
+            .map(|j| (0..r).map(|k| ls.a[k * n + j].powi(2)).sum::<f64>().sqrt())
+            .fold(0.0, f64::max);
         self.members.clear();
         self.members.extend(active.take(self.n));
         let mut added = false;
@@ -213,9 +218,6 @@ impl Polish {
             let z = self.space.direction(c);
             self.w[c] = (0..n).map(|j| z[j] * (y_ref[j] - y_p[j])).sum();
         }
-        self.a_scale = (0..n)
-            .map(|j| (0..r).map(|k| ls.a[k * n + j].powi(2)).sum::<f64>().sqrt())
-            .fold(0.0, f64::max);
         // A Z by columns, and t = b − A(y_p + Z w_ref).
         if q == 0 {
             // Z = I (HeldSpace's unit vectors in order).
