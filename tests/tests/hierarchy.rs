@@ -155,21 +155,9 @@ fn hierarchies_found_beyond_the_default_count_stay_mended() {
 #[test]
 fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
     use fulcrum_tests::kkt::{nnls, slack, Constraint};
-    let file = fulcrum_tests::repo_root()
-        .join("tests/corpus/differential/two_slu_two_operators-level0-t153-t159-t171.json");
-    let (_, insts) = fulcrum_core::qpfile::read(&file).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(insts.len(), 3, "{}", file.display());
-    for (k, inst) in insts.iter().enumerate() {
-        let qp = &inst.qp;
-        let mut solver = DenseSolver::new(qp, DenseForm::Hessian);
-        let mut x = DVector::zeros(qp.n());
-        let info = solver.solve(qp, &mut x);
-        assert_eq!(
-            info.status,
-            SolveStatus::Solved,
-            "instance {k}: {}",
-            info.detail
-        );
+    let solved = solved_cold("two_slu_two_operators-level0-t153-t159-t171", 3);
+    for (k, (inst, x, info)) in solved.iter().enumerate() {
+        let (qp, x) = (&inst.qp, x.clone());
         let (a, b) = qp.ls.as_ref().expect("a least-squares level");
         let r = a * &x - b;
         let grad = a.transpose() * &r;
@@ -209,4 +197,58 @@ fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
             info.detail
         );
     }
+}
+
+/// Level 0 of the shipped two-operator scene at three ticks it can meet exactly
+/// (`tests/corpus/differential/two_slu_two_operators-level0-t205-t206-t209.json`; docs/
+/// dense-qp.md, "Open findings"): the polish used to cycle there, a row joining because
+/// the point missed it and leaving on a multiplier of rounding's size, until its passes ran
+/// out, and the regularized answer stood (values 1.6–2.7·10⁻⁴ where 10⁻²⁴ is reachable).
+/// Each answer must meet every objective row to 10⁻¹² of its terms `|a_k||x| + |b_k|`
+/// (measured: ≤ 2.5·10⁻¹⁶ now, 7.4–9.5·10⁻⁷ before).
+#[test]
+fn a_level_a_shipped_scene_can_meet_is_met_to_rounding() {
+    let solved = solved_cold("two_slu_two_operators-level0-t205-t206-t209", 3);
+    for (k, (inst, x, info)) in solved.iter().enumerate() {
+        let qp = &inst.qp;
+        let (a, b) = qp.ls.as_ref().expect("a least-squares level");
+        let r = a * x - b;
+        let terms = a.abs() * x.abs() + b.abs();
+        let off = r.amax() / terms.amax();
+        assert!(
+            off <= 1e-12,
+            "instance {k} (tick {:?}): an objective row missed by {off:e} of its terms: the level is not met ({})",
+            inst.extra.get("tick"),
+            info.detail
+        );
+    }
+}
+
+/// The `count` instances of the fixed finding `name` (tests/corpus/differential), each
+/// solved cold by the dense solver, which must say solved: with their answers and reports.
+fn solved_cold(
+    name: &str,
+    count: usize,
+) -> Vec<(
+    fulcrum_core::qpfile::Instance,
+    DVector<f64>,
+    fulcrum_core::SolveInfo,
+)> {
+    let file = fulcrum_tests::repo_root().join(format!("tests/corpus/differential/{name}.json"));
+    let (_, insts) = fulcrum_core::qpfile::read(&file).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(insts.len(), count, "{}", file.display());
+    let mut solved = Vec::new();
+    for (k, inst) in insts.into_iter().enumerate() {
+        let mut solver = DenseSolver::new(&inst.qp, DenseForm::Hessian);
+        let mut x = DVector::zeros(inst.qp.n());
+        let info = solver.solve(&inst.qp, &mut x);
+        assert_eq!(
+            info.status,
+            SolveStatus::Solved,
+            "{name} instance {k}: {}",
+            info.detail
+        );
+        solved.push((inst, x, info));
+    }
+    solved
 }

@@ -57,6 +57,8 @@ pub(crate) struct Polish {
     space: HeldSpace,
     /// The working set: members and their rows (`q × n`) and right-hand sides.
     members: Vec<Constraint>,
+    /// The member added by the last change, if the last change added one.
+    fresh: Option<Constraint>,
     rows: Vec<f64>,
     rhs: Vec<f64>,
     /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
@@ -100,6 +102,7 @@ impl Polish {
             n_max: n,
             space: HeldSpace::new(n, n),
             members: Vec::with_capacity(n + 1),
+            fresh: None,
             rows: vec![0.0; (n + 1) * n],
             rhs: vec![0.0; n + 1],
             az: vec![0.0; r.max(1) * n],
@@ -144,14 +147,15 @@ impl Polish {
             .fold(0.0, f64::max);
         self.members.clear();
         self.members.extend(active.take(self.n));
-        let mut added = false;
+        self.fresh = None;
         for _ in 0..PASSES {
-            let consistent = self.equality_optimum(prob, y) || (added && self.make_room(prob, y));
+            let consistent = self.equality_optimum(prob, y) || self.make_room(prob, y);
             if !consistent {
                 return Polished::Kept;
             }
-            added = false;
-            match self.check(prob, tol) {
+            let verdict = self.check(prob, tol);
+            self.fresh = None;
+            match verdict {
                 Verdict::Optimal => {
                     y.copy_from_slice(&self.y[..self.n]);
                     return Polished::Optimal;
@@ -164,7 +168,7 @@ impl Polish {
                 Verdict::Add(c) if self.members.contains(&c) => return Polished::Kept,
                 Verdict::Add(c) if self.members.len() < self.n => {
                     self.members.push(c);
-                    added = true;
+                    self.fresh = Some(c);
                 }
                 Verdict::Add(_) | Verdict::Unsure => return Polished::Kept,
             }
@@ -172,15 +176,18 @@ impl Polish {
         Polished::Kept
     }
 
-    /// The member just added contradicts the others (it depends on them, and the point
-    /// they fix misses it): one of them must leave for it, as in a dual step. The latest
-    /// first, the first removal that leaves a consistent set is kept; false (the set as it
-    /// was) if none does (two_slu_two_operators, tick 171: a general row depending on
-    /// the members, whose point missed it; the polish gave up, and level 0 kept its
-    /// regularized answer, 2.2× its optimum's value).
+    /// The members contradict each other (one depends on the others, and the point they
+    /// fix misses it): one must leave, as in a dual step. The latest first, except the
+    /// member that just joined (it is why the set changed), the first removal that leaves a
+    /// consistent set is kept; false (the set as it was) if none does. Measured on
+    /// two_slu_two_operators: a general row joining at tick 171 depended on the members,
+    /// and at tick 207 the regularized solve's working set held two dependent rows whose
+    /// right-hand sides differ by rounding; the polish gave up on both, and level 0 kept
+    /// its regularized answer (2.2× its optimum's value; 1.7·10⁻⁴ where 10⁻²⁴ is
+    /// reachable).
     fn make_room(&mut self, prob: &Problem, y: &[f64]) -> bool {
-        let last = self.members.len() - 1;
-        for k in (0..last).rev() {
+        let keep = usize::from(self.fresh.is_some());
+        for k in (0..self.members.len().saturating_sub(keep)).rev() {
             let out = self.members.remove(k);
             if self.equality_optimum(prob, y) {
                 return true;
@@ -458,7 +465,14 @@ impl Polish {
         let mut most = -DUAL_TOL * scale;
         for k in 0..q {
             let size = self.u[k] * dot(&rows[k * n..(k + 1) * n], &rows[k * n..(k + 1) * n]).sqrt();
-            if size < most {
+            // The member that just joined because the point without it missed its row has a
+            // multiplier ≥ 0 in exact arithmetic (f convex: the optimum on the other members
+            // lies past the row, so the row binds); read as negative it is rounding. Dropped,
+            // the point would miss the row again and the row rejoin, until the passes ran
+            // out (two_slu_two_operators' level 0 at ticks 205, 206 and 209, kept with the
+            // fixed findings: left at its regularized answer, values 1.6–2.7·10⁻⁴ where
+            // 10⁻²⁴ is reachable).
+            if size < most && self.fresh != Some(self.members[k]) {
                 most = size;
                 worst = Multipliers::Negative(k);
             }
