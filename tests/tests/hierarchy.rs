@@ -163,21 +163,26 @@ fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
         let grad = a.transpose() * &r;
         let terms = a.abs().transpose() * r.abs();
         let scale = terms.amax();
-        // Active: within 10⁻⁹ of the constraint's own terms.
+        // Active: within 10⁻⁹ of the constraint's own terms, or within the point's
+        // rounding, 10⁻¹⁵ (≈ 5ε) of `‖row‖‖x‖`: a row `x₈ ≤ 1.73·10⁻¹⁶` met with a slack of
+        // 10⁻¹⁸ by a point of norm 0.2 is at its bound, though 3·10⁻³ of its own terms.
+        let rounding = 1e-15 * x.norm();
         let mut normals = Vec::new();
         for i in 0..qp.m() {
             let terms = qp.h[i].abs() + qp.g.row(i).abs().transpose().dot(&x.abs());
-            if qp.h[i].is_finite() && slack(qp, Constraint::Row(i), &x) <= 1e-9 * terms {
+            let floor = rounding * qp.g.row(i).norm();
+            if qp.h[i].is_finite() && slack(qp, Constraint::Row(i), &x) <= 1e-9 * terms + floor {
                 normals.push(qp.g.row(i).transpose());
             }
         }
         for j in 0..qp.n() {
             let mut e = DVector::zeros(qp.n());
-            if slack(qp, Constraint::Lower(j), &x) <= 1e-9 * (qp.lb[j].abs() + x[j].abs()) {
+            let floor = rounding;
+            if slack(qp, Constraint::Lower(j), &x) <= 1e-9 * (qp.lb[j].abs() + x[j].abs()) + floor {
                 e[j] = 1.0;
                 normals.push(e.clone());
             }
-            if slack(qp, Constraint::Upper(j), &x) <= 1e-9 * (qp.ub[j].abs() + x[j].abs()) {
+            if slack(qp, Constraint::Upper(j), &x) <= 1e-9 * (qp.ub[j].abs() + x[j].abs()) + floor {
                 e[j] = -1.0;
                 normals.push(e);
             }

@@ -68,6 +68,13 @@ impl HeldSpace {
         self.n = n;
     }
 
+    /// Whether held row `i` of the last [`HeldSpace::factor`] gave a direction of the
+    /// basis (false: it depended on the rows taken, or was zero), so that the point meets
+    /// it by construction, to the factorization's rounding.
+    pub fn taken(&self, i: usize) -> bool {
+        self.done[i] && self.norm[i] > 0.0
+    }
+
     /// Rank of the held rows (the number of directions they fix).
     pub fn rank(&self) -> usize {
         self.rank
@@ -255,6 +262,19 @@ mod tests {
         }
         // The least-norm point is orthogonal to the free direction.
         assert!(dot(s.point(), &z).abs() < 1e-15);
+        // Of the two parallel rows one gave the direction, the other depended on it.
+        let taken: Vec<bool> = (0..3).map(|i| s.taken(i)).collect();
+        assert_eq!(taken.iter().filter(|t| **t).count(), 2, "{taken:?}");
+        assert!(taken[2] && taken[0] != taken[1], "{taken:?}");
+    }
+
+    /// A zero row is not taken: it fixes no direction (and its right-hand side is for the
+    /// caller to judge).
+    #[test]
+    fn a_zero_row_is_not_taken() {
+        let mut s = HeldSpace::new(2, 2);
+        s.factor(&[0.0, 0.0, 1.0, 0.0], &[1.0, 2.0]);
+        assert_eq!((s.taken(0), s.taken(1), s.rank()), (false, true, 1));
     }
 
     #[test]

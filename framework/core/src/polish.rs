@@ -207,9 +207,13 @@ impl Polish {
             *rhs = member_row(prob, c, row);
         }
         self.space.factor(&self.rows[..q * n], &self.rhs[..q]);
-        // Dependent members must agree with the others at the point.
+        // Dependent members must agree with the others at the point. Only they: a member
+        // the factorization took is met by construction, to its rounding, which against
+        // the row's own terms can read as a contradiction (a bound at 0 whose component
+        // of the point comes out at 10⁻²¹, on terms of 3·10⁻¹⁶: the polish cycled on it,
+        // two_slu_two_operators tick 205 warm from 204).
         let y_p = self.space.point();
-        for k in 0..q {
+        for k in (0..q).filter(|&k| !self.space.taken(k)) {
             let row = &self.rows[k * n..(k + 1) * n];
             let terms =
                 self.rhs[k].abs() + row.iter().zip(y_p).map(|(a, b)| (a * b).abs()).sum::<f64>();
@@ -394,7 +398,7 @@ impl Polish {
         // take the missed part as room (10⁻⁹ of a row buys 10⁻⁸ of the next level's
         // objective in the random hierarchies).
         let tol = tol.min(FEASIBLE);
-        if let Some(c) = most_violated(prob, &self.y[..self.n], tol) {
+        if let Some(c) = most_violated(prob, &self.y[..self.n], tol, &self.members) {
             return Verdict::Add(c);
         }
         match self.most_negative_multiplier(prob) {
@@ -481,6 +485,10 @@ impl Polish {
     }
 }
 
+/// The normwise floor of a member's terms in the polish's feasibility test: with
+/// [`FEASIBLE`], 10⁻¹⁵ of `‖row‖‖y‖` (≈ 5ε, the rounding of the equality solve).
+const MEMBER_FLOOR: f64 = 1e-2;
+
 /// A row or bound counts as met by the polished point when it is missed by no more than
 /// this fraction of its terms (rounding of a point of ~10 terms).
 const FEASIBLE: f64 = 1e-13;
@@ -530,9 +538,26 @@ fn member_row(prob: &Problem, c: Constraint, row: &mut [f64]) -> f64 {
     }
 }
 
-/// The row or bound of `prob` that `y` violates most beyond `tol` of its terms.
-fn most_violated(prob: &Problem, y: &[f64], tol: f64) -> Option<Constraint> {
+/// The row or bound of `prob` that `y` violates most beyond `tol` of its terms; a
+/// member's terms include [`MEMBER_FLOOR`]`·‖row‖‖y‖`: it is held by the equality solve,
+/// and what it misses is that solve's rounding, of order ε‖row‖‖y‖ (componentwise, a bound
+/// at 0 met to 10⁻²¹ read as missed); only that much, so that a member whose normwise
+/// scale is inflated by another unknown's large value is still held to its own terms.
+fn most_violated(
+    prob: &Problem,
+    y: &[f64],
+    tol: f64,
+    members: &[Constraint],
+) -> Option<Constraint> {
     let n = prob.n;
+    let y_norm = dot(y, y).sqrt();
+    let held = |c: Constraint, row_norm: f64| {
+        if members.contains(&c) {
+            MEMBER_FLOOR * row_norm * y_norm
+        } else {
+            0.0
+        }
+    };
     let mut worst = None;
     let mut most = 0.0;
     for i in 0..prob.m {
@@ -541,7 +566,9 @@ fn most_violated(prob: &Problem, y: &[f64], tol: f64) -> Option<Constraint> {
             continue;
         }
         let g = &prob.g[i * n..(i + 1) * n];
-        let terms = h.abs() + g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum::<f64>();
+        let terms = h.abs()
+            + g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum::<f64>()
+            + held(Constraint::Row(i), dot(g, g).sqrt());
         let short = (h - dot(g, y)) / terms.max(f64::MIN_POSITIVE);
         if short > tol && short > most {
             most = short;
@@ -550,14 +577,16 @@ fn most_violated(prob: &Problem, y: &[f64], tol: f64) -> Option<Constraint> {
     }
     for j in 0..n {
         if let Some(&lo) = prob.lb.get(j) {
-            let short = (lo - y[j]) / (lo.abs() + y[j].abs()).max(f64::MIN_POSITIVE);
+            let terms = lo.abs() + y[j].abs() + held(Constraint::Lower(j), 1.0);
+            let short = (lo - y[j]) / terms.max(f64::MIN_POSITIVE);
             if lo.is_finite() && short > tol && short > most {
                 most = short;
                 worst = Some(Constraint::Lower(j));
             }
         }
         if let Some(&hi) = prob.ub.get(j) {
-            let short = (y[j] - hi) / (hi.abs() + y[j].abs()).max(f64::MIN_POSITIVE);
+            let terms = hi.abs() + y[j].abs() + held(Constraint::Upper(j), 1.0);
+            let short = (y[j] - hi) / terms.max(f64::MIN_POSITIVE);
             if hi.is_finite() && short > tol && short > most {
                 most = short;
                 worst = Some(Constraint::Upper(j));
