@@ -24,6 +24,12 @@ use crate::model::ModelError;
 use crate::qp::{Qp, SolveStatus, Solver};
 use crate::task::{TaskModel, TaskRows, TickData};
 
+/// Whether level `k` of `count` is held by the levels below it: every level but the last
+/// (its solvers are told: their rounding becomes the held rows of the levels below).
+fn held_below(k: usize, count: usize) -> bool {
+    k + 1 < count
+}
+
 /// Prefix of [`TickOutcome::detail`] when the independent row check refused an answer.
 pub const CHECK_FAILED: &str = "independent row check";
 
@@ -411,10 +417,11 @@ impl Controller {
             });
             held += r;
         }
-        // Every level but the last is held by the levels below it.
-        let last = levels.len().saturating_sub(1);
-        for level in &mut levels[..last] {
-            level.solver.set_held_below(true);
+        let count = levels.len();
+        for (k, level) in levels.iter_mut().enumerate() {
+            if held_below(k, count) {
+                level.solver.set_held_below(true);
+            }
         }
         let tick = TickData::new(&chain, config.dt);
         let task_tool = vec![Some(0); tasks.len()];
@@ -444,11 +451,11 @@ impl Controller {
     /// refuses). `make` is called once per level with its QP, as the primary's factory is;
     /// `None` leaves that level without one.
     pub fn set_fallback(&mut self, mut make: impl FnMut(&Qp) -> Option<Box<dyn Solver>>) {
-        let last = self.levels.len().saturating_sub(1);
+        let count = self.levels.len();
         for (k, level) in self.levels.iter_mut().enumerate() {
             level.fallback = make(&level.qp).map(|mut s| {
                 s.set_time_limit(self.config.max_solve_time);
-                s.set_held_below(k < last);
+                s.set_held_below(held_below(k, count));
                 s
             });
         }
