@@ -551,46 +551,37 @@ fn most_violated(
 ) -> Option<Constraint> {
     let n = prob.n;
     let y_norm = dot(y, y).sqrt();
-    let held = |c: Constraint, row_norm: f64| {
-        if members.contains(&c) {
-            MEMBER_FLOOR * row_norm * y_norm
-        } else {
-            0.0
-        }
-    };
     let mut worst = None;
     let mut most = 0.0;
+    // `miss` over `terms`; a member's floor is added only where it would be a candidate
+    // (members are few, and the floor can only lower its figure).
+    let mut consider = |c: Constraint, miss: f64, terms: f64, normal: Option<&[f64]>| {
+        let mut short = miss / terms.max(f64::MIN_POSITIVE);
+        if short > tol && short > most && members.contains(&c) {
+            let row_norm = normal.map_or(1.0, |g| dot(g, g).sqrt());
+            let held = terms + MEMBER_FLOOR * row_norm * y_norm;
+            short = miss / held.max(f64::MIN_POSITIVE);
+        }
+        if short > tol && short > most {
+            most = short;
+            worst = Some(c);
+        }
+    };
     for i in 0..prob.m {
         let h = prob.h[i];
         if h == f64::NEG_INFINITY {
             continue;
         }
         let g = &prob.g[i * n..(i + 1) * n];
-        let terms = h.abs()
-            + g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum::<f64>()
-            + held(Constraint::Row(i), dot(g, g).sqrt());
-        let short = (h - dot(g, y)) / terms.max(f64::MIN_POSITIVE);
-        if short > tol && short > most {
-            most = short;
-            worst = Some(Constraint::Row(i));
-        }
+        let terms = h.abs() + g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum::<f64>();
+        consider(Constraint::Row(i), h - dot(g, y), terms, Some(g));
     }
     for j in 0..n {
-        if let Some(&lo) = prob.lb.get(j) {
-            let terms = lo.abs() + y[j].abs() + held(Constraint::Lower(j), 1.0);
-            let short = (lo - y[j]) / terms.max(f64::MIN_POSITIVE);
-            if lo.is_finite() && short > tol && short > most {
-                most = short;
-                worst = Some(Constraint::Lower(j));
-            }
+        if let Some(&lo) = prob.lb.get(j).filter(|lo| lo.is_finite()) {
+            consider(Constraint::Lower(j), lo - y[j], lo.abs() + y[j].abs(), None);
         }
-        if let Some(&hi) = prob.ub.get(j) {
-            let terms = hi.abs() + y[j].abs() + held(Constraint::Upper(j), 1.0);
-            let short = (y[j] - hi) / terms.max(f64::MIN_POSITIVE);
-            if hi.is_finite() && short > tol && short > most {
-                most = short;
-                worst = Some(Constraint::Upper(j));
-            }
+        if let Some(&hi) = prob.ub.get(j).filter(|hi| hi.is_finite()) {
+            consider(Constraint::Upper(j), y[j] - hi, hi.abs() + y[j].abs(), None);
         }
     }
     worst
