@@ -24,7 +24,6 @@ use std::fmt::Write;
 
 use fulcrum_clarabel::ClarabelSolver;
 use fulcrum_core::dense::{DenseForm, DenseSolver};
-use fulcrum_core::svd::Svd;
 use fulcrum_core::{
     Chain, Controller, ControllerConfig, Coord, Link, LowerLevelFailure, ModelError, Motion,
     RobotEval, RobotModel, SolveStatus, TaskModel, TaskRows, TaskShape, TaskSlot, TickData,
@@ -280,7 +279,7 @@ fn least_norm(
     if m.nrows() == 0 {
         return Some((DVector::zeros(n), DMatrix::identity(n, n)));
     }
-    let svd = Svd::new(m);
+    let svd = crate::settled_svd(m);
     let smax = svd.singular_values.max();
     let tol = 1e-11 * smax.max(1e-300) * n as f64;
     let x = svd.solve(v, tol);
@@ -291,7 +290,7 @@ fn least_norm(
     }
     // Null space: the right singular vectors of (numerically) zero singular values, and
     // every direction beyond the rows when M has fewer rows than n.
-    let full = Svd::new(&m.clone().resize(n.max(m.nrows()), n, 0.0));
+    let full = crate::settled_svd(&m.clone().resize(n.max(m.nrows()), n, 0.0));
     let vt = full.v_t;
     let basis: Vec<DVector<f64>> = (0..n)
         .filter(|&i| full.singular_values[i] <= tol)
@@ -371,7 +370,7 @@ fn try_active(level: &Level, active: &[usize]) -> Option<DVector<f64>> {
     } else {
         let az = a * &z;
         let r = b - a * &x0;
-        let w = Svd::new(&az).solve(&r, 1e-11);
+        let w = crate::settled_svd(&az).solve(&r, 1e-11);
         x0 + &z * w
     };
     // Feasible, every row.
@@ -430,7 +429,7 @@ fn reference(hy: &Hierarchy) -> Option<Vec<DVector<f64>>> {
         for i in 0..a.nrows() {
             stacked.set_row(r0 + i, &a.row(i));
         }
-        let svd = Svd::new(&stacked.clone().resize(stacked.nrows().max(n), n, 0.0));
+        let svd = crate::settled_svd(&stacked.clone().resize(stacked.nrows().max(n), n, 0.0));
         let vt = svd.v_t;
         let smax = svd.singular_values.max();
         let keep: Vec<usize> = (0..n)
@@ -544,7 +543,7 @@ pub fn run_one(seed: u64, tally: &mut Tally) {
             tally.rank_deficient_levels += (0..hy.levels)
                 .filter(|&k| {
                     let (a, _) = level_rows(&hy, k);
-                    Svd::new(&a).rank(1e-12 * a.abs().max().max(1e-300)) < hy.n
+                    crate::settled_svd(&a).rank(1e-12 * a.abs().max().max(1e-300)) < hy.n
                 })
                 .count();
         }

@@ -37,7 +37,6 @@
 //! `f(z) − f(x) ≥ −Σ uᵢ sᵢ − ‖r‖·‖z − x‖`, with the slacks sᵢ of the active constraints
 //! below the activity tolerance; it does not bound ‖x − x*‖, which cond(P) may amplify.
 
-use fulcrum_core::svd::Svd;
 use fulcrum_core::Qp;
 use nalgebra::{DMatrix, DVector};
 
@@ -328,7 +327,7 @@ fn multipliers(
         .filter(|&c| !is_pair_first(&active[c].0) && !is_pair_second(&active[c].0))
         .collect();
     let f = DMatrix::from_fn(a.nrows(), free.len(), |r, c| a[(r, free[c])]);
-    let svd = Svd::new(&f);
+    let svd = crate::settled_svd(&f);
     let cut = 1e-12 * svd.singular_values.max();
     let u_full = &svd.u;
     let rank = svd.singular_values.iter().filter(|&&s| s > cut).count();
@@ -432,7 +431,7 @@ fn passive_ls(a: &DMatrix<f64>, b: &DVector<f64>, passive: &[bool]) -> DVector<f
         return z;
     }
     let sub = DMatrix::from_fn(a.nrows(), cols.len(), |r, c| a[(r, cols[c])]);
-    let svd = Svd::new(&sub);
+    let svd = crate::settled_svd(&sub);
     let cut = 1e-12 * svd.singular_values.max();
     let sol = svd.solve(b, cut);
     for (c, &i) in cols.iter().enumerate() {

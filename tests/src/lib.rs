@@ -109,6 +109,19 @@ pub fn with_optimizer_lines(text: &str, lines: &str) -> String {
     text.replacen("[optimizer]\n", &format!("[optimizer]\n{lines}\n"), 1)
 }
 
+/// The SVD of `m` for the references and certificates, which must not rest on a
+/// decomposition whose rotations did not settle: it stops with the matrix.
+pub fn settled_svd(m: &nalgebra::DMatrix<f64>) -> fulcrum_core::svd::Svd {
+    let svd = fulcrum_core::svd::Svd::new(m);
+    assert!(
+        svd.converged,
+        "the reference's SVD did not settle on this {}×{} matrix: {m}",
+        m.nrows(),
+        m.ncols()
+    );
+    svd
+}
+
 /// The repository root.
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

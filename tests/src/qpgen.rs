@@ -14,7 +14,6 @@
 
 use std::path::{Path, PathBuf};
 
-use fulcrum_core::svd::Svd;
 use fulcrum_core::{Controller, Qp, SolveStatus};
 use fulcrum_host::assemble::Built;
 use fulcrum_host::{Registry, Scene};
@@ -786,7 +785,7 @@ fn point_motion(
         }
         r0 += tr.b.len();
     }
-    let svd = Svd::new(&a);
+    let svd = crate::settled_svd(&a);
     let tol = 1e-12 * svd.singular_values.max();
     let x = svd.solve(&b, tol);
     let jac = chain.jacobian(f);

@@ -42,6 +42,17 @@ pub fn blockers(
         }
     }
     let svd = Svd::new(&a);
+    if !svd.converged {
+        // The shares cannot be trusted (never seen: the rotations settle in 6–10 of 30
+        // sweeps on these sizes): every candidate is named, none ruled out.
+        let mut all: Vec<String> = Vec::new();
+        for (name, _) in normals {
+            if !all.contains(name) {
+                all.push(name.clone());
+            }
+        }
+        return all;
+    }
     let cut = 1e-12 * svd.singular_values.max();
     let mu = svd.solve(grad, cut);
     let largest = mu.amax();

@@ -59,6 +59,8 @@ pub(crate) struct Polish {
     members: Vec<Constraint>,
     /// The member added by the last change, if the last change added one.
     fresh: Option<Constraint>,
+    /// A least-squares step's SVD did not settle ([`jacobi`]): the polish gives up.
+    unsettled: bool,
     rows: Vec<f64>,
     rhs: Vec<f64>,
     /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
@@ -103,6 +105,7 @@ impl Polish {
             space: HeldSpace::new(n, n),
             members: Vec::with_capacity(n + 1),
             fresh: None,
+            unsettled: false,
             rows: vec![0.0; (n + 1) * n],
             rhs: vec![0.0; n + 1],
             az: vec![0.0; r.max(1) * n],
@@ -148,9 +151,11 @@ impl Polish {
         self.members.clear();
         self.members.extend(active.take(self.n));
         self.fresh = None;
+        self.unsettled = false;
         for _ in 0..PASSES {
-            let consistent = self.equality_optimum(prob, y) || self.make_room(prob, y);
-            if !consistent {
+            let consistent =
+                self.equality_optimum(prob, y) || (!self.unsettled && self.make_room(prob, y));
+            if !consistent || self.unsettled {
                 return Polished::Kept;
             }
             let verdict = self.check(prob, tol);
@@ -198,7 +203,8 @@ impl Polish {
     }
 
     /// The least-squares optimum with the working set's rows as equalities, nearest to
-    /// `y_ref` among the optima, into `self.y`; false if the rows contradict each other.
+    /// `y_ref` among the optima, into `self.y`; false if the rows contradict each other, or
+    /// if the step's SVD did not settle (then `unsettled` is set).
     fn equality_optimum(&mut self, prob: &Problem, y_ref: &[f64]) -> bool {
         let n = self.n;
         let q = self.members.len();
@@ -250,7 +256,10 @@ impl Polish {
             let at_ref: f64 = (0..free).map(|c| self.az[c * r + k] * self.w[c]).sum();
             self.t[k] = ls.b[k] - dot(ak, y_p) - at_ref;
         }
-        self.least_squares_step(r, free);
+        if !self.least_squares_step(r, free) {
+            self.unsettled = true;
+            return false;
+        }
         let y_p = self.space.point();
         for j in 0..n {
             self.y[j] = y_p[j]
@@ -268,44 +277,50 @@ impl Polish {
     /// directions: the brief's suture alone at level 0); otherwise by a one-sided Jacobi
     /// SVD of `M`, or of `Mᵀ` when that has fewer columns, singular values below
     /// [`RANK_CUT`] of the larger of `M`'s largest and `a_scale` taken as zero.
-    fn least_squares_step(&mut self, r: usize, free: usize) {
+    fn least_squares_step(&mut self, r: usize, free: usize) -> bool {
         if free == 0 {
-            return;
+            return true;
         }
         if free <= r {
             self.az_copy[..free * r].copy_from_slice(&self.az[..free * r]);
             self.t_copy[..r].copy_from_slice(&self.t[..r]);
             if self.qr_step(r, free) {
-                return;
+                return true;
             }
             self.az[..free * r].copy_from_slice(&self.az_copy[..free * r]);
             self.t[..r].copy_from_slice(&self.t_copy[..r]);
         }
         if free <= r {
-            jacobi(
+            let settled = jacobi(
                 &mut self.az[..free * r],
                 &mut self.v[..free * free],
                 r,
                 free,
             );
+            if !settled {
+                return false;
+            }
             for (c, col, s2) in kept_columns(&self.az[..free * r], r, free, self.a_scale) {
                 let coef = dot(col, &self.t[..r]) / s2;
                 axpy(coef, &self.v[c * free..(c + 1) * free], &mut self.w[..free]);
             }
-            return;
+            return true;
         }
         // Mᵀ by columns (r columns of length free): Mᵀ W = Ũ Σ, so M⁺ t =
         // Σ_j (MᵀW)_j (W_jᵀ t) / σ_j².
         self.transpose_m(r, free);
         if self.lq_step(r, free) {
-            return;
+            return true;
         }
         self.transpose_m(r, free);
-        jacobi(&mut self.mt[..r * free], &mut self.v[..r * r], free, r);
+        if !jacobi(&mut self.mt[..r * free], &mut self.v[..r * r], free, r) {
+            return false;
+        }
         for (k, col, s2) in kept_columns(&self.mt[..r * free], free, r, self.a_scale) {
             let coef = dot(&self.v[k * r..(k + 1) * r], &self.t[..r]) / s2;
             axpy(coef, col, &mut self.w[..free]);
         }
+        true
     }
 
     /// The tall case by Householder QR of `M` in place; false (and `az`, `t` spoiled) if
@@ -699,7 +714,7 @@ mod tests {
         p.transpose_m(r, free);
         let by_qr = p.lq_step(r, free);
         p.w.fill(0.0);
-        p.least_squares_step(r, free);
+        assert!(p.least_squares_step(r, free));
         (p.w[..free].to_vec(), by_qr)
     }
 

@@ -19,8 +19,15 @@ const SWEEPS: usize = 30;
 /// One-sided Jacobi SVD in place: rotates the columns of `a` (`k` columns of length `r`)
 /// until they are orthogonal, `a ← A V`, accumulating `v` (`k × k`, by columns). Column c
 /// of the result is σ_c u_c; accurate to ε relative to each σ, which is what a rank
-/// decision at 10⁻¹⁰ needs.
-pub(crate) fn jacobi(a: &mut [f64], v: &mut [f64], r: usize, k: usize) {
+/// decision at 10⁻¹⁰ needs. False if [`SWEEPS`] sweeps did not settle the columns (never
+/// seen; the caller must not use the result as a decomposition then).
+#[must_use]
+pub(crate) fn jacobi(a: &mut [f64], v: &mut [f64], r: usize, k: usize) -> bool {
+    jacobi_sweeps(a, v, r, k, SWEEPS)
+}
+
+/// [`jacobi`] with at most `sweeps` sweeps.
+fn jacobi_sweeps(a: &mut [f64], v: &mut [f64], r: usize, k: usize, sweeps: usize) -> bool {
     v.fill(0.0);
     for c in 0..k {
         v[c * k + c] = 1.0;
@@ -29,7 +36,12 @@ pub(crate) fn jacobi(a: &mut [f64], v: &mut [f64], r: usize, k: usize) {
     // orthogonality test never settles, and rotating it changes nothing that matters.
     let frob2: f64 = a[..r * k].iter().map(|v| v * v).sum();
     let negligible = (f64::EPSILON * f64::EPSILON) * frob2;
-    for _sweep in 0..SWEEPS {
+    // Columns count as orthogonal when their cosine is below the rounding of their inner
+    // product, r·ε: at ε itself a pair can stay above it for ever, each rotation turning
+    // it by a rounding-size angle (a 4 × 4 reference of the random hierarchies, its
+    // cosine 2.4·10⁻¹⁶ every sweep, so that the rotations never settled).
+    let orthogonal = r as f64 * f64::EPSILON;
+    for _sweep in 0..sweeps {
         let mut rotated = false;
         for p in 0..k {
             for q in p + 1..k {
@@ -40,7 +52,7 @@ pub(crate) fn jacobi(a: &mut [f64], v: &mut [f64], r: usize, k: usize) {
                 if gamma == 0.0
                     || alpha <= negligible
                     || beta <= negligible
-                    || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
+                    || gamma.abs() <= orthogonal * (alpha * beta).sqrt()
                 {
                     continue;
                 }
@@ -54,9 +66,10 @@ pub(crate) fn jacobi(a: &mut [f64], v: &mut [f64], r: usize, k: usize) {
             }
         }
         if !rotated {
-            break;
+            return true;
         }
     }
+    false
 }
 
 /// Columns p, q of `a` (length `r`) ← (c·a_p − s·a_q, s·a_p + c·a_q).
@@ -78,6 +91,9 @@ pub struct Svd {
     pub u: DMatrix<f64>,
     pub singular_values: DVector<f64>,
     pub v_t: DMatrix<f64>,
+    /// Whether the rotations settled (see [`jacobi`]); a decomposition that did not is
+    /// U Σ Vᵀ of a matrix near `a`, its vectors orthonormal, but not to ε.
+    pub converged: bool,
 }
 
 impl Svd {
@@ -90,12 +106,13 @@ impl Svd {
                 u: t.v_t.transpose(),
                 singular_values: t.singular_values,
                 v_t: t.u.transpose(),
+                converged: t.converged,
             };
         }
         let (r, k) = (a.nrows(), a.ncols());
         let mut work = a.as_slice().to_vec();
         let mut v = vec![0.0; k * k];
-        jacobi(&mut work, &mut v, r, k);
+        let converged = jacobi(&mut work, &mut v, r, k);
         let sigma: Vec<f64> = (0..k)
             .map(|c| dot(&work[c * r..(c + 1) * r], &work[c * r..(c + 1) * r]).sqrt())
             .collect();
@@ -113,6 +130,7 @@ impl Svd {
             u,
             singular_values: DVector::from_iterator(k, order.iter().map(|&c| sigma[c])),
             v_t: DMatrix::from_fn(k, k, |c, j| v[order[c] * k + j]),
+            converged,
         }
     }
 
@@ -141,6 +159,7 @@ mod tests {
 
     fn check(a: &DMatrix<f64>) {
         let s = Svd::new(a);
+        assert!(s.converged, "{a}");
         let recon = &s.u * DMatrix::from_diagonal(&s.singular_values) * &s.v_t;
         let scale = a.norm().max(1.0);
         assert!((&recon - a).amax() <= 1e-14 * scale, "U Σ Vᵀ off A: {a}");
@@ -198,5 +217,30 @@ mod tests {
         assert_eq!(s.rank(1e-12), 1);
         let x = s.solve(&b, 1e-12);
         assert!((x - DVector::from_vec(vec![1.0, 1.0])).amax() <= 1e-15);
+    }
+
+    /// The signal: one sweep does not settle a generic 4 × 4 matrix, thirty do.
+    #[test]
+    fn a_decomposition_that_did_not_settle_says_so() {
+        let a: Vec<f64> = (0..16).map(|i| ((i * 7 + 3) % 11) as f64 - 5.0).collect();
+        let (mut w, mut v) = (a.clone(), vec![0.0; 16]);
+        assert!(!jacobi_sweeps(&mut w, &mut v, 4, 4, 1));
+        let (mut w, mut v) = (a, vec![0.0; 16]);
+        assert!(jacobi(&mut w, &mut v, 4, 4));
+    }
+
+    /// A rank-3 reference of the random hierarchies whose pair (1, 3) kept a cosine of
+    /// 2.4·10⁻¹⁶ for all 30 sweeps against an orthogonality test at ε: it settles now.
+    #[test]
+    fn a_pair_orthogonal_to_rounding_settles() {
+        #[rustfmt::skip]
+        let a = DMatrix::from_row_slice(4, 4, &[
+            -1.5, 0.875, -0.5, 1.25,
+            0.0, 1.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+            0.0, 0.0, 0.0, 0.0,
+        ]);
+        check(&a);
+        check(&a.transpose());
     }
 }
