@@ -195,6 +195,9 @@ impl Polish {
         for k in (0..self.members.len().saturating_sub(keep)).rev() {
             let out = self.members.remove(k);
             if self.equality_optimum(prob, y) {
+                // The newcomer's multiplier is ≥ 0 only against the set it joined; on the
+                // set without `out` it is judged like the others.
+                self.fresh = None;
                 return true;
             }
             self.members.insert(k, out);
