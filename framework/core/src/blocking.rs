@@ -43,8 +43,9 @@ pub fn blockers(
     }
     let svd = Svd::new(&a);
     if !svd.converged {
-        // The shares cannot be trusted (never seen: the rotations settle in 6–10 of 30
-        // sweeps on these sizes): every candidate is named, none ruled out.
+        // The shares cannot be trusted (not seen on the harness's 10⁵ hierarchies since
+        // columns count as orthogonal at r·ε, svd.rs): every candidate is named, none
+        // ruled out.
         let mut all: Vec<String> = Vec::new();
         for (name, _) in normals {
             if !all.contains(name) {

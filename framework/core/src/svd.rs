@@ -19,8 +19,9 @@ const SWEEPS: usize = 30;
 /// One-sided Jacobi SVD in place: rotates the columns of `a` (`k` columns of length `r`)
 /// until they are orthogonal, `a ← A V`, accumulating `v` (`k × k`, by columns). Column c
 /// of the result is σ_c u_c; accurate to ε relative to each σ, which is what a rank
-/// decision at 10⁻¹⁰ needs. False if [`SWEEPS`] sweeps did not settle the columns (never
-/// seen; the caller must not use the result as a decomposition then).
+/// decision at 10⁻¹⁰ needs. False if [`SWEEPS`] sweeps did not settle the columns (not
+/// seen since the orthogonality test is at r·ε; the caller must not use the result as a
+/// decomposition then).
 #[must_use]
 pub(crate) fn jacobi(a: &mut [f64], v: &mut [f64], r: usize, k: usize) -> bool {
     jacobi_sweeps(a, v, r, k, SWEEPS)
