@@ -77,8 +77,7 @@ mod tests {
 
     #[test]
     fn an_artifact_older_than_a_source_is_stale_and_a_newer_one_is_not() {
-        let dir = std::env::temp_dir().join(format!("fulcrum-fresh-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::temp_dir("fresh");
         let (art, d, src) = (dir.join("tool"), dir.join("tool.d"), dir.join("src.rs"));
         std::fs::write(&src, "fn main() {}").unwrap();
         std::fs::write(&art, "binary").unwrap();
@@ -97,7 +96,6 @@ mod tests {
         let fresh = newer_source(&art, &d);
         set(&src, t0 + Duration::from_secs(10));
         let stale = newer_source(&art, &d);
-        std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(fresh, None, "built after its source");
         assert_eq!(
             stale.map(|(p, _)| p),

@@ -157,9 +157,9 @@ fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
     use fulcrum_tests::kkt::{nnls, slack, Constraint};
     let solved = solved_cold("two_slu_two_operators-level0-t153-t159-t171", 3);
     for (k, (inst, x, info)) in solved.iter().enumerate() {
-        let (qp, x) = (&inst.qp, x.clone());
+        let qp = &inst.qp;
         let (a, b) = qp.ls.as_ref().expect("a least-squares level");
-        let r = a * &x - b;
+        let r = a * x - b;
         let grad = a.transpose() * &r;
         let terms = a.abs().transpose() * r.abs();
         let scale = terms.amax();
@@ -171,18 +171,18 @@ fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
         for i in 0..qp.m() {
             let terms = qp.h[i].abs() + qp.g.row(i).abs().transpose().dot(&x.abs());
             let floor = rounding * qp.g.row(i).norm();
-            if qp.h[i].is_finite() && slack(qp, Constraint::Row(i), &x) <= 1e-9 * terms + floor {
+            if qp.h[i].is_finite() && slack(qp, Constraint::Row(i), x) <= 1e-9 * terms + floor {
                 normals.push(qp.g.row(i).transpose());
             }
         }
         for j in 0..qp.n() {
             let mut e = DVector::zeros(qp.n());
             let floor = rounding;
-            if slack(qp, Constraint::Lower(j), &x) <= 1e-9 * (qp.lb[j].abs() + x[j].abs()) + floor {
+            if slack(qp, Constraint::Lower(j), x) <= 1e-9 * (qp.lb[j].abs() + x[j].abs()) + floor {
                 e[j] = 1.0;
                 normals.push(e.clone());
             }
-            if slack(qp, Constraint::Upper(j), &x) <= 1e-9 * (qp.ub[j].abs() + x[j].abs()) + floor {
+            if slack(qp, Constraint::Upper(j), x) <= 1e-9 * (qp.ub[j].abs() + x[j].abs()) + floor {
                 e[j] = -1.0;
                 normals.push(e);
             }

@@ -59,8 +59,6 @@ pub(crate) struct Polish {
     members: Vec<Constraint>,
     /// The member added by the last change, if the last change added one.
     fresh: Option<Constraint>,
-    /// A least-squares step's SVD did not settle ([`jacobi`]): the polish gives up.
-    unsettled: bool,
     rows: Vec<f64>,
     rhs: Vec<f64>,
     /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
@@ -105,7 +103,6 @@ impl Polish {
             space: HeldSpace::new(n, n),
             members: Vec::with_capacity(n + 1),
             fresh: None,
-            unsettled: false,
             rows: vec![0.0; (n + 1) * n],
             rhs: vec![0.0; n + 1],
             az: vec![0.0; r.max(1) * n],
@@ -151,11 +148,12 @@ impl Polish {
         self.members.clear();
         self.members.extend(active.take(self.n));
         self.fresh = None;
-        self.unsettled = false;
         for _ in 0..PASSES {
-            let consistent =
-                self.equality_optimum(prob, y) || (!self.unsettled && self.make_room(prob, y));
-            if !consistent || self.unsettled {
+            let set = match self.equality_optimum(prob, y) {
+                Equalities::Contradictory => self.make_room(prob, y),
+                other => other,
+            };
+            if set != Equalities::Met {
                 return Polished::Kept;
             }
             let verdict = self.check(prob, tol);
@@ -184,31 +182,33 @@ impl Polish {
     /// The members contradict each other (one depends on the others, and the point they
     /// fix misses it): one must leave, as in a dual step. The latest first, except the
     /// member that just joined (it is why the set changed), the first removal that leaves a
-    /// consistent set is kept; false (the set as it was) if none does. Measured on
+    /// consistent set is kept; `Contradictory` (the set as it was) if none does. Measured on
     /// two_slu_two_operators: a general row joining at tick 171 depended on the members,
     /// and at tick 207 the regularized solve's working set held two dependent rows whose
     /// right-hand sides differ by rounding; the polish gave up on both, and level 0 kept
     /// its regularized answer (2.2× its optimum's value; 1.7·10⁻⁴ where 10⁻²⁴ is
     /// reachable).
-    fn make_room(&mut self, prob: &Problem, y: &[f64]) -> bool {
+    fn make_room(&mut self, prob: &Problem, y: &[f64]) -> Equalities {
         let keep = usize::from(self.fresh.is_some());
         for k in (0..self.members.len().saturating_sub(keep)).rev() {
             let out = self.members.remove(k);
-            if self.equality_optimum(prob, y) {
-                // The newcomer's multiplier is ≥ 0 only against the set it joined; on the
-                // set without `out` it is judged like the others.
-                self.fresh = None;
-                return true;
+            match self.equality_optimum(prob, y) {
+                Equalities::Met => {
+                    // The newcomer's multiplier is ≥ 0 only against the set it joined; on
+                    // the set without `out` it is judged like the others.
+                    self.fresh = None;
+                    return Equalities::Met;
+                }
+                Equalities::Unsettled => return Equalities::Unsettled,
+                Equalities::Contradictory => self.members.insert(k, out),
             }
-            self.members.insert(k, out);
         }
-        false
+        Equalities::Contradictory
     }
 
     /// The least-squares optimum with the working set's rows as equalities, nearest to
-    /// `y_ref` among the optima, into `self.y`; false if the rows contradict each other, or
-    /// if the step's SVD did not settle (then `unsettled` is set).
-    fn equality_optimum(&mut self, prob: &Problem, y_ref: &[f64]) -> bool {
+    /// `y_ref` among the optima, into `self.y`.
+    fn equality_optimum(&mut self, prob: &Problem, y_ref: &[f64]) -> Equalities {
         let n = self.n;
         let q = self.members.len();
         for (k, &c) in self.members.iter().enumerate() {
@@ -227,7 +227,7 @@ impl Polish {
             let terms =
                 self.rhs[k].abs() + row.iter().zip(y_p).map(|(a, b)| (a * b).abs()).sum::<f64>();
             if (dot(row, y_p) - self.rhs[k]).abs() > 1e-12 * terms.max(f64::MIN_POSITIVE) {
-                return false;
+                return Equalities::Contradictory;
             }
         }
         let free = self.space.free();
@@ -260,8 +260,7 @@ impl Polish {
             self.t[k] = ls.b[k] - dot(ak, y_p) - at_ref;
         }
         if !self.least_squares_step(r, free) {
-            self.unsettled = true;
-            return false;
+            return Equalities::Unsettled;
         }
         let y_p = self.space.point();
         for j in 0..n {
@@ -270,7 +269,11 @@ impl Polish {
                     .map(|c| self.space.direction(c)[j] * self.w[c])
                     .sum::<f64>();
         }
-        self.y[..n].iter().all(|v| v.is_finite())
+        if self.y[..n].iter().all(|v| v.is_finite()) {
+            Equalities::Met
+        } else {
+            Equalities::Contradictory
+        }
     }
 
     /// `w += M⁺ t` for `M = A Z` (`az`, `free` columns of length `r`): the least-squares
@@ -513,6 +516,18 @@ const FEASIBLE: f64 = 1e-13;
 
 /// A multiplier counts as negative below this fraction of the gradient's scale.
 const DUAL_TOL: f64 = 1e-9;
+
+/// What [`Polish::equality_optimum`] found of the working set's rows as equalities.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Equalities {
+    /// Consistent: their least-squares optimum is in `y`.
+    Met,
+    /// They contradict each other (a dependent member missed at the point), or the
+    /// point is not finite.
+    Contradictory,
+    /// The step's SVD did not settle ([`jacobi`]): the polish gives up.
+    Unsettled,
+}
 
 enum Verdict {
     Optimal,
