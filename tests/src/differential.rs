@@ -974,15 +974,26 @@ pub fn save(dir: &Path, r: &QpResult, findings: &[Finding]) -> Result<PathBuf, S
     Ok(path)
 }
 
-/// Re-solves every instance of a QP file with a fresh dense solver and clarabel and judges
-/// them as the harness does ([`QpResult::findings`]): `Ok` with one line per instance when
-/// no instance has a finding against the dense solver, `Err` with the findings otherwise.
+/// Re-solves every instance of a QP file with a fresh dense solver (cold), with one dense
+/// solver kept along the file (warm from the instance before, as along a run's ticks; the
+/// first instance is cold in both) and with clarabel, and judges them as the harness does
+/// ([`QpResult::findings`]): `Ok` with one line per instance when no instance has a
+/// finding against the dense solver, `Err` with the findings otherwise.
 pub fn recheck(path: &Path, tol: &Tolerances) -> Result<Vec<String>, Vec<String>> {
     let (_, instances) = qpfile::read(path).map_err(|e| vec![e.to_string()])?;
     let (mut ok, mut bad) = (Vec::new(), Vec::new());
+    let mut along: Option<DenseSolver> = None;
+    let mut shape = None;
     for (i, inst) in instances.iter().enumerate() {
         let qp = &inst.qp;
-        let dense = solve(&mut DenseSolver::new(qp, DenseForm::Hessian), qp, tol);
+        // A solver is made for one shape: a file whose instances differ starts again.
+        if shape != Some((qp.n(), qp.m(), qp.held_pairs)) {
+            along = None;
+            shape = Some((qp.n(), qp.m(), qp.held_pairs));
+        }
+        let warm_solver = along.get_or_insert_with(|| DenseSolver::new(qp, DenseForm::Hessian));
+        let warm = solve(warm_solver, qp, tol);
+        let cold = solve(&mut DenseSolver::new(qp, DenseForm::Hessian), qp, tol);
         let r = QpResult {
             scene: "saved",
             case: Case::Mixed,
@@ -992,23 +1003,24 @@ pub fn recheck(path: &Path, tol: &Tolerances) -> Result<Vec<String>, Vec<String>
             level: 0,
             unique: objective_determines_x(qp),
             qp: qp.clone(),
-            warm: dense.clone(),
-            cold: dense,
+            warm,
+            cold,
             clarabel: solve(&mut ClarabelSolver::new(), qp, tol),
         };
         let here = format!("{} instance {i}", path.display());
         let against: Vec<String> = r
             .findings()
             .iter()
-            // The warm and cold answers are the same fresh solve here: judge one.
-            .filter(|f| f.against_dense() && f.run() == DenseRun::Warm)
+            .filter(|f| f.against_dense())
             .map(|f| format!("{here}: {}", describe(&r, f)))
             .collect();
         if against.is_empty() {
             ok.push(format!(
-                "{here}: dense {} ({}), clarabel {}",
+                "{here}: dense along the file {} ({}), alone {} ({}), clarabel {}",
                 r.warm.status.name(),
                 r.warm.detail,
+                r.cold.status.name(),
+                r.cold.detail,
                 r.clarabel.status.name()
             ));
         } else {

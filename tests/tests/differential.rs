@@ -119,7 +119,8 @@ fn named_findings(section: &str, label: &str) -> Vec<String> {
 }
 
 /// The QPs the bench saved whose finding is fixed (`tests/corpus/differential/*.json`)
-/// must stay fixed: the dense solver solves each instance of each file, certified, in
+/// must stay fixed: the dense solver solves each instance of each file, alone and warm
+/// along the file (a finding of a warm start keeps the instances before it), certified, in
 /// agreement with clarabel or shown right by the certificate. Every finding docs/dense-qp.md
 /// lists as resolved "now with the fixed ones" must be there, and no file may be empty:
 /// an empty folder or file used to pass.

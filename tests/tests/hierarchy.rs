@@ -126,10 +126,17 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   (`fulcrum_core::svd`);
 /// - 409180 (10⁶): a free direction no row of the level weighs (every row's first two
 ///   entries equal, held with a row that has them too): its column of `A Z` was rounding,
-///   the answer 10¹⁶ along it (`rows_in_free_directions`, framework/core/src/dense.rs).
+///   the answer 10¹⁶ along it (`rows_in_free_directions`, framework/core/src/dense.rs);
+/// - 12559, 78201, 95061, 39942 (10⁵): levels 1.0–3.5·10⁻⁹ of scale off, below the
+///   reference's optimum, with a hard row missed by 4·10⁻¹² – 10⁻¹¹: the reduced rows'
+///   rounding relaxation (`REDUCED_SLACK`, then 10⁻¹² of a row's terms) is a step of
+///   relaxation/‖g Z‖ in the free directions, large where a row nearly lies in the held
+///   rows' span (now 10⁻¹⁴: 4.2·10⁻¹⁰ the worst of 10⁵).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
-    for seed in [74385, 37443, 14608, 16279, 22833, 66878, 409180] {
+    for seed in [
+        74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942,
+    ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(
             tally.hierarchies == 1

@@ -99,10 +99,12 @@ struct Held {
 impl Held {
     fn new(n: usize, m: usize, r: usize, pairs: usize) -> Self {
         let rows = m - 2 * pairs + 2 * n;
+        // Room for a unit row per joint besides the held pairs: a joint whose bounds
+        // meet is held too (see `DenseSolver::solve_held`).
         Held {
-            e: vec![0.0; pairs * n],
-            f: vec![0.0; pairs],
-            space: HeldSpace::new(n, pairs),
+            e: vec![0.0; (pairs + n) * n],
+            f: vec![0.0; pairs + n],
+            space: HeldSpace::new(n, pairs + n),
             p: vec![0.0; n * n],
             q: vec![0.0; n],
             a: vec![0.0; r * n],
@@ -404,10 +406,17 @@ fn relax_rounding(h: &mut f64, size: f64) {
     *h -= REDUCED_SLACK * size;
 }
 
-/// How much a reduced row is relaxed, relative to its terms: far above the rounding of
-/// `y_p` (ε·cond of the held rows), far below the solver's own tolerance (10⁻⁹) and the
-/// row check's (10⁻⁶), which judges the answer sent against the rows as they are.
-pub const REDUCED_SLACK: f64 = 1e-12;
+/// How much a reduced row is relaxed, relative to its terms: above the rounding of `y_p`
+/// (ε·cond of the held rows), far below the solver's own tolerance (10⁻⁹) and the row
+/// check's (10⁻⁶), which judges the answer sent against the rows as they are. It is
+/// small because it is not small where it lands: in the free directions it is a step of
+/// `REDUCED_SLACK·size/‖g Z‖`, long where a row nearly lies in the held rows' span, and
+/// the level takes it wherever the row binds. At 10⁻¹² that step put 4 levels of 10⁵
+/// random hierarchies 1.0–3.5·10⁻⁹ of scale below the reference's optimum (a hard row
+/// missed by 4·10⁻¹²–10⁻¹¹); at 10⁻¹⁴ the worst of 10⁵ is 4.2·10⁻¹⁰, and the rows that
+/// meet at the level above's answer are met there by [`met_at_start`]; the one case the
+/// larger value had hidden, a joint whose bounds meet, is held ([`hold_fixed_joints`]).
+pub const REDUCED_SLACK: f64 = 1e-14;
 
 /// How far (relative to a row's terms) the level above's answer may miss a row and still
 /// count as meeting it: its own solve held it to 10⁻⁹ in its own column scaling, which
@@ -426,6 +435,31 @@ fn met_at_start(h: &mut f64, at_start: f64, allowed: f64) {
     if short > 0.0 && short <= allowed {
         *h = at_start;
     }
+}
+
+/// Appends a unit row `e_j·y = lb_j` to the held rows (`e`, `f`, from their start) for
+/// every joint whose bounds meet (`lb_j = ub_j`, a rate the joint's limits or the scene
+/// fix), and returns how many. Left to the level's rows, such a joint is a slab of width
+/// zero, two reduced rows `±Z_j z` whose right-hand sides only the rounding relaxation
+/// ([`REDUCED_SLACK`]) keeps apart: a warm start that meets one of them to rounding of
+/// the answer's terms (10³ in the reduced unknowns where a 1000 s/mm weight meets a
+/// sideways twist) finds the other violated, dependent on the first to the rounding of
+/// `L⁻¹`, and takes a primal step of 10¹⁴ along it (the differential harness's
+/// channel_slu mixed seed 1 index 2019, with the relaxation at 10⁻¹⁴). Held, the joint's
+/// direction leaves the free directions and its rows drop out ([`disable_if_fixed`]).
+fn hold_fixed_joints(lb: &[f64], ub: &[f64], e: &mut [f64], f: &mut [f64]) -> usize {
+    let n = lb.len();
+    let mut k = 0;
+    for (j, (&lo, &hi)) in lb.iter().zip(ub).enumerate() {
+        if lo == hi && lo.is_finite() {
+            let row = &mut e[k * n..(k + 1) * n];
+            row.fill(0.0);
+            row[j] = 1.0;
+            f[k] = lo;
+            k += 1;
+        }
+    }
+    k
 }
 
 /// A reduced row `g_z·z ≥ h` whose normal is within [`DEPENDENT`] of zero (relative to the
@@ -786,7 +820,14 @@ impl DenseSolver {
             held.e[i * n..(i + 1) * n].copy_from_slice(&self.g[r * n..(r + 1) * n]);
             held.f[i] = 0.5 * (self.h[r] - self.h[r + 1]);
         }
-        held.space.factor(&held.e[..pairs * n], &held.f[..pairs]);
+        let rows = pairs
+            + hold_fixed_joints(
+                &self.lb,
+                &self.ub,
+                &mut held.e[pairs * n..],
+                &mut held.f[pairs..],
+            );
+        held.space.factor(&held.e[..rows * n], &held.f[..rows]);
         let free = held.space.free();
         // The level above's answer (scaled) in the free directions: where the rows it met
         // are met (see `met_at_start`).
@@ -797,7 +838,7 @@ impl DenseSolver {
             held.start[c] = dot(held.space.direction(c), &held.above);
         }
         let attempt = if free == 0 {
-            self.take_point(m0, pairs, x)
+            self.take_point(m0, rows, x)
         } else {
             self.solve_in_free_directions(qp, m0, x)
         };
@@ -958,7 +999,7 @@ impl DenseSolver {
     /// The held rows fix every unknown: their point is the answer, if it meets the
     /// level's rows and bounds (to the dense solver's primal tolerance, as it would judge
     /// them; it does unless the levels above answered wrongly).
-    fn take_point(&mut self, m0: usize, pairs: usize, x: &mut DVector<f64>) -> Attempt {
+    fn take_point(&mut self, m0: usize, rows: usize, x: &mut DVector<f64>) -> Attempt {
         let n = self.n;
         // The answer above met these rows in its own column scaling (see HELD_SLACK).
         let tol = HELD_SLACK;
@@ -966,7 +1007,7 @@ impl DenseSolver {
         // The point is the level above's answer, which the solve above left exactly in its
         // bounds; the held rows' point is that answer only up to their conditioning. So
         // the answer above, wherever it meets the held rows.
-        let meets = (0..pairs).all(|i| {
+        let meets = (0..rows).all(|i| {
             let e = &held.e[i * n..(i + 1) * n];
             let ey = dot(e, &held.above);
             let terms: f64 = e.iter().zip(&held.above).map(|(a, b)| (a * b).abs()).sum();
@@ -1201,7 +1242,8 @@ impl DenseSolver {
         Ok(info)
     }
 
-    /// `x = D (y_p + Z z)`.
+    /// `x = D (y_p + Z z)`, a joint whose bounds meet exactly at them (held, it is
+    /// there to the rounding of the held rows' point).
     fn map_back(&self, x: &mut DVector<f64>) {
         let held = self.held.as_ref().expect("a level with held rows");
         let free = held.space.free();
@@ -1209,6 +1251,9 @@ impl DenseSolver {
             let mut y = held.space.point()[j];
             for c in 0..free {
                 y += held.space.direction(c)[j] * held.z[c];
+            }
+            if self.lb[j] == self.ub[j] {
+                y = self.lb[j];
             }
             x[j] = self.d[j] * y;
         }

@@ -11,8 +11,9 @@
 //! and read back as ±∞. Fulcrum adds two optional keys: `A_ls`, `b_ls` (the least-squares
 //! form, as in the corpus), `cones` (`[{"C": [[k×n]], "d": [k]}]`, `C x + d ∈ SOC`) and
 //! `held_pairs` (the last `2·held_pairs` general rows hold a higher priority level's
-//! optimum as bands; see [`Qp::held_pairs`]). A reader that ignores them solves the same
-//! problem with the held rows as plain inequality rows.
+//! optimum as bands; see [`Qp::held_pairs`]) with `held_point` (the level above's answer,
+//! where a solver that eliminates the held rows starts: [`Qp::held_point`]). A reader that
+//! ignores them solves the same problem with the held rows as plain inequality rows.
 
 use std::path::Path;
 
@@ -140,6 +141,9 @@ fn parse_instance(v: &Value) -> Result<Instance, String> {
     if let Some(k) = held_pairs_of(v, m_gen)? {
         qp.held_pairs = k;
     }
+    if let Some(y) = held_point_of(v, n)? {
+        qp.held_point.copy_from_slice(&y);
+    }
     let opt = |k: &str| v.get(k).map(|_| vec_of(v, k)).transpose();
     let extra = extra_keys(v);
     Ok(Instance {
@@ -254,6 +258,29 @@ fn held_pairs_of(v: &Value, m_gen: usize) -> Result<Option<usize>, String> {
     Ok(Some(k))
 }
 
+/// `held_point` (the answer of the level above, [`Qp::held_point`]), when given: n finite
+/// numbers. Without it the point is zeros, and a solver that eliminates the held rows
+/// starts the level elsewhere than the run did.
+fn held_point_of(v: &Value, n: usize) -> Result<Option<Vec<f64>>, String> {
+    if v.get("held_point").is_none() {
+        return Ok(None);
+    }
+    let y = vec_of(v, "held_point")?;
+    if y.len() != n {
+        return Err(format!(
+            "`held_point` has {} entries, the problem has n = {n} unknowns",
+            y.len()
+        ));
+    }
+    if let Some(i) = y.iter().position(|x| !x.is_finite()) {
+        return Err(format!(
+            "`held_point`[{i}] is {}: a point must be finite",
+            y[i]
+        ));
+    }
+    Ok(Some(y))
+}
+
 /// The instance's keys this format does not know, kept to be written back.
 fn extra_keys(v: &Value) -> Map<String, Value> {
     let known = [
@@ -271,6 +298,7 @@ fn extra_keys(v: &Value) -> Map<String, Value> {
         "x",
         "solve_us",
         "held_pairs",
+        "held_point",
     ];
     v.as_object()
         .map(|o| {
@@ -349,6 +377,10 @@ pub fn instance_json(inst: &Instance) -> Value {
     o.insert("m_gen".into(), json!(qp.m()));
     if qp.held_pairs > 0 {
         o.insert("held_pairs".into(), json!(qp.held_pairs));
+        o.insert(
+            "held_point".into(),
+            json!(qp.held_point.iter().copied().collect::<Vec<_>>()),
+        );
     }
     o.insert(
         "lb".into(),
@@ -436,5 +468,55 @@ pub fn relative_error(x: &[f64], x_ref: &[f64]) -> f64 {
         num
     } else {
         num / den
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A level below the first: one held pair (two general rows) on two unknowns.
+    fn held_level() -> Instance {
+        let mut qp = Qp::zeros(2, 2, 0, Vec::new());
+        qp.p.fill_with_identity();
+        qp.g[(0, 0)] = 1.0;
+        qp.g[(1, 0)] = -1.0;
+        qp.h[0] = 0.25 - 1e-9;
+        qp.h[1] = -0.25 - 1e-9;
+        qp.lb.fill(-1.0);
+        qp.ub.fill(1.0);
+        qp.held_pairs = 1;
+        qp.held_point.copy_from_slice(&[0.25, -0.1 / 3.0]);
+        Instance {
+            qp,
+            x_ref: None,
+            x: None,
+            solve_us: None,
+            extra: Map::new(),
+        }
+    }
+
+    #[test]
+    fn a_held_level_keeps_its_point_bit_for_bit() {
+        let inst = held_level();
+        let back = parse_instance(&instance_json(&inst)).expect("reads back");
+        assert_eq!(back.qp.held_pairs, 1);
+        assert_eq!(back.qp.held_point, inst.qp.held_point);
+        assert!(!back.extra.contains_key("held_point"), "{:?}", back.extra);
+    }
+
+    #[test]
+    fn a_held_point_of_the_wrong_length_or_not_finite_is_refused() {
+        let mut v = instance_json(&held_level());
+        v["held_point"] = json!([0.25]);
+        let e = parse_instance(&v).expect_err("one entry for two unknowns");
+        assert!(
+            e.contains("`held_point` has 1 entries") && e.contains("n = 2"),
+            "{e}"
+        );
+        // serde_json writes a non-finite float as null: read as a non-number.
+        v["held_point"] = json!([0.25, f64::INFINITY]);
+        let e = parse_instance(&v).expect_err("a non-finite entry");
+        assert!(e.contains("`held_point` has a non-number"), "{e}");
     }
 }
