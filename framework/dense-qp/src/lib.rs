@@ -204,8 +204,8 @@ pub struct SolveInfo {
     pub active_set_size: usize,
     /// The solve started from the previous solve's working set.
     pub warm: bool,
-    /// The warm attempt failed (or ended in a doubtful verdict) and the
-    /// answer comes from a cold restart.
+    /// The warm attempt failed (or ended in a doubtful verdict, or its
+    /// multipliers cancel) and the answer comes from a cold restart.
     pub cold_fallback: bool,
     /// The Hessian (or A) was bit-identical to the previous solve's, so its
     /// factor was reused.

@@ -173,6 +173,9 @@ pub struct DenseQp {
     // Per-solve counters.
     iterations: usize,
     full_scans: usize,
+    /// The last KKT check found the multipliers' terms above [`CANCELLATION`] times the
+    /// gradient's: stationarity held only by large multipliers cancelling.
+    cancelled: bool,
 }
 
 /// Right-hand side bₖ of constraint k.
@@ -301,6 +304,7 @@ impl DenseQp {
             ms_inv: vec![0.0; n_max],
             iterations: 0,
             full_scans: 0,
+            cancelled: false,
         }
     }
 
@@ -414,11 +418,12 @@ impl DenseQp {
         let mut cold_fallback = false;
         let stationarity = if warm {
             match self.attempt(dim, prob, true) {
-                Ok(s) => s,
-                Err(_) => {
+                Ok(s) if !self.cancelled => s,
+                _ => {
                     // Whatever went wrong from the old working set (an
                     // iteration limit, a doubtful infeasibility verdict, a
-                    // failed KKT check), a cold start is the arbiter.
+                    // failed KKT check, multipliers that cancel), a cold
+                    // start is the arbiter.
                     cold_fallback = true;
                     self.attempt(dim, prob, false)?
                 }
@@ -1348,6 +1353,7 @@ impl DenseQp {
         // QPs of the differential harness. This check catches breakdowns; the
         // scan's componentwise test is what keeps inactive rows honest.
         let xnorm = dot(x, x).sqrt() + self.x0norm;
+        let gradient_scale = scale.iter().fold(0.0f64, |a, v| a.max(*v));
         let working = (&self.act[..self.nact], &self.mult[..self.nact]);
         let primal = subtract_working_set(prob, x, xnorm, working, res, scale);
         // Normwise: the largest residual component against the largest
@@ -1358,7 +1364,9 @@ impl DenseQp {
         // catch breakdowns, not to grade the last digits.)
         let tol = self.settings.stationarity_tol;
         let rmax = res.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let mut stat = residual_ratio(rmax, scale.iter().fold(0.0f64, |a, v| a.max(*v)));
+        let smax = scale.iter().fold(0.0f64, |a, v| a.max(*v));
+        self.cancelled = smax > CANCELLATION * gradient_scale;
+        let mut stat = residual_ratio(rmax, smax);
         if prob.ls.is_none() && (stat.is_nan() || stat > tol) {
             // The cheap scale did not suffice: the full Σ|terms| one.
             stat = residual_ratio(rmax, full_hessian_scale(prob, x, working));
@@ -1490,6 +1498,19 @@ enum Blocked {
 /// ‖x0‖))`. 10⁻⁵ puts the floor at 10⁻¹⁴ of the normwise scale with the default
 /// tolerance (≈ 50ε: the rounding of x, not a looser tolerance).
 const FLOOR: f64 = 1e-5;
+
+/// How far the working set's terms `Σ|uₖnₖ|` may exceed the gradient's `|Px| + |q|` (their
+/// largest components) at an answer taken from a warm start. In exact arithmetic
+/// `Σ uₖnₖ` is the gradient; terms 10⁹ times larger are multipliers cancelling, normals
+/// of the working set dependent to rounding, and a stationarity that holds only to
+/// 10⁹·ε of the gradient (2·10⁻⁷) at best: the KKT check, relative to all terms, passes
+/// it. Seen once (the differential harness's channel_slu mixed seed 1 index 2019, a
+/// level's free directions with a fixed joint as two rows a slab of width zero apart):
+/// warm, two multipliers of 2.2·10¹⁴ against a gradient of 1.7·10³ (2.6·10¹¹), an answer
+/// Solved at a value of 1.8·10⁶ where the optimum is −2.35·10⁴; the answers of 3·10⁴ harness scenarios and of the
+/// shipped scenes reach 1.3·10⁷ at most. The cold start is then the arbiter (its own
+/// answer is kept whatever the ratio: no better one is at hand).
+const CANCELLATION: f64 = 1e9;
 
 /// A working-set row's residual at the answer, relative to its terms, above which
 /// [`DenseQp::refine`] corrects it: 10⁴ε, far above the rounding of an iterate of the

@@ -187,3 +187,50 @@ fn iteration_limit_is_an_error() {
         other => panic!("{other:?}"),
     }
 }
+
+#[path = "data/cancelling_warm_start.rs"]
+mod cancelling;
+
+/// Two ticks of a priority level in its free directions (the differential harness's
+/// channel_slu mixed seed 1 index 2019, level 1, as the build before fixed joints were
+/// held reduced it; docs/dense-qp.md, "Open findings"): a joint whose bounds meet is two
+/// rows `±Z₄ y` whose right-hand sides only a rounding relaxation keeps apart. Warm from
+/// tick 1, the solve of tick 2 met one of them to the rounding of its terms, found the
+/// other violated and dependent on it to the rounding of `L⁻¹`, and stepped 10¹⁴ along
+/// it: both multipliers 2.2·10¹⁴, cancelling against a gradient of 1.7·10³, which the KKT
+/// check (relative to all its terms) passed, and a value of 1.8·10⁶ where the optimum is
+/// −2.35·10⁴. Multipliers that cancel send a warm answer to the cold start
+/// (`CANCELLATION`); without that this fails on the value.
+#[test]
+fn a_warm_start_whose_multipliers_cancel_is_solved_again_cold() {
+    use cancelling::*;
+    use fulcrum_dense_qp::Problem;
+    let tick1 = Problem::new(TICK1_N, TICK1_M, &TICK1_P, &TICK1_Q, &TICK1_G, &TICK1_H);
+    let tick2 = Problem::new(TICK2_N, TICK2_M, &TICK2_P, &TICK2_Q, &TICK2_G, &TICK2_H);
+    let value = |x: &[f64]| {
+        let n = TICK2_N;
+        (0..n)
+            .map(|i| {
+                let px: f64 = (0..n).map(|j| TICK2_P[i * n + j] * x[j]).sum();
+                0.5 * x[i] * px + TICK2_Q[i] * x[i]
+            })
+            .sum::<f64>()
+    };
+    let mut warm = DenseQp::new(TICK1_N, TICK1_M, 0);
+    let mut x = [0.0; TICK2_N];
+    warm.solve(&tick1, &mut x).expect("tick 1 solves");
+    let info = warm.solve(&tick2, &mut x).expect("tick 2 solves warm");
+    let mut x_cold = [0.0; TICK2_N];
+    DenseQp::new(TICK2_N, TICK2_M, 0)
+        .solve(&tick2, &mut x_cold)
+        .expect("tick 2 solves cold");
+    let (f, f_cold) = (value(&x), value(&x_cold));
+    println!("warm {f:e} ({info:?}), cold {f_cold:e}");
+    assert!(
+        (f - f_cold).abs() <= 1e-9 * f_cold.abs(),
+        "warm value {f:e} against the cold start's {f_cold:e}"
+    );
+    assert!(info.warm && info.cold_fallback, "{info:?}");
+    let largest = warm.active_set().map(|(_, u)| u).fold(0.0, f64::max);
+    assert!(largest < 1e9, "a multiplier of {largest:e}");
+}
