@@ -131,11 +131,16 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   reference's optimum, with a hard row missed by 4·10⁻¹² – 10⁻¹¹: the reduced rows'
 ///   rounding relaxation (`REDUCED_SLACK`, then 10⁻¹² of a row's terms) is a step of
 ///   relaxation/‖g Z‖ in the free directions, large where a row nearly lies in the held
-///   rows' span (now 10⁻¹⁴: 4.2·10⁻¹⁰ the worst of 10⁵).
+///   rows' span (now 10⁻¹⁴: 4.2·10⁻¹⁰ the worst of 10⁵);
+/// - 632548 (10⁶): a joint whose bounds meet, its lower bound in the polish's working set,
+///   came out 2·10⁻¹⁷ past the upper one, which then read as missed with no direction left
+///   to add it: the polish gave up and level 0 kept its regularized answer, 9·10⁻⁹ below
+///   the optimum with a row missed by 5.9·10⁻¹⁰ (`snap_fixed_members`,
+///   framework/core/src/polish.rs).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
-        74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942,
+        74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(

@@ -269,10 +269,33 @@ impl Polish {
                     .map(|c| self.space.direction(c)[j] * self.w[c])
                     .sum::<f64>();
         }
+        self.snap_fixed_members(prob);
         if self.y[..n].iter().all(|v| v.is_finite()) {
             Equalities::Met
         } else {
             Equalities::Contradictory
+        }
+    }
+
+    /// A member bound whose pair meets it (`lb = ub`, a fixed rate) holds exactly: its
+    /// unknown is put on it. The equality solve meets it to its rounding only (a component
+    /// of 2·10⁻¹⁷ where the bound is 0), and the other bound of the pair then reads as
+    /// missed: with every direction taken by members the polish could not add it and gave
+    /// up (seed 632548 of the random hierarchies, found at 10⁶: the regularized answer
+    /// stood, a row missed by 5.9·10⁻¹⁰ and level 0 9·10⁻⁹ below its optimum). The members'
+    /// rows move by that rounding, which their feasibility test allows ([`MEMBER_FLOOR`]).
+    /// Only such bounds: snapping every member bound moved the point of a degenerate
+    /// vertex enough that a row through it read as missed, and the polish cycled between
+    /// them (panda_port tick 520, 1.1·10⁻³ above the optimum it had found).
+    fn snap_fixed_members(&mut self, prob: &Problem) {
+        for &c in &self.members {
+            if let Constraint::Lower(j) | Constraint::Upper(j) = c {
+                if let (Some(&lo), Some(&hi)) = (prob.lb.get(j), prob.ub.get(j)) {
+                    if lo == hi {
+                        self.y[j] = lo;
+                    }
+                }
+            }
         }
     }
 
