@@ -603,3 +603,62 @@ fn dumped_qps_replay_with_fulcrum_qp() {
     }
     println!("replay with clarabel: worst relative difference {worst:e} (docs/engine.md: 1.3e-11)");
 }
+
+/// A priority level below the first is dumped with the point its elimination starts from
+/// (`held_point`, the level above's answer at that tick; docs/qp-format.md), so that
+/// `fulcrum qp` solves it as the run did: without it the file's level started from zeros,
+/// and a finding of the harness did not reproduce from its own file (docs/dense-qp.md,
+/// "Open findings", `channel_slu-mixed-s1-i2019-t1-t2-l1`). The dump keeps the tick's
+/// answer only, so the point is judged by what it must be: one that meets every held
+/// band at its centre (the level above met its own rows there), not zeros.
+#[test]
+fn a_dumped_held_level_carries_the_answer_above_it() {
+    let dir = temp_dir("dump_held_point");
+    let dump = dir.join("qps.json");
+    let (_, s) = run_scene(
+        &repo_root().join("tasks/bench/levels_3_dense.toml"),
+        "dump_held_point_run",
+        &[
+            "--duration",
+            "0.5s",
+            "--no-plots",
+            "--dump-qp",
+            dump.to_str().unwrap(),
+            "--ticks",
+            "20..23",
+        ],
+    );
+    assert_eq!(s["status_counts"]["solved"], 50, "{s}");
+    let (_, inst) = fulcrum_core::qpfile::read(&dump).unwrap();
+    let mut held = 0;
+    for i in inst.iter().filter(|i| i.extra["level"] != 0) {
+        let qp = &i.qp;
+        let (m, pairs) = (qp.m(), qp.held_pairs);
+        assert!(pairs > 0, "a level below the first holds the levels above");
+        let y = &qp.held_point;
+        assert!(
+            y.amax() > 0.0,
+            "tick {}: held_point is zeros",
+            i.extra["tick"]
+        );
+        for k in 0..pairs {
+            // The pair `a·x ≥ c − τ`, `−a·x ≥ −c − τ`: the centre and the half-width.
+            let r = m - 2 * pairs + 2 * k;
+            let a = qp.g.row(r);
+            let (lo, hi) = (qp.h[r], -qp.h[r + 1]);
+            let ay = a.dot(&y.transpose());
+            let terms: f64 = a.iter().zip(y.iter()).map(|(g, x)| (g * x).abs()).sum();
+            let off = (ay - 0.5 * (lo + hi)).abs();
+            assert!(
+                off <= 0.5 * (hi - lo) + 1e-12 * (terms + lo.abs()),
+                "tick {}: held row {k} at the point is {off:e} off its centre, band {:e}",
+                i.extra["tick"],
+                0.5 * (hi - lo)
+            );
+        }
+        held += 1;
+    }
+    // Three ticks, level 1 of each (level 0 is singular in this scene; level 1 pins
+    // the answer, so level 2 is not solved).
+    assert_eq!(held, 3, "{} instances", inst.len());
+}
