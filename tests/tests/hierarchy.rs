@@ -136,11 +136,17 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   came out 2·10⁻¹⁷ past the upper one, which then read as missed with no direction left
 ///   to add it: the polish gave up and level 0 kept its regularized answer, 9·10⁻⁹ below
 ///   the optimum with a row missed by 5.9·10⁻¹⁰ (`snap_fixed_members`,
-///   framework/core/src/polish.rs).
+///   framework/core/src/polish.rs);
+/// - 224199, 688133 (10⁶): a level 0 of rank 3 in 4 × 4 whose Cholesky factor survived
+///   with a pivot of rounding size, solved by the normal equations as if of full rank: the
+///   task values held below were 1.5·10⁻⁹ off, and level 1 came out 5.5·10⁻⁸ below the
+///   exact lexicographic optimum (rational arithmetic); now solved as a singular level
+///   (`DenseSolver::singular_held_above`, framework/core/src/dense.rs).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
         74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
+        224199, 688133,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(

@@ -586,7 +586,7 @@ impl DenseSolver {
         // finding). A factor that survives on rows repeated (a pivot of rounding size) is
         // not regularized: its answer meets the checks, and the uniqueness test (UNIQUE)
         // keeps the levels below from taking it as the only optimum.
-        if numerically_singular(&result) {
+        if numerically_singular(&result) || self.singular_held_above(&result) {
             return self.regularized_full(qp, x);
         }
         let mut result = result;
@@ -597,6 +597,22 @@ impl DenseSolver {
             result,
             regularized: false,
         }
+    }
+
+    /// A level that levels below hold, solved, whose factor has a pivot below [`UNIQUE`]: its
+    /// objective is singular to rounding (rows that repeat or combine, which a Cholesky
+    /// factor survives with a pivot of 10⁻¹⁶), so its optimum is a set, and the task values
+    /// the levels below hold are those of a point the normal equations placed only to
+    /// their rounding. Such a level is solved as a singular one (regularized in
+    /// least-squares form, then polished), whose task values are exact: the random
+    /// hierarchies' seed 224199 (found at 10⁶; A of 4 × 4 of rank 3, answers of 10³) held
+    /// task values 1.5·10⁻⁹ off, and its level 1 came out 5.5·10⁻⁸ below the exact
+    /// lexicographic optimum (rational arithmetic). A level nothing holds keeps its
+    /// answer: it meets the checks, and the last level's tie-break is not the task values'.
+    fn singular_held_above(&self, result: &Result<fulcrum_dense_qp::SolveInfo, QpError>) -> bool {
+        self.held_below
+            && result.is_ok()
+            && self.solver.pivots().fold(f64::INFINITY, f64::min) < UNIQUE
     }
 
     /// One step of iterative refinement of a full-rank level without held rows, in Hessian
