@@ -649,9 +649,11 @@ fn a_dumped_held_level_carries_the_answer_above_it() {
             let ay = a.dot(&y.transpose());
             let terms: f64 = a.iter().zip(y.iter()).map(|(g, x)| (g * x).abs()).sum();
             let off = (ay - 0.5 * (lo + hi)).abs();
+            // The centre is the row's value at the level above's answer: met to rounding,
+            // not to the band's half-width (which any point of the level would meet).
             assert!(
-                off <= 0.5 * (hi - lo) + 1e-12 * (terms + lo.abs()),
-                "tick {}: held row {k} at the point is {off:e} off its centre, band {:e}",
+                off <= 1e-12 * (terms + lo.abs()),
+                "tick {}: held row {k} at the point is {off:e} off its centre (band {:e})",
                 i.extra["tick"],
                 0.5 * (hi - lo)
             );

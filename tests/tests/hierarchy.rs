@@ -131,7 +131,7 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   reference's optimum, with a hard row missed by 4·10⁻¹² – 10⁻¹¹: the reduced rows'
 ///   rounding relaxation (`REDUCED_SLACK`, then 10⁻¹² of a row's terms) is a step of
 ///   relaxation/‖g Z‖ in the free directions, large where a row nearly lies in the held
-///   rows' span (now 10⁻¹⁴: 4.2·10⁻¹⁰ the worst of 10⁵);
+///   rows' span (now 10⁻¹⁴: 4.2·10⁻¹⁰ the worst of 10⁵, 2.4·10⁻¹⁰ with 632548's mend);
 /// - 632548 (10⁶): a joint whose bounds meet, its lower bound in the polish's working set,
 ///   came out 2·10⁻¹⁷ past the upper one, which then read as missed with no direction left
 ///   to add it: the polish gave up and level 0 kept its regularized answer, 9·10⁻⁹ below
@@ -158,6 +158,38 @@ fn hierarchies_found_beyond_the_default_count_stay_mended() {
             tally.report()
         );
     }
+}
+
+/// A joint whose bounds meet (`lb = ub`, a fixed rate) is held with the held rows of a
+/// level below the first, not left as two reduced rows a slab of width zero apart
+/// (`hold_fixed_joints`, framework/core/src/dense.rs; the channel_slu finding of
+/// docs/dense-qp.md, "Open findings", `channel_slu-mixed-s1-i2019-t1-t2-l1`). Seen from
+/// outside: two unknowns, the row held from level 0 fixes x₀, the bounds fix x₁ at
+/// 0.3: nothing is left free, so the level is the point the levels above and the bounds
+/// fix (pinned), exactly; without the hold x₁ was a free direction of the reduced
+/// problem and the level was solved there ("Solved (cold)").
+#[test]
+fn a_fixed_joint_is_held_with_the_levels_above() {
+    let (c, tau, rate) = (0.7, 1e-8, 0.3);
+    // Level 1: min ½‖x − (1, −1)‖², with level 0's row x₀ = c held as a band.
+    let mut qp = Qp::zeros(2, 2, 2, Vec::new());
+    qp.ls = Some((DMatrix::identity(2, 2), DVector::from_vec(vec![1.0, -1.0])));
+    qp.update_from_ls();
+    qp.g[(0, 0)] = 1.0;
+    qp.h[0] = c - tau;
+    qp.g[(1, 0)] = -1.0;
+    qp.h[1] = -c - tau;
+    qp.held_pairs = 1;
+    qp.lb.copy_from_slice(&[-1.0, rate]);
+    qp.ub.copy_from_slice(&[1.0, rate]);
+    qp.held_point.copy_from_slice(&[c, rate]);
+    let mut solver = DenseSolver::new(&qp, DenseForm::Hessian);
+    let mut x = DVector::zeros(2);
+    let info = solver.solve(&qp, &mut x);
+    assert_eq!(info.status, SolveStatus::Solved, "{}", info.detail);
+    assert!(info.detail.contains("pinned"), "{}", info.detail);
+    assert_eq!(x[1], rate, "the fixed joint off its rate: {x}");
+    assert!((x[0] - c).abs() <= 4.0 * f64::EPSILON * c, "{x}");
 }
 
 /// Level 0 of the shipped two-operator scene (12 rows on 16 joints: singular, solved

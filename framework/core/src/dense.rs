@@ -413,7 +413,8 @@ fn relax_rounding(h: &mut f64, size: f64) {
 /// `REDUCED_SLACK·size/‖g Z‖`, long where a row nearly lies in the held rows' span, and
 /// the level takes it wherever the row binds. At 10⁻¹² that step put 4 levels of 10⁵
 /// random hierarchies 1.0–3.5·10⁻⁹ of scale below the reference's optimum (a hard row
-/// missed by 4·10⁻¹²–10⁻¹¹); at 10⁻¹⁴ the worst of 10⁵ is 4.2·10⁻¹⁰, and the rows that
+/// missed by 4·10⁻¹²–10⁻¹¹); at 10⁻¹⁴ the worst of 10⁵ is 4.2·10⁻¹⁰ (2.4·10⁻¹⁰ with the
+/// polish's fixed bounds, `snap_fixed_members`), and the rows that
 /// meet at the level above's answer are met there by [`met_at_start`]; the one case the
 /// larger value had hidden, a joint whose bounds meet, is held ([`hold_fixed_joints`]).
 pub const REDUCED_SLACK: f64 = 1e-14;
@@ -584,8 +585,9 @@ impl DenseSolver {
         // Numerically singular shows as a failed pivot or as a final KKT check that cannot
         // be met (an almost empty level under held rows: the differential harness's
         // finding). A factor that survives on rows repeated (a pivot of rounding size) is
-        // not regularized: its answer meets the checks, and the uniqueness test (UNIQUE)
-        // keeps the levels below from taking it as the only optimum.
+        // regularized only where levels below hold the level (`singular_held_above`);
+        // elsewhere its answer meets the checks, and the uniqueness test (UNIQUE) keeps
+        // the levels below from taking it as the only optimum.
         if numerically_singular(&result) || self.singular_held_above(&result) {
             return self.regularized_full(qp, x);
         }
@@ -599,7 +601,8 @@ impl DenseSolver {
         }
     }
 
-    /// A level that levels below hold, solved, whose factor has a pivot below [`UNIQUE`]: its
+    /// A level without held rows (the first solved) that levels below hold, solved, whose
+    /// factor has a pivot below [`UNIQUE`]: its
     /// objective is singular to rounding (rows that repeat or combine, which a Cholesky
     /// factor survives with a pivot of 10⁻¹⁶), so its optimum is a set, and the task values
     /// the levels below hold are those of a point the normal equations placed only to
@@ -609,6 +612,8 @@ impl DenseSolver {
     /// task values 1.5·10⁻⁹ off, and its level 1 came out 5.5·10⁻⁸ below the exact
     /// lexicographic optimum (rational arithmetic). A level nothing holds keeps its
     /// answer: it meets the checks, and the last level's tie-break is not the task values'.
+    /// A level with held rows is not covered: its reduced problem is solved as it is
+    /// (`solve_in_free_directions`), not seen to need it in 10⁶ random hierarchies.
     fn singular_held_above(&self, result: &Result<fulcrum_dense_qp::SolveInfo, QpError>) -> bool {
         self.held_below
             && result.is_ok()
@@ -854,7 +859,7 @@ impl DenseSolver {
             held.start[c] = dot(held.space.direction(c), &held.above);
         }
         let attempt = if free == 0 {
-            self.take_point(m0, rows, x)
+            self.take_point(m0, pairs, x)
         } else {
             self.solve_in_free_directions(qp, m0, x)
         };
@@ -1015,7 +1020,7 @@ impl DenseSolver {
     /// The held rows fix every unknown: their point is the answer, if it meets the
     /// level's rows and bounds (to the dense solver's primal tolerance, as it would judge
     /// them; it does unless the levels above answered wrongly).
-    fn take_point(&mut self, m0: usize, rows: usize, x: &mut DVector<f64>) -> Attempt {
+    fn take_point(&mut self, m0: usize, pairs: usize, x: &mut DVector<f64>) -> Attempt {
         let n = self.n;
         // The answer above met these rows in its own column scaling (see HELD_SLACK).
         let tol = HELD_SLACK;
@@ -1023,7 +1028,9 @@ impl DenseSolver {
         // The point is the level above's answer, which the solve above left exactly in its
         // bounds; the held rows' point is that answer only up to their conditioning. So
         // the answer above, wherever it meets the held rows.
-        let meets = (0..rows).all(|i| {
+        // The held pairs only: a fixed joint's unit row is the bounds' business (checked and
+        // clamped below), and an answer above that meets it to rounding is still the answer.
+        let meets = (0..pairs).all(|i| {
             let e = &held.e[i * n..(i + 1) * n];
             let ey = dot(e, &held.above);
             let terms: f64 = e.iter().zip(&held.above).map(|(a, b)| (a * b).abs()).sum();
@@ -1258,8 +1265,9 @@ impl DenseSolver {
         Ok(info)
     }
 
-    /// `x = D (y_p + Z z)`, a joint whose bounds meet exactly at them (held, it is
-    /// there to the rounding of the held rows' point).
+    /// `x = D (y_p + Z z)`, a joint whose bounds meet at them in the scaled unknowns (held,
+    /// it is there to the rounding of the held rows' point; `D·(lb/D)` may be an ulp off
+    /// a bound that is not 0).
     fn map_back(&self, x: &mut DVector<f64>) {
         let held = self.held.as_ref().expect("a level with held rows");
         let free = held.space.free();
@@ -1268,7 +1276,7 @@ impl DenseSolver {
             for c in 0..free {
                 y += held.space.direction(c)[j] * held.z[c];
             }
-            if self.lb[j] == self.ub[j] {
+            if self.lb[j] == self.ub[j] && self.lb[j].is_finite() {
                 y = self.lb[j];
             }
             x[j] = self.d[j] * y;

@@ -46,9 +46,10 @@ pub struct Qp {
     /// band 10⁻⁸ wide); one without takes the two rows as they are.
     pub held_pairs: usize,
     /// A point that meets the held rows: the answer of the level above (zeros when there
-    /// is none, or when the QP was read from a file without `held_point`). A solver that eliminates the held
-    /// rows starts from it, so that every row the level above met is met where the
-    /// level's free directions start (it is projected onto the held rows first).
+    /// is none, or when the QP was read from a file without `held_point`). A solver that
+    /// eliminates the held rows starts from it, so that every row the level above met is
+    /// met where the level's free directions start (it is projected onto the held rows
+    /// first).
     pub held_point: DVector<f64>,
 }
 

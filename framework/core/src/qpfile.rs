@@ -8,7 +8,7 @@
 //! ```
 //! Rows `[0, m_gen)` of G are general rows; `[m_gen, m_gen+n)` are `x ≥ lb`; the rest
 //! `−x ≥ −ub`. Infinite bounds are written as ±1e20 (the convention of the peers script)
-//! and read back as ±∞. Fulcrum adds two optional keys: `A_ls`, `b_ls` (the least-squares
+//! and read back as ±∞. Fulcrum adds optional keys of its own: `A_ls`, `b_ls` (the least-squares
 //! form, as in the corpus), `cones` (`[{"C": [[k×n]], "d": [k]}]`, `C x + d ∈ SOC`) and
 //! `held_pairs` (the last `2·held_pairs` general rows hold a higher priority level's
 //! optimum as bands; see [`Qp::held_pairs`]) with `held_point` (the level above's answer,
@@ -258,24 +258,20 @@ fn held_pairs_of(v: &Value, m_gen: usize) -> Result<Option<usize>, String> {
     Ok(Some(k))
 }
 
-/// `held_point` (the answer of the level above, [`Qp::held_point`]), when given: n finite
+/// `held_point` (the answer of the level above, [`Qp::held_point`]), when given: n
 /// numbers. Without it the point is zeros, and a solver that eliminates the held rows
 /// starts the level elsewhere than the run did.
 fn held_point_of(v: &Value, n: usize) -> Result<Option<Vec<f64>>, String> {
     if v.get("held_point").is_none() {
         return Ok(None);
     }
+    // JSON numbers are finite (serde_json refuses 1e400 and writes ±∞ as null, which
+    // `vec_of` refuses as a non-number): the length is what is left to check.
     let y = vec_of(v, "held_point")?;
     if y.len() != n {
         return Err(format!(
             "`held_point` has {} entries, the problem has n = {n} unknowns",
             y.len()
-        ));
-    }
-    if let Some(i) = y.iter().position(|x| !x.is_finite()) {
-        return Err(format!(
-            "`held_point`[{i}] is {}: a point must be finite",
-            y[i]
         ));
     }
     Ok(Some(y))
@@ -506,7 +502,7 @@ mod tests {
     }
 
     #[test]
-    fn a_held_point_of_the_wrong_length_or_not_finite_is_refused() {
+    fn a_held_point_of_the_wrong_length_or_not_numbers_is_refused() {
         let mut v = instance_json(&held_level());
         v["held_point"] = json!([0.25]);
         let e = parse_instance(&v).expect_err("one entry for two unknowns");

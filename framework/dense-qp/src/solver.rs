@@ -1507,9 +1507,12 @@ const FLOOR: f64 = 1e-5;
 /// it. Seen once (the differential harness's channel_slu mixed seed 1 index 2019, a
 /// level's free directions with a fixed joint as two rows a slab of width zero apart):
 /// warm, two multipliers of 2.2·10¹⁴ against a gradient of 1.7·10³ (2.6·10¹¹), an answer
-/// Solved at a value of 1.8·10⁶ where the optimum is −2.35·10⁴; the answers of 3·10⁴ harness scenarios and of the
-/// shipped scenes reach 1.3·10⁷ at most. The cold start is then the arbiter (its own
-/// answer is kept whatever the ratio: no better one is at hand).
+/// Solved at a value of 1.8·10⁶ where the optimum is −2.35·10⁴; the answers of 3·10⁴
+/// harness scenarios and of the shipped scenes reach 1.3·10⁷ at most. The cold start is
+/// then the arbiter: its answer is kept whatever the ratio (no better one is at hand),
+/// and its error is the solve's (the flagged warm answer is not trusted for a fallback).
+/// The gradient's scale is the KKT check's cheap one, max(|(Px)ᵢ|, |qᵢ|) per component
+/// in Hessian form.
 const CANCELLATION: f64 = 1e9;
 
 /// A working-set row's residual at the answer, relative to its terms, above which
