@@ -14,6 +14,30 @@ fn run_scene(scene: &Path, name: &str, extra: &[&str]) -> (PathBuf, Value) {
     (out, summary)
 }
 
+/// A run whose QPs were dumped (`--dump-qp`), and the dump read back.
+struct Dumped {
+    summary: Value,
+    path: PathBuf,
+    meta: Value,
+    instances: Vec<fulcrum_core::qpfile::Instance>,
+}
+
+/// `scene` (relative to the repository) run with `extra`, its QPs of `ticks` dumped.
+fn run_dumping(scene: &str, name: &str, ticks: &str, extra: &[&str]) -> Dumped {
+    let path = temp_dir(&format!("{name}_dump")).join("qps.json");
+    let dump_arg = path.to_str().unwrap();
+    let mut args = extra.to_vec();
+    args.extend(["--dump-qp", dump_arg, "--ticks", ticks]);
+    let (_, summary) = run_scene(&repo_root().join(scene), name, &args);
+    let (meta, instances) = fulcrum_core::qpfile::read(&path).unwrap_or_else(|e| panic!("{e}"));
+    Dumped {
+        summary,
+        path,
+        meta,
+        instances,
+    }
+}
+
 fn excursion(s: &Value, j: &str) -> f64 {
     s["joint_excursion"][j].as_f64().unwrap()
 }
@@ -212,28 +236,21 @@ fn reproduces_corpus(scene: &str, corpus: &str, name: &str, solver: &str, fig: C
         "{} is missing from the repository",
         corpus.display()
     );
-    let dump = temp_dir(name).join("dump.json");
-    let (_, summary) = run_scene(
-        &repo_root().join(scene),
+    let Dumped {
+        summary,
+        instances: ours,
+        ..
+    } = run_dumping(
+        scene,
         name,
-        &[
-            "--duration",
-            "12s",
-            "--no-plots",
-            "--solver",
-            solver,
-            "--dump-qp",
-            dump.to_str().unwrap(),
-            "--ticks",
-            "1000..1200",
-        ],
+        "1000..1200",
+        &["--duration", "12s", "--no-plots", "--solver", solver],
     );
     assert_eq!(
         summary["status_counts"]["solved"], 1200,
         "{}",
         summary["status_counts"]
     );
-    let (_, ours) = fulcrum_core::qpfile::read(&dump).unwrap();
     let (_, refs) = fulcrum_core::qpfile::read(&corpus).unwrap();
     assert_eq!(ours.len(), 200);
     assert_eq!(refs.len(), 200);
@@ -551,23 +568,18 @@ fn cone_run(drift: f64, eps: f64) {
 
 #[test]
 fn dumped_qps_replay_with_fulcrum_qp() {
-    let dir = temp_dir("replay");
-    let dump = dir.join("qps.json");
-    let (_, s) = run_scene(
-        &repo_root().join("tasks/suture_rigid.toml"),
-        "replay_run",
-        &[
-            "--duration",
-            "2s",
-            "--no-plots",
-            "--dump-qp",
-            dump.to_str().unwrap(),
-            "--ticks",
-            "120..140",
-        ],
+    let Dumped {
+        summary: s,
+        path: dump,
+        meta,
+        instances: inst,
+    } = run_dumping(
+        "tasks/suture_rigid.toml",
+        "replay",
+        "120..140",
+        &["--duration", "2s", "--no-plots"],
     );
     assert_eq!(s["status_counts"]["solved"], 200);
-    let (meta, inst) = fulcrum_core::qpfile::read(&dump).unwrap();
     assert_eq!(inst.len(), 20);
     assert!(meta["units"].as_str().unwrap().contains("SI"));
     assert_eq!(inst[0].extra["tick"], 120);
@@ -613,23 +625,17 @@ fn dumped_qps_replay_with_fulcrum_qp() {
 /// band at its centre (the level above met its own rows there), not zeros.
 #[test]
 fn a_dumped_held_level_carries_the_answer_above_it() {
-    let dir = temp_dir("dump_held_point");
-    let dump = dir.join("qps.json");
-    let (_, s) = run_scene(
-        &repo_root().join("tasks/bench/levels_3_dense.toml"),
-        "dump_held_point_run",
-        &[
-            "--duration",
-            "0.5s",
-            "--no-plots",
-            "--dump-qp",
-            dump.to_str().unwrap(),
-            "--ticks",
-            "20..23",
-        ],
+    let Dumped {
+        summary: s,
+        instances: inst,
+        ..
+    } = run_dumping(
+        "tasks/bench/levels_3_dense.toml",
+        "dump_held_point",
+        "20..23",
+        &["--duration", "0.5s", "--no-plots"],
     );
     assert_eq!(s["status_counts"]["solved"], 50, "{s}");
-    let (_, inst) = fulcrum_core::qpfile::read(&dump).unwrap();
     let mut held = 0;
     for i in inst.iter().filter(|i| i.extra["level"] != 0) {
         let qp = &i.qp;
