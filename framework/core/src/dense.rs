@@ -17,7 +17,7 @@
 use fulcrum_dense_qp::{DenseQp, Problem, QpError};
 use nalgebra::{DMatrix, DVector};
 
-use crate::held::{dot, HeldSpace, DEPENDENT};
+use crate::held::{dot, fixed_by_bounds, HeldSpace, DEPENDENT};
 use crate::polish::{Polish, Polished};
 use crate::qp::{Qp, SolveInfo, SolveStatus, Solver};
 
@@ -452,7 +452,7 @@ fn hold_fixed_joints(lb: &[f64], ub: &[f64], e: &mut [f64], f: &mut [f64]) -> us
     let n = lb.len();
     let mut k = 0;
     for (j, (&lo, &hi)) in lb.iter().zip(ub).enumerate() {
-        if lo == hi && lo.is_finite() {
+        if fixed_by_bounds(lo, hi) {
             let row = &mut e[k * n..(k + 1) * n];
             row.fill(0.0);
             row[j] = 1.0;
@@ -1276,7 +1276,7 @@ impl DenseSolver {
             for c in 0..free {
                 y += held.space.direction(c)[j] * held.z[c];
             }
-            if self.lb[j] == self.ub[j] && self.lb[j].is_finite() {
+            if fixed_by_bounds(self.lb[j], self.ub[j]) {
                 y = self.lb[j];
             }
             x[j] = self.d[j] * y;

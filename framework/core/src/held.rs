@@ -19,6 +19,12 @@
 /// below this fraction of its norm.
 pub const DEPENDENT: f64 = 1e-9;
 
+/// Whether the bounds `lo ≤ y ≤ hi` fix their unknown (a rate the joint's limits or the
+/// scene fix): such a joint is held with the held rows, and put exactly on its bound.
+pub fn fixed_by_bounds(lo: f64, hi: f64) -> bool {
+    lo == hi && lo.is_finite()
+}
+
 /// The affine set `{y : E y = f}` as `y_p + Z z`; buffers sized once.
 #[derive(Clone, Debug)]
 pub struct HeldSpace {

@@ -21,7 +21,7 @@
 
 use fulcrum_dense_qp::{Constraint, Problem};
 
-use crate::held::{dot, HeldSpace};
+use crate::held::{dot, fixed_by_bounds, HeldSpace};
 use crate::svd::jacobi;
 
 /// `y += a·x`.
@@ -291,7 +291,7 @@ impl Polish {
         for &c in &self.members {
             if let Constraint::Lower(j) | Constraint::Upper(j) = c {
                 if let (Some(&lo), Some(&hi)) = (prob.lb.get(j), prob.ub.get(j)) {
-                    if lo == hi {
+                    if fixed_by_bounds(lo, hi) {
                         self.y[j] = lo;
                     }
                 }
