@@ -141,12 +141,18 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   with a pivot of rounding size, solved by the normal equations as if of full rank: the
 ///   task values held below were 1.5·10⁻⁹ off, and level 1 came out 5.5·10⁻⁸ below the
 ///   exact lexicographic optimum (rational arithmetic); now solved as a singular level
-///   (`DenseSolver::singular_held_above`, framework/core/src/dense.rs).
+///   (`DenseSolver::singular_held_above`, framework/core/src/dense.rs);
+/// - 563093, 752948 (10⁶): a member of the polish's working set dropped on a negative
+///   multiplier, and the optimum without it, taken nearest the regularized answer, lay past
+///   it along directions the level leaves free: it rejoined, and the polish cycled (563093:
+///   two nearly parallel hard rows, period 4) until its passes ran out; the regularized
+///   answer stood, 2.1·10⁻⁸ and 6.5·10⁻⁹ off (`Polish::readmit`, framework/core/src/polish.rs:
+///   that optimum taken again nearest the point the member left).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
         74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
-        224199, 688133,
+        224199, 688133, 563093, 752948,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(
@@ -254,16 +260,23 @@ fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
     }
 }
 
-/// Level 0 of the shipped two-operator scene at three ticks it can meet exactly
-/// (`tests/corpus/differential/two_slu_two_operators-level0-t205-t206-t209.json`; docs/
-/// dense-qp.md, "Open findings"): the polish used to cycle there, a row joining because
-/// the point missed it and leaving on a multiplier of rounding's size, until its passes ran
-/// out, and the regularized answer stood (values 1.6–2.7·10⁻⁴ where 10⁻²⁴ is reachable).
-/// Each answer must meet every objective row to 10⁻¹² of its terms `|a_k||x| + |b_k|`
-/// (measured: ≤ 2.5·10⁻¹⁶ now, 7.4–9.5·10⁻⁷ before).
+/// Level 0 of the shipped two-operator scene at ticks it can meet exactly (docs/dense-qp.md,
+/// "Open findings"). Ticks 205, 206 and 209
+/// (`tests/corpus/differential/two_slu_two_operators-level0-t205-t206-t209.json`): the
+/// polish used to cycle there, a row joining because the point missed it and leaving on a
+/// multiplier of rounding's size, until its passes ran out, and the regularized answer
+/// stood (values 1.6–2.7·10⁻⁴ where 10⁻²⁴ is reachable). Tick 177
+/// (`tests/corpus/differential/two_slu_two_operators-level0-t177.json`, solved alone): a
+/// member dropped on a negative multiplier was missed by the optimum without it, taken
+/// nearest the regularized answer, and rejoined; the regularized answer stood (value
+/// 8.8·10⁻⁴) until that optimum was taken again from the point the member left
+/// (`Polish::readmit`, framework/core/src/polish.rs). Each answer must meet every objective
+/// row to 10⁻¹² of its terms `|a_k||x| + |b_k|` (measured: ≤ 2.5·10⁻¹⁶ now, 7.4–9.5·10⁻⁷
+/// and 1.7·10⁻⁶ before).
 #[test]
 fn a_level_a_shipped_scene_can_meet_is_met_to_rounding() {
-    let solved = solved_cold("two_slu_two_operators-level0-t205-t206-t209", 3);
+    let mut solved = solved_cold("two_slu_two_operators-level0-t205-t206-t209", 3);
+    solved.extend(solved_cold("two_slu_two_operators-level0-t177", 1));
     for (k, (inst, x, info)) in solved.iter().enumerate() {
         let qp = &inst.qp;
         let (a, b) = qp.ls.as_ref().expect("a least-squares level");

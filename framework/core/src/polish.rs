@@ -17,7 +17,9 @@
 //! multiplier is non-negative. Where one is not, the member with the most negative
 //! multiplier leaves, or the most violated row joins, and the equality problem is solved
 //! again, for at most [`PASSES`] changes (a primal active-set method started at the
-//! regularized working set); past them the regularized answer stands.
+//! regularized working set); past them the regularized answer stands. A member that left
+//! and is then missed has the optimum without it taken again nearest the point it left
+//! (`Polish::readmit`), and so do the later changes.
 
 use fulcrum_dense_qp::{Constraint, Problem};
 
@@ -59,6 +61,14 @@ pub(crate) struct Polish {
     members: Vec<Constraint>,
     /// The member added by the last change, if the last change added one.
     fresh: Option<Constraint>,
+    /// The member removed by the last change, if the last change removed one, and the
+    /// point it was a member at.
+    dropped: Option<Constraint>,
+    previous: Vec<f64>,
+    /// The point the equality optima are taken nearest to: the regularized answer, or,
+    /// after a retry ([`Polish::readmit`]), the point a dropped member left.
+    reference: Vec<f64>,
+    from_previous: bool,
     rows: Vec<f64>,
     rhs: Vec<f64>,
     /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
@@ -103,6 +113,10 @@ impl Polish {
             space: HeldSpace::new(n, n),
             members: Vec::with_capacity(n + 1),
             fresh: None,
+            dropped: None,
+            previous: vec![0.0; n],
+            reference: vec![0.0; n],
+            from_previous: false,
             rows: vec![0.0; (n + 1) * n],
             rhs: vec![0.0; n + 1],
             az: vec![0.0; r.max(1) * n],
@@ -148,9 +162,12 @@ impl Polish {
         self.members.clear();
         self.members.extend(active.take(self.n));
         self.fresh = None;
+        self.dropped = None;
+        self.reference[..n].copy_from_slice(y);
+        self.from_previous = false;
         for _ in 0..PASSES {
-            let set = match self.equality_optimum(prob, y) {
-                Equalities::Contradictory => self.make_room(prob, y),
+            let set = match self.equality_optimum(prob) {
+                Equalities::Contradictory => self.make_room(prob),
                 other => other,
             };
             if set != Equalities::Met {
@@ -158,14 +175,17 @@ impl Polish {
             }
             let verdict = self.check(prob, tol);
             self.fresh = None;
+            let dropped = self.dropped.take();
             match verdict {
                 Verdict::Optimal => {
                     y.copy_from_slice(&self.y[..self.n]);
                     return Polished::Optimal;
                 }
                 Verdict::Drop(k) => {
-                    self.members.remove(k);
+                    self.dropped = Some(self.members.remove(k));
+                    self.previous[..n].copy_from_slice(&self.y[..n]);
                 }
+                Verdict::Add(c) if dropped == Some(c) => self.readmit(c),
                 // A member read as missed is its own rounding: adding it again changes
                 // nothing, so the polish gives up rather than loop.
                 Verdict::Add(c) if self.members.contains(&c) => return Polished::Kept,
@@ -179,6 +199,32 @@ impl Polish {
         Polished::Kept
     }
 
+    /// The member `c` just dropped on a negative multiplier reads as missed by the optimum
+    /// without it. In exact arithmetic that optimum, taken nearest the point `c` left,
+    /// lies strictly inside `c`: the step from that point is the least-norm one, in the
+    /// range of the reduced objective, and along it `c`'s normal rises by −u_c times a
+    /// positive form. Taken nearest the regularized answer, the optimum can lie past `c`
+    /// along the directions the level leaves free. So the optimum is taken again nearest
+    /// the point `c` left, and so are the later passes' optima (once per polish: a second
+    /// such miss re-admits `c` as a newcomer, as any missed row). Measured: random
+    /// hierarchy seed 563093 (found at 10⁶), two nearly parallel hard rows, multipliers of
+    /// −3·10⁻¹⁴ and −6·10⁻¹⁴ on a gradient of 1.6·10⁻¹⁴ of its terms: each row left in
+    /// turn, the optimum without it (nearest the regularized answer) missed it by 10⁻⁶, it
+    /// rejoined, and the polish cycled with period 4 until the passes ran out; the
+    /// regularized answer stood, a row missed by 2·10⁻⁸ and the levels below 2·10⁻⁸ off
+    /// their optima. Taken nearest the point the row left, the optimum met it.
+    fn readmit(&mut self, c: Constraint) {
+        let n = self.n;
+        if self.from_previous {
+            self.members.push(c);
+            self.fresh = Some(c);
+        } else {
+            self.reference[..n].copy_from_slice(&self.previous[..n]);
+            self.from_previous = true;
+            self.dropped = Some(c);
+        }
+    }
+
     /// The members contradict each other (one depends on the others, and the point they
     /// fix misses it): one must leave, as in a dual step. The latest first, except the
     /// member that just joined (it is why the set changed), the first removal that leaves a
@@ -188,11 +234,11 @@ impl Polish {
     /// right-hand sides differ by rounding; the polish gave up on both, and level 0 kept
     /// its regularized answer (2.2× its optimum's value; 1.7·10⁻⁴ where 10⁻²⁴ is
     /// reachable).
-    fn make_room(&mut self, prob: &Problem, y: &[f64]) -> Equalities {
+    fn make_room(&mut self, prob: &Problem) -> Equalities {
         let keep = usize::from(self.fresh.is_some());
         for k in (0..self.members.len().saturating_sub(keep)).rev() {
             let out = self.members.remove(k);
-            match self.equality_optimum(prob, y) {
+            match self.equality_optimum(prob) {
                 Equalities::Met => {
                     // The newcomer's multiplier is ≥ 0 only against the set it joined; on
                     // the set without `out` it is judged like the others.
@@ -207,8 +253,8 @@ impl Polish {
     }
 
     /// The least-squares optimum with the working set's rows as equalities, nearest to
-    /// `y_ref` among the optima, into `self.y`.
-    fn equality_optimum(&mut self, prob: &Problem, y_ref: &[f64]) -> Equalities {
+    /// `reference` among the optima, into `self.y`.
+    fn equality_optimum(&mut self, prob: &Problem) -> Equalities {
         let n = self.n;
         let q = self.members.len();
         for (k, &c) in self.members.iter().enumerate() {
@@ -233,10 +279,10 @@ impl Polish {
         let free = self.space.free();
         let ls = prob.ls.expect("checked by run");
         let r = ls.r;
-        // w_ref: the regularized answer's coordinates in the free directions.
+        // w_ref: the reference's coordinates in the free directions.
         for c in 0..free {
             let z = self.space.direction(c);
-            self.w[c] = (0..n).map(|j| z[j] * (y_ref[j] - y_p[j])).sum();
+            self.w[c] = (0..n).map(|j| z[j] * (self.reference[j] - y_p[j])).sum();
         }
         // A Z by columns, and t = b − A(y_p + Z w_ref).
         if q == 0 {
