@@ -147,12 +147,17 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   it along directions the level leaves free: it rejoined, and the polish cycled (563093:
 ///   two nearly parallel hard rows, period 4) until its passes ran out; the regularized
 ///   answer stood, 2.1·10⁻⁸ and 6.5·10⁻⁹ off (`Polish::readmit`, framework/core/src/polish.rs:
-///   that optimum taken again nearest the point the member left).
+///   that optimum taken again nearest the point the member left);
+/// - 188697 (10⁶): a level held below, pinned by a hard row and two bounds, exact to
+///   3·10⁻¹³ as solved, was then refined from its answer (`refine_objective`): the
+///   correction's start, −P⁻¹∇f with ∇f the active normals' combination, carried the
+///   rounding it was meant to remove, 3.7·10⁻⁹ along the row, and the levels below came
+///   out 3·10⁻⁹ off (now refined only where no constraint is active).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
         74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
-        224199, 688133, 563093, 752948,
+        224199, 688133, 563093, 752948, 188697,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(

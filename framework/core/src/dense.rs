@@ -630,6 +630,12 @@ impl DenseSolver {
     /// that P's error scales δ, not the answer: cond(A)²·ε becomes (cond(A)²·ε)² plus the
     /// residual's own rounding, cond(A)·ε. Kept only if the corrected problem solves; the
     /// answer stands otherwise (and, the solve having failed, the next tick starts cold).
+    /// Only where no constraint is active at the answer: at a constrained optimum the
+    /// gradient is the active normals' combination, not small, and the correction's own
+    /// start, the unconstrained −P⁻¹∇f, carries the rounding the step is meant to remove,
+    /// which stays in the answer along the working set's free directions (random hierarchy
+    /// seed 188697, found at 10⁶: a level pinned by a row and two bounds, exact to 3·10⁻¹³
+    /// unrefined, moved 3.7·10⁻⁹ along the row by the step, and the levels below 3·10⁻⁹ off).
     fn refine_objective(
         &mut self,
         qp: &Qp,
@@ -644,6 +650,7 @@ impl DenseSolver {
         if self.form != DenseForm::Hessian
             || !(UNIQUE..REFINE_PIVOT).contains(&least)
             || a.nrows() != self.ls_res.len()
+            || self.solver.active_set().next().is_some()
         {
             return;
         }
