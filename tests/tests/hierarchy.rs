@@ -152,12 +152,15 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   3·10⁻¹³ as solved, was then refined from its answer (`refine_objective`): the
 ///   correction's start, −P⁻¹∇f with ∇f the active normals' combination, carried the
 ///   rounding it was meant to remove, 3.7·10⁻⁹ along the row, and the levels below came
-///   out 3·10⁻⁹ off (now refined only where no constraint is active).
+///   out 3·10⁻⁹ off (now refined only where no constraint is active);
+/// - 224026 (10⁶): a square level 0, answers of 10³, its least scaled pivot 1.3·10⁻⁶, just
+///   above where the refinement began (`REFINE_PIVOT`, then 10⁻⁶, now 10⁻⁵): the normal
+///   equations' cond(P)·ε left the levels below 1.7·10⁻⁹ off.
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
         74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
-        224199, 688133, 563093, 752948, 188697,
+        224199, 688133, 563093, 752948, 188697, 224026,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(

@@ -557,9 +557,13 @@ pub const UNIQUE: f64 = 1e-10;
 
 /// A level without held rows that the levels below hold ([`Solver::set_held_below`]) is
 /// refined once ([`DenseSolver::refine_objective`]) when its scaled factor's least pivot is
-/// below this (cond(P) above 10⁶, where the normal equations' cond(P)·ε passes 10⁻¹⁰) and
-/// not below [`UNIQUE`].
-pub const REFINE_PIVOT: f64 = 1e-6;
+/// below this (cond(P) above 10⁵, where the normal equations' cond(P)·ε passes 10⁻¹¹) and
+/// not below [`UNIQUE`]. 10⁻⁶ until the random hierarchies' seed 224026 (found at 10⁶: a
+/// square level 0 with answers of 10³ and a least pivot of 1.3·10⁻⁶, its levels below
+/// 1.7·10⁻⁹ off; refined, 10⁻¹³). Not higher: seed 776348's pivot, 2.7·10⁻⁵, is that of
+/// the shipped level scenes' level 0 (levels_2, levels_3), where refining moved every
+/// tick's answer by rounding and tripled the suture drift's (1.4·10⁻¹⁵ → 4.9·10⁻¹⁵ m).
+pub const REFINE_PIVOT: f64 = 1e-5;
 
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
 /// diagonal.
