@@ -146,7 +146,7 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   multiplier, and the optimum without it, taken nearest the regularized answer, lay past
 ///   it along directions the level leaves free: it rejoined, and the polish cycled (563093:
 ///   two nearly parallel hard rows, period 4) until its passes ran out; the regularized
-///   answer stood, 2.1·10⁻⁸ and 6.5·10⁻⁹ off (`Polish::readmit`, framework/core/src/polish.rs:
+///   answer stood, 2.1·10⁻⁸ and 6.5·10⁻⁹ off (`Polish::retry_from_left_point`, framework/core/src/polish.rs:
 ///   that optimum taken again nearest the point the member left);
 /// - 188697 (10⁶): a level held below, pinned by a hard row and two bounds, exact to
 ///   3·10⁻¹³ as solved, was then refined from its answer (`refine_objective`): the
@@ -278,7 +278,7 @@ fn a_singular_level_of_a_shipped_scene_is_polished_to_its_exact_optimum() {
 /// member dropped on a negative multiplier was missed by the optimum without it, taken
 /// nearest the regularized answer, and rejoined; the regularized answer stood (value
 /// 8.8·10⁻⁴) until that optimum was taken again from the point the member left
-/// (`Polish::readmit`, framework/core/src/polish.rs). Each answer must meet every objective
+/// (`Polish::retry_from_left_point`, framework/core/src/polish.rs). Each answer must meet every objective
 /// row to 10⁻¹² of its terms `|a_k||x| + |b_k|` (measured: ≤ 2.5·10⁻¹⁶ now, 7.4–9.5·10⁻⁷
 /// and 1.7·10⁻⁶ before).
 #[test]

@@ -12,14 +12,14 @@
 //! the working set's rows eliminated by [`HeldSpace`] (`y = y_p + Z w`), then `A Z` by a
 //! one-sided Jacobi SVD, singular values below [`RANK_CUT`] of the largest taken as zero
 //! and the free part of `w` kept at the regularized answer (the same tie-break, towards
-//! the least scaled step). The point is taken only if it is a KKT point of the level:
+//! the least scaled step; after a retry below, at the point a member left). The point is taken only if it is a KKT point of the level:
 //! every row and bound holds to the solver's primal tolerance and every working-set
 //! multiplier is non-negative. Where one is not, the member with the most negative
 //! multiplier leaves, or the most violated row joins, and the equality problem is solved
-//! again, for at most [`PASSES`] changes (a primal active-set method started at the
+//! again, for at most [`PASSES`] passes (a primal active-set method started at the
 //! regularized working set); past them the regularized answer stands. A member that left
 //! and is then missed has the optimum without it taken again nearest the point it left
-//! (`Polish::readmit`), and so do the later changes.
+//! (`Polish::retry_from_left_point`; a pass of its own), and so do the later passes.
 
 use fulcrum_dense_qp::{Constraint, Problem};
 
@@ -61,14 +61,16 @@ pub(crate) struct Polish {
     members: Vec<Constraint>,
     /// The member added by the last change, if the last change added one.
     fresh: Option<Constraint>,
-    /// The member removed by the last change, if the last change removed one, and the
-    /// point it was a member at.
+    /// The member removed by the last change, if the last change removed one (or retried
+    /// its removal, [`Polish::retry_from_left_point`]).
     dropped: Option<Constraint>,
+    /// The point `dropped` was a member at.
     previous: Vec<f64>,
+    /// The last pass retried `dropped`'s removal from `previous`.
+    retried: bool,
     /// The point the equality optima are taken nearest to: the regularized answer, or,
-    /// after a retry ([`Polish::readmit`]), the point a dropped member left.
+    /// after a retry, the point the member last retried left.
     reference: Vec<f64>,
-    from_previous: bool,
     rows: Vec<f64>,
     rhs: Vec<f64>,
     /// `A Z` by columns (`free` columns of `r`), then `A Z V`; and V (`free × free`).
@@ -115,8 +117,8 @@ impl Polish {
             fresh: None,
             dropped: None,
             previous: vec![0.0; n],
+            retried: false,
             reference: vec![0.0; n],
-            from_previous: false,
             rows: vec![0.0; (n + 1) * n],
             rhs: vec![0.0; n + 1],
             az: vec![0.0; r.max(1) * n],
@@ -163,8 +165,8 @@ impl Polish {
         self.members.extend(active.take(self.n));
         self.fresh = None;
         self.dropped = None;
+        self.retried = false;
         self.reference[..n].copy_from_slice(y);
-        self.from_previous = false;
         for _ in 0..PASSES {
             let set = match self.equality_optimum(prob) {
                 Equalities::Contradictory => self.make_room(prob),
@@ -176,6 +178,7 @@ impl Polish {
             let verdict = self.check(prob, tol);
             self.fresh = None;
             let dropped = self.dropped.take();
+            let retried = std::mem::take(&mut self.retried);
             match verdict {
                 Verdict::Optimal => {
                     y.copy_from_slice(&self.y[..self.n]);
@@ -185,7 +188,9 @@ impl Polish {
                     self.dropped = Some(self.members.remove(k));
                     self.previous[..n].copy_from_slice(&self.y[..n]);
                 }
-                Verdict::Add(c) if dropped == Some(c) => self.readmit(c),
+                Verdict::Add(c) if dropped == Some(c) && !retried => {
+                    self.retry_from_left_point(c);
+                }
                 // A member read as missed is its own rounding: adding it again changes
                 // nothing, so the polish gives up rather than loop.
                 Verdict::Add(c) if self.members.contains(&c) => return Polished::Kept,
@@ -200,29 +205,26 @@ impl Polish {
     }
 
     /// The member `c` just dropped on a negative multiplier reads as missed by the optimum
-    /// without it. In exact arithmetic that optimum, taken nearest the point `c` left,
-    /// lies strictly inside `c`: the step from that point is the least-norm one, in the
-    /// range of the reduced objective, and along it `c`'s normal rises by −u_c times a
-    /// positive form. Taken nearest the regularized answer, the optimum can lie past `c`
-    /// along the directions the level leaves free. So the optimum is taken again nearest
-    /// the point `c` left, and so are the later passes' optima (once per polish: a second
-    /// such miss re-admits `c` as a newcomer, as any missed row). Measured: random
-    /// hierarchy seed 563093 (found at 10⁶), two nearly parallel hard rows, multipliers of
-    /// −3·10⁻¹⁴ and −6·10⁻¹⁴ on a gradient of 1.6·10⁻¹⁴ of its terms: each row left in
-    /// turn, the optimum without it (nearest the regularized answer) missed it by 10⁻⁶, it
-    /// rejoined, and the polish cycled with period 4 until the passes ran out; the
-    /// regularized answer stood, a row missed by 2·10⁻⁸ and the levels below 2·10⁻⁸ off
-    /// their optima. Taken nearest the point the row left, the optimum met it.
-    fn readmit(&mut self, c: Constraint) {
+    /// without it. In exact arithmetic that optimum, taken nearest the point `c` left (an
+    /// optimum on the set with `c`), lies strictly inside `c`: the step from that point is
+    /// the least-norm one, `p = −u_c Z H⁺ Zᵀn_c` (Z the free directions without `c`,
+    /// H = ZᵀAᵀAZ), so `n_c·p = −u_c gᵀH⁺g` with `g = Zᵀn_c`, which is positive: g ≠ 0 (the
+    /// members are independent) and lies in the range of H (it is `Zᵀ∇f / u_c`). Taken
+    /// nearest the regularized answer, the optimum can lie past `c` along the directions
+    /// the level leaves free. So the pass is made again with the optimum taken nearest the
+    /// point `c` left, and so are the later passes' optima, until another such retry; if it
+    /// misses `c` too, `c` rejoins as any missed row. Measured: random hierarchy seed
+    /// 563093 (found at 10⁶), two nearly parallel hard rows, multipliers of −3·10⁻¹⁴ and
+    /// −6·10⁻¹⁴ on a gradient of 1.6·10⁻¹⁴ of its terms: each row left in turn, the optimum
+    /// without it (nearest the regularized answer) missed it by 10⁻⁶, it rejoined, and the
+    /// polish cycled with period 4 until the passes ran out; the regularized answer stood,
+    /// a row missed by 2·10⁻⁸ and the levels below 2·10⁻⁸ off their optima. Taken nearest
+    /// the point the row left, the optimum met it.
+    fn retry_from_left_point(&mut self, c: Constraint) {
         let n = self.n;
-        if self.from_previous {
-            self.members.push(c);
-            self.fresh = Some(c);
-        } else {
-            self.reference[..n].copy_from_slice(&self.previous[..n]);
-            self.from_previous = true;
-            self.dropped = Some(c);
-        }
+        self.reference[..n].copy_from_slice(&self.previous[..n]);
+        self.dropped = Some(c);
+        self.retried = true;
     }
 
     /// The members contradict each other (one depends on the others, and the point they
