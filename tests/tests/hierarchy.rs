@@ -154,13 +154,21 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   rounding it was meant to remove, 3.7·10⁻⁹ along the row, and the levels below came
 ///   out 3·10⁻⁹ off (now refined only where no constraint is active);
 /// - 224026 (10⁶): a square level 0, answers of 10³, its least scaled pivot 1.3·10⁻⁶, just
-///   above where the refinement began (`REFINE_PIVOT`, then 10⁻⁶, now 10⁻⁵): the normal
-///   equations' cond(P)·ε left the levels below 1.7·10⁻⁹ off.
+///   above where the refinement began (`REFINE_PIVOT`, then 10⁻⁶): the normal equations'
+///   cond(P)·ε left the levels below 1.7·10⁻⁹ off;
+/// - 776348 (10⁶): a square level 0 whose least scaled pivot, 2.7·10⁻⁵, understates its
+///   conditioning (cond₁(P) = 1.7·10⁷): its levels below 1.5·10⁻⁹ off (`REFINE_PIVOT` now
+///   10⁻⁴);
+/// - 1550759 (seeds 10⁶–2·10⁶): level 0 with two proportional rows whose factor survived
+///   with pivots of 1.4·10⁻⁷ and 8.8·10⁻¹⁰, above `UNIQUE`: refined, its answer moved by
+///   0.1 along the null direction and was taken as the only optimum, and level 1 came out
+///   2.5·10⁻² of scale above its optimum (`SINGULAR_STEP`: such a step makes the level a
+///   singular one, regularized and polished).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
         74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
-        224199, 688133, 563093, 752948, 188697, 224026,
+        224199, 688133, 563093, 752948, 188697, 224026, 776348, 1550759,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(

@@ -45,7 +45,7 @@ pub struct DenseSolver {
     ub: Vec<f64>,
     d: Vec<f64>,
     y: Vec<f64>,
-    /// The linear term before a shift (the proximal steps', the refinement's), and the
+    /// The linear term before a shift (the proximal steps'), and the
     /// last answer (of the full problem, or of the reduced one in its first `free`
     /// entries).
     q0: Vec<f64>,
@@ -64,11 +64,10 @@ pub struct DenseSolver {
     held_below: bool,
     /// The last solve was refined ([`DenseSolver::refine_objective`]); its detail says so.
     refined: bool,
-    /// The refinement's buffers: the least-squares residual (r), the correction (n), the
-    /// general rows' right-hand sides before the shift (m).
+    /// The refinement's buffers: the least-squares residual (r), the gradient, then the
+    /// refined point (n).
     ls_res: Vec<f64>,
     delta: Vec<f64>,
-    h0: Vec<f64>,
 }
 
 /// What a level with held rows ([`Qp::held_pairs`]) needs besides the full problem: the
@@ -161,7 +160,6 @@ impl DenseSolver {
             refined: false,
             ls_res: vec![0.0; r],
             delta: vec![0.0; n],
-            h0: vec![0.0; m],
             form,
             n,
             p: vec![0.0; n * n],
@@ -387,6 +385,17 @@ enum Attempt {
     },
 }
 
+/// What the objective refinement ([`DenseSolver::refine_objective`]) did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Refined {
+    /// The answer stands (not a case for it, or the refined point misses a row).
+    Not,
+    /// The answer moved by the step.
+    Yes,
+    /// The step was too large to be a rounding correction ([`SINGULAR_STEP`]).
+    Singular,
+}
+
 /// Proximal steps after a regularized solve. Each solves the same regularized problem with
 /// its linear term shifted by −λ·(the last answer), i.e. `min f + λ/2‖y − y_last‖²`, whose
 /// fixed point is an exact optimum of the level without λ (the proximal point method): in
@@ -557,13 +566,25 @@ pub const UNIQUE: f64 = 1e-10;
 
 /// A level without held rows that the levels below hold ([`Solver::set_held_below`]) is
 /// refined once ([`DenseSolver::refine_objective`]) when its scaled factor's least pivot is
-/// below this (cond(P) above 10⁵, where the normal equations' cond(P)·ε passes 10⁻¹¹) and
-/// not below [`UNIQUE`]. 10⁻⁶ until the random hierarchies' seed 224026 (found at 10⁶: a
-/// square level 0 with answers of 10³ and a least pivot of 1.3·10⁻⁶, its levels below
-/// 1.7·10⁻⁹ off; refined, 10⁻¹³). Not higher: seed 776348's pivot, 2.7·10⁻⁵, is that of
-/// the shipped level scenes' level 0 (levels_2, levels_3), where refining moved every
-/// tick's answer by rounding and tripled the suture drift's (1.4·10⁻¹⁵ → 4.9·10⁻¹⁵ m).
-pub const REFINE_PIVOT: f64 = 1e-5;
+/// below this and not below [`UNIQUE`]. The least pivot understates the conditioning:
+/// where it reads 2.7·10⁻⁵, cond₁(P) is 1.1·10⁷ (levels_2's level 0) and 1.7·10⁷ (the
+/// random hierarchies' seed 776348), and the normal equations left those answers
+/// 2–4·10⁻¹¹ (against the exact optimum, in rational arithmetic) and 7·10⁻¹⁰ off (the
+/// levels below 776348's 1.5·10⁻⁹ off); refined, 1.5·10⁻¹⁶ and 10⁻¹⁴. 10⁻⁶ until the tenth
+/// session (seed 224026, pivot 1.3·10⁻⁶, was just outside: its levels below 1.7·10⁻⁹ off).
+pub const REFINE_PIVOT: f64 = 1e-4;
+
+/// A refinement step larger than this fraction of the answer (componentwise largest, in the
+/// scaled unknowns) is no rounding correction: the factor survived a singular P (a pivot
+/// that is the rounding of a zero, amplified by another small one), and its answer is one
+/// point of a set of optima, placed by rounding. The level is then solved as a singular
+/// one (regularized, then polished). Measured: random hierarchy seed 1550759 (found at
+/// seeds 10⁶–2·10⁶): level 0's A has two proportional rows, yet its scaled pivots read
+/// 1.4·10⁻⁷ and 8.8·10⁻¹⁰, above [`UNIQUE`]; the step moved the answer by 0.1 of 0.6 along
+/// the null direction, the level was taken as unique, and level 1 came out 2.5·10⁻² of
+/// scale above its optimum. The corrections of full-rank levels measure 10⁻¹⁰–10⁻⁹ of the
+/// answer (seeds 787, 224026, 776348; levels_2).
+pub const SINGULAR_STEP: f64 = 1e-6;
 
 /// λ of the regularization of singular levels, relative to the scaled Hessian's unit
 /// diagonal.
@@ -595,9 +616,8 @@ impl DenseSolver {
         if numerically_singular(&result) || self.singular_held_above(&result) {
             return self.regularized_full(qp, x);
         }
-        let mut result = result;
-        if self.held_below && result.is_ok() {
-            self.refine_objective(qp, x, &mut result);
+        if self.held_below && result.is_ok() && self.refine_objective(qp, x) == Refined::Singular {
+            return self.regularized_full(qp, x);
         }
         Attempt::Solved {
             result,
@@ -626,27 +646,26 @@ impl DenseSolver {
 
     /// One step of iterative refinement of a full-rank level without held rows, in Hessian
     /// form, whose factor is ill-conditioned (its least pivot between [`UNIQUE`] and
-    /// [`REFINE_PIVOT`] of its unit diagonal): P = fl(AᵀA) carries a relative error of ε,
-    /// which moves the answer by cond(A)²·ε (the random hierarchies' seed 787: cond(A) =
-    /// 6.8·10³, the levels below 1.25·10⁻⁹ off). The step solves for a correction δ with
-    /// the same factor — the gradient taken from the least-squares rows themselves,
-    /// Aᵀ(Ax − b), the constraints shifted to the answer ([`Self::shift_to_answer`]) — so
-    /// that P's error scales δ, not the answer: cond(A)²·ε becomes (cond(A)²·ε)² plus the
-    /// residual's own rounding, cond(A)·ε. Kept only if the corrected problem solves; the
-    /// answer stands otherwise (and, the solve having failed, the next tick starts cold).
-    /// Only where no constraint is active at the answer: at a constrained optimum the
-    /// gradient is the active normals' combination, not small, and the correction's own
-    /// start, the unconstrained −P⁻¹∇f, carries the rounding the step is meant to remove,
-    /// which stays in the answer along the working set's free directions (random hierarchy
-    /// seed 188697, found at 10⁶: a level pinned by a row and two bounds, exact to 3·10⁻¹³
-    /// unrefined, moved 3.7·10⁻⁹ along the row by the step, and the levels below 3·10⁻⁹ off).
-    fn refine_objective(
-        &mut self,
-        qp: &Qp,
-        x: &mut DVector<f64>,
-        result: &mut Result<fulcrum_dense_qp::SolveInfo, QpError>,
-    ) {
-        let Some((a, b)) = &qp.ls else { return };
+    /// [`REFINE_PIVOT`] of its unit diagonal) and at whose answer no constraint is active:
+    /// P = fl(AᵀA) carries a relative error of ε, which moves the answer by cond(A)²·ε (the
+    /// random hierarchies' seed 787: cond(A) = 6.8·10³, the levels below 1.25·10⁻⁹ off).
+    /// The step is Newton's with the same factor, `δ = −P⁻¹ D Aᵀ(Ax − b)`, the gradient
+    /// taken from the least-squares rows themselves, so that P's error scales δ, not the
+    /// answer: cond(A)²·ε becomes (cond(A)²·ε)² plus the residual's own rounding,
+    /// cond(A)·ε. Nothing being active, the optimum is the unconstrained minimiser and no
+    /// second solve is needed; `y + δ` is kept only if every row and bound still holds to
+    /// the solver's tolerance. (Solving the problem shifted to the answer instead, as until
+    /// the tenth session, cost levels_2 a second scan of its 141 rows a tick: 1.25× levels_1
+    /// in instructions.) Only where nothing is active: at a constrained optimum the gradient
+    /// is the active normals' combination, not small, and −P⁻¹∇f carries the rounding the
+    /// step is meant to remove, which stays in the answer along the working set's free
+    /// directions (random hierarchy seed 188697, found at 10⁶: a level pinned by a row and
+    /// two bounds, exact to 3·10⁻¹³ unrefined, moved 3.7·10⁻⁹ along the row by the step,
+    /// and the levels below 3·10⁻⁹ off).
+    fn refine_objective(&mut self, qp: &Qp, x: &mut DVector<f64>) -> Refined {
+        let Some((a, b)) = &qp.ls else {
+            return Refined::Not;
+        };
         // Below UNIQUE the level may be singular (rows repeated): its error then lies
         // along directions the task values do not see, and a correction along them
         // would be amplified by 1/pivot, so only the range between is refined.
@@ -656,54 +675,66 @@ impl DenseSolver {
             || a.nrows() != self.ls_res.len()
             || self.solver.active_set().next().is_some()
         {
-            return;
+            return Refined::Not;
         }
-        self.shift_to_answer(a, b, x);
-        let (n, m) = (self.n, qp.m());
-        let prob =
-            Problem::new(n, m, &self.p, &self.q, &self.g, &self.h).with_bounds(&self.lb, &self.ub);
-        if let Ok(info) = self.solver.solve(&prob, &mut self.delta) {
-            self.refined = true;
-            for j in 0..n {
-                self.y[j] += self.delta[j];
-                x[j] = self.d[j] * self.y[j];
-            }
-            if let Ok(first) = result {
-                first.iterations += info.iterations;
-                first.stationarity = info.stationarity;
-            }
+        let n = self.n;
+        self.scaled_gradient(a, b, x);
+        if !self.solver.newton_step(&mut self.delta[..n]) {
+            return Refined::Not;
         }
-        self.restore_level(qp);
+        let step = self.delta[..n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let size = self.y[..n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if step.is_nan() || step > SINGULAR_STEP * size {
+            return Refined::Singular;
+        }
+        for j in 0..n {
+            self.delta[j] += self.y[j];
+        }
+        if !self.holds(&self.delta[..n]) {
+            return Refined::Not;
+        }
+        self.refined = true;
+        self.y[..n].copy_from_slice(&self.delta[..n]);
+        for j in 0..n {
+            x[j] = self.d[j] * self.y[j];
+        }
+        Refined::Yes
     }
 
-    /// The scaled problem in the correction δ from the answer `x` (= D y): linear term the
-    /// true gradient D Aᵀ(Ax − b), `h − G y`, bounds less y. The level's own `q` and `h` are
-    /// kept in `q0` and `h0` ([`Self::restore_level`]).
-    fn shift_to_answer(&mut self, a: &DMatrix<f64>, b: &DVector<f64>, x: &DVector<f64>) {
-        let (n, r, m) = (self.n, a.nrows(), self.h.len());
+    /// The objective's gradient at `x` (= D y) in the scaled unknowns, `D Aᵀ(Ax − b)`,
+    /// into `delta`.
+    fn scaled_gradient(&mut self, a: &DMatrix<f64>, b: &DVector<f64>, x: &DVector<f64>) {
+        let (n, r) = (self.n, a.nrows());
         let (a, x) = (a.as_slice(), x.as_slice());
         for (i, e) in self.ls_res[..r].iter_mut().enumerate() {
             *e = (0..n).map(|j| a[j * r + i] * x[j]).sum::<f64>() - b[i];
         }
         for j in 0..n {
-            self.q0[j] = self.q[j];
-            self.q[j] = self.d[j] * dot(&a[j * r..(j + 1) * r], &self.ls_res[..r]);
-            self.lb[j] -= self.y[j];
-            self.ub[j] -= self.y[j];
-        }
-        self.h0[..m].copy_from_slice(&self.h[..m]);
-        for (i, h) in self.h[..m].iter_mut().enumerate() {
-            *h -= dot(&self.g[i * n..(i + 1) * n], &self.y[..n]);
+            self.delta[j] = self.d[j] * dot(&a[j * r..(j + 1) * r], &self.ls_res[..r]);
         }
     }
 
-    /// The level's own scaled problem again after [`Self::shift_to_answer`], for whoever
-    /// reads it after the solve (the bounds scaled from `qp` again, as `fill` made them).
-    fn restore_level(&mut self, qp: &Qp) {
-        let (n, m) = (self.n, self.h.len());
-        self.q[..n].copy_from_slice(&self.q0[..n]);
-        self.scale_bounds(qp);
-        self.h[..m].copy_from_slice(&self.h0[..m]);
+    /// Whether the scaled point `y` meets every general row and bound of the level to the
+    /// solver's primal tolerance of its terms, as the solver's own scan judges them (first
+    /// against `tol·|h|` alone, which suffices, as in the scan: the terms only for a row
+    /// that fails it).
+    fn holds(&self, y: &[f64]) -> bool {
+        let n = self.n;
+        let tol = self.solver.settings().primal_tol;
+        let rows = self.g.chunks_exact(n).zip(&self.h).all(|(g, &h)| {
+            let s = dot(g, y) - h;
+            s >= -tol * h.abs() || {
+                let terms: f64 = g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum();
+                s >= -tol * (h.abs() + terms)
+            }
+        });
+        let bounds = y
+            .iter()
+            .zip(self.lb.iter().zip(&self.ub))
+            .all(|(&v, (&lo, &hi))| {
+                v - lo >= -tol * (v.abs() + lo.abs()) && hi - v >= -tol * (v.abs() + hi.abs())
+            });
+        rows && bounds
     }
 
     /// A singular level without held rows, regularized: in least-squares form

@@ -337,6 +337,25 @@ impl DenseQp {
         (0..n).map(move |k| self.l[k * n + k] * self.l[k * n + k])
     }
 
+    /// `v ← −P⁻¹v` with the last factorization of P (Hessian form; `false`, v untouched,
+    /// if there is none or it was of least-squares form, or v is not n long): the step
+    /// from a point with gradient `v` to the unconstrained minimiser, in the same order of
+    /// operations as the solver's own `x0 = −P⁻¹q`. For a caller refining an answer at
+    /// which no constraint is active, without a second solve.
+    pub fn newton_step(&self, v: &mut [f64]) -> bool {
+        let Some(key) = self.fact_key.filter(|k| !k.ls) else {
+            return false;
+        };
+        let n = key.n;
+        if v.len() != n {
+            return false;
+        }
+        v.iter_mut().for_each(|e| *e = -*e);
+        solve_l(&self.l[..n * n], &self.inv_diag[..n], n, v);
+        solve_lt(&self.l[..n * n], &self.inv_diag[..n], n, v);
+        true
+    }
+
     /// The working set of the last successful solve with its multipliers
     /// (all ≥ 0): these constraints hold with equality at the answer and
     /// certify it. Meaningless after an error.
