@@ -300,3 +300,47 @@ fn failed_kkt_check_is_an_error_not_a_point() {
     }
     assert!(y.iter().all(|v| v.is_nan()));
 }
+
+/// `newton_step` applies the last factorization: `v ← −P⁻¹v` (checked against P itself,
+/// `P(−v_out) = v_in` to rounding), and refuses (`false`, v untouched) before any
+/// factorization, for a vector of the wrong length, and after a least-squares solve,
+/// whose factor is of A, not P.
+#[test]
+fn newton_step_applies_the_last_factor_of_p() {
+    let p = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
+    let q = [1.0, -2.0, 0.5];
+    let mut s = DenseQp::new(3, 0, 3);
+    let mut v = [1.0, 2.0, 3.0];
+    assert!(!s.newton_step(&mut v), "no factorization yet");
+    assert_eq!(v, [1.0, 2.0, 3.0]);
+    let mut x = [0.0; 3];
+    s.solve(&Problem::new(3, 0, &p, &q, &[], &[]), &mut x)
+        .expect("unconstrained, positive definite");
+    let v_in = [0.3, -1.2, 2.5];
+    let mut v = v_in;
+    assert!(s.newton_step(&mut v));
+    // P is well conditioned (cond ≈ 3): the two triangular solves and the product back
+    // round to a few ε of ‖P‖∞‖v‖∞.
+    let scale = 5.5 * v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    for i in 0..3 {
+        let pv: f64 = (0..3).map(|j| p[i * 3 + j] * -v[j]).sum();
+        assert!(
+            (pv - v_in[i]).abs() <= 10.0 * f64::EPSILON * scale,
+            "row {i}: {pv} against {}",
+            v_in[i]
+        );
+    }
+    let mut short = [1.0, 2.0];
+    assert!(!s.newton_step(&mut short), "wrong length");
+    assert_eq!(short, [1.0, 2.0]);
+    let a = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let b = [1.0, 1.0, 1.0];
+    s.solve(
+        &Problem::new(3, 0, &[], &[], &[], &[]).with_least_squares(&a, &b, 3),
+        &mut x,
+    )
+    .expect("least squares");
+    let mut v = v_in;
+    assert!(!s.newton_step(&mut v), "least-squares form");
+    assert_eq!(v, v_in);
+}
