@@ -163,12 +163,16 @@ fn an_ill_conditioned_level_held_below_is_refined_to_least_squares_accuracy() {
 ///   with pivots of 1.4·10⁻⁷ and 8.8·10⁻¹⁰, above `UNIQUE`: refined, its answer moved by
 ///   0.1 along the null direction and was taken as the only optimum, and level 1 came out
 ///   2.5·10⁻² of scale above its optimum (`SINGULAR_STEP`: such a step makes the level a
-///   singular one, regularized and polished).
+///   singular one, regularized and polished);
+/// - 1088887, 1136578 (seeds 10⁶–2·10⁶): a level held below with held rows of its own,
+///   ill-conditioned in their free directions (1088887: square there, answers of 10⁴
+///   4·10⁻⁵ off), was not refined; the levels below 1.5·10⁻⁸ and 1.3·10⁻⁹ off (now refined
+///   in the free directions, `refine_reduced_objective`).
 #[test]
 fn hierarchies_found_beyond_the_default_count_stay_mended() {
     for seed in [
         74385, 37443, 14608, 16279, 22833, 66878, 409180, 12559, 78201, 95061, 39942, 632548,
-        224199, 688133, 563093, 752948, 188697, 224026, 776348, 1550759,
+        224199, 688133, 563093, 752948, 188697, 224026, 776348, 1550759, 1088887, 1136578,
     ] {
         let tally = hierarchy::run(seed..=seed);
         assert!(

@@ -68,6 +68,8 @@ pub struct DenseSolver {
     /// refined point (n).
     ls_res: Vec<f64>,
     delta: Vec<f64>,
+    /// The refinement's step in the free directions of held rows (at most n).
+    step: Vec<f64>,
 }
 
 /// What a level with held rows ([`Qp::held_pairs`]) needs besides the full problem: the
@@ -160,6 +162,7 @@ impl DenseSolver {
             refined: false,
             ls_res: vec![0.0; r],
             delta: vec![0.0; n],
+            step: vec![0.0; n],
             form,
             n,
             p: vec![0.0; n * n],
@@ -383,6 +386,19 @@ enum Attempt {
         result: Result<fulcrum_dense_qp::SolveInfo, QpError>,
         regularized: bool,
     },
+}
+
+/// Whether `y` meets every row `g_i·y ≥ h_i` (`g` row-major, rows of `y.len()`) to `tol` of
+/// its terms, as the dense solver's scan judges them: first against `tol·|h|` alone, which
+/// suffices, the terms only for a row that fails it.
+fn rows_hold(g: &[f64], h: &[f64], y: &[f64], tol: f64) -> bool {
+    g.chunks_exact(y.len()).zip(h).all(|(g, &h)| {
+        let s = dot(g, y) - h;
+        s >= -tol * h.abs() || {
+            let terms: f64 = g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum();
+            s >= -tol * (h.abs() + terms)
+        }
+    })
 }
 
 /// What the objective refinement ([`DenseSolver::refine_objective`]) did.
@@ -719,15 +735,8 @@ impl DenseSolver {
     /// against `tol·|h|` alone, which suffices, as in the scan: the terms only for a row
     /// that fails it).
     fn holds(&self, y: &[f64]) -> bool {
-        let n = self.n;
         let tol = self.solver.settings().primal_tol;
-        let rows = self.g.chunks_exact(n).zip(&self.h).all(|(g, &h)| {
-            let s = dot(g, y) - h;
-            s >= -tol * h.abs() || {
-                let terms: f64 = g.iter().zip(y).map(|(a, b)| (a * b).abs()).sum();
-                s >= -tol * (h.abs() + terms)
-            }
-        });
+        let rows = rows_hold(&self.g, &self.h, y, tol);
         let bounds = y
             .iter()
             .zip(self.lb.iter().zip(&self.ub))
@@ -939,10 +948,68 @@ impl DenseSolver {
         if numerically_singular(&result) {
             return self.regularized_reduced(qp, m0, x);
         }
+        if self.held_below
+            && result.is_ok()
+            && self.refine_reduced_objective(qp, m0, x) == Refined::Singular
+        {
+            return self.regularized_reduced(qp, m0, x);
+        }
         Attempt::Solved {
             result,
             regularized: false,
         }
+    }
+
+    /// [`DenseSolver::refine_objective`] in the free directions of the held rows: the
+    /// gradient from the level's own least-squares rows at the answer, `Zᵀ D Aᵀ(Ax − b)`
+    /// (the reduced rows `A Z`, `b − A y_p` carry the reduction's rounding, which is the
+    /// error to remove: from them the step reads 0), and Newton's step with the reduced
+    /// factor. The random hierarchies' seed 1088887 (found in seeds 10⁶–2·10⁶): level 1,
+    /// square in the free directions of the row held from level 0, answers of 10⁴ 4·10⁻⁵
+    /// off, the level below 1.5·10⁻⁸ off.
+    fn refine_reduced_objective(&mut self, qp: &Qp, m0: usize, x: &mut DVector<f64>) -> Refined {
+        let n = self.n;
+        let rows = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
+        let least = self.solver.pivots().fold(f64::INFINITY, f64::min);
+        if self.form != DenseForm::Hessian
+            || rows == 0
+            || rows > self.ls_res.len()
+            || !(UNIQUE..REFINE_PIVOT).contains(&least)
+            || self.solver.active_set().next().is_some()
+        {
+            return Refined::Not;
+        }
+        let Some((a, b)) = &qp.ls else {
+            return Refined::Not;
+        };
+        self.scaled_gradient(a, b, x);
+        let tol = self.solver.settings().primal_tol;
+        let held = self.held.as_mut().expect("a level with held rows");
+        let free = held.space.free();
+        let z = &held.z[..free];
+        let step = &mut self.step[..free];
+        for (c, s) in step.iter_mut().enumerate() {
+            *s = dot(held.space.direction(c), &self.delta[..n]);
+        }
+        if !self.solver.newton_step(step) {
+            return Refined::Not;
+        }
+        let size = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let largest = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if largest.is_nan() || largest > SINGULAR_STEP * size {
+            return Refined::Singular;
+        }
+        for (s, &v) in step.iter_mut().zip(z) {
+            *s += v;
+        }
+        let m = m0 + 2 * n;
+        if !rows_hold(&held.g[..m * free], &held.h[..m], step, tol) {
+            return Refined::Not;
+        }
+        held.z[..free].copy_from_slice(&self.step[..free]);
+        self.refined = true;
+        self.map_back(x);
+        Refined::Yes
     }
 
     /// [`DenseSolver::regularized_full`] in the free directions: `[A Z; √λ I]`,
