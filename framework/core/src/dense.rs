@@ -563,9 +563,21 @@ fn centre_at(rhs: &mut [f64], centre: &[f64]) {
     }
 }
 
+/// The largest magnitude in `v` (0 for none).
+fn amax(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |a, e| a.max(e.abs()))
+}
+
+/// A refinement `step` from `at` too large, or not finite, to be a rounding correction
+/// ([`SINGULAR_STEP`]).
+fn singular_step(step: &[f64], at: &[f64]) -> bool {
+    let largest = amax(step);
+    largest.is_nan() || largest > SINGULAR_STEP * amax(at)
+}
+
 /// A proximal step moved nothing beyond rounding.
 fn settled(y: &[f64], prev: &[f64]) -> bool {
-    let size = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let size = amax(y);
     y.iter()
         .zip(prev)
         .all(|(a, b)| (a - b).abs() <= 4.0 * f64::EPSILON * size)
@@ -682,15 +694,7 @@ impl DenseSolver {
         let Some((a, b)) = &qp.ls else {
             return Refined::Not;
         };
-        // Below UNIQUE the level may be singular (rows repeated): its error then lies
-        // along directions the task values do not see, and a correction along them
-        // would be amplified by 1/pivot, so only the range between is refined.
-        let least = self.solver.pivots().fold(f64::INFINITY, f64::min);
-        if self.form != DenseForm::Hessian
-            || !(UNIQUE..REFINE_PIVOT).contains(&least)
-            || a.nrows() != self.ls_res.len()
-            || self.solver.active_set().next().is_some()
-        {
+        if a.nrows() != self.ls_res.len() || !self.refinable() {
             return Refined::Not;
         }
         let n = self.n;
@@ -698,9 +702,7 @@ impl DenseSolver {
         if !self.solver.newton_step(&mut self.delta[..n]) {
             return Refined::Not;
         }
-        let step = self.delta[..n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let size = self.y[..n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if step.is_nan() || step > SINGULAR_STEP * size {
+        if singular_step(&self.delta[..n], &self.y[..n]) {
             return Refined::Singular;
         }
         for j in 0..n {
@@ -715,6 +717,18 @@ impl DenseSolver {
             x[j] = self.d[j] * self.y[j];
         }
         Refined::Yes
+    }
+
+    /// Whether the level just solved is one to refine: in Hessian form, ill-conditioned
+    /// but not singular to rounding (below UNIQUE the level may be singular, rows
+    /// repeated: its error then lies along directions the task values do not see, and a
+    /// correction along them would be amplified by 1/pivot, so only the range between),
+    /// and with no constraint active at its answer.
+    fn refinable(&self) -> bool {
+        let least = self.solver.pivots().fold(f64::INFINITY, f64::min);
+        self.form == DenseForm::Hessian
+            && (UNIQUE..REFINE_PIVOT).contains(&least)
+            && self.solver.active_set().next().is_none()
     }
 
     /// The objective's gradient at `x` (= D y) in the scaled unknowns, `D Aᵀ(Ax − b)`,
@@ -969,19 +983,12 @@ impl DenseSolver {
     /// off, the level below 1.5·10⁻⁸ off.
     fn refine_reduced_objective(&mut self, qp: &Qp, m0: usize, x: &mut DVector<f64>) -> Refined {
         let n = self.n;
-        let rows = qp.ls.as_ref().map_or(0, |(a, _)| a.nrows());
-        let least = self.solver.pivots().fold(f64::INFINITY, f64::min);
-        if self.form != DenseForm::Hessian
-            || rows == 0
-            || rows > self.ls_res.len()
-            || !(UNIQUE..REFINE_PIVOT).contains(&least)
-            || self.solver.active_set().next().is_some()
-        {
-            return Refined::Not;
-        }
         let Some((a, b)) = &qp.ls else {
             return Refined::Not;
         };
+        if a.nrows() == 0 || a.nrows() > self.ls_res.len() || !self.refinable() {
+            return Refined::Not;
+        }
         self.scaled_gradient(a, b, x);
         let tol = self.solver.settings().primal_tol;
         let held = self.held.as_mut().expect("a level with held rows");
@@ -994,9 +1001,7 @@ impl DenseSolver {
         if !self.solver.newton_step(step) {
             return Refined::Not;
         }
-        let size = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let largest = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if largest.is_nan() || largest > SINGULAR_STEP * size {
+        if singular_step(step, z) {
             return Refined::Singular;
         }
         for (s, &v) in step.iter_mut().zip(z) {
